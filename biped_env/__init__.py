@@ -1,0 +1,36 @@
+"""biped5afc: the planar 5-link biped of "Active Force Control of a 5-Link Biped Robot" in MuJoCo.
+
+``import biped_env`` registers the Gymnasium environment ``Biped5AFC-v0``::
+
+    import gymnasium as gym
+    env = gym.make("biped_env:Biped5AFC-v0")
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+# Offscreen rendering on a machine without a display: EGL (Mesa's software rasteriser works
+# without a GPU). It must be chosen before MuJoCo is imported; an explicit MUJOCO_GL wins.
+if sys.platform.startswith("linux") and not os.environ.get("DISPLAY") and "MUJOCO_GL" not in os.environ:
+    os.environ["MUJOCO_GL"] = "egl"
+
+import gymnasium  # noqa: E402
+
+from biped_env.env import Biped5AFCEnv  # noqa: E402
+from biped_env.params import RABBIT, BipedParams, LinkParams  # noqa: E402
+from biped_env.plant import PlantConstants, plant_constants  # noqa: E402
+
+__all__ = ["Biped5AFCEnv", "BipedParams", "LinkParams", "PlantConstants", "RABBIT", "plant_constants"]
+__version__ = "0.1.0"
+
+# 2.0 s at the default 1 kHz control rate (the paper's simulation period, section 4).
+EPISODE_STEPS = 2000
+
+if "Biped5AFC-v0" not in gymnasium.registry:
+    gymnasium.register(
+        id="Biped5AFC-v0",
+        entry_point="biped_env.env:Biped5AFCEnv",
+        max_episode_steps=EPISODE_STEPS,
+    )

@@ -1,0 +1,262 @@
+"""Loading the MJCF model: the only module that knows MuJoCo element names and indices.
+
+Everything else asks :class:`ModelIndex` for addresses and maps. :func:`load_model` reads
+``assets/scene.xml`` (which includes ``assets/biped5.xml``), re-applies a parameter set from
+:mod:`biped_env.params` to the bodies, geoms and sensor sites through ``mujoco.MjSpec``, configures
+the motors (current limit, current-loop lag, unactuated ankle) and compiles.
+
+The axes map ``θ = A·q`` (absolute link angles from joint angles, NOTES.md §1) is derived from the
+compiled kinematic tree rather than written down: θ_k is the sum of the hinge angles on the path
+from the world to link k's body. For the pinned biped it is the lower-triangular matrix of ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from biped_env.dynamics import LINK_POINTS_UP
+from biped_env.params import RABBIT, BipedParams
+
+__all__ = [
+    "AXIS_NAMES",
+    "JOINT_NAMES",
+    "ModelConfig",
+    "ModelIndex",
+    "asset_path",
+    "load_model",
+]
+
+# The paper's axes θ1…θ5 are the absolute angles of these bodies (link 1 … link 5).
+AXIS_NAMES = ("stance_shank", "stance_thigh", "torso", "swing_thigh", "swing_shank")
+# The five hinges, each driven by the motor of the same name, in tree order.
+JOINT_NAMES = ("ankle", "stance_knee", "stance_hip", "swing_hip", "swing_knee")
+# Bodies whose position is the proximal end of each link's child (body, parent link index).
+_CHILD_AT_TIP = {"stance_thigh": 0, "torso": 1, "swing_shank": 3}
+# Accelerometer sites sit on each link's axis at these fractions of its length.
+_ACCEL_FRACTIONS = (0.1, 0.9)
+# Ratio of the (irrelevant, out-of-plane) axial inertia to the hinge-axis inertia.
+_AXIAL_INERTIA_RATIO = 0.05
+
+BASE_MODES = ("pinned",)
+
+
+def asset_path(name: str = "scene.xml") -> Path:
+    """Path of a shipped MJCF file (installed package data, or ``assets/`` of a checkout)."""
+    try:
+        from importlib.resources import files
+
+        path = Path(str(files("biped_env.assets") / name))
+        if path.exists():
+            return path
+    except ModuleNotFoundError:
+        pass
+    return Path(__file__).resolve().parent.parent / "assets" / name
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelConfig:
+    """What is compiled into the MjModel.
+
+    Attributes:
+      params: link parameters (default RABBIT).
+      timestep: physics timestep, s.
+      actuated_ankle: if False, the ankle motor is removed (a passive, frictionless ankle).
+      current_limit: motor current limit, A (MuJoCo ``ctrlrange``); None = unlimited.
+      current_lag: time constant of a first-order current loop, s (MuJoCo ``filterexact``
+        actuator dynamics); None = ideal current source, as in the paper.
+      xml_file: scene file to load; None = the shipped ``scene.xml``.
+      base: how the robot is held; only "pinned" (stance foot fixed, NOTES.md §1) exists so far.
+    """
+
+    params: BipedParams = RABBIT
+    timestep: float = 0.001
+    actuated_ankle: bool = True
+    current_limit: float | None = None
+    current_lag: float | None = None
+    xml_file: str | os.PathLike | None = None
+    base: str = "pinned"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.params, BipedParams):
+            raise TypeError(f"params must be a BipedParams, got {type(self.params).__name__}")
+        _check_positive("timestep", self.timestep)
+        if not isinstance(self.actuated_ankle, bool):
+            raise TypeError(f"actuated_ankle must be a bool, got {self.actuated_ankle!r}")
+        if self.current_limit is not None:
+            _check_positive("current_limit", self.current_limit)
+        if self.current_lag is not None:
+            _check_positive("current_lag", self.current_lag)
+        if self.xml_file is not None and not isinstance(self.xml_file, (str, os.PathLike)):
+            raise TypeError(f"xml_file must be a path, got {type(self.xml_file).__name__}")
+        if self.base not in BASE_MODES:
+            raise ValueError(f"base must be one of {BASE_MODES}, got {self.base!r}")
+
+
+def _check_positive(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelIndex:
+    """Addresses into MjModel/MjData, and the constant maps derived from the tree.
+
+    Attributes:
+      qpos_adr, dof_adr: (5,) int, the five hinges in JOINT_NAMES order.
+      link_body_ids: (5,) int, bodies of links 1…5.
+      torso_body_id: int.
+      axis_from_joint: A (5×5), θ = A·q (rad).
+      actuated_joints: indices (into JOINT_NAMES) of the joints that have a motor, in
+        actuator order.
+      accel_adr: first sensordata address of the 10 accelerometers (30 values, link-major,
+        proximal then distal, xyz in the site frame).
+      accel_spacing: (5,) signed distance distal − proximal site along each link's body z, m.
+      current_adr: first sensordata address of the motor-current sensors (one per actuator).
+      motor_constant: Km of each actuator (its gear), N·m/A, shape (n_actuators,).
+    """
+
+    qpos_adr: np.ndarray
+    dof_adr: np.ndarray
+    link_body_ids: np.ndarray
+    torso_body_id: int
+    axis_from_joint: np.ndarray
+    actuated_joints: tuple[int, ...]
+    accel_adr: int
+    accel_spacing: np.ndarray
+    current_adr: int
+    motor_constant: np.ndarray
+
+
+def _resolve_xml(xml_file: str | os.PathLike | None) -> Path:
+    path = asset_path("scene.xml") if xml_file is None else Path(xml_file)
+    if not path.is_file():
+        raise FileNotFoundError(f"xml_file: MJCF model file not found: '{path}'")
+    return path
+
+
+def _spec_from_file(path: Path) -> mujoco.MjSpec:
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except ValueError as err:
+        raise ValueError(f"xml_file: could not parse MJCF model '{path}': {err}") from err
+
+
+def _find(getter, kind: str, name: str, path: Path):
+    element = getter(name)
+    if element is None:
+        raise ValueError(f"xml_file: model '{path}' has no {kind} named '{name}'")
+    return element
+
+
+def _apply_params(spec: mujoco.MjSpec, params: BipedParams, path: Path) -> None:
+    """Write masses, inertias, CoMs and lengths into the bodies, geoms and sites."""
+    for k, link in enumerate(params.links):
+        body = _find(spec.body, "body", AXIS_NAMES[k], path)
+        up = LINK_POINTS_UP[k]
+        body.mass = link.mass
+        body.ipos = [0.0, 0.0, up * link.com]
+        body.inertia = [link.inertia, link.inertia, _AXIAL_INERTIA_RATIO * link.inertia]
+        _find(spec.geom, "geom", f"{AXIS_NAMES[k]}_visual", path).fromto = [
+            0.0, 0.0, 0.0, 0.0, 0.0, up * link.length
+        ]
+        for end, fraction in zip(("proximal", "distal"), _ACCEL_FRACTIONS):
+            site = _find(spec.site, "site", f"{AXIS_NAMES[k]}_accel_{end}", path)
+            site.pos = [0.0, 0.0, up * fraction * link.length]
+    for body_name, parent in _CHILD_AT_TIP.items():
+        parent_link = params.links[parent]
+        _find(spec.body, "body", body_name, path).pos = [
+            0.0, 0.0, LINK_POINTS_UP[parent] * parent_link.length
+        ]
+    foot = -params.links[4].length
+    for getter, kind, name in ((spec.site, "site", "swing_foot"),
+                               (spec.geom, "geom", "swing_foot_collision")):
+        element = getter(name)
+        if element is not None:
+            element.pos = [0.0, 0.0, foot]
+
+
+def _configure_motors(spec: mujoco.MjSpec, config: ModelConfig, path: Path) -> None:
+    for name in JOINT_NAMES:
+        actuator = _find(spec.actuator, "actuator", name, path)
+        if name == "ankle" and not config.actuated_ankle:
+            spec.delete(_find(spec.sensor, "sensor", "ankle_current", path))
+            spec.delete(actuator)
+            continue
+        if config.current_limit is not None:
+            actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            actuator.ctrlrange = [-config.current_limit, config.current_limit]
+        if config.current_lag is not None:
+            actuator.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
+            actuator.dynprm[0] = config.current_lag
+
+
+def _sensor_adr(model: mujoco.MjModel, name: str) -> int:
+    return int(model.sensor_adr[model.sensor(name).id])
+
+
+def _index(model: mujoco.MjModel) -> ModelIndex:
+    joint_ids = [model.joint(name).id for name in JOINT_NAMES]
+    link_ids = np.array([model.body(name).id for name in AXIS_NAMES])
+    axis_from_joint = np.zeros((5, 5))
+    for k, body in enumerate(link_ids):
+        while body != 0:
+            for j, joint in enumerate(joint_ids):
+                if model.jnt_bodyid[joint] == body:
+                    axis_from_joint[k, j] = 1.0
+            body = model.body_parentid[body]
+    qpos_adr = np.array([model.jnt_qposadr[j] for j in joint_ids])
+    dof_adr = np.array([model.jnt_dofadr[j] for j in joint_ids])
+    for name, adr in (("qpos", qpos_adr), ("dof", dof_adr)):
+        if not np.array_equal(adr, adr[0] + np.arange(5)):
+            raise ValueError(f"the five hinges' {name} addresses must be contiguous, got {adr}")
+    accel_names = [f"{link}_accel_{end}" for link in AXIS_NAMES for end in ("proximal", "distal")]
+    accel_adrs = [_sensor_adr(model, name) for name in accel_names]
+    if accel_adrs != list(range(accel_adrs[0], accel_adrs[0] + 3 * len(accel_adrs), 3)):
+        raise ValueError("the accelerometer sensors must be contiguous, link-major, proximal first")
+    site_z = np.array([model.site(name).pos[2] for name in accel_names]).reshape(5, 2)
+    actuated = tuple(
+        JOINT_NAMES.index(model.joint(model.actuator_trnid[a, 0]).name) for a in range(model.nu)
+    )
+    current_adrs = [_sensor_adr(model, f"{JOINT_NAMES[j]}_current") for j in actuated]
+    if current_adrs != list(range(current_adrs[0], current_adrs[0] + len(current_adrs))):
+        raise ValueError("the current sensors must be contiguous, in actuator order")
+    return ModelIndex(
+        qpos_adr=qpos_adr,
+        dof_adr=dof_adr,
+        link_body_ids=link_ids,
+        torso_body_id=int(model.body("torso").id),
+        axis_from_joint=axis_from_joint,
+        actuated_joints=actuated,
+        accel_adr=accel_adrs[0],
+        accel_spacing=site_z[:, 1] - site_z[:, 0],
+        current_adr=current_adrs[0],
+        motor_constant=model.actuator_gear[:, 0].copy(),
+    )
+
+
+def load_model(config: ModelConfig | None = None) -> tuple[mujoco.MjModel, ModelIndex]:
+    """Compile the biped for ``config`` and index it.
+
+    Raises:
+      FileNotFoundError: ``config.xml_file`` does not exist (the message names the file).
+      ValueError: the file does not parse, or lacks a named element the env needs.
+    """
+    config = ModelConfig() if config is None else config
+    path = _resolve_xml(config.xml_file)
+    spec = _spec_from_file(path)
+    spec.option.timestep = config.timestep
+    _apply_params(spec, config.params, path)
+    _configure_motors(spec, config, path)
+    try:
+        model = spec.compile()
+    except ValueError as err:
+        raise ValueError(f"xml_file: could not compile MJCF model '{path}': {err}") from err
+    return model, _index(model)

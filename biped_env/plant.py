@@ -1,0 +1,73 @@
+"""What the environment publishes to controllers: model constants and axis maps.
+
+Controllers are built from a :class:`PlantConstants` (``XController.from_env(env)``) and never
+read ``MjData``; this is the whole of what they may know about the plant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from biped_env.params import BipedParams
+
+__all__ = ["PlantConstants", "plant_constants"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PlantConstants:
+    """Constants of the simulated biped, as a controller designer may know them.
+
+    Attributes:
+      dt: control period, s.
+      axis_names: the paper's axes θ1…θ5 (link names).
+      joint_names: the five hinges, in the order of ``axis_from_joint``'s columns.
+      axis_from_joint: A (5×5): θ = A·q (rad), NOTES.md §1.
+      joint_from_axis_torque: Aᵀ (5×5): joint torques u = Aᵀ·T for generalized torques T on θ.
+      actuated_joints: indices of the joints that have a motor, in action order.
+      inertia_diag: diag(H) = the constant diagonal of D(θ) in link coordinates, kg·m²,
+        read off the compiled MuJoCo model (the paper's [H]_diag, eq. 10).
+      motor_constant: Km, N·m/A (one value per action element).
+      torque_limit: the motor torque limit = the action bounds, N·m (one per action element).
+      params: the link parameters the model was built from (for model-based controllers).
+      gravity: m/s².
+    """
+
+    dt: float
+    axis_names: tuple[str, ...]
+    joint_names: tuple[str, ...]
+    axis_from_joint: np.ndarray
+    joint_from_axis_torque: np.ndarray
+    actuated_joints: tuple[int, ...]
+    inertia_diag: np.ndarray
+    motor_constant: np.ndarray
+    torque_limit: np.ndarray
+    params: BipedParams
+    gravity: float
+
+    def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+
+    @property
+    def n_axes(self) -> int:
+        return len(self.axis_names)
+
+    def action_from_axis_torque(self, torque: np.ndarray) -> np.ndarray:
+        """The env action (N·m) for generalized torques ``torque`` on θ, shape (..., 5)."""
+        joint = torque @ self.axis_from_joint  # (Aᵀ·T)ᵀ = Tᵀ·A, batch-friendly
+        return joint[..., list(self.actuated_joints)]
+
+
+def plant_constants(env: object) -> PlantConstants:
+    """The PlantConstants of an env (wrapped or not), or the argument if it is one already."""
+    if isinstance(env, PlantConstants):
+        return env
+    for candidate in (env, getattr(env, "unwrapped", None)):
+        plant = getattr(candidate, "plant", None)
+        if isinstance(plant, PlantConstants):
+            return plant
+    raise TypeError(f"expected a Biped5AFC env or PlantConstants, got {type(env).__name__}")

@@ -1,0 +1,80 @@
+"""Reference trajectories θ̄(t), θ̇̄(t), θ̈̄(t) on the paper's axes (rad, rad/s, rad/s²).
+
+A reference is any object with ``__call__(t) -> (theta, theta_dot, theta_ddot)``, each of shape
+(5,). The paper's experiment (section 4) is a step at t = 0 from the home pose θ = 0 to
+:data:`PAPER_TARGET`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["Reference", "StepReference", "SinusoidReference", "PAPER_TARGET", "as_reference"]
+
+# θ̄1…θ̄5 of section 4 (rad).
+PAPER_TARGET = (0.385, 0.370, 0.100, 0.260, 0.050)
+
+
+@runtime_checkable
+class Reference(Protocol):
+    """θ̄, θ̇̄, θ̈̄ at time t (s). Returned arrays may be reused: copy them to keep them."""
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+def _vector5(name: str, value: object) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise TypeError(f"{name} must be a sequence of 5 numbers, got {value!r}") from err
+    if array.shape != (5,):
+        raise ValueError(f"{name} must have 5 elements (one per axis), got shape {array.shape}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} must be finite, got {array}")
+    return array
+
+
+class StepReference:
+    """θ̄ = ``target`` for t ≥ 0 (a step at t = 0 from the home pose); θ̇̄ = θ̈̄ = 0."""
+
+    def __init__(self, target: Sequence[float] = PAPER_TARGET) -> None:
+        self.target = _vector5("reference", target)
+        self.target.flags.writeable = False
+        self._zero = np.zeros(5)
+        self._zero.flags.writeable = False
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.target, self._zero, self._zero
+
+
+class SinusoidReference:
+    """θ̄ = offset + amplitude·sin(2π·frequency·t) per axis, with its exact derivatives."""
+
+    def __init__(self, amplitude: Sequence[float] = (0.1,) * 5,
+                 frequency: float = 1.0, offset: Sequence[float] = PAPER_TARGET) -> None:
+        self.amplitude = _vector5("amplitude", amplitude)
+        self.offset = _vector5("offset", offset)
+        if isinstance(frequency, bool) or not isinstance(frequency, (int, float)) or frequency <= 0:
+            raise ValueError(f"frequency must be a positive number, got {frequency!r}")
+        self.omega = 2.0 * math.pi * float(frequency)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s, c = math.sin(self.omega * t), math.cos(self.omega * t)
+        return (
+            self.offset + self.amplitude * s,
+            self.amplitude * self.omega * c,
+            -self.amplitude * self.omega**2 * s,
+        )
+
+
+def as_reference(value: object) -> Reference:
+    """A Reference from a Reference, a 5-sequence (a step target) or None (the paper's step)."""
+    if value is None:
+        return StepReference()
+    if isinstance(value, Reference) and not isinstance(value, (list, tuple, np.ndarray)):
+        return value
+    return StepReference(value)
