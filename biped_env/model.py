@@ -47,16 +47,13 @@ BASE_MODES = ("pinned",)
 
 
 def asset_path(name: str = "scene.xml") -> Path:
-    """Path of a shipped MJCF file (installed package data, or ``assets/`` of a checkout)."""
-    try:
-        from importlib.resources import files
+    """Path of a shipped MJCF file: ``assets/`` of a source checkout, else the package data."""
+    checkout = Path(__file__).resolve().parent.parent
+    if (checkout / "pyproject.toml").is_file() and (checkout / "assets" / name).is_file():
+        return checkout / "assets" / name
+    from importlib.resources import files
 
-        path = Path(str(files("biped_env.assets") / name))
-        if path.exists():
-            return path
-    except ModuleNotFoundError:
-        pass
-    return Path(__file__).resolve().parent.parent / "assets" / name
+    return Path(str(files("biped_env.assets") / name))
 
 
 @dataclasses.dataclass(frozen=True)
