@@ -386,9 +386,13 @@ class Biped5AFCEnv(gym.Env):
             a = action
         else:
             try:
-                a = np.asarray(action, dtype=np.float64)
+                raw = np.asarray(action)
+                # Real numbers only: complex, strings, dates etc. would cast lossily or by accident.
+                if raw.dtype.kind not in "biufO":
+                    raise TypeError(f"dtype {raw.dtype}")
+                a = raw.astype(np.float64)
             except (TypeError, ValueError) as err:
-                raise ValueError(f"action must be numeric, got {action!r}") from err
+                raise ValueError(f"action must be real numbers, got {action!r}") from err
         if a.shape != self._u.shape:
             raise ValueError(f"action must have shape {self._u.shape}, got {a.shape}")
         if not math.isfinite(a.sum()) and not np.isfinite(a).all():
