@@ -62,8 +62,11 @@ _VIEW_ATTRS = ("_qpos", "_qvel", "_qacc", "_ctrl", "_qfrc_applied", "_xfrc_torso
 
 
 def _as_limit(value: float | Sequence[float], n: int) -> np.ndarray:
+    raw = np.asarray(value) if not isinstance(value, (str, bytes)) else None
+    if raw is None or raw.dtype.kind not in "iuf":  # bools and strings are not torques
+        raise TypeError(f"torque_limit must be a number or {n} numbers (N·m), got {value!r}")
     try:
-        limit = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)).copy()
+        limit = np.broadcast_to(raw.astype(np.float64), (n,)).copy()
     except (TypeError, ValueError) as err:
         raise ValueError(f"torque_limit must be a positive number or {n} of them, got {value!r}") from err
     if not np.all(np.isfinite(limit)) or np.any(limit <= 0):
@@ -278,7 +281,7 @@ class Biped5AFCEnv(gym.Env):
 
     @staticmethod
     def _nonneg(name: str, value: object, strict: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
             raise TypeError(f"{name} must be a number, got {type(value).__name__}")
         if not math.isfinite(value) or value < 0 or (strict and value == 0):
             raise ValueError(f"{name} must be {'positive' if strict else 'non-negative'} and finite, got {value!r}")

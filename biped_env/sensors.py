@@ -53,7 +53,7 @@ class SensorConfig:
             optional = field.default is None
             if value is None and optional:
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise TypeError(
                     f"sensor_noise['{field.name}'] must be a number, got {type(value).__name__}"
                 )
