@@ -57,9 +57,9 @@ def peak_rss_mib() -> float:
 
 
 def make_env(seed: int):
-    import biped_env  # noqa: F401  (registers the env, picks MUJOCO_GL)
     import gymnasium as gym
 
+    import biped_env  # noqa: F401  (registers the env, picks MUJOCO_GL)
     from biped_env.sensors import REALISTIC_NOISE
 
     env = gym.make("biped_env:Biped5AFC-v0", sensor_noise=REALISTIC_NOISE,

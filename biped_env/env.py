@@ -151,9 +151,10 @@ class Biped5AFCEnv(gym.Env):
 
     ## Episode End
     ``terminated`` when the simulation diverges: a non-finite state, a MuJoCo warning (e.g. an
-    instability; MuJoCo then resets its data itself), or a link further than ``theta_limit`` rad
-    from the vertical. Then ``info["unstable"]`` is True, ``info["termination_reason"]`` says why,
-    and the returned observation is the last valid one. ``truncated`` comes from ``TimeLimit``:
+    instability; MuJoCo then resets its data itself), a link further than ``theta_limit`` rad
+    from the vertical, or a non-finite observation (e.g. from a user reference). Then
+    ``info["unstable"]`` is True, ``info["termination_reason"]`` says why, and the returned
+    observation is the last valid one (for "nonfinite_observation": the offending one, reward 0). ``truncated`` comes from ``TimeLimit``:
     2000 steps (2.0 s at 1 kHz) when made with ``gymnasium.make``.
 
     ## Info
@@ -362,6 +363,7 @@ class Biped5AFCEnv(gym.Env):
     def _reset_state(self) -> None:
         self._diverged = False
         self._termination_reason: str | None = None
+        self._fault_time = 0.0  # s, end of the step that ended the episode (MuJoCo may reset data.time)
         self._warning_base = int(self._warnings.sum())
         self._sensors.reset()
 
@@ -381,7 +383,12 @@ class Biped5AFCEnv(gym.Env):
 
     def _reset_info(self) -> dict[str, Any]:
         np.subtract(self._views["theta_ref"], self._true_theta, out=self._err)
-        return {"time": self.data.time, "tracking_error": self._err.copy(), "unstable": False}
+        if not self._obs_finite():  # e.g. a user reference that returns NaN: never pass it off as fine
+            self._diverged, self._termination_reason = True, "nonfinite_observation"
+        return {"time": self.data.time, "tracking_error": self._err.copy(), "unstable": self._diverged}
+
+    def _obs_finite(self) -> bool:
+        return math.isfinite(self._obs.sum()) or bool(np.isfinite(self._obs).all())
 
     # ------------------------------------------------------------------ step
     def _check_action(self, action: Any) -> np.ndarray:
@@ -421,6 +428,7 @@ class Biped5AFCEnv(gym.Env):
         if reason is not None:
             self._diverged = True
             self._termination_reason = reason
+            self._fault_time = t0 + self.dt
             data.qfrc_applied[:] = 0.0
             return self._observation(), 0.0, True, False, self._terminal_info()
 
@@ -431,16 +439,21 @@ class Biped5AFCEnv(gym.Env):
         r_track = -float(np.abs(err).sum()) / 5.0
         r_ctrl = (-self.ctrl_cost_weight * float((u * u * self._inv_limit_sq).sum()) / u.size
                   if self.ctrl_cost_weight else 0.0)
-        out_of_range = bool(np.abs(self._true_theta).max() > self.theta_limit)
-        if out_of_range:
-            self._diverged = True
+        unstable = bool(np.abs(self._true_theta).max() > self.theta_limit)
+        if unstable:
             self._termination_reason = "theta_limit"
+        elif not self._obs_finite():  # finite state, non-finite observation (a user reference/sensor)
+            unstable, self._termination_reason = True, "nonfinite_observation"
+            r_track = r_track if math.isfinite(r_track) else 0.0
+        if unstable:
+            self._diverged = True
+            self._fault_time = data.time
         info = {
             "time": data.time,
             "disturbance": self._dist.copy(),
             "joint_torque": self._qfrc_actuator.copy(),
             "tracking_error": err.copy(),
-            "unstable": out_of_range,
+            "unstable": unstable,
             "termination_reason": self._termination_reason,
             "action_clipped": clipped,
             "mujoco_warnings": int(self._warnings.sum()) - self._warning_base,
@@ -449,7 +462,7 @@ class Biped5AFCEnv(gym.Env):
         }
         if self.render_mode == "human":
             self.render()
-        return obs, r_track + r_ctrl, out_of_range, False, info
+        return obs, r_track + r_ctrl, unstable, False, info
 
     def _apply_disturbance(self, t: float) -> None:
         """Set qfrc_applied (and the push) for the coming step; record the axis torques."""
@@ -480,7 +493,7 @@ class Biped5AFCEnv(gym.Env):
 
     def _terminal_info(self) -> dict[str, Any]:
         return {
-            "time": self.data.time,
+            "time": self._fault_time,
             "disturbance": self._dist.copy(),
             "joint_torque": np.zeros(5),
             "tracking_error": self._err.copy(),
