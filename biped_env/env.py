@@ -365,6 +365,7 @@ class Biped5AFCEnv(gym.Env):
         self._termination_reason: str | None = None
         self._fault_time = 0.0  # s, end of the step that ended the episode (MuJoCo may reset data.time)
         self._warning_base = int(self._warnings.sum())
+        self._dist[:] = 0.0  # info["disturbance"] must not carry the last episode's (or disturbance=None)
         self._sensors.reset()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
