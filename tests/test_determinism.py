@@ -1,0 +1,175 @@
+"""Determinism: the same seed and actions give bit-identical observations, rewards and infos, with
+sensor noise and random disturbances on, within a process and across processes (issue 6)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from _reliability import assert_same_step, digest, pd_action, run_pd
+
+import biped_env  # noqa: F401  (registers Biped5AFC-v0)
+from biped_env.disturbances import BandLimitedNoise, Combined, PulseTrain, TorsoPush
+from biped_env.env import Biped5AFCEnv
+from biped_env.references import SinusoidReference
+from biped_env.sensors import REALISTIC_NOISE
+
+REPO = Path(__file__).resolve().parent.parent
+
+CONFIGS = {
+    "noise": {},
+    "frame_skip+lag": {"control_period": 0.004, "current_lag": 0.002, "current_limit": 2000.0},
+    "push+sinusoid": {"disturbance": Combined(BandLimitedNoise(amplitude=15.0), TorsoPush(100.0, 0.05, 0.05)),
+                      "reference": SinusoidReference(frequency=2.0)},
+    "passive_ankle": {"actuated_ankle": False, "disturbance": BandLimitedNoise(amplitude=5.0)},
+}
+
+
+def noisy_env(**kwargs) -> Biped5AFCEnv:
+    """Every source of randomness on: sensor noise, a random disturbance, a random start."""
+    kwargs.setdefault("sensor_noise", REALISTIC_NOISE)
+    kwargs.setdefault("disturbance", Combined(PulseTrain(), BandLimitedNoise(amplitude=20.0)))
+    kwargs.setdefault("reset_noise_scale", 0.02)
+    return Biped5AFCEnv(**kwargs)
+
+
+def episode(env, seed: int, steps: int = 300) -> list[tuple]:
+    obs, info = env.reset(seed=seed)
+    return [(obs, info), *run_pd(env, steps, obs)]
+
+
+def _fresh(config: str) -> Biped5AFCEnv:
+    # Disturbance objects hold state: give each env its own (as each process would).
+    import copy
+
+    return noisy_env(**copy.deepcopy(CONFIGS[config]))
+
+
+@pytest.mark.parametrize("config", sorted(CONFIGS))
+def test_same_seed_same_actions_bit_identical(config):
+    a, b = episode(_fresh(config), 11), episode(_fresh(config), 11)
+    for k, (ra, rb) in enumerate(zip(a, b, strict=True)):
+        assert_same_step(ra, rb, k)
+    assert not any(r[2] for r in a[1:])
+
+
+def test_noise_is_really_on_different_seeds_differ():
+    a, b = episode(noisy_env(), 1, 50), episode(noisy_env(), 2, 50)
+    assert not np.array_equal(a[0][0]["theta"], b[0][0]["theta"])  # random start
+    for key in ("theta_dot", "current", "accelerometer"):
+        assert not np.array_equal(a[20][0][key], b[20][0][key]), key
+    assert not np.array_equal(a[20][4]["disturbance"], b[20][4]["disturbance"])
+
+
+def test_reset_seed_gives_the_same_episode_whatever_ran_before():
+    reference = episode(noisy_env(), 7)
+    env = noisy_env()
+    # A messy history: other seeds, an unseeded reset, a rejected action, a fall, an unstable end.
+    episode(env, 1, 123)
+    env.reset()
+    env.step(np.ones(env.action_space.shape))
+    with pytest.raises(ValueError):
+        env.step(np.full(env.action_space.shape, np.nan))
+    env.reset(seed=99)
+    for _ in range(400):
+        if env.step(np.full(5, 1e4))[2]:  # full torque: flung out of theta_limit
+            break
+    else:
+        pytest.fail("full torque did not end the episode")
+    for k, (ra, rb) in enumerate(zip(episode(env, 7), reference, strict=True)):
+        assert_same_step(ra, rb, k)
+    # And again, straight away.
+    for k, (ra, rb) in enumerate(zip(episode(env, 7), reference, strict=True)):
+        assert_same_step(ra, rb, k)
+
+
+def test_unseeded_resets_continue_the_generator_deterministically():
+    def run(env):
+        out = episode(env, 5, 30)
+        for _ in range(3):
+            obs, info = env.reset()
+            out.append((obs, info))
+            out.extend(run_pd(env, 30, obs))
+        return out
+
+    a, b = run(noisy_env()), run(noisy_env())
+    for k, (ra, rb) in enumerate(zip(a, b, strict=True)):
+        assert_same_step(ra, rb, k)
+    assert not np.array_equal(a[0][0]["theta"], a[31][0]["theta"])  # a new random start
+
+
+def test_gymnasium_make_matches_the_raw_env():
+    kwargs = {"sensor_noise": REALISTIC_NOISE, "reset_noise_scale": 0.02,
+              "disturbance": BandLimitedNoise(amplitude=20.0)}
+    made = gym.make("biped_env:Biped5AFC-v0", **kwargs)
+    raw = Biped5AFCEnv(**{**kwargs, "disturbance": BandLimitedNoise(amplitude=20.0)})
+    for k, (ra, rb) in enumerate(zip(episode(made, 3, 100), episode(raw, 3, 100), strict=True)):
+        assert_same_step(ra, rb, k)
+
+
+def test_observations_do_not_share_memory():
+    env = noisy_env()
+    obs0, _ = env.reset(seed=0)
+    kept = {k: v.copy() for k, v in obs0.items()}
+    obs1 = env.step(pd_action(env.plant, obs0))[0]
+    for key in obs0:
+        np.testing.assert_array_equal(obs0[key], kept[key])
+        assert not np.shares_memory(obs0[key], obs1[key])
+    obs1["theta"][:] = 1e6  # scribbling on an observation changes nothing in the env
+    obs2 = env.step(pd_action(env.plant, kept))[0]
+    twin = noisy_env()
+    twin.reset(seed=0)
+    twin.step(pd_action(twin.plant, kept))
+    np.testing.assert_array_equal(obs2["theta"], twin.step(pd_action(twin.plant, kept))[0]["theta"])
+
+
+# ---------------------------------------------------------------------------------- across processes
+SCRIPT = textwrap.dedent("""
+    import sys
+    sys.path.insert(0, {tests!r})
+    import gymnasium as gym
+    from _reliability import digest, run_pd
+    import biped_env
+    from biped_env.disturbances import BandLimitedNoise, Combined, PulseTrain
+    from biped_env.env import Biped5AFCEnv
+    from biped_env.sensors import REALISTIC_NOISE
+    assert biped_env.__file__.startswith({repo!r}), biped_env.__file__
+
+    def kwargs():
+        return dict(sensor_noise=REALISTIC_NOISE, reset_noise_scale=0.02,
+                    disturbance=Combined(PulseTrain(), BandLimitedNoise(amplitude=20.0)))
+
+    def run(env, seed, steps):
+        obs, info = env.reset(seed=seed)
+        return [(obs, info), *run_pd(env, steps, obs)]
+
+    raw = run(Biped5AFCEnv(**kwargs()), 2024, {steps})
+    made = run(gym.make("biped_env:Biped5AFC-v0", **kwargs()), 2024, {steps})
+    print(digest(raw).hexdigest(), digest(made).hexdigest())
+""")
+STEPS = 400
+
+
+def _in_subprocess(hash_seed: str) -> list[str]:
+    env = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONHASHSEED": hash_seed, "MUJOCO_GL": "egl"}
+    script = SCRIPT.format(tests=str(REPO / "tests"), repo=str(REPO), steps=STEPS)
+    done = subprocess.run([sys.executable, "-c", script], env=env, cwd=REPO, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.split()
+
+
+def test_bit_identical_across_processes():
+    """Two fresh interpreters (different hash seeds) and this one produce the same hashes."""
+    first, second = _in_subprocess("0"), _in_subprocess("12345")
+    assert first == second
+    raw = episode(noisy_env(disturbance=Combined(PulseTrain(), BandLimitedNoise(amplitude=20.0))), 2024,
+                  STEPS)
+    assert first[0] == digest(raw).hexdigest()
+    assert first[1] == first[0]  # gymnasium.make's wrappers change nothing
