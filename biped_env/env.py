@@ -29,6 +29,9 @@ DEFAULT_TORQUE_LIMIT = 1.0e4
 # A link further than this from the vertical (rad) ends the episode as "left the sane range".
 DEFAULT_THETA_LIMIT = math.pi / 2
 
+# Most physics steps per control step: MuJoCo's ``nstep`` is a C int.
+_MAX_FRAME_SKIP = 2**31 - 1
+
 # Sentinel: the paper's disturbance (a fresh one per env). ``disturbance=None`` turns it off.
 PAPER_DISTURBANCE = "paper"
 
@@ -233,7 +236,7 @@ class Biped5AFCEnv(gym.Env):
         nu = self.model.nu
         self._torque_limit = _as_limit(torque_limit, nu)
         self._reference = as_reference(reference)
-        if disturbance == PAPER_DISTURBANCE:
+        if isinstance(disturbance, str) and disturbance == PAPER_DISTURBANCE:  # (not `==` on arrays)
             disturbance = paper_disturbance()
         if disturbance is not None and not isinstance(disturbance, Disturbance):
             raise TypeError(
@@ -273,9 +276,9 @@ class Biped5AFCEnv(gym.Env):
             raise ValueError(f"control_period must be positive, got {control_period!r}")
         ratio = control_period / timestep
         skip = int(round(ratio))
-        if skip < 1 or abs(ratio - skip) > 1e-9 * max(1.0, ratio):
+        if skip < 1 or abs(ratio - skip) > 1e-9 * max(1.0, ratio) or skip > _MAX_FRAME_SKIP:
             raise ValueError(
-                f"control_period ({control_period} s) must be a whole number of physics "
+                f"control_period ({control_period} s) must be a whole number (1 to 2³¹ − 1) of physics "
                 f"timesteps ({timestep} s)"
             )
         return skip
