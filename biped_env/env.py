@@ -157,8 +157,9 @@ class Biped5AFCEnv(gym.Env):
     instability; MuJoCo then resets its data itself), a link further than ``theta_limit`` rad
     from the vertical, or a non-finite observation (e.g. from a user reference). Then
     ``info["unstable"]`` is True, ``info["termination_reason"]`` says why, and the returned
-    observation is the last valid one (for "nonfinite_observation": the offending one, reward 0). ``truncated`` comes from ``TimeLimit``:
-    2000 steps (2.0 s at 1 kHz) when made with ``gymnasium.make``.
+    observation is the last valid one (for "nonfinite_observation": the offending one, reward 0).
+    ``truncated`` comes from ``TimeLimit``: 2000 steps (2.0 s at 1 kHz) when made with
+    ``gymnasium.make``.
 
     ## Info
     ``time`` (s), ``disturbance`` (torques on the axes applied during the step, N·m; a torso push
