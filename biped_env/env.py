@@ -65,12 +65,17 @@ _VIEW_ATTRS = ("_qpos", "_qvel", "_qacc", "_ctrl", "_qfrc_applied", "_xfrc_torso
 
 
 def _as_limit(value: float | Sequence[float], n: int) -> np.ndarray:
-    raw = np.asarray(value) if not isinstance(value, (str, bytes)) else None
-    if raw is None or raw.dtype.kind not in "iuf":  # bools and strings are not torques
-        raise TypeError(f"torque_limit must be a number or {n} numbers (N·m), got {value!r}")
+    kind_error = TypeError(f"torque_limit must be a number or {n} numbers (N·m), got {value!r}")
     try:
-        limit = np.broadcast_to(raw.astype(np.float64), (n,)).copy()
-    except (TypeError, ValueError) as err:
+        raw = np.asarray(value) if not isinstance(value, (str, bytes)) else None
+        if raw is None or raw.dtype.kind not in "iufO":  # bools and strings are not torques
+            raise kind_error
+        values = raw.astype(np.float64)  # object arrays: Python ints beyond int64, or junk
+    except (TypeError, ValueError, OverflowError) as err:
+        raise kind_error from err
+    try:
+        limit = np.broadcast_to(values, (n,)).copy()
+    except ValueError as err:
         raise ValueError(f"torque_limit must be a positive number or {n} of them, got {value!r}") from err
     if not np.all(np.isfinite(limit)) or np.any(limit <= 0):
         raise ValueError(f"torque_limit must be positive and finite, got {value!r}")
