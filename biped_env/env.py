@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -185,7 +186,7 @@ class Biped5AFCEnv(gym.Env):
     | ``current_lag`` | float or None | None | first-order current-loop time constant, s |
     | ``actuated_ankle`` | bool | True | False: passive ankle, 4 actions |
     | ``reference`` | Reference, 5 floats or None | paper step | θ̄(t) (a 5-sequence is a step target) |
-    | ``disturbance`` | Disturbance or None | paper pulses | ``None`` turns it off |
+    | ``disturbance`` | Disturbance or None | paper pulses | ``None`` turns it off; copied per env |
     | ``sensor_noise`` | SensorConfig, dict or None | None | sensor imperfections, see ``biped_env.sensors`` |
     | ``ctrl_cost_weight`` | float | 0.0 | weight of reward_ctrl |
     | ``theta_limit`` | float | π/2 | rad, see Episode End |
@@ -248,7 +249,9 @@ class Biped5AFCEnv(gym.Env):
             raise TypeError(
                 f"disturbance must be a biped_env.disturbances.Disturbance or None, got {disturbance!r}"
             )
-        self.disturbance = disturbance
+        # Each env owns its disturbance: a stateful one (BandLimitedNoise) shared by two envs, as
+        # gymnasium.make/make_vec kwargs would share it, would couple their random streams.
+        self.disturbance = copy.deepcopy(disturbance)
         self.sensor_config = SensorConfig.from_any(sensor_noise)
         self._sensors = SensorChain(self.sensor_config, self.dt, n_accel=30)
         self.ctrl_cost_weight = self._nonneg("ctrl_cost_weight", ctrl_cost_weight)
