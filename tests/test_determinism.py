@@ -173,3 +173,48 @@ def test_bit_identical_across_processes():
                   STEPS)
     assert first[0] == digest(raw).hexdigest()
     assert first[1] == first[0]  # gymnasium.make's wrappers change nothing
+
+
+def test_envs_built_from_one_disturbance_object_are_independent():
+    """gymnasium.make / make_vec pass the same kwargs to every env: a stateful disturbance object
+    must not couple their random streams (each env owns a copy)."""
+    shared = BandLimitedNoise(amplitude=20.0)
+    a, b = noisy_env(disturbance=shared), noisy_env(disturbance=shared)
+    assert a.disturbance is not b.disturbance
+    alone = noisy_env(disturbance=BandLimitedNoise(amplitude=20.0))
+    a.reset(seed=1)
+    b.reset(seed=2)
+    alone.reset(seed=1)
+    for k in range(100):  # interleaved stepping of b must not change a
+        b.step(np.zeros(5))
+        assert_same_step(a.step(np.zeros(5)), alone.step(np.zeros(5)), k)
+
+
+def test_sync_and_async_vector_envs_agree_with_a_shared_disturbance_object():
+    shared = BandLimitedNoise(amplitude=20.0)
+
+    def fn():
+        return gym.make("biped_env:Biped5AFC-v0", disturbance=shared, sensor_noise=REALISTIC_NOISE)
+
+    def roll(vec, is_async):
+        if is_async:
+            vec.reset_async(seed=[1, 2])
+            vec.reset_wait(timeout=120.0)
+        else:
+            vec.reset(seed=[1, 2])
+        out = []
+        for _ in range(20):
+            if is_async:
+                vec.step_async(np.zeros((2, 5), np.float32))
+                obs, _, _, _, info = vec.step_wait(timeout=120.0)
+            else:
+                obs, _, _, _, info = vec.step(np.zeros((2, 5), np.float32))
+            out.append((obs["theta_dot"].copy(), info["disturbance"].copy()))
+        vec.close()
+        return out
+
+    sync = roll(gym.vector.SyncVectorEnv([fn, fn]), False)
+    asyn = roll(gym.vector.AsyncVectorEnv([fn, fn], context="spawn"), True)
+    for k, ((s_obs, s_dist), (a_obs, a_dist)) in enumerate(zip(sync, asyn, strict=True)):
+        np.testing.assert_array_equal(s_dist, a_dist, err_msg=f"disturbance at {k}")
+        np.testing.assert_array_equal(s_obs, a_obs, err_msg=f"theta_dot at {k}")
