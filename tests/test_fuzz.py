@@ -177,6 +177,9 @@ def actions(n: int) -> st.SearchStrategy:
     return st.one_of(f64, f32, ints, as_list)
 
 
+# Actions near 1.8e308 make numpy note overflows in the env's sums (e.g. the finiteness check's
+# fast path); the results are still right (the checks fall back), so those notices are expected.
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 @FUZZ
 @given(data=st.data(), name=st.sampled_from(sorted(_ENVS)), seed=st.integers(0, 2**32 - 1))
 def test_random_actions_never_crash_and_never_hide_nonfinite_values(data, name, seed):
