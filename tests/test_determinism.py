@@ -218,3 +218,10 @@ def test_sync_and_async_vector_envs_agree_with_a_shared_disturbance_object():
     for k, ((s_obs, s_dist), (a_obs, a_dist)) in enumerate(zip(sync, asyn, strict=True)):
         np.testing.assert_array_equal(s_dist, a_dist, err_msg=f"disturbance at {k}")
         np.testing.assert_array_equal(s_obs, a_obs, err_msg=f"theta_dot at {k}")
+
+
+def test_gymnasium_env_checker_passes_with_noise_on():
+    """Gymnasium's checker seeds reset twice and steps twice, comparing the results."""
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(noisy_env(), skip_render_check=True)
