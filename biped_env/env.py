@@ -117,11 +117,11 @@ class Biped5AFCEnv(gym.Env):
     | theta            | (5,)      | link angles θ from the encoders                  | rad     | encoder |
     | theta_dot        | (5,)      | link rates θ̇                                     | rad/s   | encoder |
     | theta_ddot_meas  | (5,)      | link angular accelerations from accelerometers   | rad/s²  | derived |
-    | current          | (5,)      | measured motor currents (0 for a passive ankle)  | A       | actuatorfrc |
+    | current          | (5,)      | measured motor currents (0 for a passive ankle)  | A       | current |
     | theta_ref        | (5,)      | reference θ̄(t)                                   | rad     | — |
     | theta_dot_ref    | (5,)      | reference θ̇̄(t)                                  | rad/s   | — |
     | theta_ddot_ref   | (5,)      | reference θ̈̄(t)                                  | rad/s²  | — |
-    | accelerometer    | (5, 2, 3) | raw readings: [link, proximal/distal, xyz]        | m/s²    | accelerometer |
+    | accelerometer    | (5, 2, 3) | raw readings: [link, proximal/distal, xyz]        | m/s²    | accel. |
 
     All bounds are ±inf. The accelerometers are MuJoCo ``accelerometer`` sensors, two per link on
     its axis (at 10 % and 90 % of its length, XML names ``<link>_accel_proximal|distal``), reading
@@ -281,7 +281,8 @@ class Biped5AFCEnv(gym.Env):
         if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
             raise TypeError(f"{name} must be a number, got {type(value).__name__}")
         if not math.isfinite(value) or value < 0 or (strict and value == 0):
-            raise ValueError(f"{name} must be {'positive' if strict else 'non-negative'} and finite, got {value!r}")
+            kind = "positive" if strict else "non-negative"
+            raise ValueError(f"{name} must be {kind} and finite, got {value!r}")
         return float(value)
 
     def _publish(self, params: BipedParams) -> PlantConstants:

@@ -164,7 +164,7 @@ def _apply_params(spec: mujoco.MjSpec, params: BipedParams, path: Path) -> None:
         _find(spec.geom, "geom", f"{AXIS_NAMES[k]}_visual", path).fromto = [
             0.0, 0.0, 0.0, 0.0, 0.0, up * link.length
         ]
-        for end, fraction in zip(("proximal", "distal"), _ACCEL_FRACTIONS):
+        for end, fraction in zip(("proximal", "distal"), _ACCEL_FRACTIONS, strict=True):
             site = _find(spec.site, "site", f"{AXIS_NAMES[k]}_accel_{end}", path)
             site.pos = [0.0, 0.0, up * fraction * link.length]
     for body_name, parent in _CHILD_AT_TIP.items():
@@ -173,8 +173,7 @@ def _apply_params(spec: mujoco.MjSpec, params: BipedParams, path: Path) -> None:
             0.0, 0.0, LINK_POINTS_UP[parent] * parent_link.length
         ]
     foot = -params.links[4].length
-    for getter, kind, name in ((spec.site, "site", "swing_foot"),
-                               (spec.geom, "geom", "swing_foot_collision")):
+    for getter, name in ((spec.site, "swing_foot"), (spec.geom, "swing_foot_collision")):
         element = getter(name)
         if element is not None:
             element.pos = [0.0, 0.0, foot]
