@@ -321,6 +321,8 @@ class Biped5AFCEnv(gym.Env):
         self._all_actuated = len(idx.actuated_joints) == 5
         self._obs = np.zeros(OBS_SIZE)
         self._views = {key: self._obs[sl].reshape(shape) for key, (sl, shape) in _OBS_SLICES.items()}
+        self._accel_flat = self._obs[_OBS_SLICES["accelerometer"][0]]
+        self._accel_diff = np.zeros(5)
         self._true_theta = np.zeros(5)
         self._err = np.zeros(5)
         self._u = np.zeros(self.model.nu)
@@ -328,6 +330,11 @@ class Biped5AFCEnv(gym.Env):
         self._push_qfrc = np.zeros(self.model.nv)
         self._zero_torque = np.zeros(3)
         self._inv_limit_sq = 1.0 / self._torque_limit**2
+        self._neg_torque_limit = -self._torque_limit
+        self._ref_view = self._views["theta_ref"]
+        self._constant_reference = bool(getattr(self._reference, "constant", False))
+        self._obs_items = [(key, sl, shape if len(shape) > 1 else None)
+                           for key, (sl, shape) in _OBS_SLICES.items()]
 
     def _bind_views(self) -> None:
         """Array views into MjData, re-made after a copy (views do not survive deepcopy)."""
@@ -354,13 +361,15 @@ class Biped5AFCEnv(gym.Env):
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._views = {key: self._obs[sl].reshape(shape) for key, (sl, shape) in _OBS_SLICES.items()}
+        self._accel_flat = self._obs[_OBS_SLICES["accelerometer"][0]]
+        self._ref_view = self._views["theta_ref"]
         self._bind_views()
 
     # ------------------------------------------------------------------ episode
     def _reset_state(self) -> None:
         self._diverged = False
         self._termination_reason: str | None = None
-        self._warning_base = int(self._warnings.sum())
+        self._warnings_clean = self._warnings.tobytes()  # zero after mj_resetData
         self._sensors.reset()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -374,7 +383,8 @@ class Biped5AFCEnv(gym.Env):
         if self.disturbance is not None:
             self.disturbance.reset(self.np_random, self.dt)
         mujoco.mj_forward(self.model, self.data)
-        self._measure()
+        self._views["current"][:] = 0.0
+        self._measure(reference=True)
         return self._observation(), self._reset_info()
 
     def _reset_info(self) -> dict[str, Any]:
@@ -383,7 +393,7 @@ class Biped5AFCEnv(gym.Env):
 
     # ------------------------------------------------------------------ step
     def _check_action(self, action: Any) -> np.ndarray:
-        if isinstance(action, np.ndarray) and action.dtype == np.float64:
+        if type(action) is np.ndarray and action.dtype == np.float64:
             a = action
         else:
             try:
@@ -392,7 +402,8 @@ class Biped5AFCEnv(gym.Env):
                 raise ValueError(f"action must be numeric, got {action!r}") from err
         if a.shape != self._u.shape:
             raise ValueError(f"action must have shape {self._u.shape}, got {a.shape}")
-        if not math.isfinite(a.sum()) and not np.isfinite(a).all():
+        # a·a is finite iff every element is finite, unless it overflows: then check properly.
+        if not math.isfinite(a.dot(a)) and not np.isfinite(a).all():
             raise ValueError(f"action must be finite (no NaN or inf), got {a}")
         return a
 
@@ -401,43 +412,40 @@ class Biped5AFCEnv(gym.Env):
         a = self._check_action(action)
         if self._diverged:  # stay terminated until reset; never step a broken state
             return self._observation(), 0.0, True, False, self._terminal_info()
-        model, data = self.model, self.data
         u = self._u
-        np.clip(a, -self._torque_limit, self._torque_limit, out=u)
-        clipped = bool((u != a).any())
-        np.multiply(u, self._inv_km, out=self._ctrl)  # I_c = τ / Km
+        np.minimum(a, self._torque_limit, out=u)  # a motor driver saturates
+        np.maximum(u, self._neg_torque_limit, out=u)
+        clipped = u.tobytes() != a.tobytes()
+        np.multiply(u, self._inv_km, out=self._ctrl)  # I_c = τ / Km  (eq. 9)
+        if self.disturbance is not None:
+            self._apply_disturbance(self.data.time)
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
 
-        t0 = data.time
-        self._apply_disturbance(t0)
-        mujoco.mj_step(model, data, nstep=self.frame_skip)
-
-        reason = self._divergence()
-        if reason is not None:
-            self._diverged = True
-            self._termination_reason = reason
-            data.qfrc_applied[:] = 0.0
-            return self._observation(), 0.0, True, False, self._terminal_info()
-
+        # MuJoCo flags NaN/huge qpos, qvel, qacc as warnings (and resets its data itself).
+        if self._warnings.tobytes() != self._warnings_clean:
+            return self._diverge("mujoco_warning")
         self._measure()
         obs = self._observation()
         err = self._err
-        np.subtract(self._views["theta_ref"], self._true_theta, out=err)
-        r_track = -float(np.abs(err).sum()) / 5.0
-        r_ctrl = (-self.ctrl_cost_weight * float((u * u * self._inv_limit_sq).sum()) / u.size
+        np.subtract(self._ref_view, self._true_theta, out=err)
+        err_list = err.tolist()
+        r_track = -sum(map(abs, err_list)) / 5.0
+        r_ctrl = (-self.ctrl_cost_weight * float(u.dot(u * self._inv_limit_sq)) / u.size
                   if self.ctrl_cost_weight else 0.0)
-        out_of_range = bool(np.abs(self._true_theta).max() > self.theta_limit)
+        theta = self._true_theta.tolist()
+        out_of_range = max(theta) > self.theta_limit or min(theta) < -self.theta_limit
         if out_of_range:
             self._diverged = True
             self._termination_reason = "theta_limit"
         info = {
-            "time": data.time,
+            "time": self.data.time,
             "disturbance": self._dist.copy(),
             "joint_torque": self._qfrc_actuator.copy(),
             "tracking_error": err.copy(),
             "unstable": out_of_range,
             "termination_reason": self._termination_reason,
             "action_clipped": clipped,
-            "mujoco_warnings": int(self._warnings.sum()) - self._warning_base,
+            "mujoco_warnings": 0,
             "reward_tracking": r_track,
             "reward_ctrl": r_ctrl,
         }
@@ -445,11 +453,16 @@ class Biped5AFCEnv(gym.Env):
             self.render()
         return obs, r_track + r_ctrl, out_of_range, False, info
 
+    def _diverge(self, reason: str):
+        """End the episode: keep the last valid observation, report why."""
+        self._diverged = True
+        self._termination_reason = reason
+        self.data.qfrc_applied[:] = 0.0
+        return self._observation(), 0.0, True, False, self._terminal_info()
+
     def _apply_disturbance(self, t: float) -> None:
         """Set qfrc_applied (and the push) for the coming step; record the axis torques."""
         dist = self.disturbance
-        if dist is None:
-            return
         np.copyto(self._dist, dist.axis_torque(t))
         force = dist.torso_force(t)
         if force is not None:
@@ -463,14 +476,7 @@ class Biped5AFCEnv(gym.Env):
                               data.xipos[self.index.torso_body_id], self.index.torso_body_id,
                               self._push_qfrc)
             self._dist += self._a_inv_t @ self._push_qfrc[self.index.dof_adr]
-        np.matmul(self._a_t, self._dist, out=self._qfrc_applied)  # u = Aᵀ·d
-
-    def _divergence(self) -> str | None:
-        if int(self._warnings.sum()) != self._warning_base:
-            return "mujoco_warning"
-        if not (math.isfinite(self._qpos.sum()) and math.isfinite(self._qvel.sum())):
-            return "nonfinite"
-        return None
+        self._a_t.dot(self._dist, out=self._qfrc_applied)  # u = Aᵀ·d
 
     def _terminal_info(self) -> dict[str, Any]:
         return {
@@ -481,41 +487,47 @@ class Biped5AFCEnv(gym.Env):
             "unstable": True,
             "termination_reason": self._termination_reason,
             "action_clipped": False,
-            "mujoco_warnings": int(self._warnings.sum()) - self._warning_base,
+            "mujoco_warnings": int(self._warnings.sum()),
             "reward_tracking": 0.0,
             "reward_ctrl": 0.0,
         }
 
     # ------------------------------------------------------------------ sensors
-    def _measure(self) -> None:
-        """Fill the observation buffer from the sensors (through preallocated views)."""
-        v, rng, sensors = self._views, self.np_random, self._sensors
-        np.matmul(self._a, self._qpos, out=self._true_theta)  # θ = A·q
-        np.copyto(v["theta"], self._true_theta)
-        np.matmul(self._a, self._qvel, out=v["theta_dot"])
-        accel = v["accelerometer"]
-        np.copyto(accel.reshape(30), self._accel_raw)
+    def _measure(self, reference: bool = False) -> None:
+        """Fill the observation buffer from the sensors (through preallocated views).
+
+        ``reference``: also write θ̄, θ̇̄, θ̈̄ (always done for a time-varying reference; a constant
+        one is written once per episode).
+        """
+        v = self._views
+        self._a.dot(self._qpos, out=self._true_theta)  # θ = A·q
+        v["theta"][:] = self._true_theta
+        self._a.dot(self._qvel, out=v["theta_dot"])
+        accel = self._accel_flat
+        accel[:] = self._accel_raw
         current = v["current"]
         if self._all_actuated:
-            np.copyto(current, self._current_raw)
+            current[:] = self._current_raw
         else:
-            current[:] = 0.0
             current[self._actuated] = self._current_raw
-        if not sensors.ideal:
+        if not self._sensors.ideal:
+            rng, sensors = self.np_random, self._sensors
             sensors.encoder(v["theta"], v["theta_dot"], rng)
-            sensors.accelerometer(accel.reshape(30), rng)
+            sensors.accelerometer(accel, rng)
             sensors.current(current, rng)
         # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3)
-        np.subtract(accel[:, 1, 0], accel[:, 0, 0], out=v["theta_ddot_meas"])
-        v["theta_ddot_meas"] *= self._inv_spacing
-        ref, ref_dot, ref_ddot = self._reference(self.data.time)
-        v["theta_ref"][:] = ref
-        v["theta_dot_ref"][:] = ref_dot
-        v["theta_ddot_ref"][:] = ref_ddot
+        np.subtract(accel[3::6], accel[0::6], out=self._accel_diff)
+        np.multiply(self._accel_diff, self._inv_spacing, out=v["theta_ddot_meas"])
+        if reference or not self._constant_reference:
+            ref, ref_dot, ref_ddot = self._reference(self.data.time)
+            v["theta_ref"][:] = ref
+            v["theta_dot_ref"][:] = ref_dot
+            v["theta_ddot_ref"][:] = ref_ddot
 
     def _observation(self) -> dict[str, np.ndarray]:
         flat = self._obs.copy()  # one fresh buffer per call: no memory shared between calls
-        return {key: flat[sl].reshape(shape) for key, (sl, shape) in _OBS_SLICES.items()}
+        return {key: flat[sl] if shape is None else flat[sl].reshape(shape)
+                for key, sl, shape in self._obs_items}
 
     # ------------------------------------------------------------------ ground truth helpers
     @property

@@ -41,6 +41,9 @@ def _vector5(name: str, value: object) -> np.ndarray:
 class StepReference:
     """θ̄ = ``target`` for t ≥ 0 (a step at t = 0 from the home pose); θ̇̄ = θ̈̄ = 0."""
 
+    # The env writes a constant reference once per episode instead of every step.
+    constant = True
+
     def __init__(self, target: Sequence[float] = PAPER_TARGET) -> None:
         self.target = _vector5("reference", target)
         self.target.flags.writeable = False
