@@ -63,7 +63,13 @@ def _axis_mask(axes: Sequence[int] | None) -> np.ndarray:
 
 
 class Disturbance:
-    """Base class: no torque, no force. Subclasses override what they produce."""
+    """Base class: no torque, no force. Subclasses override what they produce.
+
+    ``constant_output``: True when ``axis_torque`` only ever returns arrays that are never
+    modified afterwards (so the env may skip re-applying an identical one).
+    """
+
+    constant_output = True
 
     def __init__(self) -> None:
         self._zero = np.zeros(N_AXES)
@@ -140,6 +146,8 @@ class StepDisturbance(_Timed):
 class Sinusoid(_Timed):
     """``amplitude``·sin(2π·frequency·(t − start)) N·m on the selected axes from ``start`` s."""
 
+    constant_output = False  # writes into one reused array
+
     def __init__(self, amplitude: float = 50.0, frequency: float = 2.0,
                  axes: Sequence[int] | None = None, start: float = 0.0) -> None:
         super().__init__(amplitude, axes, start)
@@ -161,6 +169,8 @@ class BandLimitedNoise(_Timed):
     x ← a·x + √(1 − a²)·σ·w, a = exp(−2π·bandwidth·Δt), w ~ N(0, 1) from the env's generator,
     started from its stationary distribution at ``reset``.
     """
+
+    constant_output = False  # writes into one reused array
 
     def __init__(self, amplitude: float = 20.0, bandwidth: float = 5.0,
                  axes: Sequence[int] | None = None, start: float = 0.0) -> None:
@@ -211,6 +221,8 @@ class TorsoPush(Disturbance):
 
 class Combined(Disturbance):
     """The sum of several disturbances."""
+
+    constant_output = False  # writes into one reused array
 
     def __init__(self, *parts: Disturbance) -> None:
         super().__init__()

@@ -1,74 +1,58 @@
-"""The Gymnasium environment ``Biped5AFC-v0``."""
+"""The Gymnasium environment ``Biped5AFC-v0``: one biped (the simulation core with N = 1)."""
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from biped_env.disturbances import Disturbance, paper_disturbance
-from biped_env.model import AXIS_NAMES, JOINT_NAMES, ModelConfig, load_model
-from biped_env.params import GRAVITY, RABBIT, BipedParams
+from biped_env.disturbances import Disturbance
+from biped_env.model import AXIS_NAMES, JOINT_NAMES
+from biped_env.params import RABBIT, BipedParams
 from biped_env.plant import PlantConstants
-from biped_env.references import Reference, as_reference
+from biped_env.references import Reference
 from biped_env.rendering import OffscreenRenderer, RenderSettings
-from biped_env.sensors import SensorChain, SensorConfig
+from biped_env.sensors import SensorConfig
+from biped_env.sim import (
+    DEFAULT_THETA_LIMIT,
+    DEFAULT_TORQUE_LIMIT,
+    OBS_LAYOUT,
+    PAPER_DISTURBANCE,
+    BipedSim,
+    as_disturbance,
+    make_sim_config,
+)
 
-__all__ = ["Biped5AFCEnv", "OBS_LAYOUT", "PAPER_DISTURBANCE", "DEFAULT_TORQUE_LIMIT"]
-
-# Default motor torque limit (N·m) = the action bounds. The paper's experiment asks for up to
-# ≈2.3 kN·m at the ankle at t = 0 (Kp·0.385 rad through diag(H) and Aᵀ); this limit leaves it
-# unsaturated (tests/test_env.py checks that). A realistic limit is the ``torque_limit`` kwarg.
-DEFAULT_TORQUE_LIMIT = 1.0e4
-# A link further than this from the vertical (rad) ends the episode as "left the sane range".
-DEFAULT_THETA_LIMIT = math.pi / 2
-
-# Sentinel: the paper's disturbance (a fresh one per env). ``disturbance=None`` turns it off.
-PAPER_DISTURBANCE = "paper"
-
-# Observation keys → (shape, unit); in this order they make up the flat observation buffer.
-OBS_LAYOUT: dict[str, tuple[tuple[int, ...], str]] = {
-    "theta": ((5,), "rad"),
-    "theta_dot": ((5,), "rad/s"),
-    "theta_ddot_meas": ((5,), "rad/s²"),
-    "current": ((5,), "A"),
-    "theta_ref": ((5,), "rad"),
-    "theta_dot_ref": ((5,), "rad/s"),
-    "theta_ddot_ref": ((5,), "rad/s²"),
-    "accelerometer": ((5, 2, 3), "m/s²"),
-}
+__all__ = ["Biped5AFCEnv", "OBS_LAYOUT", "PAPER_DISTURBANCE", "DEFAULT_TORQUE_LIMIT", "observation_space",
+           "publish_plant"]
 
 
-def _slices() -> dict[str, tuple[slice, tuple[int, ...]]]:
-    out, start = {}, 0
-    for key, (shape, _) in OBS_LAYOUT.items():
-        size = int(np.prod(shape))
-        out[key] = (slice(start, start + size), shape)
-        start += size
-    return out
+def observation_space() -> spaces.Dict:
+    """The Dict observation space of one biped (float64 Boxes, unbounded)."""
+    return spaces.Dict({key: spaces.Box(-np.inf, np.inf, shape=shape, dtype=np.float64)
+                        for key, (shape, _) in OBS_LAYOUT.items()})
 
 
-_OBS_SLICES = _slices()
-OBS_SIZE = sum(int(np.prod(shape)) for shape, _ in OBS_LAYOUT.values())
-# Attributes that are views into MjData (or built on them): rebuilt after copy/unpickle.
-_VIEW_ATTRS = ("_qpos", "_qvel", "_qacc", "_ctrl", "_qfrc_applied", "_xfrc_torso",
-               "_accel_raw", "_current_raw", "_qfrc_actuator", "_warnings")
-
-
-def _as_limit(value: float | Sequence[float], n: int) -> np.ndarray:
-    try:
-        limit = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)).copy()
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"torque_limit must be a positive number or {n} of them, got {value!r}") from err
-    if not np.all(np.isfinite(limit)) or np.any(limit <= 0):
-        raise ValueError(f"torque_limit must be positive and finite, got {value!r}")
-    return limit
+def publish_plant(sim: BipedSim, params: BipedParams) -> PlantConstants:
+    """What a controller may know, read off the compiled model."""
+    a = sim.index.axis_from_joint
+    return PlantConstants(
+        dt=sim.dt,
+        axis_names=AXIS_NAMES,
+        joint_names=JOINT_NAMES,
+        axis_from_joint=a.copy(),
+        joint_from_axis_torque=a.T.copy(),
+        actuated_joints=sim.index.actuated_joints,
+        inertia_diag=sim.link_inertia_diag(),
+        motor_constant=sim.index.motor_constant.copy(),
+        torque_limit=sim.torque_limit.copy(),
+        params=params,
+        gravity=sim.gravity(),
+    )
 
 
 class Biped5AFCEnv(gym.Env):
@@ -216,318 +200,88 @@ class Biped5AFCEnv(gym.Env):
                 f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
             )
         self.render_mode = render_mode
-        self.model_config = ModelConfig(
-            params=params, timestep=timestep, actuated_ankle=actuated_ankle,
-            current_limit=current_limit, current_lag=current_lag, xml_file=xml_file,
+        config = make_sim_config(
+            params=params, timestep=timestep, control_period=control_period,
+            torque_limit=torque_limit, current_limit=current_limit, current_lag=current_lag,
+            actuated_ankle=actuated_ankle, reference=reference, sensor_noise=sensor_noise,
+            ctrl_cost_weight=ctrl_cost_weight, theta_limit=theta_limit,
+            reset_noise_scale=reset_noise_scale, xml_file=xml_file,
         )
-        self.model, self.index = load_model(self.model_config)
-        self.data = mujoco.MjData(self.model)
-        self.frame_skip = self._frame_skip(timestep, control_period)
-        self.dt = timestep * self.frame_skip
-        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
-
-        nu = self.model.nu
-        self._torque_limit = _as_limit(torque_limit, nu)
-        self._reference = as_reference(reference)
-        if disturbance == PAPER_DISTURBANCE:
-            disturbance = paper_disturbance()
-        if disturbance is not None and not isinstance(disturbance, Disturbance):
-            raise TypeError(
-                f"disturbance must be a biped_env.disturbances.Disturbance or None, got {disturbance!r}"
-            )
-        self.disturbance = disturbance
-        self.sensor_config = SensorConfig.from_any(sensor_noise)
-        self._sensors = SensorChain(self.sensor_config, self.dt, n_accel=30)
-        self.ctrl_cost_weight = self._nonneg("ctrl_cost_weight", ctrl_cost_weight)
-        self.theta_limit = self._nonneg("theta_limit", theta_limit, strict=True)
-        self.reset_noise_scale = self._nonneg("reset_noise_scale", reset_noise_scale)
         self._render_settings = RenderSettings(width, height, camera, render_fast)
+        self.sim = BipedSim(config, [as_disturbance(disturbance)])
+        self.model, self.index, self.data = self.sim.model, self.sim.index, self.sim.datas[0]
+        self.frame_skip, self.dt = self.sim.frame_skip, self.sim.dt
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
         self._renderer: OffscreenRenderer | None = None
         self._viewer = None
-        if render_mode is not None:  # validate the camera now, create the context later
+        if render_mode is not None:  # validate the camera now, create the GL context later
             OffscreenRenderer(self.model, self._render_settings)
 
-        limit32 = self._torque_limit.astype(np.float32)
-        self.action_space = spaces.Box(-limit32, limit32, shape=(nu,), dtype=np.float32)
-        self.observation_space = spaces.Dict(
-            {key: spaces.Box(-np.inf, np.inf, shape=shape, dtype=np.float64)
-             for key, (shape, _) in OBS_LAYOUT.items()}
-        )
-        self.plant = self._publish(params)
-        self._precompute()
-        self._bind_views()
-        self._reset_state()
+        limit32 = self.sim.torque_limit.astype(np.float32)
+        self.action_space = spaces.Box(-limit32, limit32, shape=limit32.shape, dtype=np.float32)
+        self.observation_space = observation_space()
+        self.plant = publish_plant(self.sim, params)
 
-    # ------------------------------------------------------------------ construction helpers
-    @staticmethod
-    def _frame_skip(timestep: float, control_period: float | None) -> int:
-        if control_period is None:
-            return 1
-        if isinstance(control_period, bool) or not isinstance(control_period, (int, float)):
-            raise TypeError(f"control_period must be a number, got {type(control_period).__name__}")
-        if not math.isfinite(control_period) or control_period <= 0:
-            raise ValueError(f"control_period must be positive, got {control_period!r}")
-        ratio = control_period / timestep
-        skip = int(round(ratio))
-        if skip < 1 or abs(ratio - skip) > 1e-9 * max(1.0, ratio):
-            raise ValueError(
-                f"control_period ({control_period} s) must be a whole number of physics "
-                f"timesteps ({timestep} s)"
-            )
-        return skip
+    @property
+    def disturbance(self) -> Disturbance | None:
+        """The disturbance this env applies (None = off)."""
+        return self.sim.disturbances[0]
 
-    @staticmethod
-    def _nonneg(name: str, value: object, strict: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
-            raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-        if not math.isfinite(value) or value < 0 or (strict and value == 0):
-            kind = "positive" if strict else "non-negative"
-            raise ValueError(f"{name} must be {kind} and finite, got {value!r}")
-        return float(value)
-
-    def _publish(self, params: BipedParams) -> PlantConstants:
-        """Constants a controller may know, read off the compiled model."""
-        a = self.index.axis_from_joint
-        a_inv = np.linalg.inv(a)
-        scratch = mujoco.MjData(self.model)
-        mujoco.mj_forward(self.model, scratch)
-        mass = np.zeros((self.model.nv, self.model.nv))
-        mujoco.mj_fullM(self.model, scratch, mass)
-        dof = self.index.dof_adr
-        link_inertia = a_inv.T @ mass[np.ix_(dof, dof)] @ a_inv  # D = A⁻ᵀ M A⁻¹
-        return PlantConstants(
-            dt=self.dt,
-            axis_names=AXIS_NAMES,
-            joint_names=JOINT_NAMES,
-            axis_from_joint=a.copy(),
-            joint_from_axis_torque=a.T.copy(),
-            actuated_joints=self.index.actuated_joints,
-            inertia_diag=np.diag(link_inertia).copy(),
-            motor_constant=self.index.motor_constant.copy(),
-            torque_limit=self._torque_limit.copy(),
-            params=params,
-            gravity=float(-self.model.opt.gravity[2]) if self.model.opt.gravity[2] else GRAVITY,
-        )
-
-    def _precompute(self) -> None:
-        """Everything the step needs that does not change."""
-        idx = self.index
-        self._a = idx.axis_from_joint.copy()
-        self._a_t = self._a.T.copy()
-        self._a_inv_t = np.linalg.inv(self._a).T.copy()
-        self._inv_km = 1.0 / idx.motor_constant
-        self._inv_spacing = 1.0 / idx.accel_spacing
-        self._actuated = np.array(idx.actuated_joints)
-        self._all_actuated = len(idx.actuated_joints) == 5
-        self._obs = np.zeros(OBS_SIZE)
-        self._views = {key: self._obs[sl].reshape(shape) for key, (sl, shape) in _OBS_SLICES.items()}
-        self._accel_flat = self._obs[_OBS_SLICES["accelerometer"][0]]
-        self._accel_diff = np.zeros(5)
-        self._true_theta = np.zeros(5)
-        self._err = np.zeros(5)
-        self._u = np.zeros(self.model.nu)
-        self._dist = np.zeros(5)
-        self._push_qfrc = np.zeros(self.model.nv)
-        self._zero_torque = np.zeros(3)
-        self._inv_limit_sq = 1.0 / self._torque_limit**2
-        self._neg_torque_limit = -self._torque_limit
-        self._ref_view = self._views["theta_ref"]
-        self._constant_reference = bool(getattr(self._reference, "constant", False))
-        self._obs_items = [(key, sl, shape if len(shape) > 1 else None)
-                           for key, (sl, shape) in _OBS_SLICES.items()]
-
-    def _bind_views(self) -> None:
-        """Array views into MjData, re-made after a copy (views do not survive deepcopy)."""
-        d, idx = self.data, self.index
-        q0, v0 = idx.qpos_adr[0], idx.dof_adr[0]  # contiguous (checked by load_model)
-        self._qpos = d.qpos[q0: q0 + 5]
-        self._qvel = d.qvel[v0: v0 + 5]
-        self._qacc = d.qacc[v0: v0 + 5]
-        self._ctrl = d.ctrl
-        self._qfrc_applied = d.qfrc_applied[v0: v0 + 5]
-        self._xfrc_torso = d.xfrc_applied[idx.torso_body_id]
-        self._accel_raw = d.sensordata[idx.accel_adr: idx.accel_adr + 30]
-        self._current_raw = d.sensordata[idx.current_adr: idx.current_adr + self.model.nu]
-        self._qfrc_actuator = d.qfrc_actuator[v0: v0 + 5]
-        self._warnings = d.warning.number
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        for attr in _VIEW_ATTRS:
-            state.pop(attr, None)
-        state["_viewer"] = None
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._views = {key: self._obs[sl].reshape(shape) for key, (sl, shape) in _OBS_SLICES.items()}
-        self._accel_flat = self._obs[_OBS_SLICES["accelerometer"][0]]
-        self._ref_view = self._views["theta_ref"]
-        self._bind_views()
+    @property
+    def sensor_config(self) -> SensorConfig:
+        return self.sim.config.sensor
 
     # ------------------------------------------------------------------ episode
-    def _reset_state(self) -> None:
-        self._diverged = False
-        self._termination_reason: str | None = None
-        self._warnings_clean = self._warnings.tobytes()  # zero after mj_resetData
-        self._sensors.reset()
-
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode at the home pose (plus ``reset_noise_scale`` noise), t = 0."""
         super().reset(seed=seed)
-        mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key("home").id)
-        if self.reset_noise_scale > 0:
-            self._qpos += self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, 5)
-        self._bind_views()
-        self._reset_state()
-        if self.disturbance is not None:
-            self.disturbance.reset(self.np_random, self.dt)
-        mujoco.mj_forward(self.model, self.data)
-        self._views["current"][:] = 0.0
-        self._measure(reference=True)
-        return self._observation(), self._reset_info()
-
-    def _reset_info(self) -> dict[str, Any]:
-        np.subtract(self._views["theta_ref"], self._true_theta, out=self._err)
-        return {"time": self.data.time, "tracking_error": self._err.copy(), "unstable": False}
-
-    # ------------------------------------------------------------------ step
-    def _check_action(self, action: Any) -> np.ndarray:
-        if type(action) is np.ndarray and action.dtype == np.float64:
-            a = action
-        else:
-            try:
-                a = np.asarray(action, dtype=np.float64)
-            except (TypeError, ValueError) as err:
-                raise ValueError(f"action must be numeric, got {action!r}") from err
-        if a.shape != self._u.shape:
-            raise ValueError(f"action must have shape {self._u.shape}, got {a.shape}")
-        # a·a is finite iff every element is finite, unless it overflows: then check properly.
-        if not math.isfinite(a.dot(a)) and not np.isfinite(a).all():
-            raise ValueError(f"action must be finite (no NaN or inf), got {a}")
-        return a
+        self.sim.reset(0, self.np_random)
+        info = {"time": self.data.time, "tracking_error": self.sim.err[0].copy(), "unstable": False}
+        return self._observation(), info
 
     def step(self, action):
         """Apply joint torques ``action`` (N·m) for one control period."""
-        a = self._check_action(action)
-        if self._diverged:  # stay terminated until reset; never step a broken state
-            return self._observation(), 0.0, True, False, self._terminal_info()
-        u = self._u
-        np.minimum(a, self._torque_limit, out=u)  # a motor driver saturates
-        np.maximum(u, self._neg_torque_limit, out=u)
-        clipped = u.tobytes() != a.tobytes()
-        np.multiply(u, self._inv_km, out=self._ctrl)  # I_c = τ / Km  (eq. 9)
-        if self.disturbance is not None:
-            self._apply_disturbance(self.data.time)
-        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        sim = self.sim
+        actions = sim.check_actions(action)
+        reward, r_track, r_ctrl, terminated, clipped = sim.step_one(actions, self.np_random)
+        info = self._info(clipped=clipped, r_track=r_track, r_ctrl=r_ctrl)
+        if self.render_mode == "human":
+            self.render()
+        # After a divergence: the last valid observation, no reward, terminated.
+        return self._observation(), reward, terminated, False, info
 
-        # MuJoCo flags NaN/huge qpos, qvel, qacc as warnings (and resets its data itself).
-        if self._warnings.tobytes() != self._warnings_clean:
-            return self._diverge("mujoco_warning")
-        self._measure()
-        obs = self._observation()
-        err = self._err
-        np.subtract(self._ref_view, self._true_theta, out=err)
-        err_list = err.tolist()
-        r_track = -sum(map(abs, err_list)) / 5.0
-        r_ctrl = (-self.ctrl_cost_weight * float(u.dot(u * self._inv_limit_sq)) / u.size
-                  if self.ctrl_cost_weight else 0.0)
-        theta = self._true_theta.tolist()
-        out_of_range = max(theta) > self.theta_limit or min(theta) < -self.theta_limit
-        if out_of_range:
-            self._diverged = True
-            self._termination_reason = "theta_limit"
-        info = {
+    def _info(self, clipped: bool, r_track: float, r_ctrl: float) -> dict[str, Any]:
+        sim = self.sim
+        return {
             "time": self.data.time,
-            "disturbance": self._dist.copy(),
-            "joint_torque": self._qfrc_actuator.copy(),
-            "tracking_error": err.copy(),
-            "unstable": out_of_range,
-            "termination_reason": self._termination_reason,
+            "disturbance": sim.dist[0].copy(),
+            "joint_torque": sim.joint_torque[0].copy(),
+            "tracking_error": sim.err[0].copy(),
+            "unstable": bool(sim.diverged[0]),
+            "termination_reason": sim.reasons[0],
             "action_clipped": clipped,
-            "mujoco_warnings": 0,
+            "mujoco_warnings": (int(self.data.warning.number.sum())
+                                if sim.reasons[0] == "mujoco_warning" else 0),
             "reward_tracking": r_track,
             "reward_ctrl": r_ctrl,
         }
-        if self.render_mode == "human":
-            self.render()
-        return obs, r_track + r_ctrl, out_of_range, False, info
-
-    def _diverge(self, reason: str):
-        """End the episode: keep the last valid observation, report why."""
-        self._diverged = True
-        self._termination_reason = reason
-        self.data.qfrc_applied[:] = 0.0
-        return self._observation(), 0.0, True, False, self._terminal_info()
-
-    def _apply_disturbance(self, t: float) -> None:
-        """Set qfrc_applied (and the push) for the coming step; record the axis torques."""
-        dist = self.disturbance
-        np.copyto(self._dist, dist.axis_torque(t))
-        force = dist.torso_force(t)
-        if force is not None:
-            # The push as equivalent axis torques: generalized joint force Jᵀ·F at the torso CoM
-            # (at the current state), mapped to the axes by A⁻ᵀ.
-            model, data = self.model, self.data
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_comPos(model, data)
-            self._push_qfrc[:] = 0.0
-            mujoco.mj_applyFT(model, data, force, self._zero_torque,
-                              data.xipos[self.index.torso_body_id], self.index.torso_body_id,
-                              self._push_qfrc)
-            self._dist += self._a_inv_t @ self._push_qfrc[self.index.dof_adr]
-        self._a_t.dot(self._dist, out=self._qfrc_applied)  # u = Aᵀ·d
-
-    def _terminal_info(self) -> dict[str, Any]:
-        return {
-            "time": self.data.time,
-            "disturbance": self._dist.copy(),
-            "joint_torque": np.zeros(5),
-            "tracking_error": self._err.copy(),
-            "unstable": True,
-            "termination_reason": self._termination_reason,
-            "action_clipped": False,
-            "mujoco_warnings": int(self._warnings.sum()),
-            "reward_tracking": 0.0,
-            "reward_ctrl": 0.0,
-        }
-
-    # ------------------------------------------------------------------ sensors
-    def _measure(self, reference: bool = False) -> None:
-        """Fill the observation buffer from the sensors (through preallocated views).
-
-        ``reference``: also write θ̄, θ̇̄, θ̈̄ (always done for a time-varying reference; a constant
-        one is written once per episode).
-        """
-        v = self._views
-        self._a.dot(self._qpos, out=self._true_theta)  # θ = A·q
-        v["theta"][:] = self._true_theta
-        self._a.dot(self._qvel, out=v["theta_dot"])
-        accel = self._accel_flat
-        accel[:] = self._accel_raw
-        current = v["current"]
-        if self._all_actuated:
-            current[:] = self._current_raw
-        else:
-            current[self._actuated] = self._current_raw
-        if not self._sensors.ideal:
-            rng, sensors = self.np_random, self._sensors
-            sensors.encoder(v["theta"], v["theta_dot"], rng)
-            sensors.accelerometer(accel, rng)
-            sensors.current(current, rng)
-        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3)
-        np.subtract(accel[3::6], accel[0::6], out=self._accel_diff)
-        np.multiply(self._accel_diff, self._inv_spacing, out=v["theta_ddot_meas"])
-        if reference or not self._constant_reference:
-            ref, ref_dot, ref_ddot = self._reference(self.data.time)
-            v["theta_ref"][:] = ref
-            v["theta_dot_ref"][:] = ref_dot
-            v["theta_ddot_ref"][:] = ref_ddot
 
     def _observation(self) -> dict[str, np.ndarray]:
-        flat = self._obs.copy()  # one fresh buffer per call: no memory shared between calls
-        return {key: flat[sl] if shape is None else flat[sl].reshape(shape)
-                for key, sl, shape in self._obs_items}
+        """A fresh copy each call (no memory shared between calls), cut into the keys.
+
+        Literal slices of OBS_LAYOUT (the fastest way in CPython; tests/test_env.py checks them
+        against OBS_SLICES)."""
+        flat = self.sim.obs[0].copy()
+        return {
+            "theta": flat[0:5],
+            "theta_dot": flat[5:10],
+            "theta_ddot_meas": flat[10:15],
+            "theta_ref": flat[15:20],
+            "theta_dot_ref": flat[20:25],
+            "theta_ddot_ref": flat[25:30],
+            "accelerometer": flat[30:60].reshape((5, 2, 3)),
+            "current": flat[60:65],
+        }
 
     # ------------------------------------------------------------------ ground truth helpers
     @property
@@ -537,11 +291,22 @@ class Biped5AFCEnv(gym.Env):
 
     def true_theta_ddot(self) -> np.ndarray:
         """MuJoCo's link angular accelerations θ̈ = A·q̈ of the last step (rad/s²); for tests."""
-        return self._a @ self._qacc
+        return self.sim.true_theta_ddot(0)
 
     def true_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free θ (rad) and θ̇ (rad/s)."""
-        return self._a @ self._qpos, self._a @ self._qvel
+        return self.sim.true_state(0)
+
+    # ------------------------------------------------------------------ copies
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_viewer"] = None
+        state.pop("data", None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self.model, self.data = self.sim.model, self.sim.datas[0]
 
     # ------------------------------------------------------------------ rendering
     @property

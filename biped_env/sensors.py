@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -108,13 +108,22 @@ def _quantize(x: np.ndarray, resolution: float | None) -> None:
         np.multiply(x, resolution, out=x)
 
 
-class SensorChain:
-    """Applies a :class:`SensorConfig` in place to the env's measurement buffers.
+def _add_noise(x: np.ndarray, std: float, rngs: Sequence[np.random.Generator]) -> None:
+    """Row r of x gets noise from rngs[r] (one generator per simulated copy)."""
+    if std > 0.0:
+        for row, rng in zip(x, rngs, strict=True):
+            row += std * rng.standard_normal(row.shape)
 
-    It holds the accelerometer filter state, so copying the env copies it.
+
+class SensorChain:
+    """Applies a :class:`SensorConfig` in place to a batch of measurement rows.
+
+    Arrays passed in have a leading dimension of copies; ``rngs`` gives one generator per row.
+    It holds the accelerometer filter state (``shape``: copies × readings), so copying the env
+    copies it.
     """
 
-    def __init__(self, config: SensorConfig, control_dt: float, n_accel: int) -> None:
+    def __init__(self, config: SensorConfig, control_dt: float, shape: tuple[int, int]) -> None:
         self.config = config
         self.ideal = config.ideal
         self._beta = (
@@ -122,39 +131,36 @@ class SensorChain:
             if config.accel_bandwidth is None
             else 1.0 - math.exp(-2.0 * math.pi * config.accel_bandwidth * control_dt)
         )
-        self._accel_state = np.zeros(n_accel)
-        self._primed = False
+        self._accel_state = np.zeros(shape)
+        self._primed = np.zeros(shape[0], dtype=bool)
 
-    def reset(self) -> None:
-        """Forget the filter state; the next reading initialises it."""
-        self._accel_state[:] = 0.0
-        self._primed = False
+    def reset(self, i: int) -> None:
+        """Forget copy i's filter state; its next reading initialises it."""
+        self._accel_state[i] = 0.0
+        self._primed[i] = False
 
-    def _add_noise(self, x: np.ndarray, std: float, rng: np.random.Generator) -> None:
-        if std > 0.0:
-            x += std * rng.standard_normal(x.shape)
-
-    def accelerometer(self, x: np.ndarray, rng: np.random.Generator) -> None:
-        """Process raw accelerometer readings (m/s²) in place."""
+    def accelerometer(self, x: np.ndarray, rngs: Sequence[np.random.Generator], rows: slice) -> None:
+        """Process raw accelerometer readings (m/s²) of copies ``rows`` in place."""
         cfg = self.config
-        self._add_noise(x, cfg.accel_noise, rng)
+        _add_noise(x, cfg.accel_noise, rngs)
         if self._beta is not None:
-            if self._primed:
-                self._accel_state += self._beta * (x - self._accel_state)
-            else:
-                self._accel_state[:] = x
-                self._primed = True
-            x[:] = self._accel_state
+            state, primed = self._accel_state[rows], self._primed[rows]
+            if not primed.all():
+                state[~primed] = x[~primed]
+                self._primed[rows] = True
+            state += self._beta * (x - state)  # y ← y + β(x − y)
+            x[:] = state
         _quantize(x, cfg.accel_resolution)
 
-    def current(self, x: np.ndarray, rng: np.random.Generator) -> None:
+    def current(self, x: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
         """Process measured motor currents (A) in place."""
-        self._add_noise(x, self.config.current_noise, rng)
+        _add_noise(x, self.config.current_noise, rngs)
         _quantize(x, self.config.current_resolution)
 
-    def encoder(self, theta: np.ndarray, theta_dot: np.ndarray, rng: np.random.Generator) -> None:
+    def encoder(self, theta: np.ndarray, theta_dot: np.ndarray,
+                rngs: Sequence[np.random.Generator]) -> None:
         """Process link angles (rad) and rates (rad/s) in place."""
         cfg = self.config
-        self._add_noise(theta, cfg.encoder_noise, rng)
+        _add_noise(theta, cfg.encoder_noise, rngs)
         _quantize(theta, cfg.encoder_resolution)
-        self._add_noise(theta_dot, cfg.encoder_rate_noise, rng)
+        _add_noise(theta_dot, cfg.encoder_rate_noise, rngs)

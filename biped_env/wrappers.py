@@ -6,25 +6,20 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from biped_env.env import OBS_LAYOUT
+from biped_env.sim import OBS_LAYOUT, OBS_SLICES
 
 __all__ = ["FlattenObservation", "flat_layout"]
 
 
 def flat_layout() -> dict[str, slice]:
     """Index range of each observation key in the flat vector (order of ``OBS_LAYOUT``)."""
-    out, start = {}, 0
-    for key, (shape, _) in OBS_LAYOUT.items():
-        size = int(np.prod(shape))
-        out[key] = slice(start, start + size)
-        start += size
-    return out
+    return dict(OBS_SLICES)
 
 
 class FlattenObservation(gym.ObservationWrapper):
     """The Dict observation as one float64 vector of length 65, keys in ``OBS_LAYOUT`` order:
-    theta 0:5, theta_dot 5:10, theta_ddot_meas 10:15, current 15:20, theta_ref 20:25,
-    theta_dot_ref 25:30, theta_ddot_ref 30:35, accelerometer 35:65 (link, end, xyz).
+    theta 0:5, theta_dot 5:10, theta_ddot_meas 10:15, theta_ref 15:20, theta_dot_ref 20:25,
+    theta_ddot_ref 25:30, accelerometer 30:60 (link, end, xyz), current 60:65.
 
     Unlike ``gymnasium.wrappers.FlattenObservation`` (alphabetical key order) the order is the
     documented one above, and ``layout`` gives the slices.

@@ -274,7 +274,13 @@ def test_flatten_observation_layout():
     assert flat.shape == (65,) and env.observation_space.contains(flat)
     layout = flat_layout()
     np.testing.assert_allclose(flat[layout["theta_ref"]], PAPER_TARGET)
-    assert layout["accelerometer"] == slice(35, 65)
+    assert layout["accelerometer"] == slice(30, 60)
+    raw = Biped5AFCEnv()
+    obs, _ = raw.reset(seed=0)
+    obs, *_ = raw.step(np.full(5, 3.0))
+    for key, view in raw.sim.views.items():  # the literal slices of _observation()
+        np.testing.assert_array_equal(obs[key], view[0])
+    np.testing.assert_array_equal(env.observation(obs), raw.sim.obs[0])
 
 
 def test_unactuated_ankle_env():

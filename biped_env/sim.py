@@ -1,0 +1,626 @@
+"""The simulation core: N independent pinned bipeds stepped together.
+
+:class:`BipedSim` owns one MjModel and N MjData, the motors, sensors, disturbances and the
+reference. Every array it holds has a leading batch dimension N. The single environment
+(:class:`biped_env.env.Biped5AFCEnv`) is this core with N = 1, and the vector environment
+(:class:`biped_env.vector.Biped5AFCVectorEnv`) is the same core with N > 1, so the two give
+bit-identical trajectories by construction.
+
+:func:`make_sim_config` validates the settings shared by the batch (it is the one place the env
+keyword arguments are checked).
+
+Per control step, for each copy: current command I = τ/Km (eq. 9) with τ clipped to the torque
+limit, the disturbance's axis torques d applied to the joints as Aᵀ·d (and a torso push as a
+body force), ``mj_step`` × frame_skip, then the sensors are read: encoders (θ = A·q), the
+accelerometer pairs (α = Δa_x / spacing, NOTES.md §3) and the motor-current sensors.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from biped_env.disturbances import Disturbance, paper_disturbance
+from biped_env.model import ModelConfig, ModelIndex, load_model
+from biped_env.params import GRAVITY, RABBIT, BipedParams
+from biped_env.references import Reference, as_reference
+from biped_env.sensors import SensorChain, SensorConfig
+
+__all__ = [
+    "BipedSim",
+    "SimConfig",
+    "make_sim_config",
+    "OBS_LAYOUT",
+    "OBS_SIZE",
+    "PAPER_DISTURBANCE",
+    "DEFAULT_TORQUE_LIMIT",
+    "DEFAULT_THETA_LIMIT",
+]
+
+# Default motor torque limit (N·m) = the action bounds. The paper's experiment asks for up to
+# ≈3.7 kN·m at the ankle at t = 0 (Kp·θ̄ through diag(H) and Aᵀ); this limit leaves it
+# unsaturated (tests/test_env.py checks it). A realistic limit is the ``torque_limit`` kwarg.
+DEFAULT_TORQUE_LIMIT = 1.0e4
+# A link further than this from the vertical (rad) ends the episode ("left the sane range").
+DEFAULT_THETA_LIMIT = math.pi / 2
+# Sentinel: the paper's disturbance (a fresh one per env). ``disturbance=None`` turns it off.
+PAPER_DISTURBANCE = "paper"
+
+# Observation keys → (shape, unit); in this order they make up the flat observation buffer.
+OBS_LAYOUT: dict[str, tuple[tuple[int, ...], str]] = {
+    "theta": ((5,), "rad"),
+    "theta_dot": ((5,), "rad/s"),
+    "theta_ddot_meas": ((5,), "rad/s²"),
+    "theta_ref": ((5,), "rad"),
+    "theta_dot_ref": ((5,), "rad/s"),
+    "theta_ddot_ref": ((5,), "rad/s²"),
+    # Last, in MuJoCo's sensordata order (accelerometers, then currents): one copy per step.
+    "accelerometer": ((5, 2, 3), "m/s²"),
+    "current": ((5,), "A"),
+}
+OBS_SLICES: dict[str, slice] = {}
+_start = 0
+for _key, (_shape, _) in OBS_LAYOUT.items():
+    OBS_SLICES[_key] = slice(_start, _start + math.prod(_shape))
+    _start += math.prod(_shape)
+OBS_SIZE = _start
+N_ACCEL = 30  # 5 links × 2 sites × xyz
+
+
+def _number(name: str, value: object, *, minimum: float = 0.0, strict: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    value = float(value)
+    if not math.isfinite(value) or value < minimum or (strict and value == minimum):
+        kind = "positive" if strict else "non-negative"
+        raise ValueError(f"{name} must be {kind} and finite, got {value!r}")
+    return value
+
+
+def _frame_skip(timestep: float, control_period: float | None) -> int:
+    if control_period is None:
+        return 1
+    period = _number("control_period", control_period, strict=True)
+    ratio = period / timestep
+    skip = int(round(ratio))
+    if skip < 1 or abs(ratio - skip) > 1e-9 * max(1.0, ratio):
+        raise ValueError(
+            f"control_period ({period} s) must be a whole number of physics timesteps ({timestep} s)"
+        )
+    return skip
+
+
+def _torque_limit(value: float | Sequence[float], n: int) -> np.ndarray:
+    try:
+        limit = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)).copy()
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"torque_limit must be a positive number or {n} of them, got {value!r}") from err
+    if not np.all(np.isfinite(limit)) or np.any(limit <= 0):
+        raise ValueError(f"torque_limit must be positive and finite, got {value!r}")
+    return limit
+
+
+def as_disturbance(value: Disturbance | str | None) -> Disturbance | None:
+    """The paper's pulses for "paper", None for None, else a Disturbance (checked)."""
+    if isinstance(value, str):
+        if value != PAPER_DISTURBANCE:
+            raise ValueError(f"disturbance must be a Disturbance, None or 'paper', got {value!r}")
+        return paper_disturbance()
+    if value is not None and not isinstance(value, Disturbance):
+        raise TypeError(
+            f"disturbance must be a biped_env.disturbances.Disturbance or None, got {value!r}"
+        )
+    return value
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SimConfig:
+    """Validated settings shared by every copy in a batch (see the env's Arguments table)."""
+
+    model: ModelConfig
+    frame_skip: int
+    torque_limit: float | Sequence[float]
+    reference: Reference
+    sensor: SensorConfig
+    ctrl_cost_weight: float
+    theta_limit: float
+    reset_noise_scale: float
+
+
+def make_sim_config(
+    *,
+    params: BipedParams = RABBIT,
+    timestep: float = 0.001,
+    control_period: float | None = None,
+    torque_limit: float | Sequence[float] = DEFAULT_TORQUE_LIMIT,
+    current_limit: float | None = None,
+    current_lag: float | None = None,
+    actuated_ankle: bool = True,
+    reference: Reference | Sequence[float] | None = None,
+    sensor_noise: SensorConfig | Mapping[str, float] | None = None,
+    ctrl_cost_weight: float = 0.0,
+    theta_limit: float = DEFAULT_THETA_LIMIT,
+    reset_noise_scale: float = 0.0,
+    xml_file: str | os.PathLike | None = None,
+) -> SimConfig:
+    """Check every setting and name the offending parameter (TypeError / ValueError)."""
+    model = ModelConfig(params=params, timestep=timestep, actuated_ankle=actuated_ankle,
+                        current_limit=current_limit, current_lag=current_lag, xml_file=xml_file)
+    return SimConfig(
+        model=model,
+        frame_skip=_frame_skip(timestep, control_period),
+        torque_limit=torque_limit,
+        reference=as_reference(reference),
+        sensor=SensorConfig.from_any(sensor_noise),
+        ctrl_cost_weight=_number("ctrl_cost_weight", ctrl_cost_weight),
+        theta_limit=_number("theta_limit", theta_limit, strict=True),
+        reset_noise_scale=_number("reset_noise_scale", reset_noise_scale),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class _ViewPack:
+    """Prepared views into the batch buffers for one set of rows (all copies, or one)."""
+
+    rows: slice
+    indices: range
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    current: np.ndarray
+    theta_ddot: np.ndarray
+    accel: np.ndarray
+    true_theta: np.ndarray
+    qpos: np.ndarray
+    qvel: np.ndarray
+    sens_accel: np.ndarray
+    sens_current: np.ndarray
+    accel_current: np.ndarray
+    sens_accel_current: np.ndarray
+    tmp: np.ndarray
+    direct: bool
+
+
+# Attributes that are views into MjData: rebuilt after a copy or unpickling.
+_DATA_VIEWS = ("_data_views",)
+
+
+class BipedSim:
+    """N copies of the biped. All public arrays are (N, …) and are overwritten in place.
+
+    Args:
+      config: from :func:`make_sim_config`.
+      disturbances: one Disturbance (or None) per copy; each copy owns its object.
+
+    Attributes:
+      model, index: the compiled model and its addresses.
+      datas: the N MjData.
+      dt: control period, s.
+      obs: (N, OBS_SIZE) measurement buffer; ``views[key]`` are (N, …) views into it.
+      true_theta: (N, 5) noise-free θ (rad). err: (N, 5) θ̄ − θ (rad).
+      dist: (N, 5) axis torques of the disturbance applied in the last step (N·m).
+      joint_torque: (N, 5) torques the motors applied in the last step (N·m).
+      diverged: (N,) bool; reasons: per copy, why it diverged (or None).
+    """
+
+    def __init__(self, config: SimConfig, disturbances: Sequence[Disturbance | None]) -> None:
+        self.config = config
+        self.num = len(disturbances)
+        if self.num < 1:
+            raise ValueError("num_envs must be at least 1")
+        self.model, self.index = load_model(config.model)
+        self.datas = [mujoco.MjData(self.model) for _ in range(self.num)]
+        self.frame_skip = config.frame_skip
+        self.dt = config.model.timestep * config.frame_skip
+        self.disturbances = list(disturbances)
+        self.reference = config.reference
+        self.torque_limit = _torque_limit(config.torque_limit, self.model.nu)
+        n, nu = self.num, self.model.nu
+        self.sensors = SensorChain(config.sensor, self.dt, shape=(n, N_ACCEL))
+        idx: ModelIndex = self.index
+        self._a = idx.axis_from_joint.copy()
+        self._a_t = self._a.T.copy()
+        self._a_inv_t = np.linalg.inv(self._a).T.copy()
+        self._inv_km = 1.0 / idx.motor_constant
+        self._inv_spacing = 1.0 / idx.accel_spacing
+        self._neg_limit = -self.torque_limit
+        self._min_limit_sq = float(self.torque_limit.min()) ** 2
+        self._within_limits = False
+        self._inv_limit_sq = 1.0 / self.torque_limit**2
+        self._actuated = list(idx.actuated_joints)
+        self._all_actuated = len(self._actuated) == 5
+        self._constant_reference = bool(getattr(self.reference, "constant", False))
+        self.obs = np.zeros((n, OBS_SIZE))
+        self.true_theta = np.zeros((n, 5))
+        self.err = np.zeros((n, 5))
+        self.dist = np.zeros((n, 5))
+        self.joint_torque = np.zeros((n, 5))
+        self.u = np.zeros((n, nu))
+        self._batch_shape = (n, nu)
+        self._action_shape = (nu,) if n == 1 else (n, nu)
+        self._ctrl = np.zeros((n, nu))
+        self._qpos = np.zeros((n, 5))
+        self._qvel = np.zeros((n, 5))
+        self._sens = np.zeros((n, self.model.nsensordata))
+        self._tmp_rows = np.zeros((n, 5))  # contiguous scratch rows for np.dot(out=)
+        # (30 × 5): column k holds −1/spacing_k at link k's proximal x reading, +1/spacing_k at
+        # its distal x reading (readings are link-major, proximal then distal, xyz).
+        self._alpha_from_accel = np.zeros((N_ACCEL, 5))
+        for k in range(5):
+            self._alpha_from_accel[6 * k, k] = -self._inv_spacing[k]
+            self._alpha_from_accel[6 * k + 3, k] = self._inv_spacing[k]
+        self._push = np.zeros(self.model.nv)
+        self._zero3 = np.zeros(3)
+        self._last_torque: list[np.ndarray | None] = [None] * n
+        self.diverged = np.zeros(n, dtype=bool)
+        self.n_diverged = 0
+        self.reasons: list[str | None] = [None] * n
+        self.stepped = np.ones(n, dtype=bool)
+        self.terminated = np.zeros(n, dtype=bool)
+        self.clipped = np.zeros(n, dtype=bool)
+        self.reward = np.zeros(n)
+        self.reward_tracking = np.zeros(n)
+        self.reward_ctrl = np.zeros(n)
+        self._cmp = np.zeros((n, nu), dtype=bool)
+        self._cmp_f = np.zeros((n, nu))
+        self._tmp5 = np.zeros((n, 5))
+        self.time = np.zeros(n)
+        self._accel_adr = slice(idx.accel_adr, idx.accel_adr + N_ACCEL)
+        self._current_adr = slice(idx.current_adr, idx.current_adr + nu)
+        self._clean_warnings = bytes(self.datas[0].warning.number.nbytes)
+        self._sensors_adjacent = (self._all_actuated and self._current_adr.start == self._accel_adr.stop
+                                  and OBS_SLICES["current"].start == OBS_SLICES["accelerometer"].stop)
+        self._bind_views()
+        self._make_obs_views()
+
+    # ------------------------------------------------------------------ copies
+    def _make_obs_views(self) -> None:
+        self.views = {key: self.obs[:, sl].reshape((self.num, *OBS_LAYOUT[key][0]))
+                      for key, sl in OBS_SLICES.items()}
+        self._accel = self.obs[:, OBS_SLICES["accelerometer"]]
+        self._ref_row = self.views["theta_ref"][0]
+        self._pack_all = self._pack(None)
+
+    def _bind_views(self) -> None:
+        """Per-copy views into MjData (views do not survive a deepcopy or pickle)."""
+        idx = self.index
+        q0, v0 = int(idx.qpos_adr[0]), int(idx.dof_adr[0])
+        self._data_views = [
+            (d, d.ctrl, d.qfrc_applied[v0: v0 + 5], d.xfrc_applied[idx.torso_body_id],
+             d.qpos[q0: q0 + 5], d.qvel[v0: v0 + 5], d.sensordata, d.qfrc_actuator[v0: v0 + 5],
+             d.warning.number)
+            for d in self.datas
+        ]
+        # One copy: read the state and sensors straight from MjData (no per-step copies).
+        # Several: copy each MjData's into the batch arrays, then process them together.
+        self._direct = self.num == 1
+        if self._direct:
+            _, _, _, _, qpos, qvel, sens, _, _ = self._data_views[0]
+            self._qpos, self._qvel, self._sens = qpos[None], qvel[None], sens[None]
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        for attr in (*_DATA_VIEWS, "views", "_accel", "_pack_all", "_ref_row"):
+            state.pop(attr, None)
+        for attr in ("_qpos", "_qvel", "_sens") if self._direct else ():
+            state.pop(attr, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
+        self._make_obs_views()
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, i: int, rng: np.random.Generator) -> None:
+        """Put copy ``i`` at the home pose (plus reset noise) at t = 0 and read its sensors."""
+        d = self.datas[i]
+        mujoco.mj_resetDataKeyframe(self.model, d, self.model.key("home").id)
+        scale = self.config.reset_noise_scale
+        if scale > 0:
+            q0 = int(self.index.qpos_adr[0])
+            d.qpos[q0: q0 + 5] += rng.uniform(-scale, scale, 5)
+        if self.diverged[i]:
+            self.n_diverged -= 1
+        self.diverged[i] = False
+        self.reasons[i] = None
+        self.stepped[i] = True
+        self.terminated[i] = False
+        self.dist[i] = 0.0
+        self._last_torque[i] = None
+        self.joint_torque[i] = 0.0
+        disturbance = self.disturbances[i]
+        if disturbance is not None:
+            disturbance.reset(rng, self.dt)
+        self.sensors.reset(i)
+        mujoco.mj_forward(self.model, d)
+        self._read(i, i + 1)
+        self._measure(self._pack(i), [rng], reference=True)
+        np.subtract(self.views["theta_ref"][i], self.true_theta[i], out=self.err[i])
+
+    # ------------------------------------------------------------------ step
+    def check_actions(self, actions: Any) -> np.ndarray:
+        """Float64 actions of shape (nu,) for N = 1, else (N, nu); or ValueError naming
+        ``action``. Never touches the simulation state."""
+        if type(actions) is np.ndarray and actions.dtype == np.float64:
+            a = actions
+        else:
+            try:
+                a = np.asarray(actions, dtype=np.float64)
+            except (TypeError, ValueError) as err:
+                raise ValueError(f"action must be numeric, got {actions!r}") from err
+        if a.shape != self._action_shape:
+            raise ValueError(f"action must have shape {self._action_shape}, got {a.shape}")
+        flat = a if self.num == 1 else a.ravel()
+        square = flat.dot(flat)
+        # a·a is finite iff every element is, unless it overflows: then check element-wise.
+        if not math.isfinite(square) and not np.isfinite(flat).all():
+            raise ValueError(f"action must be finite (no NaN or inf), got {a}")
+        # Σa² within the smallest limit² means no element can exceed its limit: no clipping.
+        self._within_limits = square <= self._min_limit_sq
+        return a
+
+    def step(self, actions: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
+        """Advance every copy that has not diverged by one control period.
+
+        Args:
+          actions: (N, nu) joint torques, N·m, from :meth:`check_actions`.
+          rngs: one generator per copy (sensor noise).
+
+        Results are left in (N,) arrays: ``reward``, ``reward_tracking``, ``reward_ctrl``,
+        ``terminated`` (diverged in this step), ``clipped`` (action saturated) and ``stepped``
+        (False for copies that had diverged before and were not advanced).
+        """
+        u = self.u
+        if self._within_limits:
+            u[:] = actions
+            if self.num == 1:
+                self.clipped[0] = False
+            else:
+                self.clipped[:] = False
+        else:
+            np.minimum(actions, self.torque_limit, out=u)  # a motor driver saturates
+            np.maximum(u, self._neg_limit, out=u)
+            np.not_equal(u, actions, out=self._cmp)
+            np.any(self._cmp, axis=1, out=self.clipped)
+        np.multiply(u, self._inv_km, out=self._ctrl)  # I_c = τ / Km  (eq. 9)
+        all_running = self.n_diverged == 0
+        if not all_running:
+            np.logical_not(self.diverged, out=self.stepped)
+        new_failures = False
+        model, nstep, clean, diverged = self.model, self.frame_skip, self._clean_warnings, self.diverged
+        for i, (d, ctrl, qfrc, xfrc, qpos, qvel, sens, qact, warn) in enumerate(self._data_views):
+            if not all_running and diverged[i]:
+                continue
+            ctrl[:] = self._ctrl[i]
+            disturbance = self.disturbances[i]
+            if disturbance is not None:
+                self._apply_disturbance(i, disturbance, d, qfrc, xfrc)
+            mujoco.mj_step(model, d, nstep=nstep)
+            # MuJoCo flags NaN/huge qpos, qvel, qacc as warnings and resets its data itself:
+            # keep the last valid measurements and end the episode.
+            if warn.tobytes() != clean:
+                self._diverge(i, "mujoco_warning")
+                qfrc[:] = 0.0
+                xfrc[:] = 0.0
+                self._last_torque[i] = None
+                new_failures = True
+                continue
+            self.time[i] = d.time
+            self.joint_torque[i] = qact
+            if not self._direct:
+                self._qpos[i] = qpos
+                self._qvel[i] = qvel
+                self._sens[i] = sens
+        if all_running and not new_failures:
+            self._measure(self._pack_all, rngs)
+        else:
+            for i in range(self.num):
+                if not diverged[i]:
+                    self._measure(self._pack(i), rngs[i: i + 1])
+        err = self.err
+        np.subtract(self.views["theta_ref"], self.true_theta, out=err)
+        limit = self.config.theta_limit
+        if self.num == 1:  # scalar fast path: Python floats beat numpy reductions on 5 numbers
+            self.reward_tracking[0] = -0.2 * sum(map(abs, err[0].tolist()))  # −(1/5)·Σ|θ̄ − θ|
+            theta = self.true_theta[0].tolist()
+            if (max(theta) > limit or min(theta) < -limit) and not diverged[0]:
+                self._diverge(0, "theta_limit")
+        else:
+            np.abs(err, out=self._tmp5)
+            np.sum(self._tmp5, axis=1, out=self.reward_tracking)
+            self.reward_tracking *= -0.2  # −(1/5)·Σ|θ̄ − θ|
+            np.abs(self.true_theta, out=self._tmp5)
+            for i in np.flatnonzero(self._tmp5.max(axis=1) > limit):
+                if not diverged[i]:
+                    self._diverge(int(i), "theta_limit")
+        if self.config.ctrl_cost_weight:
+            np.multiply(u, u, out=self._cmp_f)
+            self._cmp_f *= self._inv_limit_sq
+            np.sum(self._cmp_f, axis=1, out=self.reward_ctrl)
+            self.reward_ctrl *= -self.config.ctrl_cost_weight / u.shape[1]
+        np.add(self.reward_tracking, self.reward_ctrl, out=self.reward)
+        if self.n_diverged:
+            np.logical_and(self.diverged, self.stepped, out=self.terminated)
+            for i in np.flatnonzero(self.diverged):
+                if self.reasons[i] == "mujoco_warning":
+                    self.reward[i] = self.reward_tracking[i] = self.reward_ctrl[i] = 0.0
+        elif self.terminated[0] or self.num > 1:
+            self.terminated[:] = False
+
+    def step_one(self, action: np.ndarray,
+                 rng: np.random.Generator) -> tuple[float, float, float, bool, bool]:
+        """:meth:`step` for a single copy (N = 1), in scalar form: the single env's hot path.
+
+        Returns (reward, reward_tracking, reward_ctrl, terminated, clipped) as Python scalars,
+        or raises nothing and returns zeros with terminated=True if the copy had diverged.
+        """
+        d, ctrl, qfrc, xfrc, _, _, _, qact, warn = self._data_views[0]
+        if self.diverged[0]:
+            self.stepped[0] = False
+            return 0.0, 0.0, 0.0, True, False
+        a = action
+        if self._within_limits:
+            u, clipped = a, False
+        else:
+            u = self.u[0]
+            np.minimum(a, self.torque_limit, out=u)  # a motor driver saturates
+            np.maximum(u, self._neg_limit, out=u)
+            clipped = u.tobytes() != a.tobytes()
+        np.multiply(u, self._inv_km, out=ctrl)  # I_c = τ / Km  (eq. 9)
+        disturbance = self.disturbances[0]
+        if disturbance is not None:
+            self._apply_disturbance(0, disturbance, d, qfrc, xfrc)
+        mujoco.mj_step(self.model, d, nstep=self.frame_skip)
+        if warn.tobytes() != self._clean_warnings:  # NaN/huge state: MuJoCo reset its data
+            self._diverge(0, "mujoco_warning")
+            qfrc[:] = 0.0
+            xfrc[:] = 0.0
+            self._last_torque[0] = None
+            return 0.0, 0.0, 0.0, True, clipped
+        self.time[0] = d.time
+        self.joint_torque[0] = qact
+        self._measure(self._pack_all, (rng,))
+        err = self.err[0]
+        np.subtract(self._ref_row, self.true_theta[0], out=err)
+        r_track = -0.2 * sum(map(abs, err.tolist()))  # −(1/5)·Σ|θ̄ − θ|
+        r_ctrl = 0.0
+        if self.config.ctrl_cost_weight:
+            r_ctrl = (-self.config.ctrl_cost_weight / u.size) * float(u.dot(u * self._inv_limit_sq))
+        theta, limit = self.true_theta[0].tolist(), self.config.theta_limit
+        terminated = max(theta) > limit or min(theta) < -limit
+        if terminated:
+            self._diverge(0, "theta_limit")
+        return r_track + r_ctrl, r_track, r_ctrl, terminated, clipped
+
+    def _diverge(self, i: int, reason: str) -> None:
+        self.diverged[i] = True
+        self.reasons[i] = reason
+        self.n_diverged += 1
+
+    def _apply_disturbance(self, i: int, disturbance: Disturbance, d: mujoco.MjData,
+                           qfrc: np.ndarray, xfrc: np.ndarray) -> None:
+        """Set copy i's applied forces for the coming step; record its axis torques."""
+        t = d.time
+        torque = disturbance.axis_torque(t)
+        force = disturbance.torso_force(t)
+        if force is None and torque is self._last_torque[i] and disturbance.constant_output:
+            return  # the same constant array as in the last step: qfrc_applied already holds it
+        self._last_torque[i] = torque if force is None else None
+        dist = self.dist[i]
+        dist[:] = torque
+        if force is not None:
+            # The push as equivalent axis torques: Jᵀ·F at the torso CoM (current state),
+            # mapped to the axes by A⁻ᵀ, and applied with the rest through qfrc_applied.
+            mujoco.mj_kinematics(self.model, d)
+            mujoco.mj_comPos(self.model, d)
+            push = self._push
+            push[:] = 0.0
+            body = self.index.torso_body_id
+            mujoco.mj_applyFT(self.model, d, force, self._zero3, d.xipos[body], body, push)
+            dist += self._a_inv_t @ push[self.index.dof_adr]
+        self._a_t.dot(dist, out=qfrc)  # u = Aᵀ·d
+
+    # ------------------------------------------------------------------ sensors
+    def _read(self, start: int, stop: int) -> None:
+        for i in range(start, stop):
+            d, _, _, _, qpos, qvel, sens, qact, _ = self._data_views[i]
+            self.time[i] = d.time
+            self.joint_torque[i] = qact
+            if not self._direct:
+                self._qpos[i] = qpos
+                self._qvel[i] = qvel
+                self._sens[i] = sens
+
+    def _pack(self, i: int | None) -> _ViewPack:
+        """Views of all copies (i = None) or of copy i, for :meth:`_measure`."""
+        rows = slice(None) if i is None else slice(i, i + 1)
+        v = self.views
+        accel = self._accel[rows]
+        sens = self._sens[rows]
+        return _ViewPack(
+            rows=rows, indices=range(self.num) if i is None else range(i, i + 1),
+            theta=v["theta"][rows], theta_dot=v["theta_dot"][rows], current=v["current"][rows],
+            theta_ddot=v["theta_ddot_meas"][rows], accel=accel,
+            true_theta=self.true_theta[rows], qpos=self._qpos[rows], qvel=self._qvel[rows],
+            sens_accel=sens[:, self._accel_adr], sens_current=sens[:, self._current_adr],
+            accel_current=self.obs[rows, OBS_SLICES["accelerometer"].start:],
+            sens_accel_current=sens[:, self._accel_adr.start: self._current_adr.stop],
+            tmp=self._tmp_rows[rows],
+            # np.dot(out=) needs contiguous rows: true for a single row, not for a batch.
+            direct=self.num == 1 or i is not None,
+        )
+
+    def _measure(self, p: _ViewPack, rngs: Sequence[np.random.Generator],
+                 reference: bool = False) -> None:
+        """Fill observation rows from the copied MuJoCo state and sensors.
+
+        ``reference``: also write θ̄, θ̇̄, θ̈̄ (always done for a time-varying reference; a constant
+        one is written at reset only).
+        """
+        np.dot(p.qpos, self._a_t, out=p.true_theta)  # θ = A·q  (rows: θᵀ = qᵀ·Aᵀ)
+        p.theta[:] = p.true_theta
+        if p.direct:
+            np.dot(p.qvel, self._a_t, out=p.theta_dot)
+        else:
+            np.dot(p.qvel, self._a_t, out=p.tmp)
+            p.theta_dot[:] = p.tmp
+        if self._sensors_adjacent:  # accelerometers + currents in one copy
+            p.accel_current[:] = p.sens_accel_current
+        else:
+            p.accel[:] = p.sens_accel
+            p.current[:, self._actuated] = p.sens_current
+        if not self.sensors.ideal:
+            self.sensors.encoder(p.theta, p.theta_dot, rngs)
+            self.sensors.accelerometer(p.accel, rngs, p.rows)
+            self.sensors.current(p.current, rngs)
+        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3), as one product with the
+        # constant (30 × 5) matrix that holds ±1/spacing_k at the two x readings of link k.
+        if p.direct:
+            np.dot(p.accel, self._alpha_from_accel, out=p.theta_ddot)
+        else:
+            np.dot(p.accel, self._alpha_from_accel, out=p.tmp)
+            p.theta_ddot[:] = p.tmp
+        if reference or not self._constant_reference:
+            v = self.views
+            for i in p.indices:
+                ref, ref_dot, ref_ddot = self.reference(self.time[i])
+                v["theta_ref"][i] = ref
+                v["theta_dot_ref"][i] = ref_dot
+                v["theta_ddot_ref"][i] = ref_ddot
+
+    # ------------------------------------------------------------------ ground truth
+    def true_theta_ddot(self, i: int = 0) -> np.ndarray:
+        """MuJoCo's θ̈ = A·q̈ of copy i's last step (rad/s²), for tests."""
+        v0 = int(self.index.dof_adr[0])
+        return self._a @ self.datas[i].qacc[v0: v0 + 5]
+
+    def true_state(self, i: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Noise-free θ (rad) and θ̇ (rad/s) of copy i."""
+        return self._a @ self._qpos[i], self._a @ self._qvel[i]
+
+    def link_inertia_diag(self) -> np.ndarray:
+        """diag(A⁻ᵀ·M·A⁻¹) at the home pose (kg·m²): the constant diag(H) in link coordinates."""
+        scratch = mujoco.MjData(self.model)
+        mujoco.mj_forward(self.model, scratch)
+        mass = np.zeros((self.model.nv, self.model.nv))
+        mujoco.mj_fullM(self.model, scratch, mass)
+        dof = self.index.dof_adr
+        a_inv = np.linalg.inv(self._a)
+        return np.diag(a_inv.T @ mass[np.ix_(dof, dof)] @ a_inv).copy()
+
+    def gravity(self) -> float:
+        """m/s² (MuJoCo's option, along −z)."""
+        return float(-self.model.opt.gravity[2]) or GRAVITY
+
+
+def copies(disturbance: Disturbance | str | None, n: int) -> list[Disturbance | None]:
+    """n independent copies of a disturbance setting (each env owns its object)."""
+    base = as_disturbance(disturbance)
+    return [None if base is None else copy.deepcopy(base) for _ in range(n)]
