@@ -32,5 +32,6 @@ if "Biped5AFC-v0" not in gymnasium.registry:
     gymnasium.register(
         id="Biped5AFC-v0",
         entry_point="biped_env.env:Biped5AFCEnv",
+        vector_entry_point="biped_env.vector:Biped5AFCVectorEnv",
         max_episode_steps=EPISODE_STEPS,
     )

@@ -366,37 +366,39 @@ class BipedSim:
         self._within_limits = square <= self._min_limit_sq
         return a
 
-    def step(self, actions: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
-        """Advance every copy that has not diverged by one control period.
+    def step(self, actions: np.ndarray, rngs: Sequence[np.random.Generator],
+             skip: np.ndarray | None = None) -> None:
+        """Advance every copy that has not diverged (and is not in ``skip``) by one control period.
 
         Args:
           actions: (N, nu) joint torques, N·m, from :meth:`check_actions`.
           rngs: one generator per copy (sensor noise).
+          skip: optional (N,) bool, copies to leave untouched this step (e.g. being reset).
 
         Results are left in (N,) arrays: ``reward``, ``reward_tracking``, ``reward_ctrl``,
-        ``terminated`` (diverged in this step), ``clipped`` (action saturated) and ``stepped``
-        (False for copies that had diverged before and were not advanced).
+        ``terminated`` (diverged, now or before), ``clipped`` (action saturated) and ``stepped``
+        (whether the copy was advanced). Copies not advanced, or that diverged through a MuJoCo
+        warning, get zero reward and keep their last valid observation.
         """
         u = self.u
         if self._within_limits:
             u[:] = actions
-            if self.num == 1:
-                self.clipped[0] = False
-            else:
-                self.clipped[:] = False
+            self.clipped[:] = False
         else:
             np.minimum(actions, self.torque_limit, out=u)  # a motor driver saturates
             np.maximum(u, self._neg_limit, out=u)
             np.not_equal(u, actions, out=self._cmp)
             np.any(self._cmp, axis=1, out=self.clipped)
         np.multiply(u, self._inv_km, out=self._ctrl)  # I_c = τ / Km  (eq. 9)
-        all_running = self.n_diverged == 0
-        if not all_running:
-            np.logical_not(self.diverged, out=self.stepped)
-        new_failures = False
-        model, nstep, clean, diverged = self.model, self.frame_skip, self._clean_warnings, self.diverged
+        stepped = self.stepped
+        np.logical_not(self.diverged, out=stepped)
+        if skip is not None:
+            stepped &= ~skip
+        everyone = bool(stepped.all())
+        model, nstep, clean = self.model, self.frame_skip, self._clean_warnings
+        warned = False
         for i, (d, ctrl, qfrc, xfrc, qpos, qvel, sens, qact, warn) in enumerate(self._data_views):
-            if not all_running and diverged[i]:
+            if not everyone and not stepped[i]:
                 continue
             ctrl[:] = self._ctrl[i]
             disturbance = self.disturbances[i]
@@ -410,7 +412,7 @@ class BipedSim:
                 qfrc[:] = 0.0
                 xfrc[:] = 0.0
                 self._last_torque[i] = None
-                new_failures = True
+                warned = True
                 continue
             self.time[i] = d.time
             self.joint_torque[i] = qact
@@ -418,41 +420,30 @@ class BipedSim:
                 self._qpos[i] = qpos
                 self._qvel[i] = qvel
                 self._sens[i] = sens
-        if all_running and not new_failures:
+        fresh = stepped & ~self.diverged  # copies with new measurements
+        if everyone and not warned:
             self._measure(self._pack_all, rngs)
         else:
-            for i in range(self.num):
-                if not diverged[i]:
-                    self._measure(self._pack(i), rngs[i: i + 1])
+            for i in np.flatnonzero(fresh):
+                self._measure(self._pack(int(i)), rngs[i: i + 1])
         err = self.err
         np.subtract(self.views["theta_ref"], self.true_theta, out=err)
-        limit = self.config.theta_limit
-        if self.num == 1:  # scalar fast path: Python floats beat numpy reductions on 5 numbers
-            self.reward_tracking[0] = -0.2 * sum(map(abs, err[0].tolist()))  # −(1/5)·Σ|θ̄ − θ|
-            theta = self.true_theta[0].tolist()
-            if (max(theta) > limit or min(theta) < -limit) and not diverged[0]:
-                self._diverge(0, "theta_limit")
-        else:
-            np.abs(err, out=self._tmp5)
-            np.sum(self._tmp5, axis=1, out=self.reward_tracking)
-            self.reward_tracking *= -0.2  # −(1/5)·Σ|θ̄ − θ|
-            np.abs(self.true_theta, out=self._tmp5)
-            for i in np.flatnonzero(self._tmp5.max(axis=1) > limit):
-                if not diverged[i]:
-                    self._diverge(int(i), "theta_limit")
+        np.abs(err, out=self._tmp5)
+        np.sum(self._tmp5, axis=1, out=self.reward_tracking)
+        self.reward_tracking *= -0.2  # −(1/5)·Σ|θ̄ − θ|
         if self.config.ctrl_cost_weight:
             np.multiply(u, u, out=self._cmp_f)
             self._cmp_f *= self._inv_limit_sq
             np.sum(self._cmp_f, axis=1, out=self.reward_ctrl)
             self.reward_ctrl *= -self.config.ctrl_cost_weight / u.shape[1]
+        np.abs(self.true_theta, out=self._tmp5)
+        for i in np.flatnonzero(fresh & (self._tmp5.max(axis=1) > self.config.theta_limit)):
+            self._diverge(int(i), "theta_limit")
+        if not (everyone and not warned):
+            self.reward_tracking[~fresh] = 0.0
+            self.reward_ctrl[~fresh] = 0.0
         np.add(self.reward_tracking, self.reward_ctrl, out=self.reward)
-        if self.n_diverged:
-            np.logical_and(self.diverged, self.stepped, out=self.terminated)
-            for i in np.flatnonzero(self.diverged):
-                if self.reasons[i] == "mujoco_warning":
-                    self.reward[i] = self.reward_tracking[i] = self.reward_ctrl[i] = 0.0
-        elif self.terminated[0] or self.num > 1:
-            self.terminated[:] = False
+        np.copyto(self.terminated, self.diverged)
 
     def step_one(self, action: np.ndarray,
                  rng: np.random.Generator) -> tuple[float, float, float, bool, bool]:

@@ -1,0 +1,90 @@
+"""The batched vector env: same trajectories as N single envs, Gymnasium vector semantics."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import biped_env  # noqa: F401  (registers the env)
+from biped_env import Biped5AFCEnv
+from biped_env.disturbances import BandLimitedNoise, PulseTrain, TorsoPush
+from biped_env.sensors import REALISTIC_NOISE
+from biped_env.vector import Biped5AFCVectorEnv
+from tests.helpers import inline_pd
+
+
+def test_make_vec_uses_the_batched_env():
+    envs = gym.make_vec("Biped5AFC-v0", num_envs=3)
+    assert isinstance(envs, Biped5AFCVectorEnv)
+    obs, info = envs.reset(seed=0)
+    assert obs["theta"].shape == (3, 5) and obs["accelerometer"].shape == (3, 5, 2, 3)
+    assert envs.observation_space.contains(obs)
+    assert envs.max_episode_steps == 2000
+
+
+@pytest.mark.parametrize("noise", [None, REALISTIC_NOISE], ids=["ideal", "noisy"])
+def test_batch_equals_n_single_envs(noise):
+    """Copy i of the batch follows the single env seeded s + i: the physics bit for bit (same
+    actions → same MuJoCo state), the derived readings to rounding (BLAS sums a batch of rows
+    in another order than one row)."""
+    disturbances = [PulseTrain(50.0), PulseTrain(80.0, period=0.3), BandLimitedNoise(30.0, 4.0),
+                    TorsoPush(200.0, start=0.05, duration=0.05)]
+    n = len(disturbances)
+    batch = Biped5AFCVectorEnv(n, disturbance=disturbances, sensor_noise=noise)
+    singles = [Biped5AFCEnv(disturbance=d, sensor_noise=noise) for d in
+               [PulseTrain(50.0), PulseTrain(80.0, period=0.3), BandLimitedNoise(30.0, 4.0),
+                TorsoPush(200.0, start=0.05, duration=0.05)]]
+    obs_b, _ = batch.reset(seed=10)
+    obs_s = [env.reset(seed=10 + i)[0] for i, env in enumerate(singles)]
+    gains = np.array([900.0, 400.0, 1600.0, 900.0])[:, None]
+    for _ in range(150):
+        actions = inline_pd(batch.plant, obs_b, kp=gains, kd=2 * np.sqrt(gains))
+        obs_b, rew_b, term_b, trunc_b, info_b = batch.step(actions)
+        for i, env in enumerate(singles):
+            single_action = inline_pd(env.plant, obs_s[i], kp=gains[i, 0], kd=2 * np.sqrt(gains[i, 0]))
+            np.testing.assert_allclose(single_action, actions[i], rtol=1e-12, atol=1e-9)  # same law
+            obs_s[i], rew, term, trunc, info = env.step(actions[i])
+            np.testing.assert_array_equal(batch.sim.datas[i].qpos, env.data.qpos)
+            np.testing.assert_array_equal(batch.sim.datas[i].qvel, env.data.qvel)
+            for key in obs_s[i]:
+                np.testing.assert_allclose(obs_b[key][i], obs_s[i][key], rtol=1e-12, atol=1e-12)
+            assert rew_b[i] == pytest.approx(rew, abs=1e-14) and term_b[i] == term
+            np.testing.assert_array_equal(info_b["disturbance"][i], info["disturbance"])
+
+
+def test_autoreset_next_step_and_truncation():
+    envs = Biped5AFCVectorEnv(2, max_episode_steps=5, disturbance=None)
+    obs, _ = envs.reset(seed=0)
+    for _ in range(5):
+        obs, reward, terminated, truncated, _ = envs.step(inline_pd(envs.plant, obs))
+    assert truncated.all() and not terminated.any()
+    obs, reward, terminated, truncated, info = envs.step(inline_pd(envs.plant, obs))
+    np.testing.assert_array_equal(obs["theta"], 0.0)  # reset, action ignored
+    np.testing.assert_array_equal(reward, 0.0)
+    assert not truncated.any() and not info["_time"].any()
+
+
+def test_divergent_copy_terminates_alone():
+    envs = Biped5AFCVectorEnv(2, disturbance=[PulseTrain(50.0), PulseTrain(1e7)])
+    obs, _ = envs.reset(seed=0)
+    ended = None
+    for step in range(300):
+        obs, reward, terminated, truncated, info = envs.step(inline_pd(envs.plant, obs))
+        assert np.all(np.isfinite(obs["theta"]))
+        if terminated[1]:
+            ended = step
+            assert info["unstable"][1] and not terminated[0]
+            break
+    assert ended is not None
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="num_envs"):
+        Biped5AFCVectorEnv(0)
+    with pytest.raises(ValueError, match="disturbance"):
+        Biped5AFCVectorEnv(2, disturbance=[PulseTrain()])
+    envs = Biped5AFCVectorEnv(2)
+    envs.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        envs.step(np.zeros(5))
+    with pytest.raises(ValueError, match="finite"):
+        envs.step(np.full((2, 5), np.nan))
