@@ -184,6 +184,7 @@ class _ViewPack:
     accel_current: np.ndarray
     sens_accel_current: np.ndarray
     tmp: np.ndarray
+    joint_torque: np.ndarray
     direct: bool
 
 
@@ -227,6 +228,7 @@ class BipedSim:
         self._a = idx.axis_from_joint.copy()
         self._a_t = self._a.T.copy()
         self._a_inv_t = np.linalg.inv(self._a).T.copy()
+        self._km = idx.motor_constant.copy()
         self._inv_km = 1.0 / idx.motor_constant
         self._inv_spacing = 1.0 / idx.accel_spacing
         self._neg_limit = -self.torque_limit
@@ -270,7 +272,6 @@ class BipedSim:
         self._cmp = np.zeros((n, nu), dtype=bool)
         self._cmp_f = np.zeros((n, nu))
         self._tmp5 = np.zeros((n, 5))
-        self.time = np.zeros(n)
         self._accel_adr = slice(idx.accel_adr, idx.accel_adr + N_ACCEL)
         self._current_adr = slice(idx.current_adr, idx.current_adr + nu)
         self._clean_warnings = bytes(self.datas[0].warning.number.nbytes)
@@ -345,9 +346,9 @@ class BipedSim:
         np.subtract(self.views["theta_ref"][i], self.true_theta[i], out=self.err[i])
 
     # ------------------------------------------------------------------ step
-    def check_actions(self, actions: Any) -> np.ndarray:
-        """Float64 actions of shape (nu,) for N = 1, else (N, nu); or ValueError naming
-        ``action``. Never touches the simulation state."""
+    def check_actions(self, actions: Any, batched: bool = False) -> np.ndarray:
+        """Float64 actions of shape (N, nu) (``batched``, or N > 1) or (nu,) (N = 1), else a
+        ValueError naming ``action``. Never touches the simulation state."""
         if type(actions) is np.ndarray and actions.dtype == np.float64:
             a = actions
         else:
@@ -355,9 +356,10 @@ class BipedSim:
                 a = np.asarray(actions, dtype=np.float64)
             except (TypeError, ValueError) as err:
                 raise ValueError(f"action must be numeric, got {actions!r}") from err
-        if a.shape != self._action_shape:
-            raise ValueError(f"action must have shape {self._action_shape}, got {a.shape}")
-        flat = a if self.num == 1 else a.ravel()
+        expected = self._batch_shape if batched else self._action_shape
+        if a.shape != expected:
+            raise ValueError(f"action must have shape {expected}, got {a.shape}")
+        flat = a if a.ndim == 1 else a.ravel()
         square = flat.dot(flat)
         # a·a is finite iff every element is, unless it overflows: then check element-wise.
         if not math.isfinite(square) and not np.isfinite(flat).all():
@@ -414,8 +416,6 @@ class BipedSim:
                 self._last_torque[i] = None
                 warned = True
                 continue
-            self.time[i] = d.time
-            self.joint_torque[i] = qact
             if not self._direct:
                 self._qpos[i] = qpos
                 self._qvel[i] = qvel
@@ -475,8 +475,6 @@ class BipedSim:
             xfrc[:] = 0.0
             self._last_torque[0] = None
             return 0.0, 0.0, 0.0, True, clipped
-        self.time[0] = d.time
-        self.joint_torque[0] = qact
         self._measure(self._pack_all, (rng,))
         err = self.err[0]
         np.subtract(self._ref_row, self.true_theta[0], out=err)
@@ -521,9 +519,7 @@ class BipedSim:
     # ------------------------------------------------------------------ sensors
     def _read(self, start: int, stop: int) -> None:
         for i in range(start, stop):
-            d, _, _, _, qpos, qvel, sens, qact, _ = self._data_views[i]
-            self.time[i] = d.time
-            self.joint_torque[i] = qact
+            _, _, _, _, qpos, qvel, sens, _, _ = self._data_views[i]
             if not self._direct:
                 self._qpos[i] = qpos
                 self._qvel[i] = qvel
@@ -543,7 +539,7 @@ class BipedSim:
             sens_accel=sens[:, self._accel_adr], sens_current=sens[:, self._current_adr],
             accel_current=self.obs[rows, OBS_SLICES["accelerometer"].start:],
             sens_accel_current=sens[:, self._accel_adr.start: self._current_adr.stop],
-            tmp=self._tmp_rows[rows],
+            tmp=self._tmp_rows[rows], joint_torque=self.joint_torque[rows],
             # np.dot(out=) needs contiguous rows: true for a single row, not for a batch.
             direct=self.num == 1 or i is not None,
         )
@@ -564,9 +560,11 @@ class BipedSim:
             p.theta_dot[:] = p.tmp
         if self._sensors_adjacent:  # accelerometers + currents in one copy
             p.accel_current[:] = p.sens_accel_current
+            np.multiply(p.sens_current, self._km, out=p.joint_torque)  # τ = Km·I (eq. 9)
         else:
             p.accel[:] = p.sens_accel
             p.current[:, self._actuated] = p.sens_current
+            p.joint_torque[:, self._actuated] = p.sens_current * self._km
         if not self.sensors.ideal:
             self.sensors.encoder(p.theta, p.theta_dot, rngs)
             self.sensors.accelerometer(p.accel, rngs, p.rows)
@@ -581,12 +579,16 @@ class BipedSim:
         if reference or not self._constant_reference:
             v = self.views
             for i in p.indices:
-                ref, ref_dot, ref_ddot = self.reference(self.time[i])
+                ref, ref_dot, ref_ddot = self.reference(self.datas[i].time)
                 v["theta_ref"][i] = ref
                 v["theta_dot_ref"][i] = ref_dot
                 v["theta_ddot_ref"][i] = ref_ddot
 
     # ------------------------------------------------------------------ ground truth
+    def times(self) -> np.ndarray:
+        """Simulation time of each copy, s, shape (N,)."""
+        return np.array([d.time for d in self.datas])
+
     def true_theta_ddot(self, i: int = 0) -> np.ndarray:
         """MuJoCo's θ̈ = A·q̈ of copy i's last step (rad/s²), for tests."""
         v0 = int(self.index.dof_adr[0])

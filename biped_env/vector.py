@@ -165,7 +165,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
 
     def _reset_info(self) -> dict[str, Any]:
         sim = self.sim
-        return {"time": sim.time.copy(), "tracking_error": sim.err.copy(),
+        return {"time": sim.times(), "tracking_error": sim.err.copy(),
                 "_time": np.ones(self.num_envs, dtype=bool),
                 "_tracking_error": np.ones(self.num_envs, dtype=bool)}
 
@@ -173,7 +173,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
     def step(self, actions):
         """Joint torques (N, nu), N·m, for every copy; see the module doc for autoreset."""
         sim = self.sim
-        actions = sim.check_actions(actions)
+        actions = sim.check_actions(actions, batched=True)
         resetting = self._needs_reset.copy()
         any_reset = bool(resetting.any())
         for i in np.flatnonzero(resetting):
@@ -199,7 +199,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
     def _info(self, resetting: np.ndarray) -> dict[str, Any]:
         sim = self.sim
         info = {
-            "time": sim.time.copy(),
+            "time": sim.times(),
             "disturbance": sim.dist.copy(),
             "joint_torque": sim.joint_torque.copy(),
             "tracking_error": sim.err.copy(),
