@@ -133,8 +133,10 @@ class Biped5AFCEnv(gym.Env):
     ## Episode End
     ``terminated`` when the simulation diverges: a non-finite state, a MuJoCo warning (e.g. an
     instability; MuJoCo then resets its data itself), or a link further than ``theta_limit`` rad
-    from the vertical. Then ``info["unstable"]`` is True, ``info["termination_reason"]`` says why,
-    and the returned observation is the last valid one. ``truncated`` comes from ``TimeLimit``:
+    from the vertical, or a non-finite observation (from a user reference). Then
+    ``info["unstable"]`` is True, ``info["termination_reason"]`` says why ("mujoco_warning",
+    "theta_limit", "nonfinite_observation"), and the returned observation is the last valid one
+    (for "nonfinite_observation": the offending one, with reward 0). ``truncated`` comes from ``TimeLimit``:
     2000 steps (2.0 s at 1 kHz) when made with ``gymnasium.make``.
 
     ## Info
@@ -236,7 +238,8 @@ class Biped5AFCEnv(gym.Env):
         """Start an episode at the home pose (plus ``reset_noise_scale`` noise), t = 0."""
         super().reset(seed=seed)
         self.sim.reset(0, self.np_random)
-        info = {"time": self.data.time, "tracking_error": self.sim.err[0].copy(), "unstable": False}
+        info = {"time": self.data.time, "tracking_error": self.sim.err[0].copy(),
+                "unstable": bool(self.sim.diverged[0])}
         return self._observation(), info
 
     def step(self, action):
@@ -253,7 +256,7 @@ class Biped5AFCEnv(gym.Env):
     def _info(self, clipped: bool, r_track: float, r_ctrl: float) -> dict[str, Any]:
         sim = self.sim
         return {
-            "time": self.data.time,
+            "time": sim.time_of(0) if sim.n_diverged else self.data.time,
             "disturbance": sim.dist[0].copy(),
             "joint_torque": sim.joint_torque[0].copy(),
             "tracking_error": sim.err[0].copy(),

@@ -28,7 +28,10 @@ class Reference(Protocol):
 
 def _vector5(name: str, value: object) -> np.ndarray:
     try:
-        array = np.asarray(value, dtype=np.float64)
+        array = np.asarray(value)
+        if array.dtype.kind not in "iufO":  # bools and strings are not angles
+            raise TypeError(f"dtype {array.dtype}")
+        array = array.astype(np.float64)
     except (TypeError, ValueError) as err:
         raise TypeError(f"{name} must be a sequence of 5 numbers, got {value!r}") from err
     if array.shape != (5,):

@@ -98,8 +98,11 @@ def _frame_skip(timestep: float, control_period: float | None) -> int:
 
 
 def _torque_limit(value: float | Sequence[float], n: int) -> np.ndarray:
+    raw = None if isinstance(value, (str, bytes)) else np.asarray(value)
+    if raw is None or raw.dtype.kind not in "iuf":  # bools and strings are not torques
+        raise TypeError(f"torque_limit must be a number or {n} numbers (N·m), got {value!r}")
     try:
-        limit = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)).copy()
+        limit = np.broadcast_to(raw.astype(np.float64), (n,)).copy()
     except (TypeError, ValueError) as err:
         raise ValueError(f"torque_limit must be a positive number or {n} of them, got {value!r}") from err
     if not np.all(np.isfinite(limit)) or np.any(limit <= 0):
@@ -263,6 +266,7 @@ class BipedSim:
         self.diverged = np.zeros(n, dtype=bool)
         self.n_diverged = 0
         self.reasons: list[str | None] = [None] * n
+        self.fault_time = np.zeros(n)  # s, when a copy diverged through a MuJoCo warning
         self.stepped = np.ones(n, dtype=bool)
         self.terminated = np.zeros(n, dtype=bool)
         self.clipped = np.zeros(n, dtype=bool)
@@ -275,6 +279,7 @@ class BipedSim:
         self._accel_adr = slice(idx.accel_adr, idx.accel_adr + N_ACCEL)
         self._current_adr = slice(idx.current_adr, idx.current_adr + nu)
         self._clean_warnings = bytes(self.datas[0].warning.number.nbytes)
+        self._ref_span = slice(OBS_SLICES["theta_ref"].start, OBS_SLICES["theta_ddot_ref"].stop)
         self._sensors_adjacent = (self._all_actuated and self._current_adr.start == self._accel_adr.stop
                                   and OBS_SLICES["current"].start == OBS_SLICES["accelerometer"].stop)
         self._bind_views()
@@ -353,9 +358,13 @@ class BipedSim:
             a = actions
         else:
             try:
-                a = np.asarray(actions, dtype=np.float64)
+                raw = np.asarray(actions)
+                # Real numbers only: complex, strings, dates etc. would cast lossily or by accident.
+                if raw.dtype.kind not in "biufO":
+                    raise TypeError(f"dtype {raw.dtype}")
+                a = raw.astype(np.float64)
             except (TypeError, ValueError) as err:
-                raise ValueError(f"action must be numeric, got {actions!r}") from err
+                raise ValueError(f"action must be real numbers, got {actions!r}") from err
         expected = self._batch_shape if batched else self._action_shape
         if a.shape != expected:
             raise ValueError(f"action must have shape {expected}, got {a.shape}")
@@ -399,18 +408,20 @@ class BipedSim:
         everyone = bool(stepped.all())
         model, nstep, clean = self.model, self.frame_skip, self._clean_warnings
         warned = False
-        for i, (d, ctrl, qfrc, xfrc, qpos, qvel, sens, qact, warn) in enumerate(self._data_views):
+        for i, (d, ctrl, qfrc, xfrc, qpos, qvel, sens, _, warn) in enumerate(self._data_views):
             if not everyone and not stepped[i]:
                 continue
             ctrl[:] = self._ctrl[i]
             disturbance = self.disturbances[i]
             if disturbance is not None:
                 self._apply_disturbance(i, disturbance, d, qfrc, xfrc)
+            t0 = d.time
             mujoco.mj_step(model, d, nstep=nstep)
             # MuJoCo flags NaN/huge qpos, qvel, qacc as warnings and resets its data itself:
             # keep the last valid measurements and end the episode.
             if warn.tobytes() != clean:
                 self._diverge(i, "mujoco_warning")
+                self.fault_time[i] = t0 + self.dt
                 qfrc[:] = 0.0
                 xfrc[:] = 0.0
                 self._last_torque[i] = None
@@ -426,6 +437,8 @@ class BipedSim:
         else:
             for i in np.flatnonzero(fresh):
                 self._measure(self._pack(int(i)), rngs[i: i + 1])
+        if self.n_diverged:
+            fresh &= ~self.diverged  # a non-finite reference found while measuring
         err = self.err
         np.subtract(self.views["theta_ref"], self.true_theta, out=err)
         np.abs(err, out=self._tmp5)
@@ -439,7 +452,7 @@ class BipedSim:
         np.abs(self.true_theta, out=self._tmp5)
         for i in np.flatnonzero(fresh & (self._tmp5.max(axis=1) > self.config.theta_limit)):
             self._diverge(int(i), "theta_limit")
-        if not (everyone and not warned):
+        if not (everyone and not warned and fresh.all()):
             self.reward_tracking[~fresh] = 0.0
             self.reward_ctrl[~fresh] = 0.0
         np.add(self.reward_tracking, self.reward_ctrl, out=self.reward)
@@ -452,7 +465,7 @@ class BipedSim:
         Returns (reward, reward_tracking, reward_ctrl, terminated, clipped) as Python scalars,
         or raises nothing and returns zeros with terminated=True if the copy had diverged.
         """
-        d, ctrl, qfrc, xfrc, _, _, _, qact, warn = self._data_views[0]
+        d, ctrl, qfrc, xfrc, _, _, _, _, warn = self._data_views[0]
         if self.diverged[0]:
             self.stepped[0] = False
             return 0.0, 0.0, 0.0, True, False
@@ -468,14 +481,18 @@ class BipedSim:
         disturbance = self.disturbances[0]
         if disturbance is not None:
             self._apply_disturbance(0, disturbance, d, qfrc, xfrc)
+        t0 = d.time
         mujoco.mj_step(self.model, d, nstep=self.frame_skip)
         if warn.tobytes() != self._clean_warnings:  # NaN/huge state: MuJoCo reset its data
             self._diverge(0, "mujoco_warning")
+            self.fault_time[0] = t0 + self.dt
             qfrc[:] = 0.0
             xfrc[:] = 0.0
             self._last_torque[0] = None
             return 0.0, 0.0, 0.0, True, clipped
         self._measure(self._pack_all, (rng,))
+        if self.diverged[0]:  # non-finite reference
+            return 0.0, 0.0, 0.0, True, clipped
         err = self.err[0]
         np.subtract(self._ref_row, self.true_theta[0], out=err)
         r_track = -0.2 * sum(map(abs, err.tolist()))  # −(1/5)·Σ|θ̄ − θ|
@@ -583,11 +600,22 @@ class BipedSim:
                 v["theta_ref"][i] = ref
                 v["theta_dot_ref"][i] = ref_dot
                 v["theta_ddot_ref"][i] = ref_ddot
+                # The state and sensors are finite (MuJoCo checks); a user reference may not be:
+                # never pass a non-finite observation off as fine.
+                refs = self.obs[i, self._ref_span]
+                if not math.isfinite(refs.dot(refs)) and not np.isfinite(refs).all():
+                    if not self.diverged[i]:
+                        self._diverge(i, "nonfinite_observation")
 
     # ------------------------------------------------------------------ ground truth
     def times(self) -> np.ndarray:
-        """Simulation time of each copy, s, shape (N,)."""
-        return np.array([d.time for d in self.datas])
+        """Simulation time of each copy, s, shape (N,) (at a MuJoCo-warning fault: the fault's
+        time, not MuJoCo's reset clock)."""
+        return np.array([self.time_of(i) for i in range(self.num)])
+
+    def time_of(self, i: int) -> float:
+        """Simulation time of copy i, s (see :meth:`times`)."""
+        return float(self.fault_time[i]) if self.reasons[i] == "mujoco_warning" else self.datas[i].time
 
     def true_theta_ddot(self, i: int = 0) -> np.ndarray:
         """MuJoCo's θ̈ = A·q̈ of copy i's last step (rad/s²), for tests."""
