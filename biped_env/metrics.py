@@ -1,0 +1,178 @@
+"""Tracking metrics of the paper's experiment (section 5), batch-friendly.
+
+Conventions: ``error`` is the tracking error e = θ̄ − θ (rad) with **time on axis 0 and the five
+axes last**: shape (T, 5) for one run or (T, N, 5) for N runs; ``time`` is (T,) in s. The
+samples are those of the episode, t = 0 (the reset, where e = the whole step), Δt, …, 2.0 s.
+
+* ATE (the paper's "average tracking error", footnote 1; NOTES.md §2 decision):
+  ATE = (1 / (5·T)) Σ_t Σ_i |θ̄_i(t) − θ_i(t)|, the mean over time and over the five axes, rad.
+* per-axis ATE: the same mean over time only, rad, shape (..., 5).
+* RMSE: sqrt of the mean over time (and axes) of e², rad.
+* max error after t0: max over t > t0 (and over the axes) of |e|, rad (paper: t0 = 0.54 s).
+* settling time: the time after which |e_i| stays within ``band`` × |step_i| (a fraction of the
+  step size on that axis, e.g. 0.02 = 2 % or 0.0016 = the paper's 0.16 %) up to ``until`` s;
+  NaN when the last sample before ``until`` is outside the band.
+* control effort: RMS and peak of the joint torques (N·m) and ∫Σ τ² dt (N²·m²·s).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "ate",
+    "ate_per_axis",
+    "rmse",
+    "rmse_per_axis",
+    "max_error_after",
+    "settling_time",
+    "control_effort",
+    "summarize",
+    "PAPER_BAND",
+    "STANDARD_BAND",
+]
+
+# The paper's settling band (section 5.2): within 0.16 % of the desired value.
+PAPER_BAND = 0.0016
+# The usual control-engineering band: 2 % of the step.
+STANDARD_BAND = 0.02
+
+
+def _error(error: Any) -> np.ndarray:
+    e = np.asarray(error, dtype=np.float64)
+    if e.ndim < 2:
+        raise ValueError(f"error must have shape (T, ..., n_axes), got {e.shape}")
+    if e.shape[0] == 0:
+        raise ValueError("error must hold at least one time sample")
+    return e
+
+
+def _time(time: Any, e: np.ndarray) -> np.ndarray:
+    t = np.asarray(time, dtype=np.float64)
+    if t.shape != (e.shape[0],):
+        raise ValueError(f"time must have shape ({e.shape[0]},) to match error, got {t.shape}")
+    return t
+
+
+def ate_per_axis(error: Any) -> np.ndarray:
+    """Mean over time of |e_i| (rad), shape (..., n_axes)."""
+    return np.abs(_error(error)).mean(axis=0)
+
+
+def ate(error: Any) -> float | np.ndarray:
+    """ATE = mean over time and axes of |θ̄ − θ| (rad); a float for one run, (N,) for N."""
+    value = ate_per_axis(error).mean(axis=-1)
+    return float(value) if np.ndim(value) == 0 else value
+
+
+def rmse_per_axis(error: Any) -> np.ndarray:
+    """sqrt(mean over time of e_i²) (rad), shape (..., n_axes)."""
+    return np.sqrt(np.square(_error(error)).mean(axis=0))
+
+
+def rmse(error: Any) -> float | np.ndarray:
+    """sqrt(mean over time and axes of e²) (rad)."""
+    value = np.sqrt(np.square(_error(error)).mean(axis=(0, -1)))
+    return float(value) if np.ndim(value) == 0 else value
+
+
+def max_error_after(time: Any, error: Any, t0: float = 0.54, per_axis: bool = False):
+    """max |e| over t > t0 (rad): over the axes too (default) or per axis (``per_axis``)."""
+    e = _error(error)
+    t = _time(time, e)
+    late = np.abs(e[t > t0])
+    if late.shape[0] == 0:
+        raise ValueError(f"no samples after t0 = {t0} s (last sample at {t[-1]} s)")
+    value = late.max(axis=0)
+    if not per_axis:
+        value = value.max(axis=-1)
+    return float(value) if np.ndim(value) == 0 else value
+
+
+def settling_time(time: Any, error: Any, step: Any, band: float = STANDARD_BAND,
+                  until: float | None = None) -> np.ndarray:
+    """Per-axis settling time (s) into ``band``·|step| (rad), up to ``until`` s (None = the end).
+
+    ``step`` is the reference step per axis (rad), shape (n_axes,). Returns shape (..., n_axes);
+    NaN where the error is outside the band at the last sample considered, ``time[0]`` where it
+    never leaves the band.
+    """
+    e = _error(error)
+    t = _time(time, e)
+    if not (isinstance(band, (int, float)) and math.isfinite(band) and band > 0):
+        raise ValueError(f"band must be a positive fraction of the step, got {band!r}")
+    if until is not None:
+        keep = t <= until
+        e, t = e[keep], t[keep]
+        if t.size == 0:
+            raise ValueError(f"no samples up to until = {until} s")
+    tol = band * np.abs(np.asarray(step, dtype=np.float64))
+    outside = np.abs(e) > tol  # (T, ..., n)
+    n_t = t.size
+    # index of the last sample outside the band (−1 when none)
+    last_out = n_t - 1 - np.argmax(outside[::-1], axis=0)
+    last_out = np.where(outside.any(axis=0), last_out, -1)
+    settled = last_out < n_t - 1
+    first_in = np.clip(last_out + 1, 0, n_t - 1)
+    return np.where(settled, t[first_in], np.nan)
+
+
+def control_effort(time: Any, torque: Any) -> dict[str, Any]:
+    """RMS and peak joint torque (N·m, overall and per joint) and ∫Σ τ² dt (N²·m²·s).
+
+    ``torque`` has shape (T, ..., n_joints), sampled at ``time`` (T,) (uniform steps).
+    """
+    tau = np.asarray(torque, dtype=np.float64)
+    t = np.asarray(time, dtype=np.float64)
+    if tau.ndim < 2 or t.shape != (tau.shape[0],):
+        raise ValueError(f"torque must be (T, ..., n_joints) with T = len(time), got {tau.shape}, {t.shape}")
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    sq = np.square(tau)
+    return {
+        "rms_torque": np.sqrt(sq.mean(axis=(0, -1))).tolist(),
+        "rms_torque_per_joint": np.sqrt(sq.mean(axis=0)).tolist(),
+        "peak_torque": np.abs(tau).max(axis=(0, -1)).tolist(),
+        "peak_torque_per_joint": np.abs(tau).max(axis=0).tolist(),
+        "integral_torque_sq": (sq.sum(axis=(0, -1)) * dt).tolist(),
+    }
+
+
+def _nan_to_none(value: Any) -> Any:
+    array = np.asarray(value, dtype=np.float64)
+    out = np.where(np.isfinite(array), array, np.nan).tolist()
+    if isinstance(out, float):
+        return None if math.isnan(out) else out
+    return [None if isinstance(x, float) and math.isnan(x) else x for x in out]
+
+
+def summarize(time: Any, error: Any, step: Any, torque: Any | None = None,
+              t0: float = 0.54, settle_until: float = 0.5) -> dict[str, Any]:
+    """All the metrics of one run as a JSON-ready dict (rad, s, N·m); ``error`` (T, n_axes).
+
+    Settling times are given in two bands (2 % and the paper's 0.16 % of the step), over the whole
+    run and up to ``settle_until`` s (the end of the first disturbance-free window: the paper's
+    pulses return every 0.5 s). NaN (never settled) is written as None.
+    """
+    e = _error(error)
+    t = _time(time, e)
+    out: dict[str, Any] = {
+        "ate": ate(e),
+        "ate_per_axis": ate_per_axis(e).tolist(),
+        "rmse": rmse(e),
+        "rmse_per_axis": rmse_per_axis(e).tolist(),
+        "max_error_after_t0": max_error_after(t, e, t0),
+        "max_error_after_t0_per_axis": max_error_after(t, e, t0, per_axis=True).tolist(),
+        "t0": t0,
+        "final_error": e[-1].tolist(),
+        "final_error_percent_of_step": (100.0 * np.abs(e[-1]) / np.abs(np.asarray(step))).tolist(),
+    }
+    for name, band in (("2pct", STANDARD_BAND), ("paper_0p16pct", PAPER_BAND)):
+        out[f"settling_time_{name}"] = _nan_to_none(settling_time(t, e, step, band))
+        out[f"settling_time_{name}_until_{settle_until:g}s"] = _nan_to_none(
+            settling_time(t, e, step, band, until=settle_until))
+    if torque is not None:
+        out["control_effort"] = control_effort(t[1:] if len(torque) == len(t) - 1 else t, torque)
+    return out

@@ -1,0 +1,142 @@
+"""Active Force Control with Crude Approximation (AFC-CA), eq. (7)–(10), Figure 2 (section 3.2)."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from controllers.base import (
+    DEFAULT_BANDWIDTH,
+    Controller,
+    Gain,
+    OuterLoopParams,
+    as_gain,
+    column,
+    get_obs,
+    time_constant_factor,
+)
+
+__all__ = ["AFCCAController", "AFCCAParams", "DEFAULT_K_IN", "DEFAULT_FILTER_TAU"]
+
+# Defaults chosen from our own K_in sweep (benchmarks/paper.py, results/kin_sweep.json; see
+# benchmarks/README.md): with a 10 ms first-order filter on the disturbance estimate the ATE
+# curve over K_in has a broad interior minimum; without any filter the loop with exact sensors and
+# one sample of delay goes unstable above K_in ≈ 0.35 (NOTES.md §2).
+DEFAULT_FILTER_TAU = 0.010  # s
+DEFAULT_K_IN = 1.0  # the paper's starting value (section 3.2.1, step 3); the benchmark tunes it
+
+
+@dataclasses.dataclass(frozen=True)
+class AFCCAParams(OuterLoopParams):
+    """AFC-CA parameters.
+
+    Attributes:
+      k_in: K_in, the "coefficient of the estimated inertia matrix" (eq. 10), > 0; a number or
+        an array (N,) for a batch of configurations.
+      filter_tau: time constant (s) of the first-order low-pass on the disturbance estimate Q'
+        (what any real sensor chain has; NOTES.md §2); None = no filter (the bare loop). A number,
+        None, or an array (N,).
+      bandwidth, kp, kd: the PD outer loop of eq. (2)–(4), λ = 30/s by default.
+    """
+
+    k_in: Gain = DEFAULT_K_IN
+    filter_tau: Gain | None = DEFAULT_FILTER_TAU
+    bandwidth: Gain = DEFAULT_BANDWIDTH
+    kp: Gain | None = None
+    kd: Gain | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "k_in", as_gain("k_in", self.k_in))
+        if self.filter_tau is not None:
+            object.__setattr__(self, "filter_tau", as_gain("filter_tau", self.filter_tau))
+
+
+class AFCCAController(Controller):
+    r"""AFC-CA on the paper's five axes; the lines of ``__call__`` map to the paper as follows.
+
+    Figure 2 has an outer PD loop that produces the required acceleration θ̈_ref (our ``a``) and an
+    inner AFC loop that measures the armature current I_t and the acceleration θ̈ and feeds the
+    disturbance estimate Q' back as a compensating current I_a. On axis torques (N·m):
+
+    ==========================================  ===================================================
+    line                                         paper
+    ==========================================  ===================================================
+    IN = K_in · diag(H)                          eq. (10), crude approximation (``plant.inertia_diag``)
+    a = θ̈̄ + Kd(θ̇̄ − θ̇) + Kp(θ̄ − θ)              eq. (2)–(4), Fig. 2 "PD controller" → θ̈_ref
+    u' = Km · I_t'   (per joint, measured)        eq. (9), Fig. 2 current sensor → T_q (joint side)
+    T' = A⁻ᵀ · u'                                 eq. (9) on the axes: T_q = measured axis torque
+    Q' = IN · θ̈' − T'                             eq. (7)–(8), Fig. 2 accelerometer × IN − T_q
+    Q̂ ← Q̂ + β (Q' − Q̂),  β = 1 − e^(−Δt/τ)     optional first-order filter (NOTES.md §2), τ=filter_tau
+    T_c = IN · a                                  Fig. 2: θ̈_ref through IN → command torque (I_c = T_c/Km)
+    T = T_c − Q̂                                   Fig. 2 summing junction: I_t = I_c + I_a, I_a = −Q̂/Km
+    u = Aᵀ · T                                    joint torques = the env action (N·m)
+    ==========================================  ===================================================
+
+    The sign follows eq. (6): T + Q = I θ̈, so Q = I θ̈ − T and the command that makes θ̈ = a is
+    T = I a − Q. θ̈' (``obs["theta_ddot_meas"]``, from the accelerometers) and I_t'
+    (``obs["current"]``, A, per joint) are measured during the step just taken, so the estimate is
+    one sample old, as in a real loop. Without the filter this is algebraically the time-delay
+    control law u_k = u_{k−1} + IN(a_k − θ̈_{k−1}) (Youcef-Toumi & Ito 1990; tests check it).
+
+    State: the filtered estimate Q̂ (N·m), shape (..., 5); ``reset()`` clears it and the first call
+    after a reset takes Q̂ = Q'. Batch-native: obs (N, 5), ``k_in``/``filter_tau``/gains (N,).
+
+    Attributes (after a call, for analysis):
+      disturbance_estimate: Q̂ of the last call (N·m on the axes).
+      command_torque: T_c = IN·a of the last call (N·m on the axes).
+    """
+
+    params_type = AFCCAParams
+
+    def __init__(self, plant, params: AFCCAParams | None = None) -> None:
+        super().__init__(plant, params)
+        p = self.params
+        h = np.array(plant.inertia_diag, dtype=np.float64)
+        self.inertia_estimate = column(p.k_in) * h  # IN = K_in·[H]_diag, kg·m², eq. (10)
+        km = np.zeros(self.n)
+        km[list(plant.actuated_joints)] = plant.motor_constant  # Km per joint (0 on a passive joint)
+        self._km_joint = km
+        self._a_inv = np.linalg.inv(np.asarray(plant.axis_from_joint, dtype=np.float64))  # T' = A⁻ᵀu'
+        self._beta = None if p.filter_tau is None else column(time_constant_factor(plant.dt, p.filter_tau))
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Clear the disturbance estimate (all of it, or only the batch members where ``mask``)."""
+        if mask is None or getattr(self, "_q_hat", None) is None:
+            self._q_hat: np.ndarray | None = None
+            self.disturbance_estimate = None
+            self.command_torque = None
+            return
+        self._q_hat[np.asarray(mask, dtype=bool)] = np.nan  # re-primed on the next call
+
+    def estimate(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """Q' = IN·θ̈' − T' (N·m on the axes), eq. (7)–(9), from the measured θ̈' and current."""
+        theta_ddot = get_obs(obs, "theta_ddot_meas", self.n)  # θ̈', rad/s²
+        current = get_obs(obs, "current", self.n)  # I_t', A, per joint
+        measured_torque = (self._km_joint * current) @ self._a_inv  # T' = A⁻ᵀ(Km·I_t'), eq. (9)
+        return self.inertia_estimate * theta_ddot - measured_torque  # Q' = IN·θ̈' − T', eq. (8)
+
+    def axis_torque(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """T = IN·a − Q̂ (N·m on the axes), shape (..., 5); updates the estimate."""
+        q = self.estimate(obs)
+        q_hat = self._q_hat
+        if self._beta is None:
+            q_hat = q
+        elif q_hat is None or q_hat.shape != q.shape:
+            q_hat = q.copy()  # first sample after reset: prime the filter
+        else:
+            fresh = np.isnan(q_hat)
+            q_hat = q_hat + self._beta * (q - q_hat)  # first-order low-pass
+            if fresh.any():
+                q_hat = np.where(fresh, q, q_hat)
+        self._q_hat = q_hat
+        command = self.inertia_estimate * self.auxiliary_acceleration(obs)  # T_c = IN·a (Fig. 2)
+        self.disturbance_estimate = q_hat
+        self.command_torque = command
+        return command - q_hat  # T = IN·a − Q̂: I_t = I_c + I_a
+
+    def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
+        return self.action(self.axis_torque(obs))

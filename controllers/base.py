@@ -1,0 +1,186 @@
+"""The controller interface shared by PD, AFC-CA and computed torque, and the outer loop eq. (2)–(4).
+
+Every controller is a policy:
+
+* ``ctrl = XController.from_env(env_or_plant, **params)`` builds it from what the environment
+  publishes (:class:`biped_env.plant.PlantConstants`), never from ``MjData``;
+* ``ctrl.reset()`` clears its internal state (call it at every ``env.reset``);
+* ``action = ctrl(obs)`` maps an observation dict to the env action (joint torques, N·m).
+
+The laws are written **batch-native**: every observation array may carry a leading batch
+dimension, shape (N, 5) instead of (5,), and the scalar gains (Kp, Kd, K_in, filter constant) may
+be arrays of shape (N,), one value per configuration, so that one controller drives N environments
+of a vector env at once. The single-env case is the N-less one. Parameters live in frozen
+dataclasses whose ``__post_init__`` raises ValueError naming the invalid field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+
+from biped_env.plant import PlantConstants, plant_constants
+
+__all__ = ["Controller", "Gain", "OuterLoopParams", "as_gain", "column", "get_obs"]
+
+# A gain is one number, or an array of shape (N,) with one value per batch member.
+Gain = float | np.ndarray
+
+# Default PD bandwidth λ (1/s), section 4: Kp = λ² = 900 /s², Kd = 2λ = 60 /s (eq. 3–4).
+DEFAULT_BANDWIDTH = 30.0
+
+
+def as_gain(name: str, value: Any, *, positive: bool = True, allow_zero: bool = False) -> Gain:
+    """Validate a gain: a finite number or a 1-D array of them (one per batch member).
+
+    Returns a float or a read-only float64 array. Raises ValueError naming ``name``.
+    """
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be a number or a 1-D array of numbers, got {value!r}")
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be a number or a 1-D array of numbers, got {value!r}") from err
+    if array.ndim > 1 or array.size == 0:
+        raise ValueError(f"{name} must be a number or a 1-D array (one value per batch member), "
+                         f"got shape {array.shape}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if positive:
+        bad = array < 0 if allow_zero else array <= 0
+        if bad.any():
+            raise ValueError(f"{name} must be {'non-negative' if allow_zero else 'positive'}, got {value!r}")
+    if array.ndim == 0:
+        return float(array)
+    array = array.copy()
+    array.flags.writeable = False
+    return array
+
+
+def column(gain: Gain) -> Gain:
+    """A gain shaped to broadcast against (N, 5) arrays: (N,) → (N, 1); a float is unchanged."""
+    return gain[:, None] if isinstance(gain, np.ndarray) else gain
+
+
+def get_obs(obs: Mapping[str, Any], key: str, n: int) -> np.ndarray:
+    """``obs[key]`` as float64 of shape (..., n); KeyError/ValueError naming ``key``."""
+    try:
+        value = obs[key]
+    except KeyError:
+        raise KeyError(f"observation lacks the key {key!r}") from None
+    except (TypeError, IndexError) as err:
+        raise ValueError(f"observation must be a dict of arrays (needs {key!r}), got {type(obs).__name__}") \
+            from err
+    array = np.asarray(value, dtype=np.float64)
+    if array.ndim == 0 or array.shape[-1] != n:
+        raise ValueError(f"observation[{key!r}] must have shape (..., {n}), got {array.shape}")
+    return array
+
+
+@dataclasses.dataclass(frozen=True)
+class OuterLoopParams:
+    """The PD outer loop of eq. (2)–(4).
+
+    Attributes:
+      bandwidth: λ (1/s); Kp = λ² (eq. 4) and Kd = 2λ (eq. 3), critically damped. Section 4: 30/s.
+      kp: overrides Kp (1/s²) when given.
+      kd: overrides Kd (1/s) when given.
+    """
+
+    bandwidth: Gain = DEFAULT_BANDWIDTH
+    kp: Gain | None = None
+    kd: Gain | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "bandwidth", as_gain("bandwidth", self.bandwidth))
+        for name in ("kp", "kd"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, as_gain(name, value, allow_zero=True))
+
+    @property
+    def gain_p(self) -> Gain:
+        """Kp (1/s²): λ² (eq. 4) unless overridden."""
+        return self.bandwidth**2 if self.kp is None else self.kp
+
+    @property
+    def gain_d(self) -> Gain:
+        """Kd (1/s): 2λ (eq. 3) unless overridden."""
+        return 2.0 * self.bandwidth if self.kd is None else self.kd
+
+
+class Controller:
+    """Base class: holds the plant constants and the outer loop; subclasses implement ``__call__``.
+
+    Attributes:
+      plant: the PlantConstants the controller was built from.
+      params: the frozen parameter dataclass.
+    """
+
+    params_type: ClassVar[type] = OuterLoopParams
+
+    def __init__(self, plant: PlantConstants, params: Any = None) -> None:
+        if not isinstance(plant, PlantConstants):
+            raise TypeError(f"plant must be a PlantConstants, got {type(plant).__name__}")
+        if params is None:
+            params = self.params_type()
+        if not isinstance(params, self.params_type):
+            raise TypeError(f"params must be a {self.params_type.__name__}, got {type(params).__name__}")
+        self.plant = plant
+        self.params = params
+        self.n = plant.n_axes
+        self.reset()
+
+    @classmethod
+    def from_env(cls, env_or_plant: object, **params: Any) -> Controller:
+        """Build the controller from an env (wrapped or not) or a PlantConstants.
+
+        ``params`` are the fields of ``cls.params_type``; an unknown name raises TypeError.
+        """
+        plant = plant_constants(env_or_plant)
+        names = {field.name for field in dataclasses.fields(cls.params_type)}
+        unknown = sorted(set(params) - names)
+        if unknown:
+            raise TypeError(f"{cls.__name__}: unrecognized parameters {unknown}; valid: {sorted(names)}")
+        return cls(plant, cls.params_type(**params))
+
+    def reset(self) -> None:
+        """Clear the internal state (none in the base class)."""
+
+    def auxiliary_acceleration(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """a = θ̈̄ + Kd(θ̇̄ − θ̇) + Kp(θ̄ − θ) (rad/s²), eq. (2); shape (..., 5)."""
+        n = self.n
+        theta = get_obs(obs, "theta", n)
+        theta_dot = get_obs(obs, "theta_dot", n)
+        ref = get_obs(obs, "theta_ref", n)
+        ref_dot = get_obs(obs, "theta_dot_ref", n)
+        ref_ddot = get_obs(obs, "theta_ddot_ref", n)
+        p = self.params
+        return ref_ddot + column(p.gain_d) * (ref_dot - theta_dot) + column(p.gain_p) * (ref - theta)  # (2)
+
+    def action(self, axis_torque: np.ndarray) -> np.ndarray:
+        """The env action (joint torques, N·m, shape (..., n_actions)) for axis torques T: u = Aᵀ·T."""
+        return np.ascontiguousarray(self.plant.action_from_axis_torque(axis_torque), dtype=np.float64)
+
+    def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.params})"
+
+
+def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
+    """ValueError naming ``name`` unless ``value`` is one of ``choices``."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+
+
+def time_constant_factor(dt: float, tau: Gain) -> Gain:
+    """β = 1 − exp(−Δt/τ): the exact discretisation of a first-order low-pass at period Δt."""
+    if isinstance(tau, np.ndarray):
+        return -np.expm1(-dt / tau)
+    return -math.expm1(-dt / tau)

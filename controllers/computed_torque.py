@@ -1,0 +1,71 @@
+"""Computed-torque control, the model-based reference of the paper's [1] (Tzafestas et al.)."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from biped_env.dynamics import LinkDynamics
+from controllers.base import DEFAULT_BANDWIDTH, Controller, Gain, OuterLoopParams, as_gain, get_obs
+
+__all__ = ["ComputedTorqueController", "ComputedTorqueParams"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ComputedTorqueParams(OuterLoopParams):
+    """Computed-torque parameters.
+
+    Attributes:
+      bandwidth, kp, kd: the outer loop of eq. (2)–(4) (λ = 30/s by default).
+      mass_scale: factor on every link mass and inertia of the controller's *own* model (1 = the
+        exact model, the "perfect model" reference; 0.8 / 1.2 / 0.5 / 1.5 = model mismatch).
+    """
+
+    bandwidth: Gain = DEFAULT_BANDWIDTH
+    kp: Gain | None = None
+    kd: Gain | None = None
+    mass_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        value = as_gain("mass_scale", self.mass_scale)
+        if isinstance(value, np.ndarray):
+            raise ValueError(f"mass_scale must be a single positive number, got {self.mass_scale!r}")
+        object.__setattr__(self, "mass_scale", value)
+
+
+class ComputedTorqueController(Controller):
+    """Computed torque: the full inverse dynamics of eq. (1) around the outer loop eq. (2).
+
+    ::
+
+        a = θ̈̄ + Kd(θ̇̄ − θ̇) + Kp(θ̄ − θ)          (2)–(4)
+        T = D̂(θ)·a + ĥ(θ, θ̇) + Ĝ(θ)              (1) with the controller's model D̂, ĥ, Ĝ
+        u = Aᵀ·T                                    the env action (N·m)
+
+    D̂, ĥ, Ĝ come from :class:`biped_env.dynamics.LinkDynamics` built on
+    ``plant.params.scaled(mass_scale)``: the controller's own copy of the model, never MuJoCo's.
+    With the exact model the closed loop is θ̈ = a + D⁻¹·d for a disturbance d: the linear,
+    decoupled PD error dynamics, disturbed only by d. Stateless; batch-native.
+    """
+
+    params_type = ComputedTorqueParams
+
+    def __init__(self, plant, params: ComputedTorqueParams | None = None) -> None:
+        super().__init__(plant, params)
+        model_params = plant.params if self.params.mass_scale == 1.0 else plant.params.scaled(
+            self.params.mass_scale)
+        self.model = LinkDynamics(model_params, gravity=plant.gravity)
+
+    def axis_torque(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """T = D̂(θ)a + ĥ + Ĝ (N·m on the axes), shape (..., 5)."""
+        a = self.auxiliary_acceleration(obs)
+        theta = get_obs(obs, "theta", self.n)
+        theta_dot = get_obs(obs, "theta_dot", self.n)
+        return self.model.inverse_dynamics(theta, theta_dot, a)  # (1)
+
+    def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
+        return self.action(self.axis_torque(obs))
