@@ -224,8 +224,8 @@ def run_jobs(jobs: Sequence[Job], workers: int = 1, desc: str | None = None,
 
 # ---------------------------------------------------------------------------------- K_in sweep
 def kin_grid(n: int, lo: float = KIN_RANGE[0], hi: float = KIN_RANGE[1]) -> np.ndarray:
-    """n log-spaced K_in values over [lo, hi]."""
-    return np.geomspace(lo, hi, n)
+    """n log-spaced K_in values over [lo, hi], plus K_in = 1 (IN = diag(H), section 3.2.1 step 3)."""
+    return np.union1d(np.round(np.geomspace(lo, hi, n), 6), [1.0])
 
 
 def refine_grid(kins: np.ndarray, ates: Sequence[float | None], n: int) -> np.ndarray:
@@ -404,6 +404,16 @@ def _fmt(x: Any, digits: int = 4) -> str:
     return str(x)
 
 
+def _interval(edge: Sequence[float | None] | None, upper: bool = False) -> str:
+    """'a–b' for a stability edge [last stable, first unstable]."""
+    if edge is None:
+        return "?"
+    lo, hi = edge
+    if upper:
+        return "beyond the sweep" if hi is None else f"{hi:.3g}"
+    return f"{lo:.3g} (the whole sweep)" if hi is None else f"{lo:.3g}–{hi:.3g}"
+
+
 def _row_ate(results: dict[str, Any], key: str) -> str:
     run = results[key]
     return _fmt(run.get("ate")) if run["status"] == "stable" else run["status"]
@@ -435,13 +445,14 @@ def write_report(res: dict[str, Any], path: Path) -> None:
     ]
 
     def sentence_ratio() -> str:
-        return (f"AFC-CA's ATE is {100 * ratio_i:.0f} % of PD's (inertia reading) and "
-                f"{100 * ratio_d:.0f} % (direct reading), against the paper's 25 %: "
-                + ("ours is even smaller, because our PD (RABBIT parameters, step of 0.385 rad) "
-                   "already tracks far better than the paper's, while AFC-CA's ATE is bounded below "
-                   "by the λ = 30/s step transient both share." if ratio_d < 0.25 else
-                   "the reduction is smaller than the paper's: most of our ATE is the λ = 30/s step "
-                   "transient, which AFC-CA cannot shorten since it shares PD's outer loop."))
+        def word(r: float) -> str:
+            return "a larger reduction than" if r < 0.25 else "a smaller reduction than"
+
+        return (f"Against PD's direct reading the ratio is {100 * ratio_d:.0f} %, {word(ratio_d)} the "
+                f"paper's 25 %; against the inertia reading (a stiffer PD) {100 * ratio_i:.0f} %, "
+                f"{word(ratio_i)} the paper's. AFC-CA cannot go below the ≈ {ours['ate_step_floor']:.4f} rad "
+                "of the λ = 30/s step transient it shares with PD, so the ratio depends mostly on how "
+                "badly the PD reading handles gravity, coupling and the pulses.")
 
     pd_ax1 = pdd["final_error"][0]
     pd_ax1_pct = pdd["final_error_percent_of_step"][0]
@@ -451,7 +462,8 @@ def write_report(res: dict[str, Any], path: Path) -> None:
     rows = [
         ("ATE, pure PD", f"{p['ate_pd']}", f"{_row_ate(res['runs'], 'pd_inertia')} (inertia), "
          f"{_row_ate(res['runs'], 'pd_direct')} (direct)",
-         f"Ours is {p['ate_pd'] / pd['ate']:.0f}× (inertia) / {p['ate_pd'] / pdd['ate']:.1f}× (direct) smaller: "
+         f"Ours is {p['ate_pd'] / pd['ate']:.0f}× (inertia) / {p['ate_pd'] / pdd['ate']:.1f}× (direct) "
+         "smaller: "
          "the paper's robot parameters (Tzafestas/Lum) are unavailable and we use RABBIT's, and "
          "the paper does not define ATE precisely; the step transient alone gives ≈ "
          f"{ours['ate_step_floor']:.4f} rad with λ = 30/s."),
@@ -461,7 +473,8 @@ def write_report(res: dict[str, Any], path: Path) -> None:
          f"{_fmt(ct['ate'])}); the paper's is higher, consistent with its larger PD error."),
         ("ATE ratio AFC-CA / PD", "25 %", f"{100 * ratio_i:.1f} % (inertia), {100 * ratio_d:.1f} % (direct)",
          sentence_ratio()),
-        ("PD axis-1 error at the end", f"{p['pd_axis1_final_error']} rad ({p['pd_axis1_final_error_percent']} %)",
+        ("PD axis-1 error at the end",
+         f"{p['pd_axis1_final_error']} rad ({p['pd_axis1_final_error_percent']} %)",
          f"{abs(pd_ax1):.4f} rad ({pd_ax1_pct:.2f} %) direct; {abs(pd['final_error'][0]):.4f} rad "
          f"({pd['final_error_percent_of_step'][0]:.2f} %) inertia",
          "The direct reading (gains as N·m/rad) leaves a gravity-induced steady error of the same "
@@ -487,10 +500,12 @@ def write_report(res: dict[str, Any], path: Path) -> None:
          f"{_fmt(res['sweep']['optimum']['k_in'], 3)} (swept {res['sweep']['k_in'][0]:.3g}…"
          f"{res['sweep']['k_in'][-1]:.3g}, {len(res['sweep']['k_in'])} points)",
          "Our optimum depends on the sensor chain (NOTES.md §2): with exact sensors, one sample of delay "
-         "and no filter the loop is unstable above K_in ≈ "
-         f"{_fmt(res['unfiltered_stability_limit'], 2)}; the filter on Q' moves the limit up, and the "
-         "optimum sits just below the limit. The paper's 4.2 (outside its own 0.2…4.0 sweep) "
-         "reflects its Simulink loop, which we cannot reproduce exactly."),
+         f"and no filter the loop is stable only up to K_in ≈ {_interval(res['unfiltered_stability_limit'])} "
+         f"(it diverges from {_interval(res['unfiltered_divergence_limit'], upper=True)}); the "
+         f"{res['config']['filter_tau_label']} filter on Q' moves the edge to "
+         f"{_interval(res['stability_limit'])}, and the ATE keeps falling with K_in up to that edge, so "
+         "the optimum sits just below it. The paper's 4.2 (outside its own 0.2…4.0 sweep) reflects its "
+         "own Simulink loop and sensor model, which the paper does not give."),
     ]
     for q, a, b, c in rows:
         lines.append(f"| {q} | {a} | {b} | {c} |")
@@ -504,8 +519,8 @@ def write_report(res: dict[str, Any], path: Path) -> None:
         "",
         "## All metrics, paper scenario",
         "",
-        "| controller | ATE [rad] | RMSE [rad] | max error after 0.54 s [rad] | settling 2 % (max over axes) [s] "
-        "| RMS torque [N·m] | peak torque [N·m] |",
+        "| controller | ATE [rad] | RMSE [rad] | max error after 0.54 s [rad] "
+        "| settling 2 % (max over axes) [s] | RMS torque [N·m] | peak torque [N·m] |",
         "|---|---|---|---|---|---|---|",
     ]
     for key, run in res["runs"].items():
@@ -592,7 +607,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     ap = argparse.ArgumentParser(prog="python -m benchmarks.paper", description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
-    ap.add_argument("--amplitude", type=float, default=50.0, help="disturbance pulse amplitude, N·m (paper 50)")
+    ap.add_argument("--amplitude", type=float, default=50.0,
+                    help="disturbance pulse amplitude, N·m (paper 50)")
     ap.add_argument("--noise", action=argparse.BooleanOptionalAction, default=False,
                     help="realistic sensor noise in the paper scenario (default off: ideal sensors)")
     ap.add_argument("--kin", type=_positive, default=None,
@@ -642,15 +658,19 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
-def stability_limit(sweep: dict[str, Any]) -> float | None:
-    """The smallest swept K_in above the optimum that is not stable (None if all are)."""
+def stability_limit(sweep: dict[str, Any], statuses: tuple[str, ...] = ("unstable", "limit_cycle")
+                    ) -> list[float | None] | None:
+    """[last stable K_in, first K_in above it whose status is in ``statuses``] above the optimum."""
     opt = sweep["optimum"]["index"]
     if opt is None:
         return None
+    last = sweep["k_in"][opt]
     for k, status in zip(sweep["k_in"][opt:], sweep["status"][opt:], strict=True):
-        if status != "stable":
-            return k
-    return None
+        if status in statuses:
+            return [last, k]
+        if status == "stable":
+            last = k
+    return [last, None]
 
 
 def _stable_range(sweep: dict[str, Any]) -> str:
@@ -658,37 +678,65 @@ def _stable_range(sweep: dict[str, Any]) -> str:
     return f"{min(ks):.3g}…{max(ks):.3g}" if ks else "none"
 
 
-def filter_study(sweeps: Sequence[dict[str, Any]], chosen: float | None) -> dict[str, Any]:
+def _margin(row: dict[str, Any] | None) -> str:
+    edge = None if row is None else row["stability_edge"]
+    if not edge or edge[1] is None:
+        return "? %"
+    return f"{100 * (edge[0] - 1):.0f}–{100 * (edge[1] - 1):.0f} %"
+
+
+def filter_study(sweeps: Sequence[dict[str, Any]], chosen: float | None,
+                 chosen_edge: Sequence[float | None] | None = None) -> dict[str, Any]:
+    """The filter-constant comparison (same coarse K_in grid for every τ) and the decision rule.
+
+    ``chosen_edge``: the stability edge of the chosen τ from the refined sweep (for the margin).
+    """
     rows = []
     for sw in sweeps:
         gr = good_range(sw)
         opt = sw["optimum"]
         late = None if opt["index"] is None else sw["max_error_after_t0"][opt["index"]]
-        rows.append({
+        row = {
             "filter_tau": sw["filter_tau"], "label": _tau_label(sw["filter_tau"]),
             "k_in": opt["k_in"], "ate": opt["ate"], "max_error_after_t0": late,
             "good_range": "none" if gr is None else f"{gr[0]:.3g}…{gr[1]:.3g}",
             "good_range_ratio": None if gr is None else gr[1] / gr[0],
             "stable_range": _stable_range(sw),
-        })
+        }
+        rows.append(row)
+        row["k_in_1_status"] = next(
+            (st for k, st in zip(sw["k_in"], sw["status"], strict=True) if abs(k - 1.0) < 1e-9), None)
+        row["ate_at_k_in_1"] = next(
+            (a for k, a in zip(sw["k_in"], sw["ate"], strict=True) if abs(k - 1.0) < 1e-9), None)
+        row["stability_edge"] = stability_limit(sw)
     best = min(r["ate"] for r in rows if r["ate"] is not None)
-    near = [r for r in rows if r["ate"] is not None and r["ate"] <= 1.05 * best]
-    widest = max(near, key=lambda r: r["good_range_ratio"] or 0.0)
+    # Rule: the shortest filter (fastest disturbance rejection, least lag) whose loop is stable at
+    # K_in = 1, i.e. with the unscaled diagonal IN = diag(H) (the paper's starting value).
+    ordered = sorted(rows, key=lambda r: -1.0 if r["filter_tau"] is None else r["filter_tau"])
+    ok = [r for r in ordered if r["k_in_1_status"] == "stable"]
+    recommended = ok[0]["filter_tau"] if ok else None
+    unstable_at_1 = [r["label"] for r in ordered if r["k_in_1_status"] != "stable"]
     chosen_row = next((r for r in rows if r["filter_tau"] == chosen), None)
     decision = (
-        f"Every filter constant reaches nearly the same best ATE (the outer loop's step transient "
-        f"dominates it; best {best:.4f} rad), but the filter sets how much K_in may vary before the "
-        f"loop loses stability. Among the constants whose best ATE is within 5 % of the best, "
-        f"τ = {widest['label']} has the widest K_in range within 10 % of its optimum "
-        f"({widest['good_range']}). The chosen default is τ = {_tau_label(chosen)}"
-        + ("" if chosen_row is None else
+        f"All filter constants reach nearly the same best ATE (best {best:.4f} rad: the outer loop's "
+        "step transient dominates it) at their own optimum K_in, but the filter moves the stability "
+        "edge in K_in: the optimum always sits just below that edge, and a longer filter pushes the "
+        "edge up while it slows the rejection of each pulse (max error after 0.54 s at the optimum "
+        "grows with τ). Rule: the shortest τ whose loop is stable at K_in = 1 (IN = the unscaled "
+        "diag(H), the paper's starting value) — "
+        + (f"unstable there: {', '.join(unstable_at_1)}; " if unstable_at_1 else "")
+        + f"so τ = {_tau_label(recommended)}. The default is τ = {_tau_label(chosen)}"
+        + ("" if chosen_row is None or chosen_row["k_in"] is None else
            f" (optimum K_in {chosen_row['k_in']:.3g}, ATE {chosen_row['ate']:.4f} rad, max error after "
-           f"0.54 s {chosen_row['max_error_after_t0']:.4f} rad, good range {chosen_row['good_range']})")
-        + ": a time constant of the order of a real current/accelerometer chain's, long enough to "
-          "tolerate a crude K_in, short enough (a few samples) to cancel each 50 N·m pulse within "
-          "its 50 ms."
+           f"0.54 s {chosen_row['max_error_after_t0']:.4f} rad)")
+        + (" — the rule's choice." if recommended == chosen else " — NOT the rule's choice on this run.")
+        + " Its price: K_in may exceed 1 by only ≈ "
+        + _margin({"stability_edge": chosen_edge} if chosen_edge else chosen_row)
+        + " before the loop falls into a torque-limit cycle; a 20 ms filter widens that margin at the "
+          "cost of a larger peak error after each pulse."
     )
-    return {"rows": rows, "recommended_filter_tau": widest["filter_tau"], "decision": decision}
+    return {"rows": rows, "recommended_filter_tau": recommended, "rule": "shortest tau stable at K_in = 1",
+            "decision": decision}
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
@@ -755,7 +803,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     var = results[len(specs) + len(robust):]
 
     # 4. Figures.
-    plot_angles(runs["pd_inertia"]["trajectory"], "Figure 3a – Actual joint angle θi from PD", out / "fig3a.png")
+    plot_angles(runs["pd_inertia"]["trajectory"], "Figure 3a – Actual joint angle θi from PD",
+                out / "fig3a.png")
     plot_errors(runs["pd_inertia"]["trajectory"], "Figure 3b – Tracking error TEi from PD", out / "fig3b.png")
     plot_angles(runs["pd_direct"]["trajectory"], "Figure 3a (direct PD reading) – Actual joint angle θi",
                 out / "fig3a_pd_direct.png")
@@ -765,7 +814,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     plot_errors(runs["afc"]["trajectory"], "Figure 4b – Tracking error TEi from AFC-CA", out / "fig4b.png")
     labels = {"pd_inertia": "PD (inertia)", "pd_direct": "PD (direct)", "afc": f"AFC-CA K_in={k_in:.3g}",
               "ct": "computed torque"}
-    plot_overlay({labels[k]: runs[k] for k in labels if runs[k]["status"] == "stable"}, out / "fig_overlay.png")
+    plot_overlay({labels[k]: runs[k] for k in labels if runs[k]["status"] == "stable"},
+                 out / "fig_overlay.png")
     sweeps_for_plot = [sweep, *other_sweeps]
     plot_sweep(sweeps_for_plot, tau, out / "kin_sweep.png", pd_ate=runs["pd_inertia"].get("ate"))
 
@@ -797,8 +847,11 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "sweep": sweep,
         "sweep_other_filters": other_sweeps,
         "unfiltered_stability_limit": None if unfiltered is None else stability_limit(unfiltered),
-        "filter_study": (filter_study([s for s in sweeps_for_plot if s is not None], tau)
-                         if len(sweeps_for_plot) > 2 else None),
+        "unfiltered_divergence_limit": (None if unfiltered is None
+                                        else stability_limit(unfiltered, statuses=("unstable",))),
+        "stability_limit": stability_limit(sweep),
+        "filter_study": (filter_study([first, *other_sweeps], tau, stability_limit(sweep))
+                         if len(other_sweeps) > 1 else None),
         "robustness": [{"case": r["label"].split("|")[0], "controller": r["label"].split("|")[1],
                         "ate": r.get("ate"), "status": r["status"],
                         "max_error_after_t0": r.get("max_error_after_t0")} for r in rob],
