@@ -163,8 +163,10 @@ def summarize(time: Any, error: Any, step: Any, torque: Any | None = None,
         "ate_per_axis": ate_per_axis(e).tolist(),
         "rmse": rmse(e),
         "rmse_per_axis": rmse_per_axis(e).tolist(),
-        "max_error_after_t0": max_error_after(t, e, t0),
-        "max_error_after_t0_per_axis": max_error_after(t, e, t0, per_axis=True).tolist(),
+        # None when the run ends before t0
+        "max_error_after_t0": max_error_after(t, e, t0) if t[-1] > t0 else None,
+        "max_error_after_t0_per_axis": (max_error_after(t, e, t0, per_axis=True).tolist()
+                                        if t[-1] > t0 else None),
         "t0": t0,
         "final_error": e[-1].tolist(),
         "final_error_percent_of_step": (100.0 * np.abs(e[-1]) / np.abs(np.asarray(step))).tolist(),

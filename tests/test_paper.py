@@ -1,0 +1,91 @@
+"""The paper's experiment: AFC-CA beats PD, the K_in curve has an interior optimum, the script runs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from benchmarks import paper
+
+
+@pytest.fixture(scope="module")
+def paper_runs() -> dict[str, dict]:
+    scen = paper.Scenario()
+    none = paper.Scenario("none", "none")
+    jobs = [
+        paper.job("pd", scen, 0, label="pd_inertia", mode="inertia"),
+        paper.job("pd", scen, 0, label="pd_direct", mode="direct"),
+        paper.job("afc", scen, 0, label="afc", k_in=1.0),
+        paper.job("pd", none, 0, label="pd_inertia_nodist", mode="inertia"),
+        paper.job("pd", none, 0, label="pd_direct_nodist", mode="direct"),
+    ]
+    return {r["label"]: r for r in paper.run_jobs(jobs, workers=1, progress=False)}
+
+
+def test_afc_tracks_better_than_pd_under_paper_disturbance(paper_runs) -> None:
+    afc = paper_runs["afc"]
+    assert afc["status"] == "stable"
+    for pd in ("pd_inertia", "pd_direct"):
+        assert afc["ate"] < 0.7 * paper_runs[pd]["ate"]
+        assert afc["max_error_after_t0"] < 0.5 * paper_runs[pd]["max_error_after_t0"]
+    # The paper's bound (section 5.2): below 0.0203 rad on every axis after 0.54 s.
+    assert afc["max_error_after_t0"] < 0.0203
+
+
+def test_afc_with_disturbance_at_least_as_good_as_pd_without(paper_runs) -> None:
+    for pd in ("pd_inertia_nodist", "pd_direct_nodist"):
+        assert paper_runs["afc"]["ate"] <= paper_runs[pd]["ate"]
+
+
+def test_unstable_runs_are_flagged_not_dropped() -> None:
+    scen = paper.Scenario(duration=0.5)
+    sweep = paper.kin_sweep([0.12, 3.0], scen, None, 0, paper.run_jobs, workers=1, progress=False)
+    assert sweep["status"][0] == "stable" and sweep["status"][1] in ("unstable", "limit_cycle")
+    assert sweep["ate"][1] is None and len(sweep["k_in"]) == 2
+
+
+def test_full_sweep_has_at_least_25_points() -> None:
+    coarse = paper.kin_grid(19)
+    fake_ates = [None if k > 1.2 else 1.0 / k for k in coarse]  # best point just below 1.2
+    fine = paper.refine_grid(coarse, fake_ates, 10)
+    assert len(np.union1d(coarse, fine)) >= 25
+    assert coarse[0] <= 0.05 and coarse[-1] >= 6.0 and 1.0 in coarse
+
+
+def test_find_optimum_interior_and_edge() -> None:
+    results = [{"ate": a, "status": s} for a, s in
+               [(0.3, "stable"), (0.1, "stable"), (0.2, "stable"), (None, "unstable")]]
+    opt = paper.find_optimum([0.1, 0.5, 1.0, 2.0], results)
+    assert opt["k_in"] == 0.5 and opt["interior"]
+    results[0]["ate"] = 0.05
+    assert not paper.find_optimum([0.1, 0.5, 1.0, 2.0], results)["interior"]
+
+
+def test_workers_give_the_same_results() -> None:
+    scen = paper.Scenario(duration=0.3)
+    jobs = [paper.job("afc", scen, 0, k_in=k) for k in (0.5, 0.8, 1.0, 1.1)]
+    one = paper.run_jobs(jobs, workers=1, progress=False)
+    two = paper.run_jobs(jobs, workers=2, progress=False)
+    assert [r["ate"] for r in one] == [r["ate"] for r in two]
+
+
+def test_quick_run_writes_every_output(tmp_path) -> None:
+    res = paper.main(["--quick", "--out", str(tmp_path), "--no-video", "--no-progress", "--seed", "3"])
+    for name in ("results.json", "REPORT.md", "kin_sweep.json", "kin_sweep.png", "fig3a.png", "fig3b.png",
+                 "fig4a.png", "fig4b.png", "fig_overlay.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert data["seed"] == 3 and set(data["versions"]) >= {"python", "mujoco", "gymnasium", "numpy"}
+    assert data["paper"]["ate_pd"] == 0.1604 and data["paper"]["k_in_optimum"] == 4.2
+    ours = data["ours"]
+    assert ours["ate_afc"] < ours["ate_pd_inertia"] and ours["ate_afc"] < ours["ate_pd_direct"]
+    # The K_in curve has an interior optimum; unstable points are kept in it.
+    assert data["sweep"]["optimum"]["interior"]
+    assert len(data["sweep"]["k_in"]) == len(data["sweep"]["status"])
+    assert "unstable" in data["sweep"]["status"] or "limit_cycle" in data["sweep"]["status"]
+    assert res["wall_time_s"] > 0 and data["machine"]["cpu_count"] >= 1
+    report = (tmp_path / "REPORT.md").read_text()
+    assert "| ATE, pure PD | 0.1604 |" in report and "Going past the paper" in report
+    assert len(data["robustness"]) >= 8 and len(data["variety"]) == 3
