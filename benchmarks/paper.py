@@ -58,6 +58,9 @@ PD_MODES = ("inertia", "direct")
 FILTER_STUDY = (None, 0.002, 0.005, 0.010, 0.020, 0.050)
 # K_in points of the sweep: a log grid over 0.05…6 and a refinement around its best point.
 KIN_RANGE = (0.05, 6.0)
+# The filter rule: the loop must stay stable for K_in from 1 up to this (a gain margin of 1.5:
+# the real inertia may be a third smaller than the modelled diag(H)).
+MARGIN_K_IN = 1.5
 
 
 # ---------------------------------------------------------------------------------- scenarios
@@ -75,6 +78,8 @@ class Scenario:
       push_force: N (push only).
       noise: realistic sensor noise (``biped_env.sensors.REALISTIC_NOISE``) on, else ideal sensors.
       duration: s.
+      plant_mass_scale: the simulated robot's link masses and inertias × this factor, while the
+        controllers are built from the nominal robot's constants (plant/model mismatch).
     """
 
     name: str = "paper"
@@ -84,10 +89,12 @@ class Scenario:
     push_force: float = 400.0
     noise: bool = False
     duration: float = DURATION
+    plant_mass_scale: float = 1.0
 
-    def make_env(self):
+    def make_env(self, nominal: bool = False):
         from biped_env import disturbances
         from biped_env.env import Biped5AFCEnv
+        from biped_env.params import RABBIT
         from biped_env.sensors import REALISTIC_NOISE
 
         kind = self.disturbance
@@ -101,7 +108,9 @@ class Scenario:
             dist = disturbances.TorsoPush(force=self.push_force, start=0.5, duration=0.1)
         else:
             raise ValueError(f"Scenario.disturbance must be paper, none, sinusoid or push, got {kind!r}")
-        return Biped5AFCEnv(disturbance=dist, sensor_noise=REALISTIC_NOISE if self.noise else None)
+        params = RABBIT if nominal or self.plant_mass_scale == 1.0 else RABBIT.scaled(self.plant_mass_scale)
+        return Biped5AFCEnv(params=params, disturbance=dist,
+                            sensor_noise=REALISTIC_NOISE if self.noise else None)
 
     def describe(self) -> str:
         kind = self.disturbance
@@ -111,6 +120,8 @@ class Scenario:
             "sinusoid": f"sinusoid {self.amplitude:g} N·m at {self.frequency:g} Hz",
             "push": f"torso push {self.push_force:g} N for 0.1 s at 0.5 s",
         }[kind]
+        if self.plant_mass_scale != 1.0:
+            text += f", robot mass ×{self.plant_mass_scale:g} (controllers tuned on the nominal robot)"
         return text + (", realistic sensor noise" if self.noise else "")
 
 
@@ -145,7 +156,9 @@ def run_episode(spec: Job) -> dict[str, Any]:
     from biped_env import metrics
 
     env = spec.scenario.make_env()
-    ctrl = _controller_class(spec.kind).from_env(env, **dict(spec.params))
+    # The controller knows the nominal robot only (differs from env when plant_mass_scale != 1).
+    nominal = env if spec.scenario.plant_mass_scale == 1.0 else spec.scenario.make_env(nominal=True)
+    ctrl = _controller_class(spec.kind).from_env(nominal, **dict(spec.params))
     n_steps = int(round(spec.scenario.duration / env.dt))
     obs, info = env.reset(seed=spec.seed)
     ctrl.reset()
@@ -224,8 +237,9 @@ def run_jobs(jobs: Sequence[Job], workers: int = 1, desc: str | None = None,
 
 # ---------------------------------------------------------------------------------- K_in sweep
 def kin_grid(n: int, lo: float = KIN_RANGE[0], hi: float = KIN_RANGE[1]) -> np.ndarray:
-    """n log-spaced K_in values over [lo, hi], plus K_in = 1 (IN = diag(H), section 3.2.1 step 3)."""
-    return np.union1d(np.round(np.geomspace(lo, hi, n), 6), [1.0])
+    """n log-spaced K_in values over [lo, hi], plus K_in = 1 (IN = diag(H), section 3.2.1 step 3)
+    and K_in = 1.5 (the margin the filter rule asks for, :func:`filter_study`)."""
+    return np.union1d(np.round(np.geomspace(lo, hi, n), 6), [1.0, MARGIN_K_IN])
 
 
 def refine_grid(kins: np.ndarray, ates: Sequence[float | None], n: int) -> np.ndarray:
@@ -389,7 +403,7 @@ def plot_sweep(sweeps: Sequence[dict[str, Any]], main_tau: float | None, path: P
     ax.set_ylabel("ATE [rad] (mean over time and 5 axes of |θ̄i − θi|)")
     ax.set_title("AFC-CA tuning curve (section 3.2.1); × at the top = unstable / limit cycle")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=7, loc="center right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -414,9 +428,51 @@ def _interval(edge: Sequence[float | None] | None, upper: bool = False) -> str:
     return f"{lo:.3g} (the whole sweep)" if hi is None else f"{lo:.3g}–{hi:.3g}"
 
 
+def _compare_settle(ours: float) -> str:
+    paper = PAPER["afc_axis1_settling_time"]
+    if abs(ours - paper) <= 0.1 * paper:
+        diff = 100 * abs(ours - paper) / paper
+        return f"ours ({ours:.3f} s) is within {diff:.0f} % of the paper's {paper} s."
+    return f"ours settles {'faster' if ours < paper else 'slower'} than the paper's {paper} s."
+
+
 def _row_ate(results: dict[str, Any], key: str) -> str:
     run = results[key]
     return _fmt(run.get("ate")) if run["status"] == "stable" else run["status"]
+
+
+def _robustness_note(rows: Sequence[dict[str, Any]], runs: dict[str, Any]) -> str:
+    """Sentences on the robustness rows (generated from the numbers)."""
+    def get(case: str, ctrl: str) -> dict[str, Any] | None:
+        return next((r for r in rows if r["case"].startswith(case) and r["controller"] == ctrl), None)
+
+    nominal = {"PD (inertia)": "pd_inertia", "PD (direct)": "pd_direct", "AFC-CA": "afc",
+               "computed torque": "ct"}
+    changes = []
+    for ctrl, key in nominal.items():
+        row = get("noise", ctrl)
+        if row and row["ate"] is not None and runs[key].get("ate"):
+            changes.append(f"{ctrl} {100 * (row['ate'] / runs[key]['ate'] - 1):+.1f} %")
+    text = "Sensor noise changes the ATE by " + ", ".join(changes) + ". "
+    ct_rows = [r for r in rows if r["case"].startswith("model mass") and r["ate"] is not None]
+    if ct_rows and runs["ct"].get("ate"):
+        worst = max(ct_rows, key=lambda r: r["ate"])
+        text += (f"Computed torque with a wrong mass model is worst at {worst['case']} "
+                 f"({100 * (worst['ate'] / runs['ct']['ate'] - 1):+.0f} % ATE). ")
+    tuned, unit = get("robot mass ×0.8", "AFC-CA"), get("robot mass ×0.8", "AFC-CA K_in=1")
+    if tuned is None or unit is None:
+        return text
+    text += ("Plant mismatch (the robot lighter or heavier than the constants the controllers were "
+             "built from): ")
+    if tuned["status"] != "stable":
+        text += ("AFC-CA at the tuned optimum K_in falls into a torque-limit cycle on a 20 % lighter robot, "
+                 "because a lighter robot raises the effective K_in past the stability edge the optimum "
+                 "sits on; ")
+    else:
+        text += "AFC-CA at the tuned optimum K_in stays stable on a 20 % lighter robot; "
+    text += ("with K_in = 1 it " + ("stays stable" if unit["status"] == "stable" else "is unstable too")
+             + f" (ATE {_fmt(unit['ate'])} rad). On a real robot, back off from the optimum.")
+    return text
 
 
 def write_report(res: dict[str, Any], path: Path) -> None:
@@ -484,8 +540,7 @@ def write_report(res: dict[str, Any], path: Path) -> None:
          f"{_fmt(afc_settle, 3)} s (before the 0.5 s pulse); whole run: {_fmt(afc_settle_all, 3)}",
          "Settling measured as the time after which |TE₁| stays within 0.16 % of 0.385 rad "
          "(0.62 mrad) up to the next pulse at 0.5 s; "
-         + ("ours settles " + ("faster" if afc_settle is not None and afc_settle < 0.31 else "slower")
-            + " than the paper's 0.31 s." if afc_settle is not None else "ours does not settle into "
+         + (_compare_settle(afc_settle) if afc_settle is not None else "ours does not settle into "
             "that band before 0.5 s.")
          + (" Every later pulse kicks the error out of the band again (one sample of delay plus the "
             "filter let part of each 50 N·m edge through), so it never stays there to the end."
@@ -556,12 +611,13 @@ def write_report(res: dict[str, Any], path: Path) -> None:
             "### Filter constant (decision)",
             "",
             "| filter τ | optimum K_in | ATE at optimum [rad] | max error after 0.54 s there [rad] "
-            "| K_in range within 10 % of that ATE | stable K_in range |",
-            "|---|---|---|---|---|---|",
+            f"| K_in range within 10 % of that ATE | stable K_in range | stable on [1, {MARGIN_K_IN:g}] |",
+            "|---|---|---|---|---|---|---|",
         ]
         for row in res["filter_study"]["rows"]:
             lines.append(f"| {row['label']} | {_fmt(row['k_in'], 3)} | {_fmt(row['ate'])} | "
-                         f"{_fmt(row['max_error_after_t0'])} | {row['good_range']} | {row['stable_range']} |")
+                         f"{_fmt(row['max_error_after_t0'])} | {row['good_range']} | {row['stable_range']} | "
+                         f"{'yes' if row['margin_ok'] else 'no'} |")
         lines += ["", res["filter_study"]["decision"]]
     # past the paper
     lines += ["", "## Going past the paper", "", "### Robustness", "",
@@ -571,6 +627,7 @@ def write_report(res: dict[str, Any], path: Path) -> None:
         lines.append(f"| {row['case']} | {row['controller']} | {_fmt(row['ate'])} "
                      f"{'' if row['status'] == 'stable' else '(' + row['status'] + ')'} | "
                      f"{_fmt(row['max_error_after_t0'])} |")
+    lines += ["", _robustness_note(res["robustness"], res["runs"])]
     lines += ["", "### Disturbance variety", "",
               "| disturbance | " + " | ".join(res["variety_controllers"]) + " |",
               "|---|" + "---|" * len(res["variety_controllers"])]
@@ -678,13 +735,6 @@ def _stable_range(sweep: dict[str, Any]) -> str:
     return f"{min(ks):.3g}…{max(ks):.3g}" if ks else "none"
 
 
-def _margin(row: dict[str, Any] | None) -> str:
-    edge = None if row is None else row["stability_edge"]
-    if not edge or edge[1] is None:
-        return "? %"
-    return f"{100 * (edge[0] - 1):.0f}–{100 * (edge[1] - 1):.0f} %"
-
-
 def filter_study(sweeps: Sequence[dict[str, Any]], chosen: float | None,
                  chosen_edge: Sequence[float | None] | None = None) -> dict[str, Any]:
     """The filter-constant comparison (same coarse K_in grid for every τ) and the decision rule.
@@ -706,36 +756,42 @@ def filter_study(sweeps: Sequence[dict[str, Any]], chosen: float | None,
         rows.append(row)
         row["k_in_1_status"] = next(
             (st for k, st in zip(sw["k_in"], sw["status"], strict=True) if abs(k - 1.0) < 1e-9), None)
+        row["margin_ok"] = all(st == "stable" for k, st in zip(sw["k_in"], sw["status"], strict=True)
+                               if 1.0 - 1e-9 <= k <= MARGIN_K_IN + 1e-9)
         row["ate_at_k_in_1"] = next(
             (a for k, a in zip(sw["k_in"], sw["ate"], strict=True) if abs(k - 1.0) < 1e-9), None)
         row["stability_edge"] = stability_limit(sw)
     best = min(r["ate"] for r in rows if r["ate"] is not None)
-    # Rule: the shortest filter (fastest disturbance rejection, least lag) whose loop is stable at
-    # K_in = 1, i.e. with the unscaled diagonal IN = diag(H) (the paper's starting value).
+    # Rule: the shortest filter (fastest disturbance rejection, least lag) whose loop is stable for
+    # every K_in in [1, 1.5]: IN = the unscaled diagonal diag(H) (the paper's starting value) with a
+    # gain margin of 1.5 for a robot lighter than its model.
     ordered = sorted(rows, key=lambda r: -1.0 if r["filter_tau"] is None else r["filter_tau"])
-    ok = [r for r in ordered if r["k_in_1_status"] == "stable"]
+    ok = [r for r in ordered if r["margin_ok"]]
     recommended = ok[0]["filter_tau"] if ok else None
-    unstable_at_1 = [r["label"] for r in ordered if r["k_in_1_status"] != "stable"]
+    unstable_at_1 = [r["label"] for r in ordered if not r["margin_ok"]]
     chosen_row = next((r for r in rows if r["filter_tau"] == chosen), None)
     decision = (
         f"All filter constants reach nearly the same best ATE (best {best:.4f} rad: the outer loop's "
         "step transient dominates it) at their own optimum K_in, but the filter moves the stability "
         "edge in K_in: the optimum always sits just below that edge, and a longer filter pushes the "
         "edge up while it slows the rejection of each pulse (max error after 0.54 s at the optimum "
-        "grows with τ). Rule: the shortest τ whose loop is stable at K_in = 1 (IN = the unscaled "
-        "diag(H), the paper's starting value) — "
-        + (f"unstable there: {', '.join(unstable_at_1)}; " if unstable_at_1 else "")
+        "grows with τ). Since the optimum is a cliff edge, the filter is chosen for margin, not for the "
+        "last digit of ATE. Rule: the shortest τ whose loop is stable for every K_in in "
+        f"[1, {MARGIN_K_IN:g}] "
+        "(IN = the unscaled diag(H), the paper's starting value, with a gain margin of "
+        f"{MARGIN_K_IN:g} for a robot lighter than its model) — "
+        + (f"failing it: {', '.join(unstable_at_1)}; " if unstable_at_1 else "")
         + f"so τ = {_tau_label(recommended)}. The default is τ = {_tau_label(chosen)}"
         + ("" if chosen_row is None or chosen_row["k_in"] is None else
            f" (optimum K_in {chosen_row['k_in']:.3g}, ATE {chosen_row['ate']:.4f} rad, max error after "
            f"0.54 s {chosen_row['max_error_after_t0']:.4f} rad)")
         + (" — the rule's choice." if recommended == chosen else " — NOT the rule's choice on this run.")
-        + " Its price: K_in may exceed 1 by only ≈ "
-        + _margin({"stability_edge": chosen_edge} if chosen_edge else chosen_row)
-        + " before the loop falls into a torque-limit cycle; a 20 ms filter widens that margin at the "
-          "cost of a larger peak error after each pulse."
+        + " With it the loop stays stable up to K_in ≈ "
+        + _interval(chosen_edge if chosen_edge else (chosen_row or {}).get("stability_edge"))
+        + "; the price of the longer filter is a slower rejection of each pulse (see the max-error column)."
     )
-    return {"rows": rows, "recommended_filter_tau": recommended, "rule": "shortest tau stable at K_in = 1",
+    return {"rows": rows, "recommended_filter_tau": recommended,
+            "rule": f"shortest tau stable for every K_in in [1, {MARGIN_K_IN:g}]",
             "decision": decision}
 
 
@@ -773,6 +829,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         job("pd", paper, seed, True, "pd_inertia", mode="inertia"),
         job("pd", paper, seed, True, "pd_direct", mode="direct"),
         job("afc", paper, seed, True, "afc", k_in=k_in, filter_tau=tau),
+        job("afc", paper, seed, False, "afc_k_in_1", k_in=1.0, filter_tau=tau),
         job("ct", paper, seed, True, "ct"),
         job("pd", nodist, seed, False, "pd_inertia_nodist", mode="inertia"),
         job("pd", nodist, seed, False, "pd_direct_nodist", mode="direct"),
@@ -788,6 +845,13 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         job("ct", noisy, seed, False, "noise|computed torque"),
     ] + [job("ct", paper, seed, False, f"model mass ×{s:g}|computed torque", mass_scale=s)
          for s in (0.5, 0.8, 1.2, 1.5)]
+    for scale in (0.8, 1.2):
+        heavy = dataclasses.replace(paper, name=f"robot ×{scale:g}", plant_mass_scale=scale)
+        case = f"robot mass ×{scale:g}, controllers nominal"
+        robust += [job("pd", heavy, seed, False, f"{case}|PD (inertia)", mode="inertia"),
+                   job("afc", heavy, seed, False, f"{case}|AFC-CA", k_in=k_in, filter_tau=tau),
+                   job("afc", heavy, seed, False, f"{case}|AFC-CA K_in=1", k_in=1.0, filter_tau=tau),
+                   job("ct", heavy, seed, False, f"{case}|computed torque")]
     variety_scen = {
         f"pulses {3 * args.amplitude:g} N·m (3×)": dataclasses.replace(paper, amplitude=3 * args.amplitude),
         f"sinusoid {args.amplitude:g} N·m, 2 Hz": dataclasses.replace(paper, disturbance="sinusoid"),

@@ -21,11 +21,14 @@ from controllers.base import (
 
 __all__ = ["AFCCAController", "AFCCAParams", "DEFAULT_K_IN", "DEFAULT_FILTER_TAU"]
 
-# Defaults chosen from our own K_in sweep (benchmarks/paper.py, results/kin_sweep.json; see
-# benchmarks/README.md): with a 10 ms first-order filter on the disturbance estimate the ATE
-# curve over K_in has a broad interior minimum; without any filter the loop with exact sensors and
-# one sample of delay goes unstable above K_in ≈ 0.35 (NOTES.md §2).
-DEFAULT_FILTER_TAU = 0.010  # s
+# Filter constant (s) chosen from our own measurements (benchmarks/paper.py, "filter study" in
+# results/REPORT.md; benchmarks/README.md): every τ from 0 to 20 ms reaches the same best ATE at its
+# own optimum K_in, which always sits just below the loop's stability edge; the filter moves that
+# edge. Without a filter the loop (exact sensors, one sample of delay) falls into a torque-limit
+# cycle above K_in ≈ 0.15–0.19, with 10 ms above ≈ 1.13. 20 ms is the shortest constant that keeps
+# the loop stable for every K_in in [1, 1.5] (IN = diag(H) with a gain margin of 1.5), at the cost
+# of a ≈ 15 % larger error peak after each pulse than 10 ms.
+DEFAULT_FILTER_TAU = 0.020  # s
 DEFAULT_K_IN = 1.0  # the paper's starting value (section 3.2.1, step 3); the benchmark tunes it
 
 

@@ -17,7 +17,7 @@ def paper_runs() -> dict[str, dict]:
     jobs = [
         paper.job("pd", scen, 0, label="pd_inertia", mode="inertia"),
         paper.job("pd", scen, 0, label="pd_direct", mode="direct"),
-        paper.job("afc", scen, 0, label="afc", k_in=1.0),
+        paper.job("afc", scen, 0, label="afc", k_in=1.5),  # near our optimum (20 ms filter)
         paper.job("pd", none, 0, label="pd_inertia_nodist", mode="inertia"),
         paper.job("pd", none, 0, label="pd_direct_nodist", mode="direct"),
     ]
