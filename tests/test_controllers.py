@@ -351,3 +351,15 @@ def test_two_controllers_two_envs_do_not_interfere() -> None:
         o1, *_ = env1.step(a1)
         o2, *_ = env2.step(c2(o2) * 0.5)  # a different trajectory in between
     np.testing.assert_array_equal(np.array(acts), alone)
+
+
+@pytest.mark.parametrize("cls", [PDController, AFCCAController, ComputedTorqueController])
+def test_passive_ankle_gives_four_actions(cls) -> None:
+    env = Biped5AFCEnv(actuated_ankle=False, disturbance=None)
+    ctrl = cls.from_env(env)
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        action = ctrl(obs)
+        assert action.shape == (4,) and np.isfinite(action).all()
+        obs, _, terminated, _, _ = env.step(action)
+        assert not terminated
