@@ -2,6 +2,11 @@
 
 On Linux without a display, ``import biped_env`` sets ``MUJOCO_GL=egl`` (unless already set) before
 MuJoCo is imported; EGL with Mesa's software rasteriser works on machines without a GPU.
+
+:class:`OffscreenRenderer` draws one MjData from a named camera, optionally with a translucent
+"ghost" of a second pose added to the scene (:class:`PoseGhost`: e.g. the reference pose θ̄, so
+that a viewer sees the tracking error). The "fast" preset switches shadows, reflections and the
+skybox off; under software rendering that is about 4× faster (``benchmarks/render_speed.py``).
 """
 
 from __future__ import annotations
@@ -9,7 +14,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-__all__ = ["RenderSettings", "OffscreenRenderer", "FAST_SCENE_FLAGS"]
+from biped_env.model import ModelIndex
+
+__all__ = ["RenderSettings", "OffscreenRenderer", "PoseGhost", "FAST_SCENE_FLAGS", "GHOST_RGBA"]
 
 # Scene flags switched off by the "fast" preset: under software rendering shadows and
 # reflections dominate the frame time (NOTES.md §5).
@@ -18,6 +25,55 @@ FAST_SCENE_FLAGS = (
     mujoco.mjtRndFlag.mjRND_REFLECTION,
     mujoco.mjtRndFlag.mjRND_SKYBOX,
 )
+# Colour of the reference-pose ghost (RGBA, 0..1): pale and mostly transparent.
+GHOST_RGBA = (0.95, 0.95, 0.95, 0.3)
+
+
+class PoseGhost:
+    """A second copy of the robot's pose, drawn translucent by :meth:`OffscreenRenderer.render`.
+
+    Holds its own ``MjData`` (only its kinematics are ever computed). :meth:`set_theta` poses it
+    at link angles θ (rad, the paper's axes) through q = A⁻¹·θ (NOTES.md §1).
+
+    Args:
+      model: the env's MjModel.
+      index: the env's :class:`biped_env.model.ModelIndex` (joint addresses, axis map A).
+      rgba: colour and opacity of the ghost, each in [0, 1].
+    """
+
+    def __init__(self, model: mujoco.MjModel, index: ModelIndex,
+                 rgba: tuple[float, float, float, float] = GHOST_RGBA) -> None:
+        rgba_arr = np.asarray(rgba, dtype=np.float32)
+        if rgba_arr.shape != (4,) or not np.all((rgba_arr >= 0) & (rgba_arr <= 1)):
+            raise ValueError(f"rgba must be 4 numbers in [0, 1], got {rgba!r}")
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.rgba = rgba_arr
+        self._qpos_adr = np.asarray(index.qpos_adr)
+        self._joint_from_axis = np.linalg.inv(np.asarray(index.axis_from_joint, dtype=np.float64))
+        mujoco.mj_kinematics(model, self.data)
+
+    def set_theta(self, theta: np.ndarray) -> None:
+        """Pose the ghost at link angles ``theta`` (rad, shape (5,))."""
+        theta = np.asarray(theta, dtype=np.float64)
+        if theta.shape != (self._joint_from_axis.shape[0],) or not np.all(np.isfinite(theta)):
+            raise ValueError(f"theta must be {self._joint_from_axis.shape[0]} finite angles, got {theta!r}")
+        self.data.qpos[self._qpos_adr] = self._joint_from_axis @ theta  # q = A⁻¹·θ
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def add_to(self, scene: mujoco.MjvScene, option: mujoco.MjvOption) -> None:
+        """Append the robot's moving geoms at the ghost pose to ``scene``, translucent."""
+        first = scene.ngeom
+        mujoco.mjv_addGeoms(self.model, self.data, option, mujoco.MjvPerturb(),
+                            mujoco.mjtCatBit.mjCAT_DYNAMIC, scene)
+        for i in range(first, scene.ngeom):
+            geom = scene.geoms[i]
+            geom.rgba[:] = self.rgba
+            geom.transparent = 1
+            geom.castshadow = 0
+            geom.reflectance = 0.0
+            geom.matid = -1
+            geom.category = mujoco.mjtCatBit.mjCAT_DECOR
 
 
 class RenderSettings:
@@ -48,6 +104,7 @@ class OffscreenRenderer:
         self.model = model
         self.settings = settings
         self._renderer: mujoco.Renderer | None = None
+        self._option = mujoco.MjvOption()
         if isinstance(settings.camera, str):
             camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, settings.camera)
             if camera_id < 0:
@@ -81,18 +138,30 @@ class OffscreenRenderer:
         """The underlying ``mujoco.Renderer`` (created if needed)."""
         return self._ensure()
 
-    def render(self, data: mujoco.MjData, depth: bool = False) -> np.ndarray:
-        """An (H, W, 3) uint8 image, or an (H, W) float32 depth map in metres."""
+    def render(self, data: mujoco.MjData, depth: bool = False, *, ghost: PoseGhost | None = None,
+               scene_option: mujoco.MjvOption | None = None, out: np.ndarray | None = None) -> np.ndarray:
+        """An (H, W, 3) uint8 image, or an (H, W) float32 depth map in metres.
+
+        Args:
+          data: the state to draw (of this renderer's model, or of an identical one).
+          depth: a depth map instead of colour.
+          ghost: a translucent second pose added to the scene (e.g. the reference pose).
+          scene_option: MuJoCo visualisation options (geom groups shown, ...); None = default.
+          out: a preallocated array to render into (shape and dtype of the result).
+        """
         renderer = self._ensure()
         if depth:
             renderer.enable_depth_rendering()
         else:
             renderer.disable_depth_rendering()
-        renderer.update_scene(data, camera=self.camera_id)
+        option = scene_option if scene_option is not None else self._option
+        renderer.update_scene(data, camera=self.camera_id, scene_option=option)
         if self.settings.fast:
             for flag in FAST_SCENE_FLAGS:
                 renderer.scene.flags[flag] = 0
-        return renderer.render()
+        if ghost is not None:
+            ghost.add_to(renderer.scene, option)
+        return renderer.render(out=out)
 
     def close(self) -> None:
         """Free the GL context (idempotent)."""

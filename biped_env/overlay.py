@@ -1,0 +1,243 @@
+"""A tiny text and indicator renderer for video frames, in numpy (no font files, no new dependency).
+
+MuJoCo's own overlay (``mjr_overlay``) needs the renderer's private GL context, so labels are drawn
+into the rendered RGB frame instead: a 5×7 pixel bitmap font (plus one row for descenders),
+scaled by whole pixels, on an optional translucent box, and a round indicator lamp.
+
+All coordinates are pixels from the top-left corner of the image, (x right, y down); colours are
+RGB in 0…255. Drawing clips at the image border and modifies the image in place.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["GLYPH_WIDTH", "GLYPH_HEIGHT", "text_mask", "text_size", "draw_text", "draw_box", "draw_lamp"]
+
+# Glyph cell (pixels at scale 1): 5 wide + 1 spacing, 7 rows above the baseline + 1 descender row.
+GLYPH_WIDTH, GLYPH_HEIGHT = 5, 8
+_ADVANCE = GLYPH_WIDTH + 1
+
+# One string of 5 characters per row, '#' = ink. Row 7 is the descender row (g j p q y , ;).
+_FONT_ROWS: dict[str, tuple[str, ...]] = {
+    " ": (".....", ".....", ".....", ".....", ".....", ".....", ".....", "....."),
+    "A": (".###.", "#...#", "#...#", "#####", "#...#", "#...#", "#...#", "....."),
+    "B": ("####.", "#...#", "#...#", "####.", "#...#", "#...#", "####.", "....."),
+    "C": (".###.", "#...#", "#....", "#....", "#....", "#...#", ".###.", "....."),
+    "D": ("####.", "#...#", "#...#", "#...#", "#...#", "#...#", "####.", "....."),
+    "E": ("#####", "#....", "#....", "####.", "#....", "#....", "#####", "....."),
+    "F": ("#####", "#....", "#....", "####.", "#....", "#....", "#....", "....."),
+    "G": (".###.", "#...#", "#....", "#.###", "#...#", "#...#", ".####", "....."),
+    "H": ("#...#", "#...#", "#...#", "#####", "#...#", "#...#", "#...#", "....."),
+    "I": (".###.", "..#..", "..#..", "..#..", "..#..", "..#..", ".###.", "....."),
+    "J": ("..###", "...#.", "...#.", "...#.", "...#.", "#..#.", ".##..", "....."),
+    "K": ("#...#", "#..#.", "#.#..", "##...", "#.#..", "#..#.", "#...#", "....."),
+    "L": ("#....", "#....", "#....", "#....", "#....", "#....", "#####", "....."),
+    "M": ("#...#", "##.##", "#.#.#", "#.#.#", "#...#", "#...#", "#...#", "....."),
+    "N": ("#...#", "#...#", "##..#", "#.#.#", "#..##", "#...#", "#...#", "....."),
+    "O": (".###.", "#...#", "#...#", "#...#", "#...#", "#...#", ".###.", "....."),
+    "P": ("####.", "#...#", "#...#", "####.", "#....", "#....", "#....", "....."),
+    "Q": (".###.", "#...#", "#...#", "#...#", "#.#.#", "#..#.", ".##.#", "....."),
+    "R": ("####.", "#...#", "#...#", "####.", "#.#..", "#..#.", "#...#", "....."),
+    "S": (".####", "#....", "#....", ".###.", "....#", "....#", "####.", "....."),
+    "T": ("#####", "..#..", "..#..", "..#..", "..#..", "..#..", "..#..", "....."),
+    "U": ("#...#", "#...#", "#...#", "#...#", "#...#", "#...#", ".###.", "....."),
+    "V": ("#...#", "#...#", "#...#", "#...#", "#...#", ".#.#.", "..#..", "....."),
+    "W": ("#...#", "#...#", "#...#", "#.#.#", "#.#.#", "#.#.#", ".#.#.", "....."),
+    "X": ("#...#", "#...#", ".#.#.", "..#..", ".#.#.", "#...#", "#...#", "....."),
+    "Y": ("#...#", "#...#", ".#.#.", "..#..", "..#..", "..#..", "..#..", "....."),
+    "Z": ("#####", "....#", "...#.", "..#..", ".#...", "#....", "#####", "....."),
+    "a": (".....", ".....", ".###.", "....#", ".####", "#...#", ".####", "....."),
+    "b": ("#....", "#....", "####.", "#...#", "#...#", "#...#", "####.", "....."),
+    "c": (".....", ".....", ".###.", "#....", "#....", "#...#", ".###.", "....."),
+    "d": ("....#", "....#", ".####", "#...#", "#...#", "#...#", ".####", "....."),
+    "e": (".....", ".....", ".###.", "#...#", "#####", "#....", ".###.", "....."),
+    "f": ("..##.", ".#..#", ".#...", "###..", ".#...", ".#...", ".#...", "....."),
+    "g": (".....", ".....", ".####", "#...#", "#...#", ".####", "....#", ".###."),
+    "h": ("#....", "#....", "#.##.", "##..#", "#...#", "#...#", "#...#", "....."),
+    "i": ("..#..", ".....", ".##..", "..#..", "..#..", "..#..", ".###.", "....."),
+    "j": ("...#.", ".....", "..##.", "...#.", "...#.", "...#.", "#..#.", ".##.."),
+    "k": ("#....", "#....", "#..#.", "#.#..", "##...", "#.#..", "#..#.", "....."),
+    "l": (".##..", "..#..", "..#..", "..#..", "..#..", "..#..", ".###.", "....."),
+    "m": (".....", ".....", "##.#.", "#.#.#", "#.#.#", "#.#.#", "#...#", "....."),
+    "n": (".....", ".....", "#.##.", "##..#", "#...#", "#...#", "#...#", "....."),
+    "o": (".....", ".....", ".###.", "#...#", "#...#", "#...#", ".###.", "....."),
+    "p": (".....", ".....", "####.", "#...#", "#...#", "####.", "#....", "#...."),
+    "q": (".....", ".....", ".####", "#...#", "#...#", ".####", "....#", "....#"),
+    "r": (".....", ".....", "#.##.", "##..#", "#....", "#....", "#....", "....."),
+    "s": (".....", ".....", ".####", "#....", ".###.", "....#", "####.", "....."),
+    "t": (".#...", ".#...", "###..", ".#...", ".#...", ".#..#", "..##.", "....."),
+    "u": (".....", ".....", "#...#", "#...#", "#...#", "#..##", ".##.#", "....."),
+    "v": (".....", ".....", "#...#", "#...#", "#...#", ".#.#.", "..#..", "....."),
+    "w": (".....", ".....", "#...#", "#...#", "#.#.#", "#.#.#", ".#.#.", "....."),
+    "x": (".....", ".....", "#...#", ".#.#.", "..#..", ".#.#.", "#...#", "....."),
+    "y": (".....", ".....", "#...#", "#...#", "#...#", ".####", "....#", ".###."),
+    "z": (".....", ".....", "#####", "...#.", "..#..", ".#...", "#####", "....."),
+    "0": (".###.", "#...#", "#..##", "#.#.#", "##..#", "#...#", ".###.", "....."),
+    "1": ("..#..", ".##..", "..#..", "..#..", "..#..", "..#..", ".###.", "....."),
+    "2": (".###.", "#...#", "....#", "...#.", "..#..", ".#...", "#####", "....."),
+    "3": ("#####", "...#.", "..#..", "...#.", "....#", "#...#", ".###.", "....."),
+    "4": ("...#.", "..##.", ".#.#.", "#..#.", "#####", "...#.", "...#.", "....."),
+    "5": ("#####", "#....", "####.", "....#", "....#", "#...#", ".###.", "....."),
+    "6": ("..##.", ".#...", "#....", "####.", "#...#", "#...#", ".###.", "....."),
+    "7": ("#####", "....#", "...#.", "..#..", ".#...", ".#...", ".#...", "....."),
+    "8": (".###.", "#...#", "#...#", ".###.", "#...#", "#...#", ".###.", "....."),
+    "9": (".###.", "#...#", "#...#", ".####", "....#", "...#.", ".##..", "....."),
+    ".": (".....", ".....", ".....", ".....", ".....", ".##..", ".##..", "....."),
+    ",": (".....", ".....", ".....", ".....", ".....", ".##..", ".##..", ".#..."),
+    ":": (".....", ".##..", ".##..", ".....", ".##..", ".##..", ".....", "....."),
+    ";": (".....", ".##..", ".##..", ".....", ".##..", ".##..", ".#...", "....."),
+    "-": (".....", ".....", ".....", "#####", ".....", ".....", ".....", "....."),
+    "+": (".....", "..#..", "..#..", "#####", "..#..", "..#..", ".....", "....."),
+    "=": (".....", ".....", "#####", ".....", "#####", ".....", ".....", "....."),
+    "/": (".....", "....#", "...#.", "..#..", ".#...", "#....", ".....", "....."),
+    "|": ("..#..", "..#..", "..#..", "..#..", "..#..", "..#..", "..#..", "....."),
+    "(": ("...#.", "..#..", ".#...", ".#...", ".#...", "..#..", "...#.", "....."),
+    ")": (".#...", "..#..", "...#.", "...#.", "...#.", "..#..", ".#...", "....."),
+    "[": (".###.", ".#...", ".#...", ".#...", ".#...", ".#...", ".###.", "....."),
+    "]": (".###.", "...#.", "...#.", "...#.", "...#.", "...#.", ".###.", "....."),
+    "%": ("##...", "##..#", "...#.", "..#..", ".#...", "#..##", "...##", "....."),
+    "_": (".....", ".....", ".....", ".....", ".....", ".....", "#####", "....."),
+    "'": ("..#..", "..#..", ".#...", ".....", ".....", ".....", ".....", "....."),
+    "!": ("..#..", "..#..", "..#..", "..#..", "..#..", ".....", "..#..", "....."),
+    "?": (".###.", "#...#", "....#", "...#.", "..#..", ".....", "..#..", "....."),
+    "<": ("...#.", "..#..", ".#...", "#....", ".#...", "..#..", "...#.", "....."),
+    ">": (".#...", "..#..", "...#.", "....#", "...#.", "..#..", ".#...", "....."),
+    "*": (".....", "..#..", "#.#.#", ".###.", "#.#.#", "..#..", ".....", "....."),
+    "#": (".#.#.", ".#.#.", "#####", ".#.#.", "#####", ".#.#.", ".#.#.", "....."),
+    "°": (".##..", "#..#.", "#..#.", ".##..", ".....", ".....", ".....", "....."),
+    "θ": (".###.", "#...#", "#...#", "#####", "#...#", "#...#", ".###.", "....."),
+    "τ": (".....", ".....", "#####", "..#..", "..#..", "..#..", "...##", "....."),
+    "·": (".....", ".....", ".....", ".##..", ".##..", ".....", ".....", "....."),
+    "−": (".....", ".....", ".....", "#####", ".....", ".....", ".....", "....."),
+    "±": ("..#..", "..#..", "#####", "..#..", "..#..", ".....", "#####", "....."),
+}
+# Characters without a glyph are drawn as this one.
+_FALLBACK = "?"
+
+
+def _build_glyphs() -> dict[str, np.ndarray]:
+    glyphs = {}
+    for char, rows in _FONT_ROWS.items():
+        if len(rows) != GLYPH_HEIGHT or any(len(row) != GLYPH_WIDTH for row in rows):
+            raise AssertionError(f"glyph {char!r} is not {GLYPH_WIDTH}x{GLYPH_HEIGHT}")
+        glyphs[char] = np.array([[c == "#" for c in row] for row in rows], dtype=bool)
+    return glyphs
+
+
+_GLYPHS = _build_glyphs()
+
+
+def _check_scale(scale: int) -> int:
+    if isinstance(scale, bool) or not isinstance(scale, (int, np.integer)) or scale < 1:
+        raise ValueError(f"scale must be a positive integer, got {scale!r}")
+    return int(scale)
+
+
+def _check_image(image: np.ndarray) -> None:
+    if not isinstance(image, np.ndarray) or image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise TypeError(f"image must be an (H, W, 3) uint8 array, got {getattr(image, 'shape', image)!r}")
+
+
+def _colour(name: str, value: Sequence[float]) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (3,) or not np.all((arr >= 0) & (arr <= 255)):
+        raise ValueError(f"{name} must be 3 numbers in 0..255, got {value!r}")
+    return arr
+
+
+def text_mask(text: str, scale: int = 1) -> np.ndarray:
+    """The ink of one line of ``text`` as a boolean (8·scale, 6·scale·len − scale) array."""
+    scale = _check_scale(scale)
+    if not isinstance(text, str):
+        raise TypeError(f"text must be a str, got {type(text).__name__}")
+    if not text:
+        return np.zeros((GLYPH_HEIGHT * scale, 0), dtype=bool)
+    mask = np.zeros((GLYPH_HEIGHT, _ADVANCE * len(text) - 1), dtype=bool)
+    for i, char in enumerate(text):
+        glyph = _GLYPHS.get(char)
+        if glyph is None:
+            glyph = _GLYPHS.get(char.upper(), _GLYPHS[_FALLBACK])
+        mask[:, i * _ADVANCE: i * _ADVANCE + GLYPH_WIDTH] = glyph
+    return np.repeat(np.repeat(mask, scale, axis=0), scale, axis=1)
+
+
+def text_size(text: str, scale: int = 1) -> tuple[int, int]:
+    """(width, height) in pixels of one line of ``text``."""
+    mask = text_mask(text, scale)
+    return mask.shape[1], mask.shape[0]
+
+
+def _blend(image: np.ndarray, x: int, y: int, mask: np.ndarray, colour: np.ndarray, alpha: float) -> None:
+    """Paint ``colour`` with opacity ``alpha`` where ``mask`` is set, mask's corner at (x, y)."""
+    h, w = mask.shape
+    x0, y0 = max(x, 0), max(y, 0)
+    x1, y1 = min(x + w, image.shape[1]), min(y + h, image.shape[0])
+    if x1 <= x0 or y1 <= y0:
+        return
+    sub = mask[y0 - y: y1 - y, x0 - x: x1 - x]
+    region = image[y0:y1, x0:x1]
+    if alpha >= 1.0:
+        region[sub] = colour.astype(np.uint8)
+    else:
+        pixels = region[sub].astype(np.float64)
+        region[sub] = np.rint(pixels + alpha * (colour - pixels)).astype(np.uint8)
+
+
+def draw_box(image: np.ndarray, x: int, y: int, width: int, height: int,
+             colour: Sequence[float] = (0, 0, 0), alpha: float = 0.55) -> None:
+    """Fill a rectangle (top-left corner (x, y), pixels) with ``colour`` at opacity ``alpha``."""
+    _check_image(image)
+    if not 0.0 <= alpha <= 1.0:
+        raise ValueError(f"alpha must be in [0, 1], got {alpha!r}")
+    if width <= 0 or height <= 0:
+        return
+    _blend(image, int(x), int(y), np.ones((int(height), int(width)), dtype=bool), _colour("colour", colour), alpha)
+
+
+def draw_text(image: np.ndarray, text: str, x: int, y: int, *, scale: int = 2,
+              colour: Sequence[float] = (255, 255, 255), background: Sequence[float] | None = (0, 0, 0),
+              background_alpha: float = 0.55, padding: int = 2) -> tuple[int, int]:
+    """Draw ``text`` (lines split at newlines) with its top-left corner at (x, y).
+
+    Args:
+      scale: pixels per font pixel (a glyph is 5·scale wide and 7·scale tall above the baseline).
+      colour: ink colour, RGB 0..255.
+      background: colour of a translucent box behind the text, or None for none.
+      background_alpha: opacity of that box, 0..1.
+      padding: pixels of box around the text.
+
+    Returns:
+      (width, height) of the drawn block in pixels, box included.
+    """
+    _check_image(image)
+    lines = text.split("\n") if isinstance(text, str) else text
+    masks = [text_mask(line, scale) for line in lines]
+    line_h = (GLYPH_HEIGHT + 1) * scale
+    width = max((m.shape[1] for m in masks), default=0) + 2 * padding
+    height = line_h * len(masks) - scale + 2 * padding
+    if background is not None:
+        draw_box(image, x, y, width, height, background, background_alpha)
+    ink = _colour("colour", colour)
+    for i, mask in enumerate(masks):
+        _blend(image, int(x) + padding, int(y) + padding + i * line_h, mask, ink, 1.0)
+    return width, height
+
+
+def draw_lamp(image: np.ndarray, cx: int, cy: int, radius: int, on: bool, *,
+              on_colour: Sequence[float] = (255, 60, 40), off_colour: Sequence[float] = (70, 70, 70),
+              rim_colour: Sequence[float] = (230, 230, 230)) -> None:
+    """An indicator lamp: a filled disc of ``radius`` px centred at (cx, cy), lit when ``on``."""
+    _check_image(image)
+    if isinstance(radius, bool) or not isinstance(radius, (int, np.integer)) or radius < 1:
+        raise ValueError(f"radius must be a positive integer, got {radius!r}")
+    r = int(radius)
+    yy, xx = np.mgrid[-r - 1: r + 2, -r - 1: r + 2]
+    dist2 = xx * xx + yy * yy
+    rim = dist2 <= (r + 1) ** 2
+    disc = dist2 <= r * r
+    _blend(image, int(cx) - r - 1, int(cy) - r - 1, rim, _colour("rim_colour", rim_colour), 1.0)
+    fill = _colour("on_colour", on_colour) if on else _colour("off_colour", off_colour)
+    _blend(image, int(cx) - r - 1, int(cy) - r - 1, disc, fill, 1.0)
