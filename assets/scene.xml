@@ -26,7 +26,7 @@
     <geom name="floor" type="plane" size="0 0 0.05" pos="0 0 -0.03" material="groundplane"
           contype="0" conaffinity="0"/>
     <!-- Side view of the sagittal plane, looking along +y: x to the right, z up. -->
-    <camera name="side" pos="0.1 -3.2 0.75" xyaxes="1 0 0 0 0 1" fovy="40"/>
+    <camera name="side" pos="0.2 -2.6 0.7" xyaxes="1 0 0 0 0 1" fovy="40"/>
     <!-- Follows the torso from the side (for a later floor mode where the robot moves). -->
     <camera name="track" mode="targetbody" target="torso" pos="0.1 -2.6 0.9" fovy="45"/>
   </worldbody>

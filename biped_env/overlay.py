@@ -194,7 +194,8 @@ def draw_box(image: np.ndarray, x: int, y: int, width: int, height: int,
         raise ValueError(f"alpha must be in [0, 1], got {alpha!r}")
     if width <= 0 or height <= 0:
         return
-    _blend(image, int(x), int(y), np.ones((int(height), int(width)), dtype=bool), _colour("colour", colour), alpha)
+    box = np.ones((int(height), int(width)), dtype=bool)
+    _blend(image, int(x), int(y), box, _colour("colour", colour), alpha)
 
 
 def draw_text(image: np.ndarray, text: str, x: int, y: int, *, scale: int = 2,
