@@ -51,6 +51,7 @@ __all__ = [
     "write_comparison_video",
     "write_paper_comparison",
     "make_policy",
+    "lamp_geometry",
     "main",
 ]
 
@@ -284,12 +285,23 @@ def _panel_overlay(image: np.ndarray, run: _Episode) -> None:
     err = float(np.abs(run.error).mean())
     draw_text(image, f"t = {run.time:5.3f} s\nerror {err:6.4f} rad", margin, margin + label_h + scale,
               scale=scale)
-    word = "disturbance" if text_size("disturbance", scale)[0] < w // 2 else "dist"
-    word_w, word_h = text_size(word, scale)
-    radius = 4 * scale
-    lamp_x = w - margin - radius - 1
-    draw_text(image, word, lamp_x - radius - 3 * scale - word_w - 4, margin, scale=scale)
-    draw_lamp(image, lamp_x, margin + max(radius + 1, word_h // 2 + 2), radius, run.disturbance_on)
+    word = _lamp_word(w, scale)
+    word_w = text_size(word, scale)[0]
+    cx, cy, radius = lamp_geometry(w, h)
+    draw_text(image, word, cx - radius - 3 * scale - word_w - 4, margin, scale=scale)
+    draw_lamp(image, cx, cy, radius, run.disturbance_on)
+
+
+def _lamp_word(width: int, scale: int) -> str:
+    return "disturbance" if text_size("disturbance", scale)[0] < width // 2 else "dist"
+
+
+def lamp_geometry(width: int, height: int) -> tuple[int, int, int]:
+    """Centre (x, y) and radius (px) of the disturbance lamp in a ``width``×``height`` panel."""
+    scale = _text_scale(height)
+    margin, radius = 2 * scale, 4 * scale
+    word_h = text_size(_lamp_word(width, scale), scale)[1]
+    return width - margin - radius - 1, margin + max(radius + 1, word_h // 2 + 2), radius
 
 
 def _legend(image: np.ndarray, ghost: bool) -> None:
