@@ -50,6 +50,8 @@ __all__ = [
     "record",
     "write_comparison_video",
     "write_paper_comparison",
+    "comparison_still",
+    "paper_comparison_still",
     "make_policy",
     "lamp_geometry",
     "main",
@@ -321,9 +323,12 @@ def _same_geometry(a: Any, b: Any) -> bool:
                          "cam_pos"))
 
 
-def _frames(runs: Sequence[_Episode], settings: RenderSettings, fps: float, duration: float | None,
-            max_steps: int | None, ghost: bool, overlay: bool) -> Iterable[np.ndarray]:
-    """Frames of the runs side by side; renderers are made here and closed when the generator ends."""
+def _frames(runs: Sequence[_Episode], settings: RenderSettings, steps: Iterable[int], ghost: bool,
+            overlay: bool) -> Iterable[np.ndarray]:
+    """Frames of the runs side by side at the given control steps (increasing).
+
+    Renderers are made here and closed when the generator ends. The yielded array is reused.
+    """
     renderers: list[OffscreenRenderer] = []
     for run in runs:
         shared = next((r for r in renderers if _same_geometry(r.model, run.base.model)), None)
@@ -332,11 +337,10 @@ def _frames(runs: Sequence[_Episode], settings: RenderSettings, fps: float, dura
     h, w = settings.height, settings.width
     frame = np.zeros((h, w * len(runs), 3), dtype=np.uint8)
     panel = np.zeros((h, w, 3), dtype=np.uint8)
-    dt = runs[0].base.dt
     try:
         for run in runs:
             run.reset()
-        for step in _frame_steps(fps, dt, duration, max_steps):
+        for step in steps:
             for run in runs:
                 run.advance(step)
             if all(run.done for run in runs) and any(run.steps < step for run in runs):
@@ -370,8 +374,8 @@ def _write_runs(path: str | os.PathLike, runs: Sequence[_Episode], *, fps: float
     steps_cap = [m for _, m in limits if m is not None]
     max_steps = min(steps_cap) if steps_cap else None
     start = time.perf_counter()
-    n = write_video(path, _frames(runs, settings, fps, limits[0][0], max_steps, ghost, overlay), fps,
-                    quality=quality)
+    steps = _frame_steps(fps, runs[0].base.dt, limits[0][0], max_steps)
+    n = write_video(path, _frames(runs, settings, steps, ghost, overlay), fps, quality=quality)
     width_out = settings.width * len(runs)
     return VideoResult(
         path=Path(path), n_frames=n, fps=fps,
@@ -438,6 +442,14 @@ def _comparison(path: str | os.PathLike, envs: Sequence[Any], policies: Sequence
             env.close()
 
 
+def _check_policies(policies: object) -> None:
+    if not isinstance(policies, Mapping) or not policies:
+        raise ValueError("policies must be a non-empty mapping label -> policy")
+    for label in policies:
+        if not isinstance(label, str) or not label:
+            raise TypeError(f"policy labels must be non-empty strings, got {label!r}")
+
+
 def write_comparison_video(path: str | os.PathLike, policies: Mapping[str, Policy],
                            env_kwargs: Mapping[str, Any] | None = None, *, seed: int | None = 0,
                            fps: float = DEFAULT_FPS, width: int = COMPARISON_PANEL[0],
@@ -456,11 +468,7 @@ def write_comparison_video(path: str | os.PathLike, policies: Mapping[str, Polic
       env_kwargs: keyword arguments of :class:`biped_env.env.Biped5AFCEnv` (``render_mode`` is ignored).
       Others: as :func:`record`.
     """
-    if not isinstance(policies, Mapping) or not policies:
-        raise ValueError("policies must be a non-empty mapping label -> policy")
-    for label in policies:
-        if not isinstance(label, str) or not label:
-            raise TypeError(f"policy labels must be non-empty strings, got {label!r}")
+    _check_policies(policies)
     envs = _make_envs(len(policies), env_kwargs)
     return _comparison(path, envs, list(policies.values()), list(policies), seed=seed, fps=fps, width=width,
                        height=height, camera=camera, fast=fast, duration=duration, ghost=ghost,
@@ -520,6 +528,17 @@ def write_paper_comparison(results_dir: str | os.PathLike = "results", *, filena
     ``from_env(env, **afc_kwargs)``. At the defaults (2 s, 50 fps, 2 × 480×360, fast) it takes a
     few seconds under software rendering.
     """
+    envs, policies = _paper_setup(env_kwargs, pd_kwargs, afc_kwargs)
+    return _comparison(Path(results_dir) / filename, envs, policies, PAPER_LABELS, seed=seed, fps=fps,
+                       width=width, height=height, camera="side", fast=fast, duration=duration, ghost=True,
+                       overlay=True, quality=DEFAULT_QUALITY)
+
+
+PAPER_LABELS = ("PD", "AFC-CA")
+
+
+def _paper_setup(env_kwargs: Mapping[str, Any] | None, pd_kwargs: Mapping[str, Any] | None,
+                 afc_kwargs: Mapping[str, Any] | None) -> tuple[list[Any], list[Policy]]:
     envs = _make_envs(2, env_kwargs)
     try:
         _, pd = make_policy("pd", envs[0], **dict(pd_kwargs or {}))
@@ -528,9 +547,48 @@ def write_paper_comparison(results_dir: str | os.PathLike = "results", *, filena
         for env in envs:
             env.close()
         raise
-    return _comparison(Path(results_dir) / filename, envs, [pd, afc], ["PD", "AFC-CA"], seed=seed, fps=fps,
-                       width=width, height=height, camera="side", fast=fast, duration=duration, ghost=True,
-                       overlay=True, quality=DEFAULT_QUALITY)
+    return envs, [pd, afc]
+
+
+def comparison_still(policies: Mapping[str, Policy], at: float, env_kwargs: Mapping[str, Any] | None = None,
+                     *, seed: int | None = 0, width: int = COMPARISON_PANEL[0],
+                     height: int = COMPARISON_PANEL[1], camera: str | int = "side", fast: bool = True,
+                     ghost: bool = True, overlay: bool = True) -> np.ndarray:
+    """One frame of :func:`write_comparison_video`: the panels at time ``at`` (s), as an RGB array."""
+    _check_policies(policies)
+    envs = _make_envs(len(policies), env_kwargs)
+    return _still(envs, list(policies.values()), list(policies), at, seed=seed, width=width, height=height,
+                  camera=camera, fast=fast, ghost=ghost, overlay=overlay)
+
+
+def paper_comparison_still(at: float = 0.52, *, env_kwargs: Mapping[str, Any] | None = None,
+                           pd_kwargs: Mapping[str, Any] | None = None,
+                           afc_kwargs: Mapping[str, Any] | None = None, seed: int | None = 0,
+                           width: int = COMPARISON_PANEL[0], height: int = COMPARISON_PANEL[1],
+                           fast: bool = True) -> np.ndarray:
+    """The frame of :func:`write_paper_comparison` at time ``at`` (s; default: in the second pulse)."""
+    envs, policies = _paper_setup(env_kwargs, pd_kwargs, afc_kwargs)
+    return _still(envs, policies, list(PAPER_LABELS), at, seed=seed, width=width, height=height,
+                  camera="side", fast=fast, ghost=True, overlay=True)
+
+
+def _still(envs: Sequence[Any], policies: Sequence[Policy], labels: Sequence[str], at: float, *,
+           seed: int | None, width: int, height: int, camera: str | int, fast: bool, ghost: bool,
+           overlay: bool) -> np.ndarray:
+    try:
+        if isinstance(at, bool) or not isinstance(at, (int, float)) or not math.isfinite(at) or at < 0:
+            raise ValueError(f"at must be a time >= 0 s, got {at!r}")
+        at_s = float(at)
+        runs = [_Episode(env, policy, label, seed)
+                for env, policy, label in zip(envs, policies, labels, strict=True)]
+        step = int(round(at_s / runs[0].base.dt))
+        settings = RenderSettings(width, height, camera, fast)
+        for frame in _frames(runs, settings, [step], ghost, overlay):
+            return frame.copy()
+        raise RuntimeError(f"the episodes ended before t = {at} s")
+    finally:
+        for env in envs:
+            env.close()
 
 
 # ---------------------------------------------------------------------------- command line

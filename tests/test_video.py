@@ -27,7 +27,8 @@ class LocalPD:
         self.resets += 1
 
     def __call__(self, obs):
-        torque = self.plant.inertia_diag * (self.kp * (obs["theta_ref"] - obs["theta"]) - self.kd * obs["theta_dot"])
+        error = obs["theta_ref"] - obs["theta"]
+        torque = self.plant.inertia_diag * (self.kp * error - self.kd * obs["theta_dot"])
         return self.plant.action_from_axis_torque(torque)
 
 
@@ -226,3 +227,20 @@ def test_paper_comparison_with_the_real_controllers(tmp_path):
     _, frames = _read(result.path)
     assert len(frames) == 6 and frames[0].shape == (H, 2 * W, 3)
     assert not any(result.terminated.values())
+
+
+def test_comparison_still_is_the_video_frame(tmp_path):
+    probe = Biped5AFCEnv()
+    policies = {"stiff": LocalPD(probe), "soft": LocalPD(probe, 100.0, 5.0)}
+    result = video.write_comparison_video(tmp_path / "cmp.mp4", policies, fps=25, width=W, height=H,
+                                          duration=0.2)
+    _, frames = _read(result.path)
+    still = video.comparison_still(policies, at=0.12, width=W, height=H)
+    assert still.shape == (H, 2 * W, 3) and still.dtype == np.uint8
+    # t = 0.12 s is frame 3 at 25 fps: the still is that frame (up to compression), not a neighbour.
+    diffs = [_diff(still, f) for f in frames]
+    assert int(np.argmin(diffs)) == 3 and diffs[3] < 3.0
+    assert min(diffs[2], diffs[4]) > diffs[3] + 1.0
+    with pytest.raises(ValueError, match="at"):
+        video.comparison_still(policies, at=-1.0, width=W, height=H)
+    probe.close()
