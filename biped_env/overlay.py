@@ -4,6 +4,8 @@ MuJoCo's own overlay (``mjr_overlay``) needs the renderer's private GL context, 
 into the rendered RGB frame instead: a 5×7 pixel bitmap font (plus one row for descenders),
 scaled by whole pixels, on an optional translucent box, and a round indicator lamp.
 
+A small line plot (:func:`draw_trace`) shows a time series, e.g. the tracking error so far.
+
 All coordinates are pixels from the top-left corner of the image, (x right, y down); colours are
 RGB in 0…255. Drawing clips at the image border and modifies the image in place.
 """
@@ -14,7 +16,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["GLYPH_WIDTH", "GLYPH_HEIGHT", "text_mask", "text_size", "draw_text", "draw_box", "draw_lamp"]
+__all__ = ["GLYPH_WIDTH", "GLYPH_HEIGHT", "text_mask", "text_size", "draw_text", "draw_box", "draw_lamp",
+           "draw_trace"]
 
 # Glyph cell (pixels at scale 1): 5 wide + 1 spacing, 7 rows above the baseline + 1 descender row.
 GLYPH_WIDTH, GLYPH_HEIGHT = 5, 8
@@ -242,3 +245,34 @@ def draw_lamp(image: np.ndarray, cx: int, cy: int, radius: int, on: bool, *,
     _blend(image, int(cx) - r - 1, int(cy) - r - 1, rim, _colour("rim_colour", rim_colour), 1.0)
     fill = _colour("on_colour", on_colour) if on else _colour("off_colour", off_colour)
     _blend(image, int(cx) - r - 1, int(cy) - r - 1, disc, fill, 1.0)
+
+
+def draw_trace(image: np.ndarray, x: int, y: int, width: int, height: int, values: np.ndarray,
+               low: float, high: float, *, colour: Sequence[float] = (255, 220, 90),
+               thickness: int = 1) -> None:
+    """A line plot of ``values`` (one per column; NaN = no point) in the box at (x, y), width×height px.
+
+    ``low`` maps to the bottom row and ``high`` to the top row; values outside are clipped to the
+    box. Neighbouring points are joined by vertical runs, so the line has no gaps.
+    """
+    _check_image(image)
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim != 1 or values.size != width:
+        raise ValueError(f"values must have one entry per column ({width}), got shape {values.shape}")
+    if not high > low:
+        raise ValueError(f"high must exceed low, got low={low!r}, high={high!r}")
+    if width <= 0 or height <= 1:
+        return
+    frac = np.clip((values - low) / (high - low), 0.0, 1.0)
+    rows = np.rint((1.0 - frac) * (height - 1))
+    mask = np.zeros((height, width), dtype=bool)
+    prev = None
+    for col in range(width):
+        if not np.isfinite(rows[col]):
+            prev = None
+            continue
+        r = int(rows[col])
+        lo, hi = (r, r) if prev is None else (min(prev, r), max(prev, r))
+        mask[max(lo - thickness // 2, 0): hi + (thickness + 1) // 2, col] = True
+        prev = r
+    _blend(image, int(x), int(y), mask, _colour("colour", colour), 1.0)

@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from biped_env.overlay import draw_lamp, draw_text, text_size
+from biped_env.overlay import draw_box, draw_lamp, draw_text, draw_trace, text_size
 from biped_env.rendering import OffscreenRenderer, PoseGhost, RenderSettings
 
 __all__ = [
@@ -65,6 +65,10 @@ DEFAULT_DURATION = 2.0
 COMPARISON_PANEL = (480, 360)
 # ffmpeg quality on imageio's 0…10 scale (10 = best); 7 keeps the overlay text crisp.
 DEFAULT_QUALITY = 7
+# Range (rad) of the log-scale error trace at the bottom of each panel (shared, so comparable).
+TRACE_RANGE = (1e-3, 0.3)
+# Panels shorter than this (px) have no room for the trace.
+_TRACE_MIN_HEIGHT = 200
 # Width (px) of the line between the panels of a comparison video (half on each side).
 _SEPARATOR_PX = 2
 # Controllers the CLI and write_paper_comparison know by name: name → (label, class in `controllers`).
@@ -203,12 +207,16 @@ class _Episode:
         self.env, self.base, self.policy, self.label = env, _base_env(env), policy, label
         self.seed = seed
 
-    def reset(self) -> None:
+    def reset(self, horizon: int) -> None:
+        """Reset policy and env; keep the error history for ``horizon`` control steps."""
         reset = getattr(self.policy, "reset", None)
         if callable(reset):
             reset()
         self.obs, info = self.env.reset(seed=self.seed)
         self.error = np.asarray(info["tracking_error"], dtype=np.float64).copy()
+        # mean|θ̄ − θ| (rad) after each control step (index 0: at reset); NaN = not reached yet.
+        self.history = np.full(horizon + 1, np.nan)
+        self.history[0] = float(np.abs(self.error).mean())
         self.disturbance_on = False
         self.done = False
         self.terminated = False
@@ -222,7 +230,10 @@ class _Episode:
             self.obs, _, terminated, truncated, info = self.env.step(action)
             self.steps += 1
             self.error = np.asarray(info["tracking_error"], dtype=np.float64)
-            self._error_sum += float(np.abs(self.error).mean())
+            err = float(np.abs(self.error).mean())
+            self._error_sum += err
+            if self.steps < self.history.size:
+                self.history[self.steps] = err
             self.disturbance_on = bool(np.any(np.asarray(info.get("disturbance", 0.0)) != 0.0))
             self.terminated = bool(terminated)
             self.done = bool(terminated or truncated)
@@ -278,7 +289,7 @@ def _text_scale(height: int) -> int:
 
 
 def _panel_overlay(image: np.ndarray, run: _Episode) -> None:
-    """Label, time, tracking error and the disturbance lamp, drawn into one panel."""
+    """Label, time, tracking error (now and its trace so far) and the disturbance lamp."""
     h, w = image.shape[:2]
     scale = _text_scale(h)
     big = scale + 1 if h >= 200 else scale
@@ -292,6 +303,32 @@ def _panel_overlay(image: np.ndarray, run: _Episode) -> None:
     cx, cy, radius = lamp_geometry(w, h)
     draw_text(image, word, cx - radius - 3 * scale - word_w - 4, margin, scale=scale)
     draw_lamp(image, cx, cy, radius, run.disturbance_on)
+    if h >= _TRACE_MIN_HEIGHT:
+        _error_trace(image, run.history, scale)
+
+
+def _error_trace(image: np.ndarray, history: np.ndarray, scale: int) -> None:
+    """The tracking error so far on a log scale shared by all panels (TRACE_RANGE), over the run."""
+    h, w = image.shape[:2]
+    box_h = max(14, h // 8)
+    margin = 2 * scale
+    legend_h = text_size("x", max(1, scale - 1))[1] + 6 * scale + 4
+    top = h - legend_h - box_h - margin
+    left, box_w = margin, w - 2 * margin
+    draw_box(image, left, top, box_w, box_h, alpha=0.45)
+    lo, hi = math.log10(TRACE_RANGE[0]), math.log10(TRACE_RANGE[1])
+    inner_h = box_h - 2
+    for decade in range(math.ceil(lo), math.floor(hi) + 1):  # faint grid line per decade
+        row = top + 1 + int(round((hi - decade) / (hi - lo) * (inner_h - 1)))
+        image[row, left + 1: left + box_w - 1] = (image[row, left + 1: left + box_w - 1] // 2 + 60)
+    columns = np.linspace(0, history.size - 1, box_w - 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        values = np.log10(np.maximum(history[np.rint(columns).astype(int)], TRACE_RANGE[0] * 0.5))
+    draw_trace(image, left + 1, top + 1, box_w - 2, inner_h, values, lo, hi, thickness=max(1, scale))
+    small = max(1, scale - 1)
+    label = f"error so far, log scale {TRACE_RANGE[0]:g}..{TRACE_RANGE[1]:g} rad"
+    draw_text(image, label, left, top - text_size(label, small)[1] - 2 * small - 1, scale=small,
+              colour=(220, 220, 220), background_alpha=0.45, padding=small)
 
 
 def _lamp_word(width: int, scale: int) -> str:
@@ -323,9 +360,9 @@ def _same_geometry(a: Any, b: Any) -> bool:
                          "cam_pos"))
 
 
-def _frames(runs: Sequence[_Episode], settings: RenderSettings, steps: Iterable[int], ghost: bool,
-            overlay: bool) -> Iterable[np.ndarray]:
-    """Frames of the runs side by side at the given control steps (increasing).
+def _frames(runs: Sequence[_Episode], settings: RenderSettings, steps: Iterable[int], horizon: int,
+            ghost: bool, overlay: bool) -> Iterable[np.ndarray]:
+    """Frames of the runs side by side at the given control steps (increasing, up to ``horizon``).
 
     Renderers are made here and closed when the generator ends. The yielded array is reused.
     """
@@ -339,7 +376,7 @@ def _frames(runs: Sequence[_Episode], settings: RenderSettings, steps: Iterable[
     panel = np.zeros((h, w, 3), dtype=np.uint8)
     try:
         for run in runs:
-            run.reset()
+            run.reset(horizon)
         for step in steps:
             for run in runs:
                 run.advance(step)
@@ -374,8 +411,10 @@ def _write_runs(path: str | os.PathLike, runs: Sequence[_Episode], *, fps: float
     steps_cap = [m for _, m in limits if m is not None]
     max_steps = min(steps_cap) if steps_cap else None
     start = time.perf_counter()
-    steps = _frame_steps(fps, runs[0].base.dt, limits[0][0], max_steps)
-    n = write_video(path, _frames(runs, settings, steps, ghost, overlay), fps, quality=quality)
+    dt = runs[0].base.dt
+    steps = list(_frame_steps(fps, dt, limits[0][0], max_steps))
+    horizon = int(round(limits[0][0] / dt)) if limits[0][0] is not None else max_steps
+    n = write_video(path, _frames(runs, settings, steps, horizon, ghost, overlay), fps, quality=quality)
     width_out = settings.width * len(runs)
     return VideoResult(
         path=Path(path), n_frames=n, fps=fps,
@@ -583,7 +622,8 @@ def _still(envs: Sequence[Any], policies: Sequence[Policy], labels: Sequence[str
                 for env, policy, label in zip(envs, policies, labels, strict=True)]
         step = int(round(at_s / runs[0].base.dt))
         settings = RenderSettings(width, height, camera, fast)
-        for frame in _frames(runs, settings, [step], ghost, overlay):
+        horizon = max(step, int(round(DEFAULT_DURATION / runs[0].base.dt)))
+        for frame in _frames(runs, settings, [step], horizon, ghost, overlay):
             return frame.copy()
         raise RuntimeError(f"the episodes ended before t = {at} s")
     finally:

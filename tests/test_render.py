@@ -182,3 +182,17 @@ def test_overlay_text_and_lamp():
         overlay.text_mask("x", scale=0)
     with pytest.raises(TypeError, match="image"):
         overlay.draw_text(np.zeros((4, 4)), "x", 0, 0)
+
+
+def test_overlay_trace_joins_points_and_clips():
+    image = np.zeros((20, 10, 3), dtype=np.uint8)
+    values = np.array([0.0, 1.0, np.nan, 0.5, 0.5, 2.0, -1.0, 0.0, 0.0, 1.0])
+    overlay.draw_trace(image, 0, 0, 10, 11, values, 0.0, 1.0, colour=(255, 255, 255))
+    ink = image[..., 0] > 0
+    assert ink[10, 0] and ink[0, 1]  # low → bottom row of the box, high → top row
+    assert not ink[:, 2].any()  # NaN: no point
+    assert ink[5, 3] and ink[5, 4] and ink[0, 5] and ink[10, 6]  # mid; clipped above and below
+    assert ink[0:11, 6].all()  # a jump is drawn as a vertical run, no gap
+    assert not ink[11:].any()  # nothing outside the box
+    with pytest.raises(ValueError, match="values"):
+        overlay.draw_trace(image, 0, 0, 5, 5, values, 0.0, 1.0)
