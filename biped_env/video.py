@@ -220,6 +220,7 @@ class _Episode:
         self.disturbance_on = False
         self.done = False
         self.terminated = False
+        self.reason: str | None = None
         self.steps = 0
         self._error_sum = 0.0
 
@@ -236,6 +237,7 @@ class _Episode:
                 self.history[self.steps] = err
             self.disturbance_on = bool(np.any(np.asarray(info.get("disturbance", 0.0)) != 0.0))
             self.terminated = bool(terminated)
+            self.reason = info.get("termination_reason")
             self.done = bool(terminated or truncated)
 
     @property
@@ -296,8 +298,12 @@ def _panel_overlay(image: np.ndarray, run: _Episode) -> None:
     margin = 2 * scale
     _, label_h = draw_text(image, run.label, margin, margin, scale=big)
     err = float(np.abs(run.error).mean())
-    draw_text(image, f"t = {run.time:5.3f} s\nerror {err:6.4f} rad", margin, margin + label_h + scale,
-              scale=scale)
+    _, info_h = draw_text(image, f"t = {run.time:5.3f} s\nerror {err:6.4f} rad", margin,
+                          margin + label_h + scale, scale=scale)
+    if run.terminated:
+        reason = run.reason or "diverged"
+        draw_text(image, f"episode ended: {reason}", margin, margin + label_h + info_h + 2 * scale,
+                  scale=scale, colour=(255, 90, 70))
     word = _lamp_word(w, scale)
     word_w = text_size(word, scale)[0]
     cx, cy, radius = lamp_geometry(w, h)
