@@ -217,6 +217,7 @@ class _Episode:
         # mean|θ̄ − θ| (rad) after each control step (index 0: at reset); NaN = not reached yet.
         self.history = np.full(horizon + 1, np.nan)
         self.history[0] = float(np.abs(self.error).mean())
+        self._time = float(info["time"])
         self.disturbance_on = False
         self.done = False
         self.terminated = False
@@ -238,11 +239,13 @@ class _Episode:
             self.disturbance_on = bool(np.any(np.asarray(info.get("disturbance", 0.0)) != 0.0))
             self.terminated = bool(terminated)
             self.reason = info.get("termination_reason")
+            self._time = float(info["time"])
             self.done = bool(terminated or truncated)
 
     @property
     def time(self) -> float:
-        return float(self.base.data.time)
+        """Simulated time of the state shown, s (``info["time"]``)."""
+        return self._time
 
     @property
     def theta_ref(self) -> np.ndarray:
