@@ -91,26 +91,45 @@ class Scenario:
     duration: float = DURATION
     plant_mass_scale: float = 1.0
 
-    def make_env(self, nominal: bool = False):
+    def _disturbance(self):
         from biped_env import disturbances
-        from biped_env.env import Biped5AFCEnv
-        from biped_env.params import RABBIT
-        from biped_env.sensors import REALISTIC_NOISE
 
         kind = self.disturbance
         if kind == "paper":
-            dist = disturbances.paper_disturbance(self.amplitude)
-        elif kind == "none":
-            dist = None
-        elif kind == "sinusoid":
-            dist = disturbances.Sinusoid(amplitude=self.amplitude, frequency=self.frequency)
-        elif kind == "push":
-            dist = disturbances.TorsoPush(force=self.push_force, start=0.5, duration=0.1)
-        else:
-            raise ValueError(f"Scenario.disturbance must be paper, none, sinusoid or push, got {kind!r}")
+            return disturbances.paper_disturbance(self.amplitude)
+        if kind == "none":
+            return None
+        if kind == "sinusoid":
+            return disturbances.Sinusoid(amplitude=self.amplitude, frequency=self.frequency)
+        if kind == "push":
+            return disturbances.TorsoPush(force=self.push_force, start=0.5, duration=0.1)
+        raise ValueError(f"Scenario.disturbance must be paper, none, sinusoid or push, got {kind!r}")
+
+    def _env_kwargs(self, nominal: bool) -> dict[str, Any]:
+        from biped_env.params import RABBIT
+        from biped_env.sensors import REALISTIC_NOISE
+
         params = RABBIT if nominal or self.plant_mass_scale == 1.0 else RABBIT.scaled(self.plant_mass_scale)
-        return Biped5AFCEnv(params=params, disturbance=dist,
-                            sensor_noise=REALISTIC_NOISE if self.noise else None)
+        return {"params": params, "sensor_noise": REALISTIC_NOISE if self.noise else None}
+
+    def make_env(self, nominal: bool = False):
+        """One env of this scenario (``nominal``: the robot the controllers are designed for)."""
+        from biped_env.env import Biped5AFCEnv
+
+        return Biped5AFCEnv(disturbance=self._disturbance(), **self._env_kwargs(nominal))
+
+    def make_vec_env(self, num_envs: int):
+        """``num_envs`` copies of this scenario in one batched vector env (no time limit)."""
+        from biped_env.vector import Biped5AFCVectorEnv
+
+        return Biped5AFCVectorEnv(num_envs, disturbance=[self._disturbance() for _ in range(num_envs)],
+                                  **self._env_kwargs(nominal=False))
+
+    def nominal_plant(self):
+        """The PlantConstants the controllers are built from (the nominal robot)."""
+        from biped_env.vector import Biped5AFCVectorEnv
+
+        return Biped5AFCVectorEnv(1, disturbance=None, **self._env_kwargs(nominal=True)).plant
 
     def describe(self) -> str:
         kind = self.disturbance
@@ -151,56 +170,104 @@ def _controller_class(kind: str):
 
 
 # ---------------------------------------------------------------------------------- the runner
-def run_episode(spec: Job) -> dict[str, Any]:
-    """Run one job in its own env; the metrics (and, with ``record``, the trajectories)."""
+# Controller parameters that may differ across the copies of one batch ((N,) arrays); others,
+# such as computed torque's model scale, need a controller of their own.
+BATCHED_PARAMS = frozenset({"k_in", "filter_tau", "bandwidth", "kp", "kd"})
+
+
+def _batch_key(spec: Job) -> tuple:
+    """Jobs with equal keys run together in one vector env: same controller kind, scenario and
+    recording, and the same non-numeric parameters (numeric ones become per-copy arrays)."""
+    fixed = tuple((k, v) for k, v in spec.params if not (k in BATCHED_PARAMS and _is_number(v)))
+    return spec.kind, spec.scenario, spec.record, fixed
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def _stacked_params(specs: Sequence[Job]) -> dict[str, Any]:
+    """Per-job parameters as one controller's: equal values stay scalars, others become (N,)."""
+    names = [k for k, _ in specs[0].params]
+    out: dict[str, Any] = {}
+    for name in names:
+        values = [dict(spec.params)[name] for spec in specs]
+        same = all(v == values[0] for v in values)
+        out[name] = values[0] if same or not _is_number(values[0]) else np.array(values, dtype=np.float64)
+    return out
+
+
+def run_batch(specs: Sequence[Job]) -> list[dict[str, Any]]:
+    """Run jobs of one :func:`_batch_key` together in a batched vector env (issue 5) with one
+    batched controller (its numeric parameters, e.g. K_in, are (N,) arrays). Results equal those
+    of one env per job (tests/test_paper.py checks it)."""
     from biped_env import metrics
 
-    env = spec.scenario.make_env()
-    # The controller knows the nominal robot only (differs from env when plant_mass_scale != 1).
-    nominal = env if spec.scenario.plant_mass_scale == 1.0 else spec.scenario.make_env(nominal=True)
-    ctrl = _controller_class(spec.kind).from_env(nominal, **dict(spec.params))
-    n_steps = int(round(spec.scenario.duration / env.dt))
-    obs, info = env.reset(seed=spec.seed)
+    specs = list(specs)
+    if len({_batch_key(spec) for spec in specs}) != 1:
+        raise ValueError("run_batch: the jobs differ in kind, scenario, recording or non-numeric params")
+    first, n = specs[0], len(specs)
+    scenario = first.scenario
+    envs = scenario.make_vec_env(n)
+    # The controller knows the nominal robot only (differs from the env when plant_mass_scale != 1).
+    plant = envs.plant if scenario.plant_mass_scale == 1.0 else scenario.nominal_plant()
+    ctrl = _controller_class(first.kind).from_env(plant, **_stacked_params(specs))
+    n_steps = int(round(scenario.duration / envs.dt))
+    obs, info = envs.reset(seed=[spec.seed for spec in specs])
     ctrl.reset()
-    step_target = np.array(obs["theta_ref"], dtype=np.float64)
-    errors = np.empty((n_steps + 1, 5))
-    refs = np.empty((n_steps + 1, 5))
-    torques = np.empty((n_steps, 5))
+    step_target = np.array(obs["theta_ref"], dtype=np.float64)  # (N, 5)
+    errors = np.empty((n_steps + 1, n, 5))
+    refs = np.empty((n_steps + 1, n, 5))
+    torques = np.empty((n_steps, n, 5))
     errors[0] = info["tracking_error"]
     refs[0] = obs["theta_ref"]
-    status, reason, saturated_late = "stable", None, False
+    ended = np.full(n, -1)  # step at which a copy terminated (-1: never)
+    reasons: list[str | None] = [None] * n
+    saturated_late = np.zeros(n, dtype=bool)
     late_start = int(n_steps * (1.0 - LATE_FRACTION))
-    k = 0
     for k in range(n_steps):
-        obs, _, terminated, _, info = env.step(ctrl(obs))
-        if terminated:
-            status, reason = "unstable", info["termination_reason"]
-            break
+        obs, _, terminated, _, info = envs.step(ctrl(obs))
         errors[k + 1] = info["tracking_error"]
         refs[k + 1] = obs["theta_ref"]
         torques[k] = info["joint_torque"]
-        if k >= late_start and info["action_clipped"]:
-            saturated_late = True
-    env.close()
-    if status == "stable" and saturated_late:
-        status, reason = "limit_cycle", "torque limit hit in the last quarter of the run"
-    result: dict[str, Any] = {
-        "label": spec.label, "kind": spec.kind, "params": dict(spec.params),
-        "scenario": dataclasses.asdict(spec.scenario), "seed": spec.seed,
-        "status": status, "reason": reason,
-        "t_end": (k + 1) * env.dt if status == "unstable" else spec.scenario.duration,
-    }
-    time_s = np.arange(n_steps + 1) * env.dt
-    if status == "unstable":
-        result["ate"] = None
-        return result
-    summary = metrics.summarize(time_s, errors, step_target, torques, t0=T0_LATE)
-    result.update(summary)
-    if spec.record:
-        result["trajectory"] = {
-            "time": time_s, "error": errors, "theta_ref": refs, "theta": refs - errors, "torque": torques,
+        if k >= late_start:
+            saturated_late |= info["action_clipped"] & (ended < 0)
+        if terminated.any():
+            for i in np.flatnonzero(terminated & (ended < 0)):
+                ended[i], reasons[i] = k, envs.sim.reasons[i]
+            if (ended >= 0).all():
+                break
+    envs.close()
+    time_s = np.arange(n_steps + 1) * envs.dt
+    results = []
+    for i, spec in enumerate(specs):
+        status, reason = "stable", None
+        if ended[i] >= 0:
+            status, reason = "unstable", reasons[i]
+        elif saturated_late[i]:
+            status, reason = "limit_cycle", "torque limit hit in the last quarter of the run"
+        result: dict[str, Any] = {
+            "label": spec.label, "kind": spec.kind, "params": dict(spec.params),
+            "scenario": dataclasses.asdict(spec.scenario), "seed": spec.seed,
+            "status": status, "reason": reason,
+            "t_end": (ended[i] + 1) * envs.dt if status == "unstable" else scenario.duration,
         }
-    return result
+        if status == "unstable":
+            result["ate"] = None
+        else:
+            result.update(metrics.summarize(time_s, errors[:, i], step_target[i], torques[:, i], t0=T0_LATE))
+            if spec.record:
+                result["trajectory"] = {
+                    "time": time_s, "error": errors[:, i], "theta_ref": refs[:, i],
+                    "theta": refs[:, i] - errors[:, i], "torque": torques[:, i],
+                }
+        results.append(result)
+    return results
+
+
+def run_episode(spec: Job) -> dict[str, Any]:
+    """Run one job in its own env; the metrics (and, with ``record``, the trajectories)."""
+    return run_batch([spec])[0]
 
 
 def _worker_init() -> None:
@@ -208,31 +275,43 @@ def _worker_init() -> None:
 
 
 def run_jobs(jobs: Sequence[Job], workers: int = 1, desc: str | None = None,
-             progress: bool = True) -> list[dict[str, Any]]:
-    """THE inner runner: run ``jobs``, in order, in ``workers`` processes; one result dict each.
+             progress: bool = True, batch_size: int = 64) -> list[dict[str, Any]]:
+    """THE inner runner: run ``jobs`` and return one result dict each, in order.
 
-    This is the one function a batched vector env replaces (same input, same output).
+    Jobs that differ only in numeric controller parameters (a K_in sweep) run together in
+    batched vector envs of up to ``batch_size`` copies; the batches are shared out over
+    ``workers`` processes (a chunk each, so both cores work on a sweep).
     """
     from tqdm import tqdm
 
     jobs = list(jobs)
+    groups: dict[tuple, list[int]] = {}
+    for index, spec in enumerate(jobs):
+        groups.setdefault(_batch_key(spec), []).append(index)
+    chunks: list[list[int]] = []
+    for members in groups.values():
+        size = min(batch_size, max(1, math.ceil(len(members) / max(1, workers))))
+        chunks.extend(members[i: i + size] for i in range(0, len(members), size))
     bar = tqdm(total=len(jobs), desc=desc, disable=not progress, unit="run", file=sys.stderr)
-    results: list[dict[str, Any]] = []
-    if workers <= 1 or len(jobs) < 4:
-        for spec in jobs:
-            results.append(run_episode(spec))
-            bar.update()
+    results: list[dict[str, Any] | None] = [None] * len(jobs)
+    batches = [[jobs[i] for i in chunk] for chunk in chunks]
+    if workers <= 1 or len(batches) < 2:
+        outputs = (run_batch(batch) for batch in batches)
+        for chunk, output in zip(chunks, outputs, strict=True):
+            for i, result in zip(chunk, output, strict=True):
+                results[i] = result
+            bar.update(len(chunk))
     else:
         import multiprocessing as mp
 
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as pool:
-            chunk = max(1, len(jobs) // (8 * workers))
-            for result in pool.map(run_episode, jobs, chunksize=chunk):
-                results.append(result)
-                bar.update()
+            for chunk, output in zip(chunks, pool.map(run_batch, batches), strict=True):
+                for i, result in zip(chunk, output, strict=True):
+                    results[i] = result
+                bar.update(len(chunk))
     bar.close()
-    return results
+    return results  # type: ignore[return-value]
 
 
 # ---------------------------------------------------------------------------------- K_in sweep
@@ -681,16 +760,14 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def write_video_hook(out: Path, enabled: bool) -> str | None:
-    """HOOK for the video (issue 4): ``biped_env.video.write_video(results_dir)`` if it exists."""
+def write_video(out: Path, enabled: bool, scenario: Scenario, afc_kwargs: dict[str, Any]) -> str | None:
+    """``out/pd_vs_afc.mp4``: PD and AFC-CA side by side in ``scenario`` (issue 4)."""
     if not enabled:
         return None
-    try:
-        from biped_env.video import write_video  # provided by another change (issue 4)
-    except ImportError:
-        return None
-    result = write_video(out)
-    return None if result is None else str(result)
+    from biped_env.video import write_paper_comparison
+
+    env_kwargs = {"disturbance": scenario._disturbance(), **scenario._env_kwargs(nominal=True)}
+    return str(write_paper_comparison(out, env_kwargs=env_kwargs, afc_kwargs=afc_kwargs).path)
 
 
 def _versions() -> dict[str, str]:
@@ -932,7 +1009,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
                     "processor": platform.processor() or platform.machine(), "workers": runner_kw["workers"]},
     }
-    res["video"] = write_video_hook(out, not args.no_video)  # HOOK: issue 4 adds biped_env.video
+    res["video"] = write_video(out, not args.no_video, paper, {"k_in": k_in, "filter_tau": tau})
     res["wall_time_s"] = time.perf_counter() - t_start
     (out / "results.json").write_text(json.dumps(_jsonable(res), indent=1))
     write_report(res, out / "REPORT.md")

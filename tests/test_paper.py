@@ -89,3 +89,25 @@ def test_quick_run_writes_every_output(tmp_path) -> None:
     report = (tmp_path / "REPORT.md").read_text()
     assert "| ATE, pure PD | 0.1604 |" in report and "Going past the paper" in report
     assert len(data["robustness"]) >= 8 and len(data["variety"]) == 3
+
+
+def test_batched_sweep_equals_one_env_per_point():
+    """The K_in sweep runs in one batched vector env; each point equals its own single-env run."""
+    import numpy as np
+
+    from benchmarks.paper import Scenario, job, run_batch
+    from biped_env import Biped5AFCEnv
+    from controllers import AFCCAController
+
+    scenario = Scenario(duration=0.3)
+    kins = [0.5, 1.0, 1.5]
+    batched = run_batch([job("afc", scenario, 3, k_in=k, filter_tau=0.02) for k in kins])
+    for k, result in zip(kins, batched, strict=True):
+        env = Biped5AFCEnv()
+        ctrl = AFCCAController.from_env(env, k_in=k, filter_tau=0.02)
+        obs, info = env.reset(seed=3)
+        errors = [np.abs(info["tracking_error"]).mean()]
+        for _ in range(300):
+            obs, _, _, _, info = env.step(ctrl(obs))
+            errors.append(np.abs(info["tracking_error"]).mean())
+        assert result["ate"] == pytest.approx(np.mean(errors), rel=1e-9)
