@@ -132,6 +132,28 @@ class PulseTrain(_Timed):
         return self._on if self.is_on(t) else self._zero
 
 
+class PulseBatch:
+    """Many PulseTrains evaluated at once (the batched env's fast path for pulse sweeps).
+
+    ``on(times)`` gives, for every pulse train, :meth:`PulseTrain.is_on` at its own time with the
+    same floating-point operations, so the batch switches on exactly the samples a single env does.
+    """
+
+    def __init__(self, pulses: Sequence[PulseTrain]) -> None:
+        self.pulses = list(pulses)
+        self.start = np.array([p.start for p in self.pulses])
+        self.period = np.array([p.period for p in self.pulses])
+        self.duty = np.array([p.duty for p in self.pulses])
+        self.torque_on = np.array([p._on for p in self.pulses])  # (N, 5), N·m
+
+    def on(self, times: np.ndarray) -> np.ndarray:
+        """(N,) bool: which pulses are on at their copies' times (s)."""
+        started = times >= self.start - _PHASE_EPS * self.period
+        cycles = (times - self.start) / self.period
+        phase = cycles - np.floor(cycles + _PHASE_EPS)
+        return started & (phase < self.duty - _PHASE_EPS)
+
+
 class StepDisturbance(_Timed):
     """A constant ``amplitude`` N·m on the selected axes from ``start`` s on."""
 

@@ -27,7 +27,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from biped_env.disturbances import Disturbance, paper_disturbance
+from biped_env.disturbances import Disturbance, PulseBatch, PulseTrain, paper_disturbance
 from biped_env.model import ModelConfig, ModelIndex, load_model
 from biped_env.params import GRAVITY, RABBIT, BipedParams
 from biped_env.references import Reference, as_reference
@@ -191,6 +191,10 @@ class _ViewPack:
     direct: bool
 
 
+BACKENDS = ("loop", "rollout", "auto")
+# From this many copies on, backend="auto" steps them with mujoco.rollout's thread pool.
+ROLLOUT_MIN_BATCH = 8
+
 # Attributes that are views into MjData: rebuilt after a copy or unpickling.
 _DATA_VIEWS = ("_data_views",)
 
@@ -201,6 +205,9 @@ class BipedSim:
     Args:
       config: from :func:`make_sim_config`.
       disturbances: one Disturbance (or None) per copy; each copy owns its object.
+      backend: "loop" (``mj_step`` on each copy's MjData in turn) or "rollout" (all copies in
+        one ``mujoco.rollout`` call over a pool of C threads, one per core); "auto" takes
+        "rollout" from :data:`ROLLOUT_MIN_BATCH` copies on. Both give the same trajectories.
 
     Attributes:
       model, index: the compiled model and its addresses.
@@ -213,7 +220,8 @@ class BipedSim:
       diverged: (N,) bool; reasons: per copy, why it diverged (or None).
     """
 
-    def __init__(self, config: SimConfig, disturbances: Sequence[Disturbance | None]) -> None:
+    def __init__(self, config: SimConfig, disturbances: Sequence[Disturbance | None],
+                 backend: str = "loop") -> None:
         self.config = config
         self.num = len(disturbances)
         if self.num < 1:
@@ -235,6 +243,8 @@ class BipedSim:
         self._inv_km = 1.0 / idx.motor_constant
         self._inv_spacing = 1.0 / idx.accel_spacing
         self._neg_limit = -self.torque_limit
+        self._ctrl_cost_weight = config.ctrl_cost_weight
+        self._theta_limit = config.theta_limit
         self._min_limit_sq = float(self.torque_limit.min()) ** 2
         self._within_limits = False
         self._inv_limit_sq = 1.0 / self.torque_limit**2
@@ -282,15 +292,52 @@ class BipedSim:
         self._ref_span = slice(OBS_SLICES["theta_ref"].start, OBS_SLICES["theta_ddot_ref"].stop)
         self._sensors_adjacent = (self._all_actuated and self._current_adr.start == self._accel_adr.stop
                                   and OBS_SLICES["current"].start == OBS_SLICES["accelerometer"].stop)
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self.backend = backend if backend != "auto" else ("rollout" if n >= ROLLOUT_MIN_BATCH else "loop")
+        self._runner = None
+        # A batch of pure pulse trains (the paper's disturbance, amplitude/period sweeps) is
+        # evaluated in one vectorised call; qfrc_applied is rewritten only where a pulse switches.
+        self._pulses = (PulseBatch(self.disturbances) if n > 1 and all(
+            type(d) is PulseTrain for d in self.disturbances) else None)
+        self._pulse_on = np.zeros(n, dtype=bool)
         self._bind_views()
         self._make_obs_views()
+        if self.backend == "rollout":
+            self._setup_rollout()
+
+    def _setup_rollout(self) -> None:
+        from mujoco import rollout
+
+        model, n, nu, nv = self.model, self.num, self.model.nu, self.model.nv
+        self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self._control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED
+        nstate = mujoco.mj_stateSize(model, self._state_spec)
+        self._state = np.zeros((n, nstate))  # (time, qpos, qvel, act, …) per copy
+        for d, row in zip(self.datas, self._state, strict=True):
+            mujoco.mj_getState(model, d, row, self._state_spec)
+        q0, v0 = int(self.index.qpos_adr[0]), int(self.index.dof_adr[0])
+        self._state_qpos = slice(1 + q0, 1 + q0 + 5)
+        self._state_qvel = slice(1 + model.nq + v0, 1 + model.nq + v0 + 5)
+        self._control = np.zeros((n, self.frame_skip, nu + nv))
+        self._qfrc_rows = np.zeros((n, nv))
+        self._qfrc_rows_dof = self._qfrc_rows[:, v0: v0 + 5]
+        self._out_state = np.zeros((n, self.frame_skip, nstate))
+        self._out_sens = np.zeros((n, self.frame_skip, model.nsensordata))
+        nthread = max(1, min(n, os.cpu_count() or 1))
+        self._thread_datas = [mujoco.MjData(model) for _ in range(nthread)]
+        self._thread_warning_views = [d.warning.number for d in self._thread_datas]
+        self._clean_thread_warnings = self._thread_warnings()
+        self._models = [model] * n
+        self._chunk = max(1, math.ceil(n / nthread))
+        self._runner = rollout.Rollout(nthread=nthread)
 
     # ------------------------------------------------------------------ copies
     def _make_obs_views(self) -> None:
         self.views = {key: self.obs[:, sl].reshape((self.num, *OBS_LAYOUT[key][0]))
                       for key, sl in OBS_SLICES.items()}
         self._accel = self.obs[:, OBS_SLICES["accelerometer"]]
-        self._ref_row = self.views["theta_ref"][0]
+        self._row0 = (self.err[0], self.true_theta[0], self.views["theta_ref"][0])
         self._pack_all = self._pack(None)
 
     def _bind_views(self) -> None:
@@ -305,21 +352,30 @@ class BipedSim:
         ]
         # One copy: read the state and sensors straight from MjData (no per-step copies).
         # Several: copy each MjData's into the batch arrays, then process them together.
-        self._direct = self.num == 1
+        self._direct = self.num == 1 and self.backend == "loop"
         if self._direct:
             _, _, _, _, qpos, qvel, sens, _, _ = self._data_views[0]
             self._qpos, self._qvel, self._sens = qpos[None], qvel[None], sens[None]
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for attr in (*_DATA_VIEWS, "views", "_accel", "_pack_all", "_ref_row"):
+        for attr in (*_DATA_VIEWS, "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof",
+                     "_thread_warning_views"):
             state.pop(attr, None)
+        state["_runner"] = None  # a C thread pool: re-created on unpickling
         for attr in ("_qpos", "_qvel", "_sens") if self._direct else ():
             state.pop(attr, None)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        if self.backend == "rollout":
+            from mujoco import rollout
+
+            self._runner = rollout.Rollout(nthread=len(self._thread_datas))
+            self._thread_warning_views = [d.warning.number for d in self._thread_datas]
+            v0 = int(self.index.dof_adr[0])
+            self._qfrc_rows_dof = self._qfrc_rows[:, v0: v0 + 5]
         self._bind_views()
         self._make_obs_views()
 
@@ -340,12 +396,16 @@ class BipedSim:
         self.terminated[i] = False
         self.dist[i] = 0.0
         self._last_torque[i] = None
+        self._pulse_on[i] = False
         self.joint_torque[i] = 0.0
         disturbance = self.disturbances[i]
         if disturbance is not None:
             disturbance.reset(rng, self.dt)
         self.sensors.reset(i)
         mujoco.mj_forward(self.model, d)
+        if self._runner is not None:
+            mujoco.mj_getState(self.model, d, self._state[i], self._state_spec)
+            self._qfrc_rows[i] = 0.0
         self._read(i, i + 1)
         self._measure(self._pack(i), [rng], reference=True)
         np.subtract(self.views["theta_ref"][i], self.true_theta[i], out=self.err[i])
@@ -406,31 +466,10 @@ class BipedSim:
         if skip is not None:
             stepped &= ~skip
         everyone = bool(stepped.all())
-        model, nstep, clean = self.model, self.frame_skip, self._clean_warnings
-        warned = False
-        for i, (d, ctrl, qfrc, xfrc, qpos, qvel, sens, _, warn) in enumerate(self._data_views):
-            if not everyone and not stepped[i]:
-                continue
-            ctrl[:] = self._ctrl[i]
-            disturbance = self.disturbances[i]
-            if disturbance is not None:
-                self._apply_disturbance(i, disturbance, d, qfrc, xfrc)
-            t0 = d.time
-            mujoco.mj_step(model, d, nstep=nstep)
-            # MuJoCo flags NaN/huge qpos, qvel, qacc as warnings and resets its data itself:
-            # keep the last valid measurements and end the episode.
-            if warn.tobytes() != clean:
-                self._diverge(i, "mujoco_warning")
-                self.fault_time[i] = t0 + self.dt
-                qfrc[:] = 0.0
-                xfrc[:] = 0.0
-                self._last_torque[i] = None
-                warned = True
-                continue
-            if not self._direct:
-                self._qpos[i] = qpos
-                self._qvel[i] = qvel
-                self._sens[i] = sens
+        if self._runner is not None:
+            warned = self._physics_rollout(stepped, everyone)
+        else:
+            warned = self._physics_loop(stepped, everyone)
         fresh = stepped & ~self.diverged  # copies with new measurements
         if everyone and not warned:
             self._measure(self._pack_all, rngs)
@@ -450,13 +489,134 @@ class BipedSim:
             np.sum(self._cmp_f, axis=1, out=self.reward_ctrl)
             self.reward_ctrl *= -self.config.ctrl_cost_weight / u.shape[1]
         np.abs(self.true_theta, out=self._tmp5)
-        for i in np.flatnonzero(fresh & (self._tmp5.max(axis=1) > self.config.theta_limit)):
-            self._diverge(int(i), "theta_limit")
+        over = fresh & (self._tmp5.max(axis=1) > self._theta_limit)
+        if over.any():
+            for i in np.flatnonzero(over):
+                self._diverge(int(i), "theta_limit")
         if not (everyone and not warned and fresh.all()):
             self.reward_tracking[~fresh] = 0.0
             self.reward_ctrl[~fresh] = 0.0
         np.add(self.reward_tracking, self.reward_ctrl, out=self.reward)
         np.copyto(self.terminated, self.diverged)
+
+    def _physics_loop(self, stepped: np.ndarray, everyone: bool) -> bool:
+        """mj_step each copy's own MjData in turn; True if a copy diverged."""
+        model, nstep, clean = self.model, self.frame_skip, self._clean_warnings
+        warned = False
+        pulses = self._pulses is not None
+        if pulses:
+            self._apply_pulses(stepped, np.array([d.time for d in self.datas]),
+                               [views[2] for views in self._data_views])
+        for i, (d, ctrl, qfrc, _, qpos, qvel, sens, _, warn) in enumerate(self._data_views):
+            if not everyone and not stepped[i]:
+                continue
+            ctrl[:] = self._ctrl[i]
+            disturbance = self.disturbances[i]
+            if disturbance is not None and not pulses:
+                self._apply_disturbance(i, disturbance, d, qfrc)
+            t0 = d.time
+            mujoco.mj_step(model, d, nstep=nstep)
+            # MuJoCo flags NaN/huge qpos, qvel, qacc as warnings and resets its data itself:
+            # keep the last valid measurements and end the episode.
+            if warn.tobytes() != clean:
+                self._fail(i, t0, qfrc)
+                warned = True
+                continue
+            if not self._direct:
+                self._qpos[i] = qpos
+                self._qvel[i] = qvel
+                self._sens[i] = sens
+        return warned
+
+    def _fail(self, i: int, t0: float, qfrc: np.ndarray) -> None:
+        self._diverge(i, "mujoco_warning")
+        self.fault_time[i] = t0 + self.dt
+        qfrc[:] = 0.0
+        self._last_torque[i] = None
+
+    def _physics_rollout(self, stepped: np.ndarray, everyone: bool) -> bool:
+        """All copies in one ``mujoco.rollout`` call, over a pool of C threads (both cores).
+
+        The copies' physics state lives in ``self._state`` (mjSTATE_FULLPHYSICS rows); the
+        MjData are brought up to date only where needed (:meth:`sync`). If any MuJoCo warning
+        was raised in the call, the step is redone copy by copy from the saved states to find
+        which copies diverged (rare: only when a simulation blows up).
+        """
+        nu, state = self.model.nu, self._state
+        if self._pulses is not None:
+            self._apply_pulses(stepped, state[:, 0], self._qfrc_rows_dof)
+        else:
+            for i in range(self.num):
+                if not everyone and not stepped[i]:
+                    continue
+                disturbance = self.disturbances[i]
+                if disturbance is not None:
+                    self._apply_disturbance(i, disturbance, None, self._qfrc_rows_dof[i], t=state[i, 0])
+        control = self._control
+        if self.frame_skip == 1:
+            control[:, 0, :nu] = self._ctrl
+            control[:, 0, nu:] = self._qfrc_rows
+        else:
+            control[:, :, :nu] = self._ctrl[:, None, :]
+            control[:, :, nu:] = self._qfrc_rows[:, None, :]
+        rows = slice(None) if everyone else np.flatnonzero(stepped)
+        if everyone:
+            self._runner.rollout(self._models, self._thread_datas, state, control,
+                                 control_spec=self._control_spec, skip_checks=True, nstep=self.frame_skip,
+                                 state=self._out_state, sensordata=self._out_sens,
+                                 chunk_size=self._chunk)
+            out_state, out_sens = self._out_state[:, -1], self._out_sens[:, -1]
+        else:
+            n = len(rows)
+            if n == 0:
+                return False
+            out_state_all = np.empty((n, self.frame_skip, state.shape[1]))
+            out_sens_all = np.empty((n, self.frame_skip, self.model.nsensordata))
+            self._runner.rollout(self._models[:n], self._thread_datas, np.ascontiguousarray(state[rows]),
+                                 np.ascontiguousarray(control[rows]), control_spec=self._control_spec,
+                                 skip_checks=False, nstep=self.frame_skip, state=out_state_all,
+                                 sensordata=out_sens_all, chunk_size=max(1, n // len(self._thread_datas)))
+            out_state, out_sens = out_state_all[:, -1], out_sens_all[:, -1]
+        if self._thread_warnings() != self._clean_thread_warnings:
+            for d in self._thread_datas:
+                d.warning.number[:] = 0
+            return self._redo_one_by_one(stepped)
+        state[rows] = out_state
+        self._qpos[rows] = out_state[:, self._state_qpos]
+        self._qvel[rows] = out_state[:, self._state_qvel]
+        self._sens[rows] = out_sens
+        return False
+
+    def _thread_warnings(self) -> bytes:
+        return b"".join(w.tobytes() for w in self._thread_warning_views)
+
+    def _redo_one_by_one(self, stepped: np.ndarray) -> bool:
+        """Step each copy from its saved state in its own MjData (same controls and forces)."""
+        model, spec, clean, nu = self.model, self._state_spec, self._clean_warnings, self.model.nu
+        warned = False
+        for i in np.flatnonzero(stepped):
+            d, ctrl, _, _, qpos, qvel, sens, _, warn = self._data_views[i]
+            mujoco.mj_setState(model, d, self._state[i], spec)
+            ctrl[:] = self._control[i, 0, :nu]
+            d.qfrc_applied[:] = self._qfrc_rows[i]
+            t0 = d.time
+            mujoco.mj_step(model, d, nstep=self.frame_skip)
+            if warn.tobytes() != clean:
+                self._fail(i, t0, self._qfrc_rows[i])
+                warned = True
+                continue
+            mujoco.mj_getState(model, d, self._state[i], spec)
+            self._qpos[i] = qpos
+            self._qvel[i] = qvel
+            self._sens[i] = sens
+        return warned
+
+    def sync(self, i: int) -> mujoco.MjData:
+        """Copy i's MjData brought up to date with its physics state (rollout backend)."""
+        d = self.datas[i]
+        if self._runner is not None:
+            mujoco.mj_setState(self.model, d, self._state[i], self._state_spec)
+        return d
 
     def step_one(self, action: np.ndarray,
                  rng: np.random.Generator) -> tuple[float, float, float, bool, bool]:
@@ -465,8 +625,8 @@ class BipedSim:
         Returns (reward, reward_tracking, reward_ctrl, terminated, clipped) as Python scalars,
         or raises nothing and returns zeros with terminated=True if the copy had diverged.
         """
-        d, ctrl, qfrc, xfrc, _, _, _, _, warn = self._data_views[0]
-        if self.diverged[0]:
+        d, ctrl, qfrc, _, _, _, _, _, warn = self._data_views[0]
+        if self.n_diverged:
             self.stepped[0] = False
             return 0.0, 0.0, 0.0, True, False
         a = action
@@ -480,26 +640,22 @@ class BipedSim:
         np.multiply(u, self._inv_km, out=ctrl)  # I_c = τ / Km  (eq. 9)
         disturbance = self.disturbances[0]
         if disturbance is not None:
-            self._apply_disturbance(0, disturbance, d, qfrc, xfrc)
+            self._apply_disturbance(0, disturbance, d, qfrc)
         t0 = d.time
         mujoco.mj_step(self.model, d, nstep=self.frame_skip)
         if warn.tobytes() != self._clean_warnings:  # NaN/huge state: MuJoCo reset its data
-            self._diverge(0, "mujoco_warning")
-            self.fault_time[0] = t0 + self.dt
-            qfrc[:] = 0.0
-            xfrc[:] = 0.0
-            self._last_torque[0] = None
+            self._fail(0, t0, qfrc)
             return 0.0, 0.0, 0.0, True, clipped
         self._measure(self._pack_all, (rng,))
-        if self.diverged[0]:  # non-finite reference
+        if self.n_diverged:  # non-finite reference
             return 0.0, 0.0, 0.0, True, clipped
-        err = self.err[0]
-        np.subtract(self._ref_row, self.true_theta[0], out=err)
+        err, true_theta, ref = self._row0
+        np.subtract(ref, true_theta, out=err)
         r_track = -0.2 * sum(map(abs, err.tolist()))  # −(1/5)·Σ|θ̄ − θ|
         r_ctrl = 0.0
-        if self.config.ctrl_cost_weight:
-            r_ctrl = (-self.config.ctrl_cost_weight / u.size) * float(u.dot(u * self._inv_limit_sq))
-        theta, limit = self.true_theta[0].tolist(), self.config.theta_limit
+        if self._ctrl_cost_weight:
+            r_ctrl = (-self._ctrl_cost_weight / u.size) * float(u.dot(u * self._inv_limit_sq))
+        theta, limit = true_theta.tolist(), self._theta_limit
         terminated = max(theta) > limit or min(theta) < -limit
         if terminated:
             self._diverge(0, "theta_limit")
@@ -510,10 +666,25 @@ class BipedSim:
         self.reasons[i] = reason
         self.n_diverged += 1
 
-    def _apply_disturbance(self, i: int, disturbance: Disturbance, d: mujoco.MjData,
-                           qfrc: np.ndarray, xfrc: np.ndarray) -> None:
-        """Set copy i's applied forces for the coming step; record its axis torques."""
-        t = d.time
+    def _apply_pulses(self, stepped: np.ndarray, times: np.ndarray, qfrc_rows: Sequence[np.ndarray]) -> None:
+        """The pulse trains of all copies at once; rewrite the forces only where one switched."""
+        on = self._pulses.on(times)
+        changed = (on != self._pulse_on) & stepped
+        if not changed.any():
+            return
+        switched = np.flatnonzero(changed)
+        for i in switched:
+            self.dist[i] = self._pulses.torque_on[i] if on[i] else 0.0
+            self._a_t.dot(self.dist[i], out=qfrc_rows[i])  # u = Aᵀ·d
+        self._pulse_on[switched] = on[switched]
+
+    def _apply_disturbance(self, i: int, disturbance: Disturbance, d: mujoco.MjData | None,
+                           qfrc: np.ndarray, t: float | None = None) -> None:
+        """Set copy i's applied forces ``qfrc`` for the coming step; record its axis torques.
+
+        ``d``: copy i's MjData at the current state (None: synced from the state on demand)."""
+        if t is None:
+            t = d.time
         torque = disturbance.axis_torque(t)
         force = disturbance.torso_force(t)
         if force is None and torque is self._last_torque[i] and disturbance.constant_output:
@@ -524,6 +695,7 @@ class BipedSim:
         if force is not None:
             # The push as equivalent axis torques: Jᵀ·F at the torso CoM (current state),
             # mapped to the axes by A⁻ᵀ, and applied with the rest through qfrc_applied.
+            d = self.sync(i) if d is None else d
             mujoco.mj_kinematics(self.model, d)
             mujoco.mj_comPos(self.model, d)
             push = self._push
@@ -596,7 +768,7 @@ class BipedSim:
         if reference or not self._constant_reference:
             v = self.views
             for i in p.indices:
-                ref, ref_dot, ref_ddot = self.reference(self.datas[i].time)
+                ref, ref_dot, ref_ddot = self.reference(self.clock(i))
                 v["theta_ref"][i] = ref
                 v["theta_dot_ref"][i] = ref_dot
                 v["theta_ddot_ref"][i] = ref_ddot
@@ -611,11 +783,17 @@ class BipedSim:
     def times(self) -> np.ndarray:
         """Simulation time of each copy, s, shape (N,) (at a MuJoCo-warning fault: the fault's
         time, not MuJoCo's reset clock)."""
+        if self._runner is not None and not self.n_diverged:
+            return self._state[:, 0].copy()
         return np.array([self.time_of(i) for i in range(self.num)])
 
     def time_of(self, i: int) -> float:
         """Simulation time of copy i, s (see :meth:`times`)."""
-        return float(self.fault_time[i]) if self.reasons[i] == "mujoco_warning" else self.datas[i].time
+        return float(self.fault_time[i]) if self.reasons[i] == "mujoco_warning" else self.clock(i)
+
+    def clock(self, i: int) -> float:
+        """Copy i's physics time, s."""
+        return float(self._state[i, 0]) if self._runner is not None else self.datas[i].time
 
     def true_theta_ddot(self, i: int = 0) -> np.ndarray:
         """MuJoCo's θ̈ = A·q̈ of copy i's last step (rad/s²), for tests."""

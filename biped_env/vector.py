@@ -56,6 +56,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         of N of them (e.g. a sweep over disturbance amplitudes).
       max_episode_steps: truncation after this many steps (2000 when made by ``make_vec``);
         None = never.
+      backend: "auto" (default: ``mujoco.rollout`` over a thread per core from 8 copies on),
+        "rollout" or "loop" (one ``mj_step`` per copy from Python). Same trajectories.
       The other keyword arguments are those of :class:`biped_env.env.Biped5AFCEnv` and apply to
       every copy. Rendering is not supported in the batch (render a single env instead).
 
@@ -86,6 +88,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         reset_noise_scale: float = 0.0,
         xml_file: str | os.PathLike | None = None,
         render_mode: str | None = None,
+        backend: str = "auto",
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -115,7 +118,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
                 raise ValueError("disturbance: each env needs its own Disturbance object")
         else:
             disturbances = copies(disturbance, int(num_envs))
-        self.sim = BipedSim(config, disturbances)
+        self.sim = BipedSim(config, disturbances, backend=backend)
         self.num_envs = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.render_mode = None
@@ -176,8 +179,9 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         actions = sim.check_actions(actions, batched=True)
         resetting = self._needs_reset.copy()
         any_reset = bool(resetting.any())
-        for i in np.flatnonzero(resetting):
-            self._reset_copy(int(i))
+        if any_reset:
+            for i in np.flatnonzero(resetting):
+                self._reset_copy(int(i))
         sim.step(actions, self._rngs, skip=resetting if any_reset else None)
         self._elapsed += ~resetting
         terminated = sim.terminated.copy()

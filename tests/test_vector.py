@@ -21,15 +21,16 @@ def test_make_vec_uses_the_batched_env():
     assert envs.max_episode_steps == 2000
 
 
+@pytest.mark.parametrize("backend", ["loop", "rollout"])
 @pytest.mark.parametrize("noise", [None, REALISTIC_NOISE], ids=["ideal", "noisy"])
-def test_batch_equals_n_single_envs(noise):
+def test_batch_equals_n_single_envs(noise, backend):
     """Copy i of the batch follows the single env seeded s + i: the physics bit for bit (same
     actions → same MuJoCo state), the derived readings to rounding (BLAS sums a batch of rows
     in another order than one row)."""
     disturbances = [PulseTrain(50.0), PulseTrain(80.0, period=0.3), BandLimitedNoise(30.0, 4.0),
                     TorsoPush(200.0, start=0.05, duration=0.05)]
     n = len(disturbances)
-    batch = Biped5AFCVectorEnv(n, disturbance=disturbances, sensor_noise=noise)
+    batch = Biped5AFCVectorEnv(n, disturbance=disturbances, sensor_noise=noise, backend=backend)
     singles = [Biped5AFCEnv(disturbance=d, sensor_noise=noise) for d in
                [PulseTrain(50.0), PulseTrain(80.0, period=0.3), BandLimitedNoise(30.0, 4.0),
                 TorsoPush(200.0, start=0.05, duration=0.05)]]
@@ -43,16 +44,17 @@ def test_batch_equals_n_single_envs(noise):
             single_action = inline_pd(env.plant, obs_s[i], kp=gains[i, 0], kd=2 * np.sqrt(gains[i, 0]))
             np.testing.assert_allclose(single_action, actions[i], rtol=1e-12, atol=1e-9)  # same law
             obs_s[i], rew, term, trunc, info = env.step(actions[i])
-            np.testing.assert_array_equal(batch.sim.datas[i].qpos, env.data.qpos)
-            np.testing.assert_array_equal(batch.sim.datas[i].qvel, env.data.qvel)
+            np.testing.assert_array_equal(batch.sim.sync(i).qpos, env.data.qpos)
+            np.testing.assert_array_equal(batch.sim.sync(i).qvel, env.data.qvel)
             for key in obs_s[i]:
                 np.testing.assert_allclose(obs_b[key][i], obs_s[i][key], rtol=1e-12, atol=1e-12)
             assert rew_b[i] == pytest.approx(rew, abs=1e-14) and term_b[i] == term
             np.testing.assert_array_equal(info_b["disturbance"][i], info["disturbance"])
 
 
-def test_autoreset_next_step_and_truncation():
-    envs = Biped5AFCVectorEnv(2, max_episode_steps=5, disturbance=None)
+@pytest.mark.parametrize("backend", ["loop", "rollout"])
+def test_autoreset_next_step_and_truncation(backend):
+    envs = Biped5AFCVectorEnv(2, max_episode_steps=5, disturbance=None, backend=backend)
     obs, _ = envs.reset(seed=0)
     for _ in range(5):
         obs, reward, terminated, truncated, _ = envs.step(inline_pd(envs.plant, obs))
@@ -63,8 +65,9 @@ def test_autoreset_next_step_and_truncation():
     assert not truncated.any() and not info["_time"].any()
 
 
-def test_divergent_copy_terminates_alone():
-    envs = Biped5AFCVectorEnv(2, disturbance=[PulseTrain(50.0), PulseTrain(1e7)])
+@pytest.mark.parametrize("backend", ["loop", "rollout"])
+def test_divergent_copy_terminates_alone(backend):
+    envs = Biped5AFCVectorEnv(2, disturbance=[PulseTrain(50.0), PulseTrain(1e7)], backend=backend)
     obs, _ = envs.reset(seed=0)
     ended = None
     for step in range(300):
@@ -88,3 +91,25 @@ def test_bad_arguments():
         envs.step(np.zeros(5))
     with pytest.raises(ValueError, match="finite"):
         envs.step(np.full((2, 5), np.nan))
+
+
+def test_mujoco_warning_in_one_copy_leaves_the_others_exact():
+    """A copy blown up by an absurd force (MuJoCo warns and resets it) ends alone, in either
+    backend, and the other copies go on exactly as without it."""
+    huge = [PulseTrain(50.0), PulseTrain(1e14), PulseTrain(60.0)]
+    runs = {}
+    for backend in ("loop", "rollout"):
+        envs = Biped5AFCVectorEnv(3, disturbance=[PulseTrain(d.amplitude) for d in huge], backend=backend,
+                                  max_episode_steps=None)
+        obs, _ = envs.reset(seed=1)
+        reasons = None
+        trace = []
+        for _ in range(20):
+            obs, _, terminated, _, info = envs.step(inline_pd(envs.plant, obs))
+            if terminated[1] and reasons is None:
+                reasons = list(envs.sim.reasons)
+            trace.append(obs["theta"][[0, 2]].copy())
+            assert np.all(np.isfinite(obs["theta"]))
+        runs[backend] = np.array(trace)
+        assert reasons == [None, "mujoco_warning", None]
+    np.testing.assert_array_equal(runs["loop"], runs["rollout"])

@@ -1,0 +1,399 @@
+"""Speed of Biped5AFC-v0, measured side by side with raw MuJoCo and Gymnasium's Walker2d-v5.
+
+    python -m benchmarks.speed --out results
+
+writes ``speed.json`` (every timing: median, min and max over repeats; seed, versions, machine)
+and ``SPEED.md`` (the table). It is a benchmark, not a test: nothing here asserts a timing.
+
+Harness. Every env is timed on a fixed, pre-recorded action sequence, and its *raw physics* is
+the same MuJoCo calls on the same trajectory from a Python loop (the recorded controls — and for
+our env the recorded applied forces — replayed through ``mj_step``, with the same resets). The
+*overhead per step* is env time − raw time: what the env's Python costs on top of its own
+physics. Our actions come from a PD run (so the biped never falls); Walker2d's are uniform random
+in its action space (it falls and resets; the resets are excluded from both timings).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import json
+import os
+import platform
+import pstats
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["main"]
+
+GOAL_OVERHEAD_RATIO = 0.75  # ours ≤ 0.75 × Walker2d's overhead per step
+GOAL_AFC_STEPS_PER_S = 10_000  # closed loop env + AFC-CA, control steps per second
+GOAL_BATCH_RATIO = 2.0  # batched closed loop at N = 32 per model-step ≤ 2 × raw mj_step (nstep)
+BATCH_SIZES = (1, 8, 32, 128)
+
+
+def _stats(samples: list[float]) -> dict[str, float]:
+    return {"median": statistics.median(samples), "min": min(samples), "max": max(samples),
+            "n": len(samples)}
+
+
+def _repeat(fn: Callable[[], float], repeats: int) -> dict[str, float]:
+    fn()  # warm-up
+    return _stats([fn() for _ in range(repeats)])
+
+
+# ----------------------------------------------------------------------------- our env
+def _record_pd_actions(steps: int, seed: int) -> np.ndarray:
+    from biped_env import Biped5AFCEnv
+    from controllers import PDController
+
+    env = Biped5AFCEnv()
+    ctrl = PDController.from_env(env)
+    obs, _ = env.reset(seed=seed)
+    actions = np.empty((steps, env.action_space.shape[0]))
+    for k in range(steps):
+        actions[k] = ctrl(obs)
+        obs, _, terminated, _, _ = env.step(actions[k])
+        if terminated:
+            raise RuntimeError("the PD run used for the action sequence diverged")
+    return actions
+
+
+def _time_env(env, actions: np.ndarray, seed: int) -> float:
+    """µs per env.step over the sequence (no resets needed: the PD trajectory never falls)."""
+    env.reset(seed=seed)
+    step = env.step
+    start = time.perf_counter()
+    for a in actions:
+        step(a)
+    return (time.perf_counter() - start) / len(actions) * 1e6
+
+
+def _record_applied(env, actions: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ctrl and qfrc_applied our env set at each step (to replay as raw physics)."""
+    base = env.unwrapped
+    base.reset(seed=seed)
+    ctrl = np.empty((len(actions), base.model.nu))
+    qfrc = np.empty((len(actions), base.model.nv))
+    for k, a in enumerate(actions):
+        base.step(a)
+        ctrl[k] = base.data.ctrl
+        qfrc[k] = base.data.qfrc_applied
+    return ctrl, qfrc
+
+
+def _time_raw_replay(model, data, ctrl: np.ndarray, qfrc: np.ndarray, nstep: int) -> float:
+    import mujoco
+
+    mujoco.mj_resetData(model, data)
+    start = time.perf_counter()
+    for c, f in zip(ctrl, qfrc, strict=True):
+        data.ctrl[:] = c
+        data.qfrc_applied[:] = f
+        mujoco.mj_step(model, data, nstep=nstep)
+    return (time.perf_counter() - start) / len(ctrl) * 1e6
+
+
+def _time_raw_native(model, steps: int) -> float:
+    """µs per mj_step in MuJoCo's own loop (``nstep=``), the physical limit."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    start = time.perf_counter()
+    mujoco.mj_step(model, data, nstep=steps)
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+def _time_closed_loop(make_ctrl: Callable, steps: int, seed: int) -> float:
+    """Control steps per second of env + controller (one env, 1 kHz)."""
+    from biped_env import Biped5AFCEnv
+
+    env = Biped5AFCEnv()
+    ctrl = make_ctrl(env)
+    obs, _ = env.reset(seed=seed)
+    ctrl.reset()
+    start = time.perf_counter()
+    for _ in range(steps):
+        obs, _, terminated, _, _ = env.step(ctrl(obs))
+        if terminated:
+            obs, _ = env.reset(seed=seed)
+            ctrl.reset()
+    return steps / (time.perf_counter() - start)
+
+
+# ----------------------------------------------------------------------------- Walker2d
+def _walker_case(steps: int, seed: int, repeats: int) -> dict[str, Any]:
+    import gymnasium as gym
+    import mujoco
+
+    env = gym.make("Walker2d-v5").unwrapped
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(env.action_space.low, env.action_space.high,
+                          (steps, env.action_space.shape[0])).astype(np.float32)
+    ends: list[int] = []
+
+    def run_env() -> float:
+        env.reset(seed=seed)
+        total, ends[:] = 0.0, []
+        start = time.perf_counter()
+        for k, a in enumerate(actions):
+            _, _, terminated, _, _ = env.step(a)
+            if terminated:
+                total += time.perf_counter() - start
+                ends.append(k)
+                env.reset(seed=seed + k)
+                start = time.perf_counter()
+        total += time.perf_counter() - start
+        return total / steps * 1e6
+
+    def run_raw() -> float:
+        model, data = env.model, env.data
+        env.reset(seed=seed)
+        resets = set(ends)
+        total = 0.0
+        start = time.perf_counter()
+        for k, a in enumerate(actions):
+            data.ctrl[:] = a
+            mujoco.mj_step(model, data, nstep=env.frame_skip)
+            if k in resets:
+                total += time.perf_counter() - start
+                env.reset(seed=seed + k)
+                start = time.perf_counter()
+        total += time.perf_counter() - start
+        return total / steps * 1e6
+
+    env_t = _repeat(run_env, repeats)
+    raw_t = _repeat(run_raw, repeats)
+    native = _repeat(lambda: _time_raw_native(env.model, steps) * env.frame_skip, repeats)
+    return {"env_step_us": env_t, "raw_python_us": raw_t, "raw_native_us": native,
+            "frame_skip": env.frame_skip, "resets": len(ends),
+            "overhead_us": env_t["median"] - raw_t["median"]}
+
+
+# ----------------------------------------------------------------------------- batch
+def _time_batch(n: int, steps: int, seed: int, k_in: float) -> float:
+    """µs per model-step of the batched vector env + batched AFC-CA (K_in spread over the batch)."""
+    from biped_env.vector import Biped5AFCVectorEnv
+    from controllers import AFCCAController
+
+    envs = Biped5AFCVectorEnv(n)
+    kins = np.linspace(0.5 * k_in, k_in, n) if n > 1 else k_in
+    ctrl = AFCCAController.from_env(envs, k_in=kins)
+    obs, _ = envs.reset(seed=seed)
+    ctrl.reset()
+    start = time.perf_counter()
+    for _ in range(steps):
+        obs, *_ = envs.step(ctrl(obs))
+    return (time.perf_counter() - start) / (steps * n) * 1e6
+
+
+def _sweep_times(points: int, workers_list: tuple[int, ...], seed: int) -> dict[str, Any]:
+    """Wall time of a whole K_in sweep (points × 2 s runs), by process count."""
+    from benchmarks.paper import Scenario, job, run_jobs
+
+    kins = np.geomspace(0.05, 6.0, points)
+    jobs = [job("afc", Scenario(), seed, k_in=float(k), filter_tau=0.02) for k in kins]
+    out = {}
+    for workers in workers_list:
+        start = time.perf_counter()
+        run_jobs(jobs, workers=workers, progress=False)
+        out[str(workers)] = time.perf_counter() - start
+    return out
+
+
+def _profile(fn: Callable[[], None], top: int = 8) -> list[dict[str, Any]]:
+    profiler = cProfile.Profile()
+    profiler.enable()
+    fn()
+    profiler.disable()
+    stats = pstats.Stats(profiler, stream=io.StringIO())
+    rows = []
+    for (file, line, name), (_, ncalls, tottime, cumtime, _) in stats.stats.items():  # type: ignore[attr-defined]
+        rows.append({"function": f"{Path(file).name}:{line}({name})", "calls": ncalls,
+                     "tottime_s": tottime, "cumtime_s": cumtime})
+    rows.sort(key=lambda r: -r["tottime_s"])
+    return rows[:top]
+
+
+# ----------------------------------------------------------------------------- main
+def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> dict[str, Any]:
+    import gymnasium as gym
+    import mujoco
+
+    import biped_env  # noqa: F401  (registers the env)
+    from biped_env import Biped5AFCEnv
+    from controllers import AFCCAController, PDController
+    from controllers.afc import DEFAULT_FILTER_TAU
+
+    t_start = time.perf_counter()
+    actions = _record_pd_actions(steps, seed)
+    env = Biped5AFCEnv()
+    made = gym.make("Biped5AFC-v0")
+    ctrl_seq, qfrc_seq = _record_applied(env, actions, seed)
+    raw_data = mujoco.MjData(env.model)
+
+    ours = {
+        "raw_native_us": _repeat(lambda: _time_raw_native(env.model, steps), repeats),
+        "raw_python_us": _repeat(lambda: _time_raw_replay(env.model, raw_data, ctrl_seq, qfrc_seq, 1),
+                                 repeats),
+        "env_step_us": _repeat(lambda: _time_env(env, actions, seed), repeats),
+        "make_env_step_us": _repeat(lambda: _time_env(made, actions, seed), repeats),
+    }
+    ours["overhead_us"] = ours["env_step_us"]["median"] - ours["raw_python_us"]["median"]
+    ours["make_overhead_us"] = ours["make_env_step_us"]["median"] - ours["raw_python_us"]["median"]
+    walker = _walker_case(steps, seed, repeats)
+
+    k_in = 1.0  # AFC-CA at K_in = 1 (IN = diag(H)) with the default 20 ms filter
+
+    def afc(env):
+        return AFCCAController.from_env(env, k_in=k_in)
+
+    closed = {
+        "pd_steps_per_s": _repeat(lambda: _time_closed_loop(PDController.from_env, steps, seed), repeats),
+        "afc_steps_per_s": _repeat(lambda: _time_closed_loop(afc, steps, seed), repeats),
+    }
+    batch_steps = max(200, steps // 8)
+    batch = {str(n): _repeat(lambda n=n: _time_batch(n, batch_steps, seed, k_in), max(3, repeats // 2))
+             for n in BATCH_SIZES}
+
+    def paper_run() -> float:
+        start = time.perf_counter()
+        _time_closed_loop(afc, 2000, seed)
+        return time.perf_counter() - start
+
+    paper_run_s = _repeat(paper_run, repeats)
+    sweep = _sweep_times(sweep_points, (1, 2), seed)
+
+    profile_env = _profile(lambda: _time_env(env, actions, seed))
+    batch_env_n = 32
+
+    def batch_once() -> None:
+        _time_batch(batch_env_n, batch_steps, seed, k_in)
+
+    profile_batch = _profile(batch_once)
+
+    raw_native = ours["raw_native_us"]["median"]
+    ratio_overhead = ours["overhead_us"] / walker["overhead_us"]
+    batch32 = batch["32"]["median"]
+    afc_rate = closed["afc_steps_per_s"]["median"]
+    return {
+        "what": "µs per step unless stated; medians over repeats (min/max beside)",
+        "harness": __doc__.split("Harness.")[1].strip(),
+        "steps": steps, "repeats": repeats, "seed": seed, "quick": quick,
+        "ours": ours,
+        "walker2d_v5": walker,
+        "closed_loop": closed,
+        "batch_us_per_model_step": batch,
+        "batch_steps": batch_steps,
+        "paper_run_2s_wall_s": paper_run_s,
+        "kin_sweep": {"points": sweep_points, "wall_s_by_workers": sweep,
+                      "speedup_2_workers": sweep["1"] / sweep["2"]},
+        "goals": {
+            "overhead_ratio_vs_walker": {"measured": ratio_overhead, "goal": GOAL_OVERHEAD_RATIO,
+                                         "met": ratio_overhead <= GOAL_OVERHEAD_RATIO},
+            "afc_closed_loop_steps_per_s": {"measured": afc_rate, "goal": GOAL_AFC_STEPS_PER_S,
+                                            "met": afc_rate >= GOAL_AFC_STEPS_PER_S},
+            "batch32_over_raw_native": {"measured": batch32 / raw_native, "goal": GOAL_BATCH_RATIO,
+                                        "met": batch32 / raw_native <= GOAL_BATCH_RATIO},
+        },
+        "profile_env_step_top": profile_env,
+        "profile_batch32_top": profile_batch,
+        "afc_filter_tau_s": DEFAULT_FILTER_TAU,
+        "versions": _versions(),
+        "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
+                    "processor": platform.processor() or platform.machine(),
+                    "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None},
+        "wall_time_s": time.perf_counter() - t_start,
+    }
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import mujoco
+
+    return {"python": platform.python_version(), "mujoco": mujoco.__version__,
+            "gymnasium": gymnasium.__version__, "numpy": np.__version__}
+
+
+def markdown(res: dict[str, Any]) -> str:
+    """The SPEED.md table, from the JSON only."""
+    o, w, c, g = res["ours"], res["walker2d_v5"], res["closed_loop"], res["goals"]
+
+    def m(d: dict[str, float], digits: int = 2) -> str:
+        return f"{d['median']:.{digits}f} ({d['min']:.{digits}f}–{d['max']:.{digits}f})"
+
+    def goal(key: str, text: str, sign: str, digits: int = 2) -> str:
+        row = g[key]
+        return (f"| {text} | {row['measured']:.{digits}f} | {sign} {row['goal']} | "
+                f"{'yes' if row['met'] else 'no'} |")
+
+    lines = [
+        "| measurement | Biped5AFC-v0 | Walker2d-v5 |",
+        "|---|---|---|",
+        f"| raw `mj_step`, MuJoCo's loop (`nstep=`), µs/env step | {m(o['raw_native_us'])} | "
+        f"{m(w['raw_native_us'])} (×{w['frame_skip']} substeps) |",
+        f"| raw `mj_step`, Python loop, same trajectory, µs/env step | {m(o['raw_python_us'])} | "
+        f"{m(w['raw_python_us'])} |",
+        f"| `env.unwrapped.step`, µs | {m(o['env_step_us'])} | {m(w['env_step_us'])} |",
+        f"| `gymnasium.make(...)` env step, µs | {m(o['make_env_step_us'])} | — |",
+        f"| **Python overhead per step** (env − raw Python loop), µs | **{o['overhead_us']:.2f}** | "
+        f"**{w['overhead_us']:.2f}** |",
+        "",
+        "| goal | measured | goal | met |",
+        "|---|---|---|---|",
+        goal("overhead_ratio_vs_walker", "our overhead / Walker2d's", "≤"),
+        goal("afc_closed_loop_steps_per_s", "env + AFC-CA, control steps/s", "≥", 0),
+        goal("batch32_over_raw_native",
+             "batch N = 32 + batched AFC-CA, per model-step / raw `mj_step` (nstep)", "≤"),
+        "",
+        "| closed loop / batch | value |",
+        "|---|---|",
+        f"| env + PD, control steps/s | {m(c['pd_steps_per_s'], 0)} |",
+        f"| env + AFC-CA, control steps/s | {m(c['afc_steps_per_s'], 0)} |",
+    ]
+    for n, d in res["batch_us_per_model_step"].items():
+        lines.append(f"| batched env + AFC-CA, N = {n}, µs per model-step | {m(d)} |")
+    sweep = res["kin_sweep"]
+    lines += [
+        f"| one 2 s paper run (env + AFC-CA, 2000 steps), s | {m(res['paper_run_2s_wall_s'], 3)} |",
+        f"| K_in sweep, {sweep['points']} × 2 s runs, 1 process, s | {sweep['wall_s_by_workers']['1']:.2f} |",
+        f"| K_in sweep, {sweep['points']} × 2 s runs, 2 processes, s | {sweep['wall_s_by_workers']['2']:.2f} "
+        f"(×{sweep['speedup_2_workers']:.2f}) |",
+        "",
+        f"Machine: {res['machine']['platform']}, {res['machine']['cpu_count']} CPUs; "
+        f"versions {', '.join(f'{k} {v}' for k, v in res['versions'].items())}; seed {res['seed']}; "
+        f"{res['steps']} steps × {res['repeats']} repeats.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
+    ap.add_argument("--steps", type=int, default=20_000, help="steps per timed loop")
+    ap.add_argument("--repeats", type=int, default=7, help="repeats per timing (median reported)")
+    ap.add_argument("--sweep-points", type=int, default=31, help="K_in points of the timed sweep")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--quick", action="store_true", help="a short run (CI): fewer steps and repeats")
+    args = ap.parse_args(argv)
+    steps, repeats, points = (2000, 2, 4) if args.quick else (args.steps, args.repeats, args.sweep_points)
+    res = run(steps, repeats, args.seed, points, args.quick)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "speed.json").write_text(json.dumps(res, indent=1))
+    table = markdown(res)
+    (args.out / "SPEED.md").write_text("# Speed (generated by `python -m benchmarks.speed`)\n\n" + table)
+    print(table)
+    print(f"wall time {res['wall_time_s']:.1f} s; wrote {args.out / 'speed.json'} and "
+          f"{args.out / 'SPEED.md'}", file=sys.stderr)
+    return res
+
+
+if __name__ == "__main__":
+    main()
