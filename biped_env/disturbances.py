@@ -63,7 +63,13 @@ def _axis_mask(axes: Sequence[int] | None) -> np.ndarray:
 
 
 class Disturbance:
-    """Base class: no torque, no force. Subclasses override what they produce."""
+    """Base class: no torque, no force. Subclasses override what they produce.
+
+    ``constant_output``: True when ``axis_torque`` only ever returns arrays that are never
+    modified afterwards (so the env may skip re-applying an identical one).
+    """
+
+    constant_output = True
 
     def __init__(self) -> None:
         self._zero = np.zeros(N_AXES)
@@ -126,6 +132,28 @@ class PulseTrain(_Timed):
         return self._on if self.is_on(t) else self._zero
 
 
+class PulseBatch:
+    """Many PulseTrains evaluated at once (the batched env's fast path for pulse sweeps).
+
+    ``on(times)`` gives, for every pulse train, :meth:`PulseTrain.is_on` at its own time with the
+    same floating-point operations, so the batch switches on exactly the samples a single env does.
+    """
+
+    def __init__(self, pulses: Sequence[PulseTrain]) -> None:
+        self.pulses = list(pulses)
+        self.start = np.array([p.start for p in self.pulses])
+        self.period = np.array([p.period for p in self.pulses])
+        self.duty = np.array([p.duty for p in self.pulses])
+        self.torque_on = np.array([p._on for p in self.pulses])  # (N, 5), N·m
+
+    def on(self, times: np.ndarray) -> np.ndarray:
+        """(N,) bool: which pulses are on at their copies' times (s)."""
+        started = times >= self.start - _PHASE_EPS * self.period
+        cycles = (times - self.start) / self.period
+        phase = cycles - np.floor(cycles + _PHASE_EPS)
+        return started & (phase < self.duty - _PHASE_EPS)
+
+
 class StepDisturbance(_Timed):
     """A constant ``amplitude`` N·m on the selected axes from ``start`` s on."""
 
@@ -139,6 +167,8 @@ class StepDisturbance(_Timed):
 
 class Sinusoid(_Timed):
     """``amplitude``·sin(2π·frequency·(t − start)) N·m on the selected axes from ``start`` s."""
+
+    constant_output = False  # writes into one reused array
 
     def __init__(self, amplitude: float = 50.0, frequency: float = 2.0,
                  axes: Sequence[int] | None = None, start: float = 0.0) -> None:
@@ -161,6 +191,8 @@ class BandLimitedNoise(_Timed):
     x ← a·x + √(1 − a²)·σ·w, a = exp(−2π·bandwidth·Δt), w ~ N(0, 1) from the env's generator,
     started from its stationary distribution at ``reset``.
     """
+
+    constant_output = False  # writes into one reused array
 
     def __init__(self, amplitude: float = 20.0, bandwidth: float = 5.0,
                  axes: Sequence[int] | None = None, start: float = 0.0) -> None:
@@ -211,6 +243,8 @@ class TorsoPush(Disturbance):
 
 class Combined(Disturbance):
     """The sum of several disturbances."""
+
+    constant_output = False  # writes into one reused array
 
     def __init__(self, *parts: Disturbance) -> None:
         super().__init__()
