@@ -173,11 +173,16 @@ class OffscreenRenderer:
         # GL contexts do not pickle (Gymnasium #1161): drop it; a copy re-creates its own.
         state = self.__dict__.copy()
         state["_renderer"] = None
+        state.pop("_option", None)  # MjvOption does not pickle; this one is always the default
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._option = mujoco.MjvOption()
 
     def __deepcopy__(self, memo: dict) -> OffscreenRenderer:
         clone = OffscreenRenderer.__new__(OffscreenRenderer)
         memo[id(self)] = clone
-        clone.__dict__.update(self.__getstate__())
+        clone.__setstate__(self.__getstate__())
         clone.model = memo.get(id(self.model), self.model)
         return clone
