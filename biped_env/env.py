@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -158,7 +159,7 @@ class Biped5AFCEnv(gym.Env):
     | ``current_lag`` | float or None | None | first-order current-loop time constant, s |
     | ``actuated_ankle`` | bool | True | False: passive ankle, 4 actions |
     | ``reference`` | Reference, 5 floats or None | paper step | θ̄(t) (a 5-sequence is a step target) |
-    | ``disturbance`` | Disturbance or None | paper pulses | ``None`` turns it off |
+    | ``disturbance`` | Disturbance or None | paper pulses | ``None`` turns it off; the env keeps its own copy |
     | ``sensor_noise`` | SensorConfig, dict or None | None | sensor imperfections, see ``biped_env.sensors`` |
     | ``ctrl_cost_weight`` | float | 0.0 | weight of reward_ctrl |
     | ``theta_limit`` | float | π/2 | rad, see Episode End |
@@ -210,7 +211,9 @@ class Biped5AFCEnv(gym.Env):
             reset_noise_scale=reset_noise_scale, xml_file=xml_file,
         )
         self._render_settings = RenderSettings(width, height, camera, render_fast)
-        self.sim = BipedSim(config, [as_disturbance(disturbance)])
+        # The env owns a copy of the disturbance: a stateful one (BandLimitedNoise) shared by two
+        # envs, as gymnasium.make/SyncVectorEnv kwargs share it, would couple their random streams.
+        self.sim = BipedSim(config, [copy.deepcopy(as_disturbance(disturbance))])
         self.model, self.index, self.data = self.sim.model, self.sim.index, self.sim.datas[0]
         self.frame_skip, self.dt = self.sim.frame_skip, self.sim.dt
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
