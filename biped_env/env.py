@@ -159,7 +159,7 @@ class Biped5AFCEnv(gym.Env):
     | ``current_lag`` | float or None | None | first-order current-loop time constant, s |
     | ``actuated_ankle`` | bool | True | False: passive ankle, 4 actions |
     | ``reference`` | Reference, 5 floats or None | paper step | θ̄(t) (a 5-sequence is a step target) |
-    | ``disturbance`` | Disturbance or None | paper pulses | ``None`` turns it off; the env keeps its own copy |
+    | ``disturbance`` | Disturbance or None | paper pulses | ``None``: off; the env keeps a copy |
     | ``sensor_noise`` | SensorConfig, dict or None | None | sensor imperfections, see ``biped_env.sensors`` |
     | ``ctrl_cost_weight`` | float | 0.0 | weight of reward_ctrl |
     | ``theta_limit`` | float | π/2 | rad, see Episode End |

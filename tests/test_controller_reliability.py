@@ -14,10 +14,10 @@ import pickle
 
 import numpy as np
 import pytest
-from _reliability import assert_same_step
 
 from biped_env.env import Biped5AFCEnv
 from biped_env.sensors import REALISTIC_NOISE
+from tests._reliability import assert_same_step
 
 controllers = pytest.importorskip("controllers")
 

@@ -11,13 +11,13 @@ import pickle
 import gymnasium as gym
 import numpy as np
 import pytest
-from _reliability import assert_same_step, pd_action, run_pd
 
 import biped_env  # noqa: F401  (registers Biped5AFC-v0)
 from biped_env.disturbances import BandLimitedNoise, Combined, PulseTrain, TorsoPush
 from biped_env.env import Biped5AFCEnv
 from biped_env.sensors import REALISTIC_NOISE
 from biped_env.wrappers import FlattenObservation
+from tests._reliability import assert_same_step, pd_action, run_pd
 
 
 def stateful_kwargs() -> dict:

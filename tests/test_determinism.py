@@ -12,13 +12,13 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
-from _reliability import assert_same_step, digest, pd_action, run_pd
 
 import biped_env  # noqa: F401  (registers Biped5AFC-v0)
 from biped_env.disturbances import BandLimitedNoise, Combined, PulseTrain, TorsoPush
 from biped_env.env import Biped5AFCEnv
 from biped_env.references import SinusoidReference
 from biped_env.sensors import REALISTIC_NOISE
+from tests._reliability import assert_same_step, digest, pd_action, run_pd
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -131,10 +131,8 @@ def test_observations_do_not_share_memory():
 
 # ---------------------------------------------------------------------------------- across processes
 SCRIPT = textwrap.dedent("""
-    import sys
-    sys.path.insert(0, {tests!r})
     import gymnasium as gym
-    from _reliability import digest, run_pd
+    from tests._reliability import digest, run_pd
     import biped_env
     from biped_env.disturbances import BandLimitedNoise, Combined, PulseTrain
     from biped_env.env import Biped5AFCEnv
@@ -158,7 +156,7 @@ STEPS = 400
 
 def _in_subprocess(hash_seed: str) -> list[str]:
     env = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONHASHSEED": hash_seed, "MUJOCO_GL": "egl"}
-    script = SCRIPT.format(tests=str(REPO / "tests"), repo=str(REPO), steps=STEPS)
+    script = SCRIPT.format(repo=str(REPO), steps=STEPS)
     done = subprocess.run([sys.executable, "-c", script], env=env, cwd=REPO, capture_output=True,
                           text=True, timeout=300)
     assert done.returncode == 0, done.stderr

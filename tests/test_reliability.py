@@ -13,7 +13,6 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
-from _reliability import assert_same_step, pd_action, run_pd
 
 import biped_env  # noqa: F401  (registers Biped5AFC-v0)
 from biped_env.disturbances import (
@@ -28,6 +27,7 @@ from biped_env.disturbances import (
 from biped_env.env import Biped5AFCEnv
 from biped_env.params import RABBIT, BipedParams, LinkParams
 from biped_env.sensors import REALISTIC_NOISE
+from tests._reliability import assert_same_step, pd_action, run_pd
 
 REPO = Path(__file__).resolve().parent.parent
 
