@@ -245,7 +245,8 @@ class BipedSim:
         self._neg_limit = -self.torque_limit
         self._ctrl_cost_weight = config.ctrl_cost_weight
         self._theta_limit = config.theta_limit
-        self._min_limit_sq = float(self.torque_limit.min()) ** 2
+        # Capped so that a limit above √(float max) neither overflows nor lets Σa² = inf pass.
+        self._min_limit_sq = min(float(self.torque_limit.min()), 1e154) ** 2
         self._within_limits = False
         self._inv_limit_sq = 1.0 / self.torque_limit**2
         self._actuated = list(idx.actuated_joints)
