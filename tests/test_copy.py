@@ -54,13 +54,13 @@ def _started(steps: int = 60, **kwargs):
 def test_copy_mid_episode_continues_identically(copier):
     env, obs = _started()
     reference, obs_ref = _started()  # an env that is never copied
-    assert env.time == pytest.approx(0.12) and env._sensors._primed  # mid-episode, mid-push
+    assert env.time == pytest.approx(0.12) and env.sim.sensors._primed.all()  # mid-episode, mid-push
     clone = COPIERS[copier](env)
     assert clone.time == env.time  # not a fresh env (Gymnasium #779)
     assert clone.data is not env.data
     np.testing.assert_array_equal(clone.data.qpos, env.data.qpos)
     np.testing.assert_array_equal(clone.data.act, env.data.act)
-    np.testing.assert_array_equal(clone._sensors._accel_state, env._sensors._accel_state)
+    np.testing.assert_array_equal(clone.sim.sensors._accel_state, env.sim.sensors._accel_state)
     assert clone.np_random.bit_generator.state == env.np_random.bit_generator.state
     obs_clone = obs
     for k in range(300):
@@ -117,11 +117,17 @@ def test_copy_right_after_reset_and_of_a_terminated_env(copier):
 def test_copies_do_not_share_arrays_with_the_original():
     env, obs = _started()
     clone = copy.deepcopy(env)
-    for name in ("_qpos", "_qvel", "_ctrl", "_qfrc_applied", "_accel_raw", "_obs", "_u", "_dist"):
-        assert not np.shares_memory(getattr(env, name), getattr(clone, name)), name
-    # The copy's views point into the copy's own MjData.
-    assert np.shares_memory(clone._qpos, clone.data.qpos)
-    assert np.shares_memory(clone._accel_raw, clone.data.sensordata)
+    for name in ("qpos", "qvel", "act", "ctrl", "qfrc_applied", "sensordata"):
+        assert not np.shares_memory(getattr(env.data, name), getattr(clone.data, name)), name
+    for name in ("obs", "u", "dist", "err", "true_theta"):
+        assert not np.shares_memory(getattr(env.sim, name), getattr(clone.sim, name)), name
+    assert not np.shares_memory(env.sim.sensors._accel_state, clone.sim.sensors._accel_state)
+    # The copy's views point into the copy's own MjData and buffers.
+    assert clone.data is clone.sim.datas[0]
+    fields = ("ctrl", "qfrc_applied", "xfrc_applied", "qpos", "qvel", "sensordata", "qfrc_actuator")
+    for view, field in zip(clone.sim._data_views[0][1:8], fields, strict=True):
+        assert np.shares_memory(view, getattr(clone.data, field)), field
+    assert np.shares_memory(clone.sim.views["theta"], clone.sim.obs)
 
 
 @pytest.mark.parametrize("copier", sorted(COPIERS))

@@ -189,7 +189,7 @@ def test_random_actions_never_crash_and_never_hide_nonfinite_values(data, name, 
     for action in sequence:
         result = env.step(action)
         _check_step(env, result)
-        clipped_expected = bool(np.any(np.abs(np.asarray(action, dtype=np.float64)) > env._torque_limit))
+        clipped_expected = bool(np.any(np.abs(np.asarray(action, dtype=np.float64)) > env.sim.torque_limit))
         if not result[2]:
             assert result[4]["action_clipped"] == clipped_expected
     obs, info = env.reset(seed=seed)  # always a clean start afterwards
@@ -264,9 +264,11 @@ def invalid_kwargs(draw) -> tuple[dict, type, str]:
         name = draw(st.sampled_from(["actuated_ankle", "render_fast"]))
         value = draw(st.integers() | st.text(max_size=3) | st.none())
         return {name: value}, TypeError, "actuated_ankle" if name == "actuated_ankle" else "fast"
-    if case == "disturbance":
-        value = draw(st.text(max_size=6).filter(lambda s: s != "paper") | finite(-1.0, 1.0)
-                     | st.lists(finite(0.0, 1.0), max_size=5).map(np.array))
+    if case == "disturbance":  # a string other than "paper" is a bad value; anything else a bad type
+        if draw(st.booleans()):
+            return {"disturbance": draw(st.text(max_size=6).filter(lambda s: s != "paper"))}, \
+                ValueError, "disturbance"
+        value = draw(finite(-1.0, 1.0) | st.lists(finite(0.0, 1.0), max_size=5).map(np.array))
         return {"disturbance": value}, TypeError, "disturbance"
     if case == "size":
         name = draw(st.sampled_from(["width", "height"]))

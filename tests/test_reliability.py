@@ -45,15 +45,16 @@ def _noisy_env(**kwargs) -> Biped5AFCEnv:
 
 
 def _state(env: Biped5AFCEnv) -> tuple:
-    """Everything that evolves: MuJoCo state, sensor-filter state, both RNGs."""
+    """Everything that evolves: MuJoCo state, sensor-filter state, both RNGs, the obs buffer."""
     d = env.data
     dist = env.disturbance
+    sensors = env.sim.sensors
     return (
         d.time, d.qpos.tobytes(), d.qvel.tobytes(), d.act.tobytes(), d.ctrl.tobytes(),
-        d.qfrc_applied.tobytes(), env._sensors._accel_state.tobytes(), env._sensors._primed,
+        d.qfrc_applied.tobytes(), sensors._accel_state.tobytes(), sensors._primed.tobytes(),
         repr(env.np_random.bit_generator.state),
         repr([getattr(p, "_rng", None) and p._rng.bit_generator.state for p in getattr(dist, "parts", ())]),
-        env._obs.tobytes(),
+        env.sim.obs.tobytes(),
     )
 
 
@@ -134,6 +135,9 @@ def test_action_space_samples_are_accepted():
         assert env.observation_space.contains(obs)
 
 
+# An element of 1e300 overflows Σa² in the finiteness check's fast path (a numpy notice; the check
+# then falls back to element-wise and the action is clipped as it should be).
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 def test_out_of_bounds_action_is_clipped_to_the_motor_limit():
     limit = np.array([40.0, 30.0, 20.0, 10.0, 5.0])
     env, twin = Biped5AFCEnv(torque_limit=limit), Biped5AFCEnv(torque_limit=limit)
@@ -198,7 +202,7 @@ BAD_KWARGS = [
     ({"reference": [0.1, 0.2, float("nan"), 0.4, 0.5]}, ValueError, "reference"),
     ({"reference": "paper"}, TypeError, "reference"),
     ({"reference": [True] * 5}, TypeError, "reference"),
-    ({"disturbance": "bogus"}, TypeError, "disturbance"),
+    ({"disturbance": "bogus"}, ValueError, "disturbance"),
     ({"disturbance": 50.0}, TypeError, "disturbance"),
     ({"disturbance": [PulseTrain()]}, TypeError, "disturbance"),
     ({"sensor_noise": {"accel_nosie": 0.1}}, ValueError, "accel_nosie"),
@@ -336,7 +340,7 @@ def _assert_clean_after_reset(env: Biped5AFCEnv, seed: int, drop_disturbance: bo
     """reset() after a fault gives the same episode as a fresh env (and a stable one)."""
     fresh = Biped5AFCEnv(**kwargs)
     if drop_disturbance:  # the fault's cause; without it the episode after reset must be fine
-        env.disturbance = fresh.disturbance = None
+        env.sim.disturbances[0] = fresh.sim.disturbances[0] = None
     r, r_fresh = env.reset(seed=seed), fresh.reset(seed=seed)
     assert_same_step(r, r_fresh)
     assert r[1]["unstable"] is False and env.time == 0.0
@@ -398,7 +402,7 @@ def test_theta_limit_terminates_with_finite_observation():
     obs, _ = env.reset(seed=0)
     obs, info = _run_until_terminated(env, lambda o: np.zeros(5), obs, 5000)  # it falls over
     assert info["termination_reason"] == "theta_limit"
-    assert np.abs(obs["theta"]).max() > env.theta_limit - 0.01
+    assert np.abs(obs["theta"]).max() > env.sim.config.theta_limit - 0.01
     _assert_clean_after_reset(env, 0, **kwargs)
 
 
@@ -458,7 +462,7 @@ def test_mujoco_warning_is_counted_in_info(capfd):
     assert info["unstable"] and info["termination_reason"] == "mujoco_warning"
     assert info["mujoco_warnings"] == int(env.data.warning.number.sum()) >= 1
     capfd.readouterr()
-    env.disturbance = None
+    env.sim.disturbances[0] = None
     _, info = env.reset(seed=0)
     info = env.step(np.zeros(5) + 1.0)[4]
     assert info["mujoco_warnings"] == 0  # counted per episode
