@@ -84,26 +84,36 @@ def _number(name: str, value: object, *, minimum: float = 0.0, strict: bool = Fa
     return value
 
 
+# Most physics steps per control step: MuJoCo's ``nstep`` is a C int.
+_MAX_FRAME_SKIP = 2**31 - 1
+
+
 def _frame_skip(timestep: float, control_period: float | None) -> int:
     if control_period is None:
         return 1
     period = _number("control_period", control_period, strict=True)
     ratio = period / timestep
     skip = int(round(ratio))
-    if skip < 1 or abs(ratio - skip) > 1e-9 * max(1.0, ratio):
+    if skip < 1 or abs(ratio - skip) > 1e-9 * max(1.0, ratio) or skip > _MAX_FRAME_SKIP:
         raise ValueError(
-            f"control_period ({period} s) must be a whole number of physics timesteps ({timestep} s)"
+            f"control_period ({period} s) must be a whole number (1 to 2³¹ − 1) of physics "
+            f"timesteps ({timestep} s)"
         )
     return skip
 
 
 def _torque_limit(value: float | Sequence[float], n: int) -> np.ndarray:
-    raw = None if isinstance(value, (str, bytes)) else np.asarray(value)
-    if raw is None or raw.dtype.kind not in "iuf":  # bools and strings are not torques
-        raise TypeError(f"torque_limit must be a number or {n} numbers (N·m), got {value!r}")
+    kind_error = TypeError(f"torque_limit must be a number or {n} numbers (N·m), got {value!r}")
     try:
-        limit = np.broadcast_to(raw.astype(np.float64), (n,)).copy()
-    except (TypeError, ValueError) as err:
+        raw = None if isinstance(value, (str, bytes)) else np.asarray(value)
+        if raw is None or raw.dtype.kind not in "iufO":  # bools and strings are not torques
+            raise kind_error
+        values = raw.astype(np.float64)  # object arrays: Python ints beyond int64, or junk
+    except (TypeError, ValueError, OverflowError) as err:  # (ragged sequences raise ValueError)
+        raise kind_error from err
+    try:
+        limit = np.broadcast_to(values, (n,)).copy()
+    except ValueError as err:
         raise ValueError(f"torque_limit must be a positive number or {n} of them, got {value!r}") from err
     if not np.all(np.isfinite(limit)) or np.any(limit <= 0):
         raise ValueError(f"torque_limit must be positive and finite, got {value!r}")
