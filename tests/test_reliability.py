@@ -183,6 +183,8 @@ BAD_KWARGS = [
     ({"control_period": 0.0015}, ValueError, "control_period"),
     ({"control_period": 0.0005}, ValueError, "control_period"),
     ({"control_period": "2ms"}, TypeError, "control_period"),
+    ({"control_period": 1e300}, ValueError, "control_period"),  # more steps than MuJoCo's nstep holds
+    ({"torque_limit": [[1.0], [1.0, 2.0]]}, TypeError, "torque_limit"),
     ({"torque_limit": -1.0}, ValueError, "torque_limit"),
     ({"torque_limit": 0.0}, ValueError, "torque_limit"),
     ({"torque_limit": [1.0, 2.0]}, ValueError, "torque_limit"),
@@ -279,6 +281,14 @@ def test_duty_of_one_is_allowed():
 def test_combined_rejects_non_disturbances():
     with pytest.raises(TypeError, match="Combined"):
         Combined(PulseTrain(), 5.0)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the float32 Box bound is inf
+def test_huge_but_finite_limits_are_accepted():
+    env = Biped5AFCEnv(torque_limit=2**70, theta_limit=1e300, current_limit=1e300)
+    env.reset(seed=0)
+    assert not env.step(np.zeros(5))[2]
+    assert Biped5AFCEnv(torque_limit=1e300).sim.torque_limit[0] == 1e300
 
 
 def test_numpy_scalars_are_accepted_as_numbers():
