@@ -7,9 +7,11 @@ read ``MjData``; this is the whole of what they may know about the plant.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
+from biped_env.axes import AxisMap
 from biped_env.params import BipedParams
 
 __all__ = ["PlantConstants", "plant_constants"]
@@ -58,8 +60,25 @@ class PlantConstants:
 
     def action_from_axis_torque(self, torque: np.ndarray) -> np.ndarray:
         """The env action (N·m) for generalized torques ``torque`` on θ, shape (..., 5)."""
-        joint = torque @ self.axis_from_joint  # (Aᵀ·T)ᵀ = Tᵀ·A, batch-friendly
-        return joint[..., list(self.actuated_joints)]
+        joint = self.axes.joint_torque(torque)  # u = Aᵀ·T
+        return joint if self._all_actuated else joint[..., self._actuated_index]
+
+    def axis_torque_from_joint(self, joint_torque: np.ndarray) -> np.ndarray:
+        """Generalized torques on θ (N·m) of joint torques ``joint_torque``: T = A⁻ᵀ·u, (..., 5)."""
+        return self.axes.axis_torque(joint_torque)
+
+    @functools.cached_property
+    def axes(self) -> AxisMap:
+        """The θ ↔ q maps (bit-reproducible running sums for the chain)."""
+        return AxisMap(self.axis_from_joint)
+
+    @functools.cached_property
+    def _actuated_index(self) -> np.ndarray:
+        return np.array(self.actuated_joints)
+
+    @functools.cached_property
+    def _all_actuated(self) -> bool:
+        return self.actuated_joints == tuple(range(len(self.joint_names)))
 
 
 def plant_constants(env: object) -> PlantConstants:

@@ -27,6 +27,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from biped_env.axes import AxisMap
 from biped_env.disturbances import Disturbance, PulseBatch, PulseTrain, paper_disturbance
 from biped_env.model import ModelConfig, ModelIndex, load_model
 from biped_env.params import GRAVITY, RABBIT, BipedParams
@@ -72,6 +73,7 @@ for _key, (_shape, _) in OBS_LAYOUT.items():
     _start += math.prod(_shape)
 OBS_SIZE = _start
 N_ACCEL = 30  # 5 links × 2 sites × xyz
+_MAX_FRAME_SKIP = 2**31 - 1  # physics steps per control step: MuJoCo's nstep is a C int
 
 
 def _number(name: str, value: object, *, minimum: float = 0.0, strict: bool = False) -> float:
@@ -90,9 +92,10 @@ def _frame_skip(timestep: float, control_period: float | None) -> int:
     period = _number("control_period", control_period, strict=True)
     ratio = period / timestep
     skip = int(round(ratio))
-    if skip < 1 or abs(ratio - skip) > 1e-9 * max(1.0, ratio):
+    if skip < 1 or abs(ratio - skip) > 1e-9 * max(1.0, ratio) or skip > _MAX_FRAME_SKIP:
         raise ValueError(
-            f"control_period ({period} s) must be a whole number of physics timesteps ({timestep} s)"
+            f"control_period ({period} s) must be a whole number (1 to 2³¹ − 1) of physics "
+            f"timesteps ({timestep} s)"
         )
     return skip
 
@@ -188,7 +191,6 @@ class _ViewPack:
     sens_accel_current: np.ndarray
     tmp: np.ndarray
     joint_torque: np.ndarray
-    direct: bool
 
 
 BACKENDS = ("loop", "rollout", "auto")
@@ -237,8 +239,7 @@ class BipedSim:
         self.sensors = SensorChain(config.sensor, self.dt, shape=(n, N_ACCEL))
         idx: ModelIndex = self.index
         self._a = idx.axis_from_joint.copy()
-        self._a_t = self._a.T.copy()
-        self._a_inv_t = np.linalg.inv(self._a).T.copy()
+        self.axes = AxisMap(self._a)
         self._km = idx.motor_constant.copy()
         self._inv_km = 1.0 / idx.motor_constant
         self._inv_spacing = 1.0 / idx.accel_spacing
@@ -263,13 +264,7 @@ class BipedSim:
         self._qpos = np.zeros((n, 5))
         self._qvel = np.zeros((n, 5))
         self._sens = np.zeros((n, self.model.nsensordata))
-        self._tmp_rows = np.zeros((n, 5))  # contiguous scratch rows for np.dot(out=)
-        # (30 × 5): column k holds −1/spacing_k at link k's proximal x reading, +1/spacing_k at
-        # its distal x reading (readings are link-major, proximal then distal, xyz).
-        self._alpha_from_accel = np.zeros((N_ACCEL, 5))
-        for k in range(5):
-            self._alpha_from_accel[6 * k, k] = -self._inv_spacing[k]
-            self._alpha_from_accel[6 * k + 3, k] = self._inv_spacing[k]
+        self._tmp_rows = np.zeros((n, 5))  # contiguous scratch rows (ufunc out=)
         self._push = np.zeros(self.model.nv)
         self._zero3 = np.zeros(3)
         self._last_torque: list[np.ndarray | None] = [None] * n
@@ -326,8 +321,6 @@ class BipedSim:
         self._out_sens = np.zeros((n, self.frame_skip, model.nsensordata))
         nthread = max(1, min(n, os.cpu_count() or 1))
         self._thread_datas = [mujoco.MjData(model) for _ in range(nthread)]
-        self._thread_warning_views = [d.warning.number for d in self._thread_datas]
-        self._clean_thread_warnings = self._thread_warnings()
         self._models = [model] * n
         self._chunk = max(1, math.ceil(n / nthread))
         self._runner = rollout.Rollout(nthread=nthread)
@@ -359,8 +352,7 @@ class BipedSim:
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for attr in (*_DATA_VIEWS, "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof",
-                     "_thread_warning_views"):
+        for attr in (*_DATA_VIEWS, "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof"):
             state.pop(attr, None)
         state["_runner"] = None  # a C thread pool: re-created on unpickling
         for attr in ("_qpos", "_qvel", "_sens") if self._direct else ():
@@ -373,7 +365,6 @@ class BipedSim:
             from mujoco import rollout
 
             self._runner = rollout.Rollout(nthread=len(self._thread_datas))
-            self._thread_warning_views = [d.warning.number for d in self._thread_datas]
             v0 = int(self.index.dof_adr[0])
             self._qfrc_rows_dof = self._qfrc_rows[:, v0: v0 + 5]
         self._bind_views()
@@ -538,9 +529,12 @@ class BipedSim:
         """All copies in one ``mujoco.rollout`` call, over a pool of C threads (both cores).
 
         The copies' physics state lives in ``self._state`` (mjSTATE_FULLPHYSICS rows); the
-        MjData are brought up to date only where needed (:meth:`sync`). If any MuJoCo warning
-        was raised in the call, the step is redone copy by copy from the saved states to find
-        which copies diverged (rare: only when a simulation blows up).
+        MjData are brought up to date only where needed (:meth:`sync`). A copy that blows up
+        inside the rollout is reset by MuJoCo, which restarts its clock: its time comes back no
+        later than it went in, which is how it is found (rollout clears the warnings of one
+        trajectory before the next on the same thread, so they cannot be read afterwards). A
+        copy's first step of an episode (t = 0, where that test cannot tell) is taken in its own
+        MjData, where the warning is seen directly.
         """
         nu, state = self.model.nu, self._state
         if self._pulses is not None:
@@ -559,42 +553,52 @@ class BipedSim:
         else:
             control[:, :, :nu] = self._ctrl[:, None, :]
             control[:, :, nu:] = self._qfrc_rows[:, None, :]
-        rows = slice(None) if everyone else np.flatnonzero(stepped)
+        starting = stepped & (state[:, 0] == 0.0)
+        warned = False
+        if starting.any():
+            warned = self._step_in_own_data(np.flatnonzero(starting))
+            stepped = stepped & ~starting
+            everyone = False
+        if not stepped.any():
+            return warned
+        t_in = state[:, 0].copy()
         if everyone:
             self._runner.rollout(self._models, self._thread_datas, state, control,
                                  control_spec=self._control_spec, skip_checks=True, nstep=self.frame_skip,
                                  state=self._out_state, sensordata=self._out_sens,
                                  chunk_size=self._chunk)
+            rows: slice | np.ndarray = slice(None)
             out_state, out_sens = self._out_state[:, -1], self._out_sens[:, -1]
         else:
+            rows = np.flatnonzero(stepped)
             n = len(rows)
-            if n == 0:
-                return False
-            out_state_all = np.empty((n, self.frame_skip, state.shape[1]))
-            out_sens_all = np.empty((n, self.frame_skip, self.model.nsensordata))
+            out_all = np.empty((n, self.frame_skip, state.shape[1]))
+            sens_all = np.empty((n, self.frame_skip, self.model.nsensordata))
             self._runner.rollout(self._models[:n], self._thread_datas, np.ascontiguousarray(state[rows]),
                                  np.ascontiguousarray(control[rows]), control_spec=self._control_spec,
-                                 skip_checks=False, nstep=self.frame_skip, state=out_state_all,
-                                 sensordata=out_sens_all, chunk_size=max(1, n // len(self._thread_datas)))
-            out_state, out_sens = out_state_all[:, -1], out_sens_all[:, -1]
-        if self._thread_warnings() != self._clean_thread_warnings:
-            for d in self._thread_datas:
-                d.warning.number[:] = 0
-            return self._redo_one_by_one(stepped)
+                                 nstep=self.frame_skip, state=out_all, sensordata=sens_all,
+                                 chunk_size=max(1, math.ceil(n / len(self._thread_datas))))
+            out_state, out_sens = out_all[:, -1], sens_all[:, -1]
+        blown = out_state[:, 0] <= t_in[rows]  # MuJoCo reset the copy: its clock went back
+        if blown.any():
+            indices = np.arange(self.num)[rows]
+            for j in np.flatnonzero(blown):
+                i = int(indices[j])
+                self._fail(i, float(t_in[i]), self._qfrc_rows[i])
+            keep = ~blown
+            rows, out_state, out_sens = indices[keep], out_state[keep], out_sens[keep]
+            warned = True
         state[rows] = out_state
         self._qpos[rows] = out_state[:, self._state_qpos]
         self._qvel[rows] = out_state[:, self._state_qvel]
         self._sens[rows] = out_sens
-        return False
+        return warned
 
-    def _thread_warnings(self) -> bytes:
-        return b"".join(w.tobytes() for w in self._thread_warning_views)
-
-    def _redo_one_by_one(self, stepped: np.ndarray) -> bool:
-        """Step each copy from its saved state in its own MjData (same controls and forces)."""
+    def _step_in_own_data(self, indices: np.ndarray) -> bool:
+        """Step copies ``indices`` from their states in their own MjData (rollout backend)."""
         model, spec, clean, nu = self.model, self._state_spec, self._clean_warnings, self.model.nu
         warned = False
-        for i in np.flatnonzero(stepped):
+        for i in indices:
             d, ctrl, _, _, qpos, qvel, sens, _, warn = self._data_views[i]
             mujoco.mj_setState(model, d, self._state[i], spec)
             ctrl[:] = self._control[i, 0, :nu]
@@ -603,6 +607,7 @@ class BipedSim:
             mujoco.mj_step(model, d, nstep=self.frame_skip)
             if warn.tobytes() != clean:
                 self._fail(i, t0, self._qfrc_rows[i])
+                warn[:] = 0  # this MjData is reused (synced) later
                 warned = True
                 continue
             mujoco.mj_getState(model, d, self._state[i], spec)
@@ -675,7 +680,7 @@ class BipedSim:
         switched = np.flatnonzero(changed)
         for i in switched:
             self.dist[i] = self._pulses.torque_on[i] if on[i] else 0.0
-            self._a_t.dot(self.dist[i], out=qfrc_rows[i])  # u = Aᵀ·d
+            self.axes.joint_torque(self.dist[i], out=qfrc_rows[i])  # u = Aᵀ·d
         self._pulse_on[switched] = on[switched]
 
     def _apply_disturbance(self, i: int, disturbance: Disturbance, d: mujoco.MjData | None,
@@ -702,8 +707,8 @@ class BipedSim:
             push[:] = 0.0
             body = self.index.torso_body_id
             mujoco.mj_applyFT(self.model, d, force, self._zero3, d.xipos[body], body, push)
-            dist += self._a_inv_t @ push[self.index.dof_adr]
-        self._a_t.dot(dist, out=qfrc)  # u = Aᵀ·d
+            dist += self.axes.axis_torque(push[self.index.dof_adr])  # A⁻ᵀ·Jᵀ·F
+        self.axes.joint_torque(dist, out=qfrc)  # u = Aᵀ·d
 
     # ------------------------------------------------------------------ sensors
     def _read(self, start: int, stop: int) -> None:
@@ -729,8 +734,6 @@ class BipedSim:
             accel_current=self.obs[rows, OBS_SLICES["accelerometer"].start:],
             sens_accel_current=sens[:, self._accel_adr.start: self._current_adr.stop],
             tmp=self._tmp_rows[rows], joint_torque=self.joint_torque[rows],
-            # np.dot(out=) needs contiguous rows: true for a single row, not for a batch.
-            direct=self.num == 1 or i is not None,
         )
 
     def _measure(self, p: _ViewPack, rngs: Sequence[np.random.Generator],
@@ -740,13 +743,9 @@ class BipedSim:
         ``reference``: also write θ̄, θ̇̄, θ̈̄ (always done for a time-varying reference; a constant
         one is written at reset only).
         """
-        np.dot(p.qpos, self._a_t, out=p.true_theta)  # θ = A·q  (rows: θᵀ = qᵀ·Aᵀ)
+        self.axes.theta(p.qpos, out=p.true_theta)  # θ = A·q (encoders)
         p.theta[:] = p.true_theta
-        if p.direct:
-            np.dot(p.qvel, self._a_t, out=p.theta_dot)
-        else:
-            np.dot(p.qvel, self._a_t, out=p.tmp)
-            p.theta_dot[:] = p.tmp
+        self.axes.theta(p.qvel, out=p.theta_dot)  # θ̇ = A·q̇
         if self._sensors_adjacent:  # accelerometers + currents in one copy
             p.accel_current[:] = p.sens_accel_current
             np.multiply(p.sens_current, self._km, out=p.joint_torque)  # τ = Km·I (eq. 9)
@@ -758,13 +757,10 @@ class BipedSim:
             self.sensors.encoder(p.theta, p.theta_dot, rngs)
             self.sensors.accelerometer(p.accel, rngs, p.rows)
             self.sensors.current(p.current, rngs)
-        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3), as one product with the
-        # constant (30 × 5) matrix that holds ±1/spacing_k at the two x readings of link k.
-        if p.direct:
-            np.dot(p.accel, self._alpha_from_accel, out=p.theta_ddot)
-        else:
-            np.dot(p.accel, self._alpha_from_accel, out=p.tmp)
-            p.theta_ddot[:] = p.tmp
+        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3); the readings are
+        # link-major, proximal then distal, xyz: x of link k's sites at 6k and 6k + 3.
+        np.subtract(p.accel[:, 3::6], p.accel[:, 0::6], out=p.tmp)
+        np.multiply(p.tmp, self._inv_spacing, out=p.theta_ddot)
         if reference or not self._constant_reference:
             v = self.views
             for i in p.indices:
@@ -798,11 +794,11 @@ class BipedSim:
     def true_theta_ddot(self, i: int = 0) -> np.ndarray:
         """MuJoCo's θ̈ = A·q̈ of copy i's last step (rad/s²), for tests."""
         v0 = int(self.index.dof_adr[0])
-        return self._a @ self.datas[i].qacc[v0: v0 + 5]
+        return self.axes.theta(self.datas[i].qacc[v0: v0 + 5])
 
     def true_state(self, i: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free θ (rad) and θ̇ (rad/s) of copy i."""
-        return self._a @ self._qpos[i], self._a @ self._qvel[i]
+        return self.axes.theta(self._qpos[i]), self.axes.theta(self._qvel[i])
 
     def link_inertia_diag(self) -> np.ndarray:
         """diag(A⁻ᵀ·M·A⁻¹) at the home pose (kg·m²): the constant diag(H) in link coordinates."""

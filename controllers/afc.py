@@ -103,7 +103,6 @@ class AFCCAController(Controller):
         km = np.zeros(self.n)
         km[list(plant.actuated_joints)] = plant.motor_constant  # Km per joint (0 on a passive joint)
         self._km_joint = km
-        self._a_inv = np.linalg.inv(np.asarray(plant.axis_from_joint, dtype=np.float64))  # T' = A⁻ᵀu'
         self._beta = None if p.filter_tau is None else column(time_constant_factor(plant.dt, p.filter_tau))
 
     def reset(self, mask: np.ndarray | None = None) -> None:
@@ -119,7 +118,8 @@ class AFCCAController(Controller):
         """Q' = IN·θ̈' − T' (N·m on the axes), eq. (7)–(9), from the measured θ̈' and current."""
         theta_ddot = get_obs(obs, "theta_ddot_meas", self.n)  # θ̈', rad/s²
         current = get_obs(obs, "current", self.n)  # I_t', A, per joint
-        measured_torque = (self._km_joint * current) @ self._a_inv  # T' = A⁻ᵀ(Km·I_t'), eq. (9)
+        # T' = A⁻ᵀ(Km·I_t'), eq. (9): measured joint torques on the axes
+        measured_torque = self.plant.axis_torque_from_joint(self._km_joint * current)
         return self.inertia_estimate * theta_ddot - measured_torque  # Q' = IN·θ̈' − T', eq. (8)
 
     def axis_torque(self, obs: Mapping[str, Any]) -> np.ndarray:

@@ -17,6 +17,7 @@ dataclasses whose ``__post_init__`` raises ValueError naming the invalid field.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
@@ -159,8 +160,15 @@ class Controller:
         ref = get_obs(obs, "theta_ref", n)
         ref_dot = get_obs(obs, "theta_dot_ref", n)
         ref_ddot = get_obs(obs, "theta_ddot_ref", n)
-        p = self.params
-        return ref_ddot + column(p.gain_d) * (ref_dot - theta_dot) + column(p.gain_p) * (ref - theta)  # (2)
+        return ref_ddot + self._kd * (ref_dot - theta_dot) + self._kp * (ref - theta)  # eq. (2)
+
+    @functools.cached_property
+    def _kp(self) -> Gain:
+        return column(self.params.gain_p)  # Kp = λ² (eq. 4), shaped for a batch
+
+    @functools.cached_property
+    def _kd(self) -> Gain:
+        return column(self.params.gain_d)  # Kd = 2λ (eq. 3), shaped for a batch
 
     def action(self, axis_torque: np.ndarray) -> np.ndarray:
         """The env action (joint torques, N·m, shape (..., n_actions)) for axis torques T: u = Aᵀ·T."""

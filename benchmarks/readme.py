@@ -1,0 +1,99 @@
+"""Regenerate the README's measured sections from the benchmark outputs in ``docs/results/``.
+
+    python -m benchmarks.paper --out docs/results --no-video
+    python -m benchmarks.speed --out docs/results
+    python benchmarks/render_speed.py --out docs/results/render_speed.json
+    python -m benchmarks.readme
+
+Each block of README.md between ``<!-- BEGIN name -->`` and ``<!-- END name -->`` is replaced by
+text built from those files only; nothing in these blocks is typed by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["main", "blocks"]
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _section(markdown: str, heading: str) -> str:
+    """The body of the ``## heading`` section of a generated markdown file."""
+    match = re.search(rf"^## {re.escape(heading)}\n(.*?)(?=^## |\Z)", markdown, flags=re.S | re.M)
+    if match is None:
+        raise ValueError(f"no section '## {heading}' in the generated report")
+    return match.group(1).strip()
+
+
+def _paper_block(results: dict[str, Any], report: str) -> str:
+    cfg = results["config"]
+    head = (f"Generated from `docs/results/results.json` (seed {results['seed']}, "
+            f"{results['machine']['platform']}, {results['machine']['cpu_count']} CPUs, "
+            f"wall time {results['wall_time_s']:.1f} s; scenario: {cfg['scenario']}). "
+            "ATE = mean over time and over the five axes of |θ̄ᵢ − θᵢ| (rad).")
+    return "\n\n".join([head, _section(report, "Paper vs ours (section 5)")])
+
+
+def _speed_block(speed_md: str, speed: dict[str, Any]) -> str:
+    body = speed_md.split("\n", 2)[2].strip() if speed_md.startswith("# ") else speed_md.strip()
+    top = speed["profile_env_step_top"][:4]
+    costs = ", ".join(f"`{row['function']}` {row['tottime_s'] / speed['steps'] * 1e6:.2f} µs"
+                      for row in top)
+    return (f"Generated from `docs/results/speed.json`.\n\n{body}\n\nTop costs of one "
+            f"`env.step` (cProfile, per step): {costs}.")
+
+
+def _render_block(render: dict[str, Any]) -> str:
+    rows = [f"| preset ({render['width']}×{render['height']}, MUJOCO_GL={render['mujoco_gl']}) | frames/s "
+            "(median) | first render [s] |", "|---|---|---|"]
+    for case in render["cases"]:
+        name = ("fast" if case["fast"] else "default") + (" + reference ghost" if case["ghost"] else "")
+        rows.append(f"| {name} | {case['fps_median']:.1f} | {case['first_render_s']:.2f} |")
+    return (f"Generated from `docs/results/render_speed.json`: fast / default = "
+            f"{render['speedup_fast']:.1f}×.\n\n" + "\n".join(rows))
+
+
+def blocks(results_dir: Path) -> dict[str, str]:
+    """Block name → generated markdown."""
+    out: dict[str, str] = {}
+    results_file = results_dir / "results.json"
+    if results_file.exists():
+        out["paper"] = _paper_block(json.loads(results_file.read_text()),
+                                    (results_dir / "REPORT.md").read_text())
+    speed_file = results_dir / "speed.json"
+    if speed_file.exists():
+        out["speed"] = _speed_block((results_dir / "SPEED.md").read_text(),
+                                    json.loads(speed_file.read_text()))
+    render_file = results_dir / "render_speed.json"
+    if render_file.exists():
+        out["render"] = _render_block(json.loads(render_file.read_text()))
+    return out
+
+
+def fill(readme: str, generated: dict[str, str]) -> str:
+    for name, text in generated.items():
+        pattern = re.compile(rf"(<!-- BEGIN {name} -->\n).*?(\n<!-- END {name} -->)", flags=re.S)
+        if not pattern.search(readme):
+            raise ValueError(f"README.md has no block '{name}'")
+        readme = pattern.sub(lambda m, text=text: m.group(1) + text + m.group(2), readme)
+    return readme
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--results", type=Path, default=ROOT / "docs" / "results")
+    ap.add_argument("--readme", type=Path, default=ROOT / "README.md")
+    args = ap.parse_args(argv)
+    generated = blocks(args.results)
+    args.readme.write_text(fill(args.readme.read_text(), generated))
+    print(f"updated blocks {sorted(generated)} in {args.readme}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
