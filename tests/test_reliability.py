@@ -381,7 +381,7 @@ def test_absurd_gains_terminate_as_unstable_never_raise(kp):
     plant = env.plant
     obs, info = _run_until_terminated(env, lambda o: pd_action(plant, o, kp=kp, kd=2 * math.sqrt(abs(kp))),
                                       obs, 5000)
-    assert info["termination_reason"] in ("mujoco_warning", "nonfinite")
+    assert info["termination_reason"] == "mujoco_warning"  # MuJoCo flags NaN/huge states
     assert all(np.isfinite(v).all() for v in obs.values())  # the last valid observation
     # It stays terminated, without raising, until reset.
     for _ in range(3):
