@@ -220,3 +220,41 @@ def test_async_vector_env_matches_sync(context):
             np.testing.assert_array_equal(a[key], b[key], err_msg=f"{key} at {k}")
     assert not np.array_equal(got[-1]["theta"][0], got[-1]["theta"][1])  # different seeds
     assert len(frames) == 2 and all(f.shape == (24, 32, 3) for f in frames)
+
+
+# ---------------------------------------------------------------------------------- batched vector env
+@pytest.mark.parametrize("copier", sorted(COPIERS))
+@pytest.mark.parametrize("backend", ["loop", "rollout"])
+def test_batched_vector_env_copy_and_bad_actions(backend, copier):
+    """The batched Biped5AFCVectorEnv (both backends) copies mid-run and rejects a NaN action
+    without touching any copy."""
+    vector = pytest.importorskip("biped_env.vector")
+
+    def make():
+        envs = vector.Biped5AFCVectorEnv(3, backend=backend, sensor_noise=REALISTIC_NOISE,
+                                         disturbance=BandLimitedNoise(amplitude=20.0), reset_noise_scale=0.01)
+        obs, _ = envs.reset(seed=[5, 6, 7])
+        for _ in range(30):
+            obs = envs.step(pd_action(envs.plant, obs))[0]
+        return envs, obs
+
+    envs, obs = make()
+    reference, obs_ref = make()
+    bad = pd_action(envs.plant, obs)
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match="action"):
+        envs.step(bad)
+    clone = COPIERS[copier](envs)
+    obs_clone = obs
+    for k in range(40):
+        r = envs.step(pd_action(envs.plant, obs))
+        r_clone = clone.step(pd_action(clone.plant, obs_clone))
+        r_ref = reference.step(pd_action(reference.plant, obs_ref))
+        for other, label in ((r_clone, "copy"), (r_ref, "reference")):
+            for key in r[0]:
+                np.testing.assert_array_equal(r[0][key], other[0][key], err_msg=f"{label} {key} at {k}")
+            np.testing.assert_array_equal(r[1], other[1], err_msg=f"{label} reward at {k}")
+        obs, obs_clone, obs_ref = r[0], r_clone[0], r_ref[0]
+    assert not r[2].any()
+    for e in (envs, clone, reference):
+        e.close()
