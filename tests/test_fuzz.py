@@ -290,3 +290,31 @@ def test_random_invalid_kwargs_raise_the_documented_error(case):
         Biped5AFCEnv(**kwargs)
     assert type(info.value) is error, f"{kwargs} raised {type(info.value).__name__}: {info.value}"
     assert name in str(info.value), f"{kwargs}: message {info.value!s} does not name {name!r}"
+
+
+# ---------------------------------------------------------------------------------- batched vector env
+_RENDER_KWARGS = ("width", "height", "camera", "render_fast", "render_mode")
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+@settings(max_examples=max(10, EXAMPLES // 2), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(kwargs=valid_kwargs(), n=st.integers(1, 4), backend=st.sampled_from(["loop", "rollout"]),
+       data=st.data())
+def test_batched_vector_env_keeps_the_contract(kwargs, n, backend, data):
+    """The same properties for Biped5AFCVectorEnv: random valid kwargs, random extreme actions,
+    every copy either finite or flagged unstable, rewards finite, never an exception."""
+    vector = pytest.importorskip("biped_env.vector")
+    kwargs = {k: v for k, v in kwargs.items() if k not in _RENDER_KWARGS}
+    envs = vector.Biped5AFCVectorEnv(n, backend=backend, **kwargs)
+    envs.reset(seed=data.draw(st.integers(0, 2**32 - 1)))
+    nu = envs.single_action_space.shape[0]
+    element = st.floats(allow_nan=False, allow_infinity=False) | EXTREME
+    for action in data.draw(st.lists(hnp.arrays(np.float64, (n, nu), elements=element), min_size=1,
+                                     max_size=8)):
+        obs, reward, terminated, truncated, info = envs.step(action)
+        assert np.isfinite(reward).all()
+        finite = np.ones(n, dtype=bool)
+        for value in obs.values():
+            finite &= np.isfinite(value.reshape(n, -1)).all(axis=1)
+        assert np.all(finite | info["unstable"]), "non-finite observation without unstable"
+    envs.close()
