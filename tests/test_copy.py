@@ -258,3 +258,26 @@ def test_batched_vector_env_copy_and_bad_actions(backend, copier):
     assert not r[2].any()
     for e in (envs, clone, reference):
         e.close()
+
+
+def test_make_vec_modes_agree():
+    """gymnasium.make_vec: async (spawned workers), sync and the batched vector entry point give
+    the same trajectories for the same seed, sensor noise on."""
+    results = {}
+    for mode in ("async", "sync", "vector_entry_point"):
+        extra = {"vector_kwargs": {"context": "spawn"}} if mode == "async" else {}
+        vec = gym.make_vec("biped_env:Biped5AFC-v0", num_envs=2, vectorization_mode=mode,
+                           sensor_noise=REALISTIC_NOISE, reset_noise_scale=0.01, **extra)
+        try:
+            obs, _ = vec.reset(seed=3)
+            trace = [obs]
+            for k in range(10):
+                obs = vec.step(np.full((2, 5), 5.0 * k, dtype=np.float32))[0]
+                trace.append(obs)
+        finally:
+            vec.close()
+        results[mode] = trace
+    for mode in ("sync", "vector_entry_point"):
+        for k, (a, b) in enumerate(zip(results["async"], results[mode], strict=True)):
+            for key in a:
+                np.testing.assert_array_equal(a[key], b[key], err_msg=f"{mode} {key} at {k}")
