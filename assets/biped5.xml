@@ -5,8 +5,9 @@
   Units: m, kg, kg·m², rad, s. World axes: x forward, z up; every hinge turns about +y.
   Tree: world -> ankle -> stance_shank -> stance_knee -> stance_thigh -> stance_hip -> torso,
         torso -> swing_hip -> swing_thigh -> swing_knee -> swing_shank.
-  Motors: ctrl is the armature current (A); gear is the motor constant Km = 0.263 N·m/A, so the
-  joint torque is Km·I and the actuatorfrc sensor reads the current itself.
+  Motors: gear is the motor constant Km = 0.263 N·m/A; biped_env/model.py sets each motor's gain
+  to 1/Km, so ctrl is the torque command τ (N·m), the actuator force is the armature current
+  I = τ/Km (A, read by the actuatorfrc sensors) and the joint torque is Km·I.
 -->
 <mujoco model="biped5">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>

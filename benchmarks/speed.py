@@ -7,7 +7,9 @@ and ``SPEED.md`` (the table). It is a benchmark, not a test: nothing here assert
 
 Harness. Every env is timed on a fixed, pre-recorded action sequence, and its *raw physics* is
 the same MuJoCo calls on the same trajectory from a Python loop (the recorded controls — and for
-our env the recorded applied forces — replayed through ``mj_step``, with the same resets). The
+our env the recorded applied forces — replayed through ``mj_step``, with the same resets; for
+Walker2d also the ``mj_rnePostConstraint`` its ``MujocoEnv`` calls after every step — our model's
+accelerometers make ``mj_step`` do that work itself). The
 *overhead per step* is env time − raw time: what the env's Python costs on top of its own
 physics. Our actions come from a PD run (so the biped never falls); Walker2d's are uniform random
 in its action space (it falls and resets; the resets are excluded from both timings).
@@ -90,13 +92,18 @@ def _record_applied(env, actions: np.ndarray, seed: int) -> tuple[np.ndarray, np
 
 
 def _time_raw_replay(model, data, ctrl: np.ndarray, qfrc: np.ndarray, nstep: int) -> float:
+    """The recorded controls every step and the applied forces on the steps they change (as the
+    env sets them), through ``mj_step`` from a Python loop."""
     import mujoco
 
+    changed = np.ones(len(qfrc), dtype=bool)
+    changed[1:] = (qfrc[1:] != qfrc[:-1]).any(axis=1)
     mujoco.mj_resetData(model, data)
     start = time.perf_counter()
-    for c, f in zip(ctrl, qfrc, strict=True):
+    for c, f, new in zip(ctrl, qfrc, changed.tolist(), strict=True):
         data.ctrl[:] = c
-        data.qfrc_applied[:] = f
+        if new:
+            data.qfrc_applied[:] = f
         mujoco.mj_step(model, data, nstep=nstep)
     return (time.perf_counter() - start) / len(ctrl) * 1e6
 
@@ -162,6 +169,7 @@ def _walker_case(steps: int, seed: int, repeats: int) -> dict[str, Any]:
         for k, a in enumerate(actions):
             data.ctrl[:] = a
             mujoco.mj_step(model, data, nstep=env.frame_skip)
+            mujoco.mj_rnePostConstraint(model, data)  # part of MujocoEnv's physics step
             if k in resets:
                 total += time.perf_counter() - start
                 env.reset(seed=seed + k)

@@ -34,6 +34,8 @@ N_AXES = 5
 # Tolerance on the phase of periodic disturbances (fraction of a period), so that a pulse
 # edge that falls exactly on a control sample is not moved by one sample by rounding.
 _PHASE_EPS = 1e-9
+# constant_until() stops this fraction of a period short of an edge (well clear of _PHASE_EPS).
+_EDGE_MARGIN = 1e-6
 
 
 def _number(name: str, value: object, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -63,13 +65,7 @@ def _axis_mask(axes: Sequence[int] | None) -> np.ndarray:
 
 
 class Disturbance:
-    """Base class: no torque, no force. Subclasses override what they produce.
-
-    ``constant_output``: True when ``axis_torque`` only ever returns arrays that are never
-    modified afterwards (so the env may skip re-applying an identical one).
-    """
-
-    constant_output = True
+    """Base class: no torque, no force. Subclasses override what they produce."""
 
     def __init__(self) -> None:
         self._zero = np.zeros(N_AXES)
@@ -84,6 +80,13 @@ class Disturbance:
     def torso_force(self, t: float) -> np.ndarray | None:
         """Force on the torso's CoM at time t (N, world frame), or None."""
         return None
+
+    def constant_until(self, t: float) -> float:
+        """A time (s) before which the output stays what it is at t; the env then skips asking.
+
+        The default promises nothing (returns t). Only deterministic disturbances override it.
+        """
+        return t
 
 
 class _Timed(Disturbance):
@@ -131,6 +134,17 @@ class PulseTrain(_Timed):
     def axis_torque(self, t: float) -> np.ndarray:
         return self._on if self.is_on(t) else self._zero
 
+    def constant_until(self, t: float) -> float:
+        """Just before the next edge (rising or falling) after t."""
+        if t < self.start:
+            edge = self.start
+        else:
+            cycle = math.floor((t - self.start) / self.period + _PHASE_EPS)
+            rise = self.start + cycle * self.period
+            fall = rise + self.duty * self.period
+            edge = fall if self.is_on(t) else rise + self.period
+        return edge - _EDGE_MARGIN * self.period
+
 
 class PulseBatch:
     """Many PulseTrains evaluated at once (the batched env's fast path for pulse sweeps).
@@ -164,11 +178,12 @@ class StepDisturbance(_Timed):
     def axis_torque(self, t: float) -> np.ndarray:
         return self._on if t >= self.start else self._zero
 
+    def constant_until(self, t: float) -> float:
+        return self.start if t < self.start else math.inf
+
 
 class Sinusoid(_Timed):
     """``amplitude``·sin(2π·frequency·(t − start)) N·m on the selected axes from ``start`` s."""
-
-    constant_output = False  # writes into one reused array
 
     def __init__(self, amplitude: float = 50.0, frequency: float = 2.0,
                  axes: Sequence[int] | None = None, start: float = 0.0) -> None:
@@ -191,8 +206,6 @@ class BandLimitedNoise(_Timed):
     x ← a·x + √(1 − a²)·σ·w, a = exp(−2π·bandwidth·Δt), w ~ N(0, 1) from the env's generator,
     started from its stationary distribution at ``reset``.
     """
-
-    constant_output = False  # writes into one reused array
 
     def __init__(self, amplitude: float = 20.0, bandwidth: float = 5.0,
                  axes: Sequence[int] | None = None, start: float = 0.0) -> None:
@@ -243,8 +256,6 @@ class TorsoPush(Disturbance):
 
 class Combined(Disturbance):
     """The sum of several disturbances."""
-
-    constant_output = False  # writes into one reused array
 
     def __init__(self, *parts: Disturbance) -> None:
         super().__init__()

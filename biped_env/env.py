@@ -258,7 +258,7 @@ class Biped5AFCEnv(gym.Env):
         return {
             "time": sim.time_of(0) if sim.n_diverged else self.data.time,
             "disturbance": sim.dist[0].copy(),
-            "joint_torque": sim.joint_torque[0].copy(),
+            "joint_torque": sim.applied_torque(0),
             "tracking_error": sim.err[0].copy(),
             "unstable": bool(sim.diverged[0]),
             "termination_reason": sim.reasons[0],

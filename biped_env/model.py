@@ -64,7 +64,8 @@ class ModelConfig:
       params: link parameters (default RABBIT).
       timestep: physics timestep, s.
       actuated_ankle: if False, the ankle motor is removed (a passive, frictionless ankle).
-      current_limit: motor current limit, A (MuJoCo ``ctrlrange``); None = unlimited.
+      current_limit: motor current limit, A (MuJoCo ``forcerange``: the actuator force is the
+        current); None = unlimited.
       current_lag: time constant of a first-order current loop, s (MuJoCo ``filterexact``
         actuator dynamics); None = ideal current source, as in the paper.
       xml_file: scene file to load; None = the shipped ``scene.xml``.
@@ -186,9 +187,12 @@ def _configure_motors(spec: mujoco.MjSpec, config: ModelConfig, path: Path) -> N
             spec.delete(_find(spec.sensor, "sensor", "ankle_current", path))
             spec.delete(actuator)
             continue
+        # ctrl = torque command τ (N·m); gain 1/Km makes the actuator force the armature current
+        # I = τ/Km (A, what the actuatorfrc sensor reads), and gear Km the joint torque Km·I.
+        actuator.gainprm[0] = 1.0 / actuator.gear[0]
         if config.current_limit is not None:
-            actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-            actuator.ctrlrange = [-config.current_limit, config.current_limit]
+            actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            actuator.forcerange = [-config.current_limit, config.current_limit]
         if config.current_lag is not None:
             actuator.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
             actuator.dynprm[0] = config.current_lag

@@ -76,6 +76,23 @@ N_ACCEL = 30  # 5 links × 2 sites × xyz
 _MAX_FRAME_SKIP = 2**31 - 1  # physics steps per control step: MuJoCo's nstep is a C int
 
 
+ALIGNMENT = 64  # bytes
+
+
+def aligned(array: np.ndarray) -> np.ndarray:
+    """A copy of ``array`` whose data starts on a 64-byte boundary.
+
+    OpenBLAS's small-matrix kernels sum in an order that depends on the operands' alignment, so
+    the buffers that enter a matrix product are aligned the same way in every process: the same
+    experiment then gives the same bits.
+    """
+    raw = np.empty(array.nbytes + ALIGNMENT, dtype=np.uint8)
+    start = -raw.ctypes.data % ALIGNMENT
+    out = raw[start: start + array.nbytes].view(array.dtype).reshape(array.shape)
+    out[...] = array
+    return out
+
+
 def _number(name: str, value: object, *, minimum: float = 0.0, strict: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise TypeError(f"{name} must be a number, got {type(value).__name__}")
@@ -191,6 +208,7 @@ class _ViewPack:
     sens_accel_current: np.ndarray
     tmp: np.ndarray
     joint_torque: np.ndarray
+    single_row: bool
 
 
 BACKENDS = ("loop", "rollout", "auto")
@@ -241,7 +259,6 @@ class BipedSim:
         self._a = idx.axis_from_joint.copy()
         self.axes = AxisMap(self._a)
         self._km = idx.motor_constant.copy()
-        self._inv_km = 1.0 / idx.motor_constant
         self._inv_spacing = 1.0 / idx.accel_spacing
         self._neg_limit = -self.torque_limit
         self._ctrl_cost_weight = config.ctrl_cost_weight
@@ -252,7 +269,7 @@ class BipedSim:
         self._actuated = list(idx.actuated_joints)
         self._all_actuated = len(self._actuated) == 5
         self._constant_reference = bool(getattr(self.reference, "constant", False))
-        self.obs = np.zeros((n, OBS_SIZE))
+        self.obs = aligned(np.zeros((n, OBS_SIZE)))
         self.true_theta = np.zeros((n, 5))
         self.err = np.zeros((n, 5))
         self.dist = np.zeros((n, 5))
@@ -265,9 +282,15 @@ class BipedSim:
         self._qvel = np.zeros((n, 5))
         self._sens = np.zeros((n, self.model.nsensordata))
         self._tmp_rows = np.zeros((n, 5))  # contiguous scratch rows (ufunc out=)
+        # (30 × 5): column k holds −1/spacing_k at link k's proximal x reading and +1/spacing_k
+        # at its distal one (readings: link-major, proximal then distal, xyz).
+        self._alpha_from_accel = aligned(np.zeros((N_ACCEL, 5)))
+        for k in range(5):
+            self._alpha_from_accel[6 * k, k] = -self._inv_spacing[k]
+            self._alpha_from_accel[6 * k + 3, k] = self._inv_spacing[k]
         self._push = np.zeros(self.model.nv)
         self._zero3 = np.zeros(3)
-        self._last_torque: list[np.ndarray | None] = [None] * n
+        self._steady_until = np.full(n, -math.inf)  # s, see Disturbance.constant_until
         self.diverged = np.zeros(n, dtype=bool)
         self.n_diverged = 0
         self.reasons: list[str | None] = [None] * n
@@ -285,6 +308,8 @@ class BipedSim:
         self._current_adr = slice(idx.current_adr, idx.current_adr + nu)
         self._clean_warnings = bytes(self.datas[0].warning.number.nbytes)
         self._ref_span = slice(OBS_SLICES["theta_ref"].start, OBS_SLICES["theta_ddot_ref"].stop)
+        cfg = config.sensor
+        self._ideal_encoders = cfg.encoder_noise == 0.0 and cfg.encoder_resolution is None
         self._sensors_adjacent = (self._all_actuated and self._current_adr.start == self._accel_adr.stop
                                   and OBS_SLICES["current"].start == OBS_SLICES["accelerometer"].stop)
         if backend not in BACKENDS:
@@ -330,6 +355,8 @@ class BipedSim:
         self.views = {key: self.obs[:, sl].reshape((self.num, *OBS_LAYOUT[key][0]))
                       for key, sl in OBS_SLICES.items()}
         self._accel = self.obs[:, OBS_SLICES["accelerometer"]]
+        if self._ideal_encoders:  # θ read = true θ: one array, no copy per step
+            self.true_theta = self.views["theta"]
         self._row0 = (self.err[0], self.true_theta[0], self.views["theta_ref"][0])
         self._pack_all = self._pack(None)
 
@@ -354,6 +381,8 @@ class BipedSim:
         state = self.__dict__.copy()
         for attr in (*_DATA_VIEWS, "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof"):
             state.pop(attr, None)
+        if self._ideal_encoders:
+            state.pop("true_theta", None)  # a view of the observation buffer
         state["_runner"] = None  # a C thread pool: re-created on unpickling
         for attr in ("_qpos", "_qvel", "_sens") if self._direct else ():
             state.pop(attr, None)
@@ -361,6 +390,8 @@ class BipedSim:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self.obs = aligned(self.obs)  # unpickled arrays lose the alignment; BLAS sums depend on it
+        self._alpha_from_accel = aligned(self._alpha_from_accel)
         if self.backend == "rollout":
             from mujoco import rollout
 
@@ -386,7 +417,7 @@ class BipedSim:
         self.stepped[i] = True
         self.terminated[i] = False
         self.dist[i] = 0.0
-        self._last_torque[i] = None
+        self._steady_until[i] = -math.inf
         self._pulse_on[i] = False
         self.joint_torque[i] = 0.0
         disturbance = self.disturbances[i]
@@ -451,7 +482,7 @@ class BipedSim:
             np.maximum(u, self._neg_limit, out=u)
             np.not_equal(u, actions, out=self._cmp)
             np.any(self._cmp, axis=1, out=self.clipped)
-        np.multiply(u, self._inv_km, out=self._ctrl)  # I_c = τ / Km  (eq. 9)
+        self._ctrl[:] = u  # the motors' gain 1/Km makes the current I_c = τ/Km (eq. 9)
         stepped = self.stepped
         np.logical_not(self.diverged, out=stepped)
         if skip is not None:
@@ -523,7 +554,7 @@ class BipedSim:
         self._diverge(i, "mujoco_warning")
         self.fault_time[i] = t0 + self.dt
         qfrc[:] = 0.0
-        self._last_torque[i] = None
+        self._steady_until[i] = -math.inf
 
     def _physics_rollout(self, stepped: np.ndarray, everyone: bool) -> bool:
         """All copies in one ``mujoco.rollout`` call, over a pool of C threads (both cores).
@@ -642,7 +673,7 @@ class BipedSim:
             np.minimum(a, self.torque_limit, out=u)  # a motor driver saturates
             np.maximum(u, self._neg_limit, out=u)
             clipped = u.tobytes() != a.tobytes()
-        np.multiply(u, self._inv_km, out=ctrl)  # I_c = τ / Km  (eq. 9)
+        ctrl[:] = u  # the motors' gain 1/Km makes the current I_c = τ/Km (eq. 9)
         disturbance = self.disturbances[0]
         if disturbance is not None:
             self._apply_disturbance(0, disturbance, d, qfrc)
@@ -690,11 +721,11 @@ class BipedSim:
         ``d``: copy i's MjData at the current state (None: synced from the state on demand)."""
         if t is None:
             t = d.time
+        if t < self._steady_until[i]:
+            return  # the disturbance promised no change before then: qfrc_applied holds it
         torque = disturbance.axis_torque(t)
         force = disturbance.torso_force(t)
-        if force is None and torque is self._last_torque[i] and disturbance.constant_output:
-            return  # the same constant array as in the last step: qfrc_applied already holds it
-        self._last_torque[i] = torque if force is None else None
+        self._steady_until[i] = disturbance.constant_until(t) if force is None else -math.inf
         dist = self.dist[i]
         dist[:] = torque
         if force is not None:
@@ -734,6 +765,7 @@ class BipedSim:
             accel_current=self.obs[rows, OBS_SLICES["accelerometer"].start:],
             sens_accel_current=sens[:, self._accel_adr.start: self._current_adr.stop],
             tmp=self._tmp_rows[rows], joint_torque=self.joint_torque[rows],
+            single_row=self.num == 1 or i is not None,
         )
 
     def _measure(self, p: _ViewPack, rngs: Sequence[np.random.Generator],
@@ -744,11 +776,13 @@ class BipedSim:
         one is written at reset only).
         """
         self.axes.theta(p.qpos, out=p.true_theta)  # θ = A·q (encoders)
-        p.theta[:] = p.true_theta
+        if p.theta is not p.true_theta and not self._ideal_encoders:
+            p.theta[:] = p.true_theta
         self.axes.theta(p.qvel, out=p.theta_dot)  # θ̇ = A·q̇
         if self._sensors_adjacent:  # accelerometers + currents in one copy
             p.accel_current[:] = p.sens_accel_current
-            np.multiply(p.sens_current, self._km, out=p.joint_torque)  # τ = Km·I (eq. 9)
+            if not self._direct:  # (one copy: read from MjData on demand, applied_torque())
+                np.multiply(p.sens_current, self._km, out=p.joint_torque)  # τ = Km·I (eq. 9)
         else:
             p.accel[:] = p.sens_accel
             p.current[:, self._actuated] = p.sens_current
@@ -757,10 +791,12 @@ class BipedSim:
             self.sensors.encoder(p.theta, p.theta_dot, rngs)
             self.sensors.accelerometer(p.accel, rngs, p.rows)
             self.sensors.current(p.current, rngs)
-        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3); the readings are
-        # link-major, proximal then distal, xyz: x of link k's sites at 6k and 6k + 3.
-        np.subtract(p.accel[:, 3::6], p.accel[:, 0::6], out=p.tmp)
-        np.multiply(p.tmp, self._inv_spacing, out=p.theta_ddot)
+        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3)
+        if p.single_row:  # one contiguous, cache-aligned row: a small matrix product
+            np.dot(p.accel, self._alpha_from_accel, out=p.theta_ddot)
+        else:  # x of link k's two sites at 6k and 6k + 3
+            np.subtract(p.accel[:, 3::6], p.accel[:, 0::6], out=p.tmp)
+            np.multiply(p.tmp, self._inv_spacing, out=p.theta_ddot)
         if reference or not self._constant_reference:
             v = self.views
             for i in p.indices:
@@ -790,6 +826,18 @@ class BipedSim:
     def clock(self, i: int) -> float:
         """Copy i's physics time, s."""
         return float(self._state[i, 0]) if self._runner is not None else self.datas[i].time
+
+    def applied_torque(self, i: int) -> np.ndarray:
+        """A copy of the joint torques copy i's motors applied in its last step, N·m (5,)."""
+        if self._direct and self._sensors_adjacent:
+            return self._data_views[0][7].copy()  # MjData.qfrc_actuator = Km·I
+        return self.joint_torque[i].copy()
+
+    def applied_torques(self) -> np.ndarray:
+        """:meth:`applied_torque` of every copy, (N, 5)."""
+        if self._direct and self._sensors_adjacent:
+            return self._data_views[0][7][None].copy()
+        return self.joint_torque.copy()
 
     def true_theta_ddot(self, i: int = 0) -> np.ndarray:
         """MuJoCo's θ̈ = A·q̈ of copy i's last step (rad/s²), for tests."""

@@ -205,7 +205,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         info = {
             "time": sim.times(),
             "disturbance": sim.dist.copy(),
-            "joint_torque": sim.joint_torque.copy(),
+            "joint_torque": sim.applied_torques(),
             "tracking_error": sim.err.copy(),
             "unstable": sim.diverged.copy(),
             "action_clipped": sim.clipped.copy(),

@@ -290,3 +290,17 @@ def test_unactuated_ankle_env():
     obs, *_, info = env.step(np.full(4, 5.0))
     assert obs["current"][0] == 0.0 and info["joint_torque"][0] == 0.0
     np.testing.assert_allclose(info["joint_torque"][1:], 5.0)
+
+
+def test_pulse_constant_until_never_skips_an_edge():
+    """The env skips re-evaluating a pulse before constant_until(t): the output must not change."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        pulse = PulseTrain(amplitude=1.0, period=rng.uniform(0.01, 1.0), duty=rng.uniform(0.01, 1.0),
+                           start=rng.uniform(0.0, 0.5))
+        t0 = rng.uniform(0.0, 3.0)
+        until = pulse.constant_until(t0)
+        assert until >= t0 - 1e-12
+        for t in np.linspace(t0, until, 7):
+            assert pulse.is_on(t) == pulse.is_on(t0)
+        assert pulse.is_on(until + 2e-6 * pulse.period) != pulse.is_on(t0) or pulse.duty == 1.0

@@ -101,7 +101,7 @@ def test_random_torques_raise_no_mujoco_warning(compiled):
     data = mujoco.MjData(model)
     rng = np.random.default_rng(1)
     for _ in range(3000):  # 3 s
-        data.ctrl[:] = rng.uniform(-300, 300, model.nu)  # A (×Km ≈ ±80 N·m)
+        data.ctrl[:] = rng.uniform(-80, 80, model.nu)  # torque commands, N·m
         mujoco.mj_step(model, data)
     assert np.all(data.warning.number == 0)
     assert np.all(np.isfinite(data.qpos))

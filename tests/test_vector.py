@@ -113,3 +113,14 @@ def test_mujoco_warning_in_one_copy_leaves_the_others_exact():
         runs[backend] = np.array(trace)
         assert reasons == [None, "mujoco_warning", None]
     np.testing.assert_array_equal(runs["loop"], runs["rollout"])
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_joint_torque_info_is_km_times_current(n):
+    envs = Biped5AFCVectorEnv(n)
+    obs, _ = envs.reset(seed=0)
+    for _ in range(5):
+        actions = inline_pd(envs.plant, obs)
+        obs, _, _, _, info = envs.step(actions)
+        np.testing.assert_allclose(info["joint_torque"], obs["current"] * envs.plant.motor_constant, atol=1e-9)
+        np.testing.assert_allclose(info["joint_torque"], actions, rtol=1e-12)
