@@ -122,5 +122,6 @@ def test_joint_torque_info_is_km_times_current(n):
     for _ in range(5):
         actions = inline_pd(envs.plant, obs)
         obs, _, _, _, info = envs.step(actions)
-        np.testing.assert_allclose(info["joint_torque"], obs["current"] * envs.plant.motor_constant, atol=1e-9)
+        km = envs.plant.motor_constant
+        np.testing.assert_allclose(info["joint_torque"], obs["current"] * km, atol=1e-9)
         np.testing.assert_allclose(info["joint_torque"], actions, rtol=1e-12)
