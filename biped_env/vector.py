@@ -13,8 +13,7 @@ or truncates resets that copy (its action is ignored, reward 0, terminated = tru
 
 from __future__ import annotations
 
-import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -26,12 +25,7 @@ from gymnasium.vector.utils import batch_space
 
 from biped_env.disturbances import Disturbance
 from biped_env.env import observation_space, publish_plant
-from biped_env.params import RABBIT, BipedParams
-from biped_env.references import Reference
-from biped_env.sensors import SensorConfig
 from biped_env.sim import (
-    DEFAULT_THETA_LIMIT,
-    DEFAULT_TORQUE_LIMIT,
     OBS_LAYOUT,
     OBS_SLICES,
     PAPER_DISTURBANCE,
@@ -58,8 +52,10 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         None = never.
       backend: "auto" (default: ``mujoco.rollout`` over a thread per core from 8 copies on),
         "rollout" or "loop" (one ``mj_step`` per copy from Python). Same trajectories.
-      The other keyword arguments are those of :class:`biped_env.env.Biped5AFCEnv` and apply to
-      every copy. Rendering is not supported in the batch (render a single env instead).
+      sim_kwargs: the other keyword arguments of :class:`biped_env.env.Biped5AFCEnv` (params,
+        timestep, control_period, torque_limit, current_limit, current_lag, actuated_ankle,
+        reference, sensor_noise, ctrl_cost_weight, theta_limit, reset_noise_scale, xml_file),
+        the same for every copy. Rendering is not supported in the batch (render a single env).
 
     Attributes:
       plant: the :class:`biped_env.plant.PlantConstants` shared by all copies.
@@ -74,21 +70,9 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         *,
         disturbance: Disturbance | str | None | Sequence[Disturbance | None] = PAPER_DISTURBANCE,
         max_episode_steps: int | None = None,
-        params: BipedParams = RABBIT,
-        timestep: float = 0.001,
-        control_period: float | None = None,
-        torque_limit: float | Sequence[float] = DEFAULT_TORQUE_LIMIT,
-        current_limit: float | None = None,
-        current_lag: float | None = None,
-        actuated_ankle: bool = True,
-        reference: Reference | Sequence[float] | None = None,
-        sensor_noise: SensorConfig | Mapping[str, float] | None = None,
-        ctrl_cost_weight: float = 0.0,
-        theta_limit: float = DEFAULT_THETA_LIMIT,
-        reset_noise_scale: float = 0.0,
-        xml_file: str | os.PathLike | None = None,
         render_mode: str | None = None,
         backend: str = "auto",
+        **sim_kwargs: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -100,13 +84,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         ):
             raise ValueError(
                 f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
-        config = make_sim_config(
-            params=params, timestep=timestep, control_period=control_period,
-            torque_limit=torque_limit, current_limit=current_limit, current_lag=current_lag,
-            actuated_ankle=actuated_ankle, reference=reference, sensor_noise=sensor_noise,
-            ctrl_cost_weight=ctrl_cost_weight, theta_limit=theta_limit,
-            reset_noise_scale=reset_noise_scale, xml_file=xml_file,
-        )
+        config = make_sim_config(**sim_kwargs)  # typed and checked there; unknown → TypeError
         if isinstance(disturbance, (list, tuple)):
             if len(disturbance) != num_envs:
                 raise ValueError(
@@ -122,7 +100,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self.num_envs = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.render_mode = None
-        self.plant = publish_plant(self.sim, params)
+        self.plant = publish_plant(self.sim, config.model.params)
         self.dt = self.sim.dt
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
 
