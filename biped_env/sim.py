@@ -22,7 +22,7 @@ import dataclasses
 import math
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -186,6 +186,19 @@ def make_sim_config(
         theta_limit=_number("theta_limit", theta_limit, strict=True),
         reset_noise_scale=_number("reset_noise_scale", reset_noise_scale),
     )
+
+
+class _DataViews(NamedTuple):
+    """One copy's MjData and the views into it that the step reads and writes."""
+
+    data: mujoco.MjData
+    ctrl: np.ndarray
+    qfrc: np.ndarray  # qfrc_applied of the five hinges
+    qpos: np.ndarray
+    qvel: np.ndarray
+    sens: np.ndarray
+    qact: np.ndarray  # qfrc_actuator of the five hinges
+    warn: np.ndarray  # warning counters
 
 
 @dataclasses.dataclass(frozen=True)
@@ -365,17 +378,16 @@ class BipedSim:
         idx = self.index
         q0, v0 = int(idx.qpos_adr[0]), int(idx.dof_adr[0])
         self._data_views = [
-            (d, d.ctrl, d.qfrc_applied[v0: v0 + 5], d.xfrc_applied[idx.torso_body_id],
-             d.qpos[q0: q0 + 5], d.qvel[v0: v0 + 5], d.sensordata, d.qfrc_actuator[v0: v0 + 5],
-             d.warning.number)
+            _DataViews(d, d.ctrl, d.qfrc_applied[v0: v0 + 5], d.qpos[q0: q0 + 5], d.qvel[v0: v0 + 5],
+                       d.sensordata, d.qfrc_actuator[v0: v0 + 5], d.warning.number)
             for d in self.datas
         ]
         # One copy: read the state and sensors straight from MjData (no per-step copies).
         # Several: copy each MjData's into the batch arrays, then process them together.
         self._direct = self.num == 1 and self.backend == "loop"
         if self._direct:
-            _, _, _, _, qpos, qvel, sens, _, _ = self._data_views[0]
-            self._qpos, self._qvel, self._sens = qpos[None], qvel[None], sens[None]
+            views = self._data_views[0]
+            self._qpos, self._qvel, self._sens = views.qpos[None], views.qvel[None], views.sens[None]
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -528,8 +540,8 @@ class BipedSim:
         pulses = self._pulses is not None
         if pulses:
             self._apply_pulses(stepped, np.array([d.time for d in self.datas]),
-                               [views[2] for views in self._data_views])
-        for i, (d, ctrl, qfrc, _, qpos, qvel, sens, _, warn) in enumerate(self._data_views):
+                               [views.qfrc for views in self._data_views])
+        for i, (d, ctrl, qfrc, qpos, qvel, sens, _, warn) in enumerate(self._data_views):
             if not everyone and not stepped[i]:
                 continue
             ctrl[:] = self._ctrl[i]
@@ -630,7 +642,7 @@ class BipedSim:
         model, spec, clean, nu = self.model, self._state_spec, self._clean_warnings, self.model.nu
         warned = False
         for i in indices:
-            d, ctrl, _, _, qpos, qvel, sens, _, warn = self._data_views[i]
+            d, ctrl, _, qpos, qvel, sens, _, warn = self._data_views[i]
             mujoco.mj_setState(model, d, self._state[i], spec)
             ctrl[:] = self._control[i, 0, :nu]
             d.qfrc_applied[:] = self._qfrc_rows[i]
@@ -661,7 +673,7 @@ class BipedSim:
         Returns (reward, reward_tracking, reward_ctrl, terminated, clipped) as Python scalars,
         or raises nothing and returns zeros with terminated=True if the copy had diverged.
         """
-        d, ctrl, qfrc, _, _, _, _, _, warn = self._data_views[0]
+        d, ctrl, qfrc, _, _, _, _, warn = self._data_views[0]
         if self.n_diverged:
             self.stepped[0] = False
             return 0.0, 0.0, 0.0, True, False
@@ -744,7 +756,7 @@ class BipedSim:
     # ------------------------------------------------------------------ sensors
     def _read(self, start: int, stop: int) -> None:
         for i in range(start, stop):
-            _, _, _, _, qpos, qvel, sens, _, _ = self._data_views[i]
+            _, _, _, qpos, qvel, sens, _, _ = self._data_views[i]
             if not self._direct:
                 self._qpos[i] = qpos
                 self._qvel[i] = qvel
@@ -830,13 +842,13 @@ class BipedSim:
     def applied_torque(self, i: int) -> np.ndarray:
         """A copy of the joint torques copy i's motors applied in its last step, N·m (5,)."""
         if self._direct and self._sensors_adjacent:
-            return self._data_views[0][7].copy()  # MjData.qfrc_actuator = Km·I
+            return self._data_views[0].qact.copy()  # MjData.qfrc_actuator = Km·I
         return self.joint_torque[i].copy()
 
     def applied_torques(self) -> np.ndarray:
         """:meth:`applied_torque` of every copy, (N, 5)."""
         if self._direct and self._sensors_adjacent:
-            return self._data_views[0][7][None].copy()
+            return self._data_views[0].qact[None].copy()
         return self.joint_torque.copy()
 
     def true_theta_ddot(self, i: int = 0) -> np.ndarray:
