@@ -72,9 +72,10 @@ class Biped5AFCEnv(gym.Env):
     ``env.unwrapped.plant.axis_from_joint``; generalized torques T on θ are applied to the joints
     as u = Aᵀ·T.
 
-    Each hinge has a DC motor: the MuJoCo actuator's control is the armature current I (A) and
-    its gear is the motor constant Km = 0.263 N·m/A, so the joint torque is Km·I. The action is
-    the joint torque; the env commands I = τ/Km.
+    Each hinge has a DC motor, a MuJoCo actuator whose control is the torque command τ (the
+    action), whose gain 1/Km turns it into the armature current I = τ/Km (A: the actuator force,
+    read by the current sensor) and whose gear Km = 0.263 N·m/A turns the current into the joint
+    torque Km·I (eq. 9). Optional: a current limit and a first-order current-loop lag.
 
     ## Action Space
     ``Box(-torque_limit, torque_limit, (5,), float32)``: joint torques in N·m (4 elements, without
