@@ -22,7 +22,7 @@ import dataclasses
 import math
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -74,6 +74,23 @@ for _key, (_shape, _) in OBS_LAYOUT.items():
 OBS_SIZE = _start
 N_ACCEL = 30  # 5 links × 2 sites × xyz
 _MAX_FRAME_SKIP = 2**31 - 1  # physics steps per control step: MuJoCo's nstep is a C int
+
+
+ALIGNMENT = 64  # bytes
+
+
+def aligned(array: np.ndarray) -> np.ndarray:
+    """A copy of ``array`` whose data starts on a 64-byte boundary.
+
+    OpenBLAS's small-matrix kernels sum in an order that depends on the operands' alignment, so
+    the buffers that enter a matrix product are aligned the same way in every process: the same
+    experiment then gives the same bits.
+    """
+    raw = np.empty(array.nbytes + ALIGNMENT, dtype=np.uint8)
+    start = -raw.ctypes.data % ALIGNMENT
+    out = raw[start: start + array.nbytes].view(array.dtype).reshape(array.shape)
+    out[...] = array
+    return out
 
 
 def _number(name: str, value: object, *, minimum: float = 0.0, strict: bool = False) -> float:
@@ -180,6 +197,19 @@ def make_sim_config(
     )
 
 
+class _DataViews(NamedTuple):
+    """One copy's MjData and the views into it that the step reads and writes."""
+
+    data: mujoco.MjData
+    ctrl: np.ndarray
+    qfrc: np.ndarray  # qfrc_applied of the five hinges
+    qpos: np.ndarray
+    qvel: np.ndarray
+    sens: np.ndarray
+    qact: np.ndarray  # qfrc_actuator of the five hinges
+    warn: np.ndarray  # warning counters
+
+
 @dataclasses.dataclass(frozen=True)
 class _ViewPack:
     """Prepared views into the batch buffers for one set of rows (all copies, or one)."""
@@ -200,6 +230,7 @@ class _ViewPack:
     sens_accel_current: np.ndarray
     tmp: np.ndarray
     joint_torque: np.ndarray
+    single_row: bool
 
 
 BACKENDS = ("loop", "rollout", "auto")
@@ -250,7 +281,6 @@ class BipedSim:
         self._a = idx.axis_from_joint.copy()
         self.axes = AxisMap(self._a)
         self._km = idx.motor_constant.copy()
-        self._inv_km = 1.0 / idx.motor_constant
         self._inv_spacing = 1.0 / idx.accel_spacing
         self._neg_limit = -self.torque_limit
         self._ctrl_cost_weight = config.ctrl_cost_weight
@@ -262,7 +292,7 @@ class BipedSim:
         self._actuated = list(idx.actuated_joints)
         self._all_actuated = len(self._actuated) == 5
         self._constant_reference = bool(getattr(self.reference, "constant", False))
-        self.obs = np.zeros((n, OBS_SIZE))
+        self.obs = aligned(np.zeros((n, OBS_SIZE)))
         self.true_theta = np.zeros((n, 5))
         self.err = np.zeros((n, 5))
         self.dist = np.zeros((n, 5))
@@ -275,9 +305,15 @@ class BipedSim:
         self._qvel = np.zeros((n, 5))
         self._sens = np.zeros((n, self.model.nsensordata))
         self._tmp_rows = np.zeros((n, 5))  # contiguous scratch rows (ufunc out=)
+        # (30 × 5): column k holds −1/spacing_k at link k's proximal x reading and +1/spacing_k
+        # at its distal one (readings: link-major, proximal then distal, xyz).
+        self._alpha_from_accel = aligned(np.zeros((N_ACCEL, 5)))
+        for k in range(5):
+            self._alpha_from_accel[6 * k, k] = -self._inv_spacing[k]
+            self._alpha_from_accel[6 * k + 3, k] = self._inv_spacing[k]
         self._push = np.zeros(self.model.nv)
         self._zero3 = np.zeros(3)
-        self._last_torque: list[np.ndarray | None] = [None] * n
+        self._steady_until = np.full(n, -math.inf)  # s, see Disturbance.constant_until
         self.diverged = np.zeros(n, dtype=bool)
         self.n_diverged = 0
         self.reasons: list[str | None] = [None] * n
@@ -295,6 +331,8 @@ class BipedSim:
         self._current_adr = slice(idx.current_adr, idx.current_adr + nu)
         self._clean_warnings = bytes(self.datas[0].warning.number.nbytes)
         self._ref_span = slice(OBS_SLICES["theta_ref"].start, OBS_SLICES["theta_ddot_ref"].stop)
+        cfg = config.sensor
+        self._ideal_encoders = cfg.encoder_noise == 0.0 and cfg.encoder_resolution is None
         self._sensors_adjacent = (self._all_actuated and self._current_adr.start == self._accel_adr.stop
                                   and OBS_SLICES["current"].start == OBS_SLICES["accelerometer"].stop)
         if backend not in BACKENDS:
@@ -340,6 +378,8 @@ class BipedSim:
         self.views = {key: self.obs[:, sl].reshape((self.num, *OBS_LAYOUT[key][0]))
                       for key, sl in OBS_SLICES.items()}
         self._accel = self.obs[:, OBS_SLICES["accelerometer"]]
+        if self._ideal_encoders:  # θ read = true θ: one array, no copy per step
+            self.true_theta = self.views["theta"]
         self._row0 = (self.err[0], self.true_theta[0], self.views["theta_ref"][0])
         self._pack_all = self._pack(None)
 
@@ -348,22 +388,23 @@ class BipedSim:
         idx = self.index
         q0, v0 = int(idx.qpos_adr[0]), int(idx.dof_adr[0])
         self._data_views = [
-            (d, d.ctrl, d.qfrc_applied[v0: v0 + 5], d.xfrc_applied[idx.torso_body_id],
-             d.qpos[q0: q0 + 5], d.qvel[v0: v0 + 5], d.sensordata, d.qfrc_actuator[v0: v0 + 5],
-             d.warning.number)
+            _DataViews(d, d.ctrl, d.qfrc_applied[v0: v0 + 5], d.qpos[q0: q0 + 5], d.qvel[v0: v0 + 5],
+                       d.sensordata, d.qfrc_actuator[v0: v0 + 5], d.warning.number)
             for d in self.datas
         ]
         # One copy: read the state and sensors straight from MjData (no per-step copies).
         # Several: copy each MjData's into the batch arrays, then process them together.
         self._direct = self.num == 1 and self.backend == "loop"
         if self._direct:
-            _, _, _, _, qpos, qvel, sens, _, _ = self._data_views[0]
-            self._qpos, self._qvel, self._sens = qpos[None], qvel[None], sens[None]
+            views = self._data_views[0]
+            self._qpos, self._qvel, self._sens = views.qpos[None], views.qvel[None], views.sens[None]
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         for attr in (*_DATA_VIEWS, "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof"):
             state.pop(attr, None)
+        if self._ideal_encoders:
+            state.pop("true_theta", None)  # a view of the observation buffer
         state["_runner"] = None  # a C thread pool: re-created on unpickling
         for attr in ("_qpos", "_qvel", "_sens") if self._direct else ():
             state.pop(attr, None)
@@ -371,6 +412,8 @@ class BipedSim:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self.obs = aligned(self.obs)  # unpickled arrays lose the alignment; BLAS sums depend on it
+        self._alpha_from_accel = aligned(self._alpha_from_accel)
         if self.backend == "rollout":
             from mujoco import rollout
 
@@ -396,7 +439,7 @@ class BipedSim:
         self.stepped[i] = True
         self.terminated[i] = False
         self.dist[i] = 0.0
-        self._last_torque[i] = None
+        self._steady_until[i] = -math.inf
         self._pulse_on[i] = False
         self.joint_torque[i] = 0.0
         disturbance = self.disturbances[i]
@@ -461,7 +504,7 @@ class BipedSim:
             np.maximum(u, self._neg_limit, out=u)
             np.not_equal(u, actions, out=self._cmp)
             np.any(self._cmp, axis=1, out=self.clipped)
-        np.multiply(u, self._inv_km, out=self._ctrl)  # I_c = τ / Km  (eq. 9)
+        self._ctrl[:] = u  # the motors' gain 1/Km makes the current I_c = τ/Km (eq. 9)
         stepped = self.stepped
         np.logical_not(self.diverged, out=stepped)
         if skip is not None:
@@ -507,8 +550,8 @@ class BipedSim:
         pulses = self._pulses is not None
         if pulses:
             self._apply_pulses(stepped, np.array([d.time for d in self.datas]),
-                               [views[2] for views in self._data_views])
-        for i, (d, ctrl, qfrc, _, qpos, qvel, sens, _, warn) in enumerate(self._data_views):
+                               [views.qfrc for views in self._data_views])
+        for i, (d, ctrl, qfrc, qpos, qvel, sens, _, warn) in enumerate(self._data_views):
             if not everyone and not stepped[i]:
                 continue
             ctrl[:] = self._ctrl[i]
@@ -533,7 +576,7 @@ class BipedSim:
         self._diverge(i, "mujoco_warning")
         self.fault_time[i] = t0 + self.dt
         qfrc[:] = 0.0
-        self._last_torque[i] = None
+        self._steady_until[i] = -math.inf
 
     def _physics_rollout(self, stepped: np.ndarray, everyone: bool) -> bool:
         """All copies in one ``mujoco.rollout`` call, over a pool of C threads (both cores).
@@ -609,7 +652,7 @@ class BipedSim:
         model, spec, clean, nu = self.model, self._state_spec, self._clean_warnings, self.model.nu
         warned = False
         for i in indices:
-            d, ctrl, _, _, qpos, qvel, sens, _, warn = self._data_views[i]
+            d, ctrl, _, qpos, qvel, sens, _, warn = self._data_views[i]
             mujoco.mj_setState(model, d, self._state[i], spec)
             ctrl[:] = self._control[i, 0, :nu]
             d.qfrc_applied[:] = self._qfrc_rows[i]
@@ -640,7 +683,7 @@ class BipedSim:
         Returns (reward, reward_tracking, reward_ctrl, terminated, clipped) as Python scalars,
         or raises nothing and returns zeros with terminated=True if the copy had diverged.
         """
-        d, ctrl, qfrc, _, _, _, _, _, warn = self._data_views[0]
+        d, ctrl, qfrc, _, _, _, _, warn = self._data_views[0]
         if self.n_diverged:
             self.stepped[0] = False
             return 0.0, 0.0, 0.0, True, False
@@ -652,7 +695,7 @@ class BipedSim:
             np.minimum(a, self.torque_limit, out=u)  # a motor driver saturates
             np.maximum(u, self._neg_limit, out=u)
             clipped = u.tobytes() != a.tobytes()
-        np.multiply(u, self._inv_km, out=ctrl)  # I_c = τ / Km  (eq. 9)
+        ctrl[:] = u  # the motors' gain 1/Km makes the current I_c = τ/Km (eq. 9)
         disturbance = self.disturbances[0]
         if disturbance is not None:
             self._apply_disturbance(0, disturbance, d, qfrc)
@@ -700,11 +743,11 @@ class BipedSim:
         ``d``: copy i's MjData at the current state (None: synced from the state on demand)."""
         if t is None:
             t = d.time
+        if t < self._steady_until[i]:
+            return  # the disturbance promised no change before then: qfrc_applied holds it
         torque = disturbance.axis_torque(t)
         force = disturbance.torso_force(t)
-        if force is None and torque is self._last_torque[i] and disturbance.constant_output:
-            return  # the same constant array as in the last step: qfrc_applied already holds it
-        self._last_torque[i] = torque if force is None else None
+        self._steady_until[i] = disturbance.constant_until(t) if force is None else -math.inf
         dist = self.dist[i]
         dist[:] = torque
         if force is not None:
@@ -723,7 +766,7 @@ class BipedSim:
     # ------------------------------------------------------------------ sensors
     def _read(self, start: int, stop: int) -> None:
         for i in range(start, stop):
-            _, _, _, _, qpos, qvel, sens, _, _ = self._data_views[i]
+            _, _, _, qpos, qvel, sens, _, _ = self._data_views[i]
             if not self._direct:
                 self._qpos[i] = qpos
                 self._qvel[i] = qvel
@@ -744,6 +787,7 @@ class BipedSim:
             accel_current=self.obs[rows, OBS_SLICES["accelerometer"].start:],
             sens_accel_current=sens[:, self._accel_adr.start: self._current_adr.stop],
             tmp=self._tmp_rows[rows], joint_torque=self.joint_torque[rows],
+            single_row=self.num == 1 or i is not None,
         )
 
     def _measure(self, p: _ViewPack, rngs: Sequence[np.random.Generator],
@@ -754,11 +798,13 @@ class BipedSim:
         one is written at reset only).
         """
         self.axes.theta(p.qpos, out=p.true_theta)  # θ = A·q (encoders)
-        p.theta[:] = p.true_theta
+        if p.theta is not p.true_theta and not self._ideal_encoders:
+            p.theta[:] = p.true_theta
         self.axes.theta(p.qvel, out=p.theta_dot)  # θ̇ = A·q̇
         if self._sensors_adjacent:  # accelerometers + currents in one copy
             p.accel_current[:] = p.sens_accel_current
-            np.multiply(p.sens_current, self._km, out=p.joint_torque)  # τ = Km·I (eq. 9)
+            if not self._direct:  # (one copy: read from MjData on demand, applied_torque())
+                np.multiply(p.sens_current, self._km, out=p.joint_torque)  # τ = Km·I (eq. 9)
         else:
             p.accel[:] = p.sens_accel
             p.current[:, self._actuated] = p.sens_current
@@ -767,10 +813,12 @@ class BipedSim:
             self.sensors.encoder(p.theta, p.theta_dot, rngs)
             self.sensors.accelerometer(p.accel, rngs, p.rows)
             self.sensors.current(p.current, rngs)
-        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3); the readings are
-        # link-major, proximal then distal, xyz: x of link k's sites at 6k and 6k + 3.
-        np.subtract(p.accel[:, 3::6], p.accel[:, 0::6], out=p.tmp)
-        np.multiply(p.tmp, self._inv_spacing, out=p.theta_ddot)
+        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3)
+        if p.single_row:  # one contiguous, cache-aligned row: a small matrix product
+            np.dot(p.accel, self._alpha_from_accel, out=p.theta_ddot)
+        else:  # x of link k's two sites at 6k and 6k + 3
+            np.subtract(p.accel[:, 3::6], p.accel[:, 0::6], out=p.tmp)
+            np.multiply(p.tmp, self._inv_spacing, out=p.theta_ddot)
         if reference or not self._constant_reference:
             v = self.views
             for i in p.indices:
@@ -800,6 +848,18 @@ class BipedSim:
     def clock(self, i: int) -> float:
         """Copy i's physics time, s."""
         return float(self._state[i, 0]) if self._runner is not None else self.datas[i].time
+
+    def applied_torque(self, i: int) -> np.ndarray:
+        """A copy of the joint torques copy i's motors applied in its last step, N·m (5,)."""
+        if self._direct and self._sensors_adjacent:
+            return self._data_views[0].qact.copy()  # MjData.qfrc_actuator = Km·I
+        return self.joint_torque[i].copy()
+
+    def applied_torques(self) -> np.ndarray:
+        """:meth:`applied_torque` of every copy, (N, 5)."""
+        if self._direct and self._sensors_adjacent:
+            return self._data_views[0].qact[None].copy()
+        return self.joint_torque.copy()
 
     def true_theta_ddot(self, i: int = 0) -> np.ndarray:
         """MuJoCo's θ̈ = A·q̈ of copy i's last step (rad/s²), for tests."""
