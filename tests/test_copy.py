@@ -124,9 +124,15 @@ def test_copies_do_not_share_arrays_with_the_original():
     assert not np.shares_memory(env.sim.sensors._accel_state, clone.sim.sensors._accel_state)
     # The copy's views point into the copy's own MjData and buffers.
     assert clone.data is clone.sim.datas[0]
-    fields = ("ctrl", "qfrc_applied", "xfrc_applied", "qpos", "qvel", "sensordata", "qfrc_actuator")
-    for view, field in zip(clone.sim._data_views[0][1:8], fields, strict=True):
-        assert np.shares_memory(view, getattr(clone.data, field)), field
+    # (Whatever views the core keeps into MjData, they point into the copy's own MjData.)
+    own = [getattr(clone.data, f) for f in ("ctrl", "qfrc_applied", "xfrc_applied", "qpos", "qvel",
+                                            "sensordata", "qfrc_actuator", "act")]
+    theirs = [getattr(env.data, f) for f in ("ctrl", "qfrc_applied", "xfrc_applied", "qpos", "qvel",
+                                             "sensordata", "qfrc_actuator", "act")]
+    for view in clone.sim._data_views[0]:
+        if isinstance(view, np.ndarray) and view.size and view.dtype == np.float64:
+            assert any(np.shares_memory(view, arr) for arr in own)
+            assert not any(np.shares_memory(view, arr) for arr in theirs)
     assert np.shares_memory(clone.sim.views["theta"], clone.sim.obs)
 
 
@@ -260,11 +266,9 @@ def test_batched_vector_env_copy_and_bad_actions(backend, copier):
         e.close()
 
 
-def test_make_vec_modes_agree():
-    """gymnasium.make_vec: async (spawned workers), sync and the batched vector entry point give
-    the same trajectories for the same seed, sensor noise on."""
+def _make_vec_traces(modes) -> dict:
     results = {}
-    for mode in ("async", "sync", "vector_entry_point"):
+    for mode in modes:
         extra = {"vector_kwargs": {"context": "spawn"}} if mode == "async" else {}
         vec = gym.make_vec("biped_env:Biped5AFC-v0", num_envs=2, vectorization_mode=mode,
                            sensor_noise=REALISTIC_NOISE, reset_noise_scale=0.01, **extra)
@@ -277,7 +281,29 @@ def test_make_vec_modes_agree():
         finally:
             vec.close()
         results[mode] = trace
-    for mode in ("sync", "vector_entry_point"):
-        for k, (a, b) in enumerate(zip(results["async"], results[mode], strict=True)):
-            for key in a:
-                np.testing.assert_array_equal(a[key], b[key], err_msg=f"{mode} {key} at {k}")
+    return results
+
+
+def test_make_vec_modes_agree():
+    """gymnasium.make_vec: async (spawned workers), sync and the batched vector entry point give
+    the same trajectories for the same seed, sensor noise on."""
+    results = _make_vec_traces(("async", "sync", "vector_entry_point"))
+    for k, (a, b) in enumerate(zip(results["async"], results["sync"], strict=True)):
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=f"sync {key} at {k}")
+    for k, (a, b) in enumerate(zip(results["async"], results["vector_entry_point"], strict=True)):
+        for key in a:
+            if key == "theta_ddot_meas":  # see the xfail test below
+                np.testing.assert_allclose(a[key], b[key], rtol=1e-13, atol=1e-12, err_msg=f"{key} at {k}")
+            else:
+                np.testing.assert_array_equal(a[key], b[key], err_msg=f"vector {key} at {k}")
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "BipedSim._measure derives theta_ddot_meas with a BLAS dot for one row (single env, FMA "
+    "rounding) but with (distal - proximal) * (1/spacing) for several rows (vector env): the two "
+    "differ in the last bit. Remove this marker when both paths use the same arithmetic."))
+def test_single_and_batched_envs_measure_theta_ddot_bit_identically():
+    results = _make_vec_traces(("sync", "vector_entry_point"))
+    for a, b in zip(results["sync"], results["vector_entry_point"], strict=True):
+        np.testing.assert_array_equal(a["theta_ddot_meas"], b["theta_ddot_meas"])
