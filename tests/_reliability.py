@@ -1,8 +1,8 @@
 """Helpers shared by the reliability tests (test_reliability, test_determinism, test_copy, test_fuzz).
 
-``pd_action`` is the paper's PD law through diag(H) (NOTES.md §2, eq. 2–4) written out from the
-observation and the published PlantConstants, so that these tests do not depend on the
-``controllers`` package. ``assert_same_step`` compares two step results bit for bit.
+``pd_action`` is the paper's PD law through diag(H) (NOTES.md §2, eq. 2–4) from
+``tests/helpers.py``, so that these tests do not depend on the ``controllers`` package.
+``assert_same_step`` compares two step results bit for bit; ``digest`` hashes them.
 """
 
 from __future__ import annotations
@@ -11,15 +11,9 @@ import hashlib
 
 import numpy as np
 
-KP = 900.0  # 1/s², λ² with λ = 30 /s (section 4)
-KD = 60.0  # 1/s, 2λ
+from tests.helpers import inline_pd as pd_action
 
-
-def pd_action(plant, obs: dict, kp: float = KP, kd: float = KD) -> np.ndarray:
-    """Joint torques (N·m): T = diag(H)·(θ̈̄ + Kd(θ̇̄ − θ̇) + Kp(θ̄ − θ)) mapped by Aᵀ."""
-    a = (obs["theta_ddot_ref"] + kd * (obs["theta_dot_ref"] - obs["theta_dot"])
-         + kp * (obs["theta_ref"] - obs["theta"]))
-    return plant.action_from_axis_torque(plant.inertia_diag * a)
+__all__ = ["pd_action", "assert_same_step", "digest", "run_pd"]
 
 
 def _same(a, b) -> bool:
