@@ -103,10 +103,6 @@ def _number(name: str, value: object, *, minimum: float = 0.0, strict: bool = Fa
     return value
 
 
-# Most physics steps per control step: MuJoCo's ``nstep`` is a C int.
-_MAX_FRAME_SKIP = 2**31 - 1
-
-
 def _frame_skip(timestep: float, control_period: float | None) -> int:
     if control_period is None:
         return 1
