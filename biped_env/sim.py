@@ -282,7 +282,7 @@ class BipedSim:
         self._ctrl_cost_weight = config.ctrl_cost_weight
         self._theta_limit = config.theta_limit
         # Capped so that a limit above √(float max) neither overflows nor lets Σa² = inf pass.
-        self._min_limit_sq = min(float(self.torque_limit.min()), 1e154) ** 2
+        self._min_limit = float(self.torque_limit.min())
         self._within_limits = False
         self._inv_limit_sq = 1.0 / self.torque_limit**2
         self._actuated = list(idx.actuated_joints)
@@ -468,13 +468,13 @@ class BipedSim:
         expected = self._batch_shape if batched else self._action_shape
         if a.shape != expected:
             raise ValueError(f"action must have shape {expected}, got {a.shape}")
-        flat = a if a.ndim == 1 else a.ravel()
-        square = flat.dot(flat)
-        # a·a is finite iff every element is, unless it overflows: then check element-wise.
-        if not math.isfinite(square) and not np.isfinite(flat).all():
+        values = (a if a.ndim == 1 else a.ravel()).tolist()
+        # Python floats overflow to inf without a warning: the sum is finite iff every value is,
+        # unless it overflows; then check them one by one.
+        if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
             raise ValueError(f"action must be finite (no NaN or inf), got {a}")
-        # Σa² within the smallest limit² means no element can exceed its limit: no clipping.
-        self._within_limits = square <= self._min_limit_sq
+        # Every value within the smallest limit: nothing to clip.
+        self._within_limits = max(values) <= self._min_limit and min(values) >= -self._min_limit
         return a
 
     def step(self, actions: np.ndarray, rngs: Sequence[np.random.Generator],
