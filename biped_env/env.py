@@ -223,7 +223,8 @@ class Biped5AFCEnv(gym.Env):
         if render_mode is not None:  # validate the camera now, create the GL context later
             OffscreenRenderer(self.model, self._render_settings)
 
-        limit32 = self.sim.torque_limit.astype(np.float32)
+        with np.errstate(over="ignore"):  # a limit beyond float32's range is an inf bound
+            limit32 = self.sim.torque_limit.astype(np.float32)
         self.action_space = spaces.Box(-limit32, limit32, shape=limit32.shape, dtype=np.float32)
         self.observation_space = observation_space()
         self.plant = publish_plant(self.sim, params)

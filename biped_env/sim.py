@@ -281,10 +281,10 @@ class BipedSim:
         self._neg_limit = -self.torque_limit
         self._ctrl_cost_weight = config.ctrl_cost_weight
         self._theta_limit = config.theta_limit
-        # Capped so that a limit above √(float max) neither overflows nor lets Σa² = inf pass.
         self._min_limit = float(self.torque_limit.min())
         self._within_limits = False
-        self._inv_limit_sq = 1.0 / self.torque_limit**2
+        with np.errstate(over="ignore"):  # a limit beyond 1e154 N·m: its (unused) weight is 0
+            self._inv_limit_sq = 1.0 / self.torque_limit**2
         self._actuated = list(idx.actuated_joints)
         self._all_actuated = len(self._actuated) == 5
         self._constant_reference = bool(getattr(self.reference, "constant", False))

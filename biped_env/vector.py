@@ -104,7 +104,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self.dt = self.sim.dt
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
 
-        limit32 = self.sim.torque_limit.astype(np.float32)
+        with np.errstate(over="ignore"):  # a limit beyond float32's range is an inf bound
+            limit32 = self.sim.torque_limit.astype(np.float32)
         self.single_action_space = spaces.Box(-limit32, limit32, shape=limit32.shape, dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.single_observation_space = observation_space()

@@ -177,9 +177,6 @@ def actions(n: int) -> st.SearchStrategy:
     return st.one_of(f64, f32, ints, as_list)
 
 
-# Actions near 1.8e308 make numpy note overflows in the env's sums (e.g. the finiteness check's
-# fast path); the results are still right (the checks fall back), so those notices are expected.
-@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 @FUZZ
 @given(data=st.data(), name=st.sampled_from(sorted(_ENVS)), seed=st.integers(0, 2**32 - 1))
 def test_random_actions_never_crash_and_never_hide_nonfinite_values(data, name, seed):
@@ -296,7 +293,6 @@ def test_random_invalid_kwargs_raise_the_documented_error(case):
 _RENDER_KWARGS = ("width", "height", "camera", "render_fast", "render_mode")
 
 
-@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 @settings(max_examples=max(10, EXAMPLES // 2), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(kwargs=valid_kwargs(), n=st.integers(1, 4), backend=st.sampled_from(["loop", "rollout"]),
        data=st.data())

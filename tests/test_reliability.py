@@ -135,9 +135,6 @@ def test_action_space_samples_are_accepted():
         assert env.observation_space.contains(obs)
 
 
-# An element of 1e300 overflows Σa² in the finiteness check's fast path (a numpy notice; the check
-# then falls back to element-wise and the action is clipped as it should be).
-@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
 def test_out_of_bounds_action_is_clipped_to_the_motor_limit():
     limit = np.array([40.0, 30.0, 20.0, 10.0, 5.0])
     env, twin = Biped5AFCEnv(torque_limit=limit), Biped5AFCEnv(torque_limit=limit)
@@ -283,7 +280,6 @@ def test_combined_rejects_non_disturbances():
         Combined(PulseTrain(), 5.0)
 
 
-@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the float32 Box bound is inf
 def test_huge_but_finite_limits_are_accepted():
     env = Biped5AFCEnv(torque_limit=2**70, theta_limit=1e300, current_limit=1e300)
     env.reset(seed=0)
