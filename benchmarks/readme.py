@@ -78,10 +78,12 @@ def blocks(results_dir: Path) -> dict[str, str]:
 
 def fill(readme: str, generated: dict[str, str]) -> str:
     for name, text in generated.items():
-        pattern = re.compile(rf"(<!-- BEGIN {name} -->\n).*?(\n<!-- END {name} -->)", flags=re.S)
+        begin, end = f"<!-- BEGIN {name} -->", f"<!-- END {name} -->"
+        pattern = re.compile(rf"{re.escape(begin)}.*?{re.escape(end)}", flags=re.S)
         if not pattern.search(readme):
             raise ValueError(f"README.md has no block '{name}'")
-        readme = pattern.sub(lambda m, text=text: m.group(1) + text + m.group(2), readme)
+        block = f"{begin}\n{text}\n{end}"
+        readme = pattern.sub(lambda _match, block=block: block, readme)
     return readme
 
 

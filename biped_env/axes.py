@@ -38,11 +38,10 @@ class AxisMap:
 
     def joint_torque(self, axis_torque: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """u = Aᵀ·T (N·m): the joint torques that act as generalized torques T on θ."""
-        if self.chain:  # u_j = T_j + … + T_n
-            result = np.add.accumulate(axis_torque[..., ::-1], axis=-1)[..., ::-1]
+        if self.chain:  # u_j = T_j + … + T_n: a running sum from the last axis
             if out is None:
-                return result
-            out[...] = result
+                out = np.empty(np.shape(axis_torque))
+            np.add.accumulate(axis_torque[..., ::-1], axis=-1, out=out[..., ::-1])
             return out
         return np.matmul(axis_torque, self.matrix, out=out)
 

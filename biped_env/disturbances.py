@@ -167,6 +167,14 @@ class PulseBatch:
         phase = cycles - np.floor(cycles + _PHASE_EPS)
         return started & (phase < self.duty - _PHASE_EPS)
 
+    def constant_until(self, times: np.ndarray, on: np.ndarray) -> float:
+        """The earliest :meth:`PulseTrain.constant_until` over the copies (s)."""
+        cycle = np.floor((times - self.start) / self.period + _PHASE_EPS)
+        rise = self.start + cycle * self.period
+        edge = np.where(times < self.start, self.start,
+                        np.where(on, rise + self.duty * self.period, rise + self.period))
+        return float((edge - _EDGE_MARGIN * self.period).min())
+
 
 class StepDisturbance(_Timed):
     """A constant ``amplitude`` N·m on the selected axes from ``start`` s on."""

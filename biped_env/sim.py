@@ -21,7 +21,7 @@ import copy
 import dataclasses
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, NamedTuple
 
 import mujoco
@@ -230,6 +230,11 @@ class _ViewPack:
 
 
 BACKENDS = ("loop", "rollout", "auto")
+# Threads of the rollout pool. One: between two control steps the Python side (controller,
+# sensors, rewards) runs for tens of µs, long enough for a pool's workers to fall asleep, and
+# waking them cost more than the second core gave back (measured at N = 32: 93 µs per rollout
+# call with one thread, 102 µs with two). Sweeps use the second core through processes instead.
+ROLLOUT_THREADS = 1
 # From this many copies on, backend="auto" steps them with mujoco.rollout's thread pool.
 ROLLOUT_MIN_BATCH = 8
 
@@ -244,7 +249,7 @@ class BipedSim:
       config: from :func:`make_sim_config`.
       disturbances: one Disturbance (or None) per copy; each copy owns its object.
       backend: "loop" (``mj_step`` on each copy's MjData in turn) or "rollout" (all copies in
-        one ``mujoco.rollout`` call over a pool of C threads, one per core); "auto" takes
+        one ``mujoco.rollout`` call, in C); "auto" takes
         "rollout" from :data:`ROLLOUT_MIN_BATCH` copies on. Both give the same trajectories.
 
     Attributes:
@@ -323,6 +328,7 @@ class BipedSim:
         self._cmp = np.zeros((n, nu), dtype=bool)
         self._cmp_f = np.zeros((n, nu))
         self._tmp5 = np.zeros((n, 5))
+        self._over = np.zeros((n, 5), dtype=bool)
         self._accel_adr = slice(idx.accel_adr, idx.accel_adr + N_ACCEL)
         self._current_adr = slice(idx.current_adr, idx.current_adr + nu)
         self._clean_warnings = bytes(self.datas[0].warning.number.nbytes)
@@ -340,6 +346,8 @@ class BipedSim:
         self._pulses = (PulseBatch(self.disturbances) if n > 1 and all(
             type(d) is PulseTrain for d in self.disturbances) else None)
         self._pulse_on = np.zeros(n, dtype=bool)
+        self._pulses_steady_until = -math.inf  # s
+        self._clock_upper = 0.0  # s, ≥ every copy's clock at the start of the next step
         self._bind_views()
         self._make_obs_views()
         if self.backend == "rollout":
@@ -363,7 +371,7 @@ class BipedSim:
         self._qfrc_rows_dof = self._qfrc_rows[:, v0: v0 + 5]
         self._out_state = np.zeros((n, self.frame_skip, nstate))
         self._out_sens = np.zeros((n, self.frame_skip, model.nsensordata))
-        nthread = max(1, min(n, os.cpu_count() or 1))
+        nthread = ROLLOUT_THREADS
         self._thread_datas = [mujoco.MjData(model) for _ in range(nthread)]
         self._models = [model] * n
         self._chunk = max(1, math.ceil(n / nthread))
@@ -437,6 +445,7 @@ class BipedSim:
         self.dist[i] = 0.0
         self._steady_until[i] = -math.inf
         self._pulse_on[i] = False
+        self._pulses_steady_until = -math.inf
         self.joint_torque[i] = 0.0
         disturbance = self.disturbances[i]
         if disturbance is not None:
@@ -502,38 +511,42 @@ class BipedSim:
             np.any(self._cmp, axis=1, out=self.clipped)
         self._ctrl[:] = u  # the motors' gain 1/Km makes the current I_c = τ/Km (eq. 9)
         stepped = self.stepped
-        np.logical_not(self.diverged, out=stepped)
-        if skip is not None:
-            stepped &= ~skip
-        everyone = bool(stepped.all())
+        everyone = self.n_diverged == 0 and skip is None
+        if everyone:
+            stepped[:] = True
+        else:
+            np.logical_not(self.diverged, out=stepped)
+            if skip is not None:
+                stepped &= ~skip
         if self._runner is not None:
             warned = self._physics_rollout(stepped, everyone)
         else:
             warned = self._physics_loop(stepped, everyone)
-        fresh = stepped & ~self.diverged  # copies with new measurements
-        if everyone and not warned:
+        clean = everyone and not warned  # every copy stepped and measured
+        if clean:
             self._measure(self._pack_all, rngs)
+            clean = self.n_diverged == 0  # (a non-finite reference is found while measuring)
         else:
-            for i in np.flatnonzero(fresh):
+            for i in np.flatnonzero(stepped & ~self.diverged):
                 self._measure(self._pack(int(i)), rngs[i: i + 1])
-        if self.n_diverged:
-            fresh &= ~self.diverged  # a non-finite reference found while measuring
         err = self.err
         np.subtract(self.views["theta_ref"], self.true_theta, out=err)
         np.abs(err, out=self._tmp5)
         np.sum(self._tmp5, axis=1, out=self.reward_tracking)
         self.reward_tracking *= -0.2  # −(1/5)·Σ|θ̄ − θ|
-        if self.config.ctrl_cost_weight:
+        if self._ctrl_cost_weight:
             np.multiply(u, u, out=self._cmp_f)
             self._cmp_f *= self._inv_limit_sq
             np.sum(self._cmp_f, axis=1, out=self.reward_ctrl)
-            self.reward_ctrl *= -self.config.ctrl_cost_weight / u.shape[1]
+            self.reward_ctrl *= -self._ctrl_cost_weight / u.shape[1]
+        fresh = None if clean else stepped & ~self.diverged  # copies with new measurements
         np.abs(self.true_theta, out=self._tmp5)
-        over = fresh & (self._tmp5.max(axis=1) > self._theta_limit)
-        if over.any():
+        np.greater(self._tmp5, self._theta_limit, out=self._over)
+        if self._over.any():  # a link left the sane range
+            over = self._over.any(axis=1) if fresh is None else self._over.any(axis=1) & fresh
             for i in np.flatnonzero(over):
                 self._diverge(int(i), "theta_limit")
-        if not (everyone and not warned and fresh.all()):
+        if fresh is not None:
             self.reward_tracking[~fresh] = 0.0
             self.reward_ctrl[~fresh] = 0.0
         np.add(self.reward_tracking, self.reward_ctrl, out=self.reward)
@@ -545,7 +558,7 @@ class BipedSim:
         warned = False
         pulses = self._pulses is not None
         if pulses:
-            self._apply_pulses(stepped, np.array([d.time for d in self.datas]),
+            self._apply_pulses(stepped, lambda: np.array([d.time for d in self.datas]),
                                [views.qfrc for views in self._data_views])
         for i, (d, ctrl, qfrc, qpos, qvel, sens, _, warn) in enumerate(self._data_views):
             if not everyone and not stepped[i]:
@@ -575,7 +588,7 @@ class BipedSim:
         self._steady_until[i] = -math.inf
 
     def _physics_rollout(self, stepped: np.ndarray, everyone: bool) -> bool:
-        """All copies in one ``mujoco.rollout`` call, over a pool of C threads (both cores).
+        """All copies in one ``mujoco.rollout`` call (C loops over the copies).
 
         The copies' physics state lives in ``self._state`` (mjSTATE_FULLPHYSICS rows); the
         MjData are brought up to date only where needed (:meth:`sync`). A copy that blows up
@@ -587,7 +600,7 @@ class BipedSim:
         """
         nu, state = self.model.nu, self._state
         if self._pulses is not None:
-            self._apply_pulses(stepped, state[:, 0], self._qfrc_rows_dof)
+            self._apply_pulses(stepped, lambda: state[:, 0], self._qfrc_rows_dof)
         else:
             for i in range(self.num):
                 if not everyone and not stepped[i]:
@@ -720,9 +733,19 @@ class BipedSim:
         self.reasons[i] = reason
         self.n_diverged += 1
 
-    def _apply_pulses(self, stepped: np.ndarray, times: np.ndarray, qfrc_rows: Sequence[np.ndarray]) -> None:
-        """The pulse trains of all copies at once; rewrite the forces only where one switched."""
+    def _apply_pulses(self, stepped: np.ndarray, times: Callable[[], np.ndarray],
+                      qfrc_rows: Sequence[np.ndarray]) -> None:
+        """The pulse trains of all copies at once; rewrite the forces only where one switched.
+
+        Nothing is evaluated while every copy's clock is still before the earliest next edge
+        (an upper bound on the clocks is kept as a float)."""
+        upper = self._clock_upper
+        self._clock_upper = upper + self.dt
+        if upper < self._pulses_steady_until:
+            return
+        times = times()
         on = self._pulses.on(times)
+        self._pulses_steady_until = self._pulses.constant_until(times, on)
         changed = (on != self._pulse_on) & stepped
         if not changed.any():
             return

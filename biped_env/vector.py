@@ -50,7 +50,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         of N of them (e.g. a sweep over disturbance amplitudes).
       max_episode_steps: truncation after this many steps (2000 when made by ``make_vec``);
         None = never.
-      backend: "auto" (default: ``mujoco.rollout`` over a thread per core from 8 copies on),
+      backend: "auto" (default: one ``mujoco.rollout`` call per step from 8 copies on),
         "rollout" or "loop" (one ``mj_step`` per copy from Python). Same trajectories.
       sim_kwargs: the other keyword arguments of :class:`biped_env.env.Biped5AFCEnv` (params,
         timestep, control_period, torque_limit, current_limit, current_lag, actuated_ankle,
@@ -114,6 +114,9 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self._rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(self.num_envs)]
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._needs_reset = np.ones(self.num_envs, dtype=bool)
+        self._any_needs_reset = True
+        self._obs_items = [(key, OBS_SLICES[key], (self.num_envs, *shape) if len(shape) > 1 else None)
+                           for key, (shape, _) in OBS_LAYOUT.items()]
         self._zeros = np.zeros(self.num_envs)
         self._false = np.zeros(self.num_envs, dtype=bool)
 
@@ -138,12 +141,13 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
                 self._rngs[i] = seeding.np_random(seeds[i])[0]
         for i in np.flatnonzero(mask):
             self._reset_copy(int(i))
+        self._needs_reset[mask] = False
+        self._any_needs_reset = bool(self._needs_reset.any())
         return self._observation(), self._reset_info()
 
     def _reset_copy(self, i: int) -> None:
         self.sim.reset(i, self._rngs[i])
         self._elapsed[i] = 0
-        self._needs_reset[i] = False
 
     def _reset_info(self) -> dict[str, Any]:
         sim = self.sim
@@ -156,13 +160,15 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         """Joint torques (N, nu), N·m, for every copy; see the module doc for autoreset."""
         sim = self.sim
         actions = sim.check_actions(actions, batched=True)
-        resetting = self._needs_reset.copy()
-        any_reset = bool(resetting.any())
+        resetting = self._needs_reset
+        any_reset = self._any_needs_reset
         if any_reset:
             for i in np.flatnonzero(resetting):
                 self._reset_copy(int(i))
+            self._elapsed += ~resetting
+        else:
+            self._elapsed += 1
         sim.step(actions, self._rngs, skip=resetting if any_reset else None)
-        self._elapsed += ~resetting
         terminated = sim.terminated.copy()
         truncated = (self._elapsed >= self.max_episode_steps if self.max_episode_steps is not None
                      else self._false.copy())
@@ -171,15 +177,17 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
             terminated[resetting] = False
             truncated[resetting] = False
             reward[resetting] = 0.0
+        info = self._info(resetting if any_reset else None)
         self._needs_reset = terminated | truncated
-        return self._observation(), reward, terminated, truncated, self._info(resetting)
+        self._any_needs_reset = bool(self._needs_reset.any())
+        return self._observation(), reward, terminated, truncated, info
 
     def _observation(self) -> dict[str, np.ndarray]:
         flat = self.sim.obs.copy()  # fresh each call
-        n = self.num_envs
-        return {key: flat[:, OBS_SLICES[key]].reshape((n, *shape)) for key, (shape, _) in OBS_LAYOUT.items()}
+        return {key: flat[:, sl] if shape is None else flat[:, sl].reshape(shape)
+                for key, sl, shape in self._obs_items}
 
-    def _info(self, resetting: np.ndarray) -> dict[str, Any]:
+    def _info(self, resetting: np.ndarray | None) -> dict[str, Any]:
         sim = self.sim
         info = {
             "time": sim.times(),
@@ -191,7 +199,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
             "reward_tracking": sim.reward_tracking.copy(),
             "reward_ctrl": sim.reward_ctrl.copy(),
         }
-        present = ~resetting
+        present = np.ones(self.num_envs, dtype=bool) if resetting is None else ~resetting
         for key in _INFO_KEYS:
             info[f"_{key}"] = present
         return info

@@ -107,12 +107,16 @@ class AFCCAController(Controller):
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Clear the disturbance estimate (all of it, or only the batch members where ``mask``)."""
+        self._reprime: np.ndarray | None = None
         if mask is None or getattr(self, "_q_hat", None) is None:
             self._q_hat: np.ndarray | None = None
             self.disturbance_estimate = None
             self.command_torque = None
             return
-        self._q_hat[np.asarray(mask, dtype=bool)] = np.nan  # re-primed on the next call
+        rows = np.asarray(mask, dtype=bool)
+        if self._q_hat.ndim > 1:
+            rows = rows[:, None]
+        self._reprime = np.broadcast_to(rows, self._q_hat.shape)  # re-primed on the next call
 
     def estimate(self, obs: Mapping[str, Any]) -> np.ndarray:
         """Q' = IN·θ̈' − T' (N·m on the axes), eq. (7)–(9), from the measured θ̈' and current."""
@@ -131,10 +135,10 @@ class AFCCAController(Controller):
         elif q_hat is None or q_hat.shape != q.shape:
             q_hat = q.copy()  # first sample after reset: prime the filter
         else:
-            fresh = np.isnan(q_hat)
             q_hat = q_hat + self._beta * (q - q_hat)  # first-order low-pass
-            if fresh.any():
-                q_hat = np.where(fresh, q, q_hat)
+            if self._reprime is not None:  # batch members reset since the last call
+                q_hat = np.where(self._reprime, q, q_hat)
+                self._reprime = None
         self._q_hat = q_hat
         command = self.inertia_estimate * self.auxiliary_acceleration(obs)  # T_c = IN·a (Fig. 2)
         self.disturbance_estimate = q_hat

@@ -76,7 +76,8 @@ def get_obs(obs: Mapping[str, Any], key: str, n: int) -> np.ndarray:
     except (TypeError, IndexError) as err:
         raise ValueError(f"observation must be a dict of arrays (needs {key!r}), got {type(obs).__name__}") \
             from err
-    array = np.asarray(value, dtype=np.float64)
+    array = value if type(value) is np.ndarray and value.dtype == np.float64 else np.asarray(
+        value, dtype=np.float64)
     if array.ndim == 0 or array.shape[-1] != n:
         raise ValueError(f"observation[{key!r}] must have shape (..., {n}), got {array.shape}")
     return array
