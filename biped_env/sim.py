@@ -230,11 +230,12 @@ class _ViewPack:
 
 
 BACKENDS = ("loop", "rollout", "auto")
-# Threads of the rollout pool. One: between two control steps the Python side (controller,
-# sensors, rewards) runs for tens of µs, long enough for a pool's workers to fall asleep, and
-# waking them cost more than the second core gave back (measured at N = 32: 93 µs per rollout
-# call with one thread, 102 µs with two). Sweeps use the second core through processes instead.
-ROLLOUT_THREADS = 1
+# Below this many copies the rollout runs on one thread. Between two control steps the Python
+# side (controller, sensors, rewards) runs for tens of µs, long enough for a pool's workers to
+# fall asleep, and waking them costs more than a second core gives back on a small batch
+# (measured, µs per model-step with 1 / 2 threads: N = 32: 4.8 / 5.0; N = 64: 3.9 / 3.8;
+# N = 128: 3.7 / 2.6). From here on, one thread per core.
+ROLLOUT_THREADED_BATCH = 64
 # From this many copies on, backend="auto" steps them with mujoco.rollout's thread pool.
 ROLLOUT_MIN_BATCH = 8
 
@@ -371,7 +372,7 @@ class BipedSim:
         self._qfrc_rows_dof = self._qfrc_rows[:, v0: v0 + 5]
         self._out_state = np.zeros((n, self.frame_skip, nstate))
         self._out_sens = np.zeros((n, self.frame_skip, model.nsensordata))
-        nthread = ROLLOUT_THREADS
+        nthread = 1 if n < ROLLOUT_THREADED_BATCH else max(1, os.cpu_count() or 1)
         self._thread_datas = [mujoco.MjData(model) for _ in range(nthread)]
         self._models = [model] * n
         self._chunk = max(1, math.ceil(n / nthread))
@@ -477,13 +478,18 @@ class BipedSim:
         expected = self._batch_shape if batched else self._action_shape
         if a.shape != expected:
             raise ValueError(f"action must have shape {expected}, got {a.shape}")
-        values = (a if a.ndim == 1 else a.ravel()).tolist()
-        # Python floats overflow to inf without a warning: the sum is finite iff every value is,
-        # unless it overflows; then check them one by one.
-        if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
-            raise ValueError(f"action must be finite (no NaN or inf), got {a}")
-        # Every value within the smallest limit: nothing to clip.
-        self._within_limits = max(values) <= self._min_limit and min(values) >= -self._min_limit
+        if a.ndim == 1:  # one copy: Python floats beat numpy's reductions on 5 numbers
+            values = a.tolist()
+            # Python floats overflow to inf without a warning: the sum is finite iff every value
+            # is, unless it overflows; then check them one by one.
+            if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
+                raise ValueError(f"action must be finite (no NaN or inf), got {a}")
+            # Every value within the smallest limit: nothing to clip.
+            self._within_limits = max(values) <= self._min_limit and min(values) >= -self._min_limit
+        else:
+            if not np.isfinite(a).all():
+                raise ValueError(f"action must be finite (no NaN or inf), got {a}")
+            self._within_limits = bool(np.abs(a).max() <= self._min_limit)
         return a
 
     def step(self, actions: np.ndarray, rngs: Sequence[np.random.Generator],
