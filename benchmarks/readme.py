@@ -6,7 +6,8 @@
     python -m benchmarks.readme
 
 Each block of README.md between ``<!-- BEGIN name -->`` and ``<!-- END name -->`` is replaced by
-text built from those files only; nothing in these blocks is typed by hand.
+text built from those files only (and the Guarantees section from ``docs/guarantees.md``);
+nothing in these blocks is typed by hand.
 """
 
 from __future__ import annotations
@@ -73,6 +74,10 @@ def blocks(results_dir: Path) -> dict[str, str]:
     render_file = results_dir / "render_speed.json"
     if render_file.exists():
         out["render"] = _render_block(json.loads(render_file.read_text()))
+    guarantees = ROOT / "docs" / "guarantees.md"
+    if guarantees.exists():  # one source for the README section and the doc page
+        text = guarantees.read_text().strip()
+        out["guarantees"] = text.split("\n", 1)[1].strip() if text.startswith("## ") else text
     return out
 
 
