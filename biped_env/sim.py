@@ -369,7 +369,7 @@ class BipedSim:
         self._state_qvel = slice(1 + model.nq + v0, 1 + model.nq + v0 + 5)
         self._control = np.zeros((n, self.frame_skip, nu + nv))
         self._qfrc_rows = np.zeros((n, nv))
-        self._qfrc_rows_dof = self._qfrc_rows[:, v0: v0 + 5]
+        self._bind_control()
         self._out_state = np.zeros((n, self.frame_skip, nstate))
         self._out_sens = np.zeros((n, self.frame_skip, model.nsensordata))
         nthread = 1 if n < ROLLOUT_THREADED_BATCH else max(1, os.cpu_count() or 1)
@@ -377,6 +377,18 @@ class BipedSim:
         self._models = [model] * n
         self._chunk = max(1, math.ceil(n / nthread))
         self._runner = rollout.Rollout(nthread=nthread)
+
+    def _bind_control(self) -> None:
+        """With one physics step per control step, the motor commands and applied forces live
+        in the rollout's control array itself (views), so nothing is copied into it per step."""
+        v0, nu = int(self.index.dof_adr[0]), self.model.nu
+        self._control_views = self.frame_skip == 1
+        if self._control_views:
+            self._control[:, 0, :nu] = self._ctrl
+            self._control[:, 0, nu:] = self._qfrc_rows
+            self._ctrl = self._control[:, 0, :nu]
+            self._qfrc_rows = self._control[:, 0, nu:]
+        self._qfrc_rows_dof = self._qfrc_rows[:, v0: v0 + 5]
 
     # ------------------------------------------------------------------ copies
     def _make_obs_views(self) -> None:
@@ -423,8 +435,7 @@ class BipedSim:
             from mujoco import rollout
 
             self._runner = rollout.Rollout(nthread=len(self._thread_datas))
-            v0 = int(self.index.dof_adr[0])
-            self._qfrc_rows_dof = self._qfrc_rows[:, v0: v0 + 5]
+            self._bind_control()
         self._bind_views()
         self._make_obs_views()
 
@@ -615,10 +626,7 @@ class BipedSim:
                 if disturbance is not None:
                     self._apply_disturbance(i, disturbance, None, self._qfrc_rows_dof[i], t=state[i, 0])
         control = self._control
-        if self.frame_skip == 1:
-            control[:, 0, :nu] = self._ctrl
-            control[:, 0, nu:] = self._qfrc_rows
-        else:
+        if not self._control_views:  # several physics steps per control step: hold the inputs
             control[:, :, :nu] = self._ctrl[:, None, :]
             control[:, :, nu:] = self._qfrc_rows[:, None, :]
         starting = stepped & (state[:, 0] == 0.0)
@@ -629,7 +637,6 @@ class BipedSim:
             everyone = False
         if not stepped.any():
             return warned
-        t_in = state[:, 0].copy()
         if everyone:
             self._runner.rollout(self._models, self._thread_datas, state, control,
                                  control_spec=self._control_spec, skip_checks=True, nstep=self.frame_skip,
@@ -647,12 +654,14 @@ class BipedSim:
                                  nstep=self.frame_skip, state=out_all, sensordata=sens_all,
                                  chunk_size=max(1, math.ceil(n / len(self._thread_datas))))
             out_state, out_sens = out_all[:, -1], sens_all[:, -1]
-        blown = out_state[:, 0] <= t_in[rows]  # MuJoCo reset the copy: its clock went back
-        if blown.any():
+        # A copy MuJoCo reset (it blew up) comes back with its clock no later than it went in.
+        advance = out_state[:, 0] - state[rows, 0]
+        if advance.min() <= 0.0:
+            blown = advance <= 0.0
             indices = np.arange(self.num)[rows]
             for j in np.flatnonzero(blown):
                 i = int(indices[j])
-                self._fail(i, float(t_in[i]), self._qfrc_rows[i])
+                self._fail(i, float(state[i, 0]), self._qfrc_rows[i])
             keep = ~blown
             rows, out_state, out_sens = indices[keep], out_state[keep], out_sens[keep]
             warned = True

@@ -304,3 +304,16 @@ def test_pulse_constant_until_never_skips_an_edge():
         for t in np.linspace(t0, until, 7):
             assert pulse.is_on(t) == pulse.is_on(t0)
         assert pulse.is_on(until + 2e-6 * pulse.period) != pulse.is_on(t0) or pulse.duty == 1.0
+
+
+def test_installed_package_loads_from_any_working_directory(tmp_path):
+    """The MJCF ships with the package: the env builds from another directory, no PYTHONPATH."""
+    import os
+    from pathlib import Path
+
+    code = ("import gymnasium as gym; from biped_env.model import asset_path; "
+            "e = gym.make('biped_env:Biped5AFC-v0'); e.reset(seed=0); print(asset_path())")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True,
+                         text=True, check=True)
+    assert Path(out.stdout.strip().splitlines()[-1]).is_file()
