@@ -377,6 +377,17 @@ class BipedSim:
         self._models = [model] * n
         self._chunk = max(1, math.ceil(n / nthread))
         self._runner = rollout.Rollout(nthread=nthread)
+        self._bind_rollout_outputs()
+        self._make_obs_views()  # the measurement packs now read the rollout's outputs
+
+    def _bind_rollout_outputs(self) -> None:
+        """The copies' latest qpos, qvel and sensordata are views of the rollout's last output
+        step: a clean step measures straight from there, with no copies in between."""
+        last_state, last_sens = self._out_state[:, -1], self._out_sens[:, -1]
+        for name, view in (("_qpos", last_state[:, self._state_qpos]),
+                           ("_qvel", last_state[:, self._state_qvel]), ("_sens", last_sens)):
+            view[...] = getattr(self, name)
+            setattr(self, name, view)
 
     def _bind_control(self) -> None:
         """With one physics step per control step, the motor commands and applied forces live
@@ -423,8 +434,8 @@ class BipedSim:
         if self._ideal_encoders:
             state.pop("true_theta", None)  # a view of the observation buffer
         state["_runner"] = None  # a C thread pool: re-created on unpickling
-        for attr in ("_qpos", "_qvel", "_sens") if self._direct else ():
-            state.pop(attr, None)
+        for attr in ("_qpos", "_qvel", "_sens") if self._direct or self.backend == "rollout" else ():
+            state.pop(attr, None)  # views of MjData or of the rollout's outputs
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -436,6 +447,10 @@ class BipedSim:
 
             self._runner = rollout.Rollout(nthread=len(self._thread_datas))
             self._bind_control()
+            last_state = self._out_state[:, -1]
+            self._qpos = last_state[:, self._state_qpos]
+            self._qvel = last_state[:, self._state_qvel]
+            self._sens = self._out_sens[:, -1]
         self._bind_views()
         self._make_obs_views()
 
@@ -666,9 +681,10 @@ class BipedSim:
             rows, out_state, out_sens = indices[keep], out_state[keep], out_sens[keep]
             warned = True
         state[rows] = out_state
-        self._qpos[rows] = out_state[:, self._state_qpos]
-        self._qvel[rows] = out_state[:, self._state_qvel]
-        self._sens[rows] = out_sens
+        if not everyone:  # (otherwise _qpos, _qvel and _sens are views of these outputs)
+            self._qpos[rows] = out_state[:, self._state_qpos]
+            self._qvel[rows] = out_state[:, self._state_qvel]
+            self._sens[rows] = out_sens
         return warned
 
     def _step_in_own_data(self, indices: np.ndarray) -> bool:
