@@ -289,6 +289,7 @@ class BipedSim:
         self._theta_limit = config.theta_limit
         self._min_limit = float(self.torque_limit.min())
         self._within_limits = False
+        self._any_clipped = False
         with np.errstate(over="ignore"):  # a limit beyond 1e154 N·m: its (unused) weight is 0
             self._inv_limit_sq = 1.0 / self.torque_limit**2
         self._actuated = list(idx.actuated_joints)
@@ -321,11 +322,12 @@ class BipedSim:
         self.reasons: list[str | None] = [None] * n
         self.fault_time = np.zeros(n)  # s, when a copy diverged through a MuJoCo warning
         self.stepped = np.ones(n, dtype=bool)
-        self.terminated = np.zeros(n, dtype=bool)
+        self.terminated = self.diverged  # a copy stays terminated from its divergence to its reset
         self.clipped = np.zeros(n, dtype=bool)
-        self.reward = np.zeros(n)
         self.reward_tracking = np.zeros(n)
         self.reward_ctrl = np.zeros(n)
+        # Without a control cost the reward is the tracking term itself (one array).
+        self.reward = np.zeros(n) if config.ctrl_cost_weight else self.reward_tracking
         self._cmp = np.zeros((n, nu), dtype=bool)
         self._cmp_f = np.zeros((n, nu))
         self._tmp5 = np.zeros((n, 5))
@@ -342,6 +344,7 @@ class BipedSim:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.backend = backend if backend != "auto" else ("rollout" if n >= ROLLOUT_MIN_BATCH else "loop")
         self._runner = None
+        self._restarted = True  # some copy is at t = 0 (see _physics_rollout)
         # A batch of pure pulse trains (the paper's disturbance, amplitude/period sweeps) is
         # evaluated in one vectorised call; qfrc_applied is rewritten only where a pulse switches.
         self._pulses = (PulseBatch(self.disturbances) if n > 1 and all(
@@ -468,7 +471,6 @@ class BipedSim:
         self.diverged[i] = False
         self.reasons[i] = None
         self.stepped[i] = True
-        self.terminated[i] = False
         self.dist[i] = 0.0
         self._steady_until[i] = -math.inf
         self._pulse_on[i] = False
@@ -482,6 +484,7 @@ class BipedSim:
         if self._runner is not None:
             mujoco.mj_getState(self.model, d, self._state[i], self._state_spec)
             self._qfrc_rows[i] = 0.0
+            self._restarted = True
         self._read(i, i + 1)
         self._measure(self._pack(i), [rng], reference=True)
         np.subtract(self.views["theta_ref"][i], self.true_theta[i], out=self.err[i])
@@ -513,9 +516,11 @@ class BipedSim:
             # Every value within the smallest limit: nothing to clip.
             self._within_limits = max(values) <= self._min_limit and min(values) >= -self._min_limit
         else:
-            if not np.isfinite(a).all():
-                raise ValueError(f"action must be finite (no NaN or inf), got {a}")
+            # The largest |a| is within the smallest limit only if every value is finite too
+            # (NaN and inf fail the comparison); otherwise look closer.
             self._within_limits = bool(np.abs(a).max() <= self._min_limit)
+            if not self._within_limits and not np.isfinite(a).all():
+                raise ValueError(f"action must be finite (no NaN or inf), got {a}")
         return a
 
     def step(self, actions: np.ndarray, rngs: Sequence[np.random.Generator],
@@ -532,15 +537,18 @@ class BipedSim:
         (whether the copy was advanced). Copies not advanced, or that diverged through a MuJoCo
         warning, get zero reward and keep their last valid observation.
         """
-        u = self.u
         if self._within_limits:
-            u[:] = actions
-            self.clipped[:] = False
+            u = actions
+            if self._any_clipped:
+                self.clipped[:] = False
+                self._any_clipped = False
         else:
+            u = self.u
             np.minimum(actions, self.torque_limit, out=u)  # a motor driver saturates
             np.maximum(u, self._neg_limit, out=u)
             np.not_equal(u, actions, out=self._cmp)
             np.any(self._cmp, axis=1, out=self.clipped)
+            self._any_clipped = True
         self._ctrl[:] = u  # the motors' gain 1/Km makes the current I_c = τ/Km (eq. 9)
         stepped = self.stepped
         everyone = self.n_diverged == 0 and skip is None
@@ -581,8 +589,8 @@ class BipedSim:
         if fresh is not None:
             self.reward_tracking[~fresh] = 0.0
             self.reward_ctrl[~fresh] = 0.0
-        np.add(self.reward_tracking, self.reward_ctrl, out=self.reward)
-        np.copyto(self.terminated, self.diverged)
+        if self._ctrl_cost_weight:
+            np.add(self.reward_tracking, self.reward_ctrl, out=self.reward)
 
     def _physics_loop(self, stepped: np.ndarray, everyone: bool) -> bool:
         """mj_step each copy's own MjData in turn; True if a copy diverged."""
@@ -644,13 +652,15 @@ class BipedSim:
         if not self._control_views:  # several physics steps per control step: hold the inputs
             control[:, :, :nu] = self._ctrl[:, None, :]
             control[:, :, nu:] = self._qfrc_rows[:, None, :]
-        starting = stepped & (state[:, 0] == 0.0)
         warned = False
-        if starting.any():
-            warned = self._step_in_own_data(np.flatnonzero(starting))
-            stepped = stepped & ~starting
-            everyone = False
-        if not stepped.any():
+        if self._restarted:  # copies reset since the last step: their first step in own MjData
+            self._restarted = False
+            starting = stepped & (state[:, 0] == 0.0)
+            if starting.any():
+                warned = self._step_in_own_data(np.flatnonzero(starting))
+                stepped = stepped & ~starting
+                everyone = False
+        if not everyone and not stepped.any():
             return warned
         if everyone:
             self._runner.rollout(self._models, self._thread_datas, state, control,
