@@ -3,6 +3,7 @@
     python -m benchmarks.paper --out docs/results --no-video
     python -m benchmarks.speed --out docs/results
     python benchmarks/render_speed.py --out docs/results/render_speed.json
+    PYTHONPATH=. python benchmarks/soak.py --out docs/results/soak.json
     python -m benchmarks.readme
 
 Each block of README.md between ``<!-- BEGIN name -->`` and ``<!-- END name -->`` is replaced by
@@ -74,6 +75,16 @@ def blocks(results_dir: Path) -> dict[str, str]:
     render_file = results_dir / "render_speed.json"
     if render_file.exists():
         out["render"] = _render_block(json.loads(render_file.read_text()))
+    soak_file = results_dir / "soak.json"
+    if soak_file.exists():
+        soak = json.loads(soak_file.read_text())
+        out["soak"] = (
+            f"Generated from `docs/results/soak.json`: {soak['steps']:,} steps ({soak['episodes']} "
+            f"episodes, {soak['terminated_episodes']} terminated, mean ATE {soak['mean_ate_rad']:.4f} "
+            f"rad) in {soak['wall_s']:.1f} s ({soak['us_per_step']:.1f} µs/step with the PD law, "
+            f"sensor noise and Gymnasium's wrappers). RSS {soak['rss_start_mib']:.1f} MiB after the "
+            f"first episode, {soak['rss_end_mib']:.1f} MiB at the end; peak RSS "
+            f"{soak['peak_rss_start_mib']:.1f} → {soak['peak_rss_end_mib']:.1f} MiB.")
     guarantees = ROOT / "docs" / "guarantees.md"
     if guarantees.exists():  # one source for the README section and the doc page
         text = guarantees.read_text().strip()
