@@ -140,3 +140,14 @@ def test_missing_and_broken_model_files_name_the_file(tmp_path):
     broken.write_text("<mujoco><worldbody><body></mujoco>")
     with pytest.raises(ValueError, match="broken.xml"):
         load_model(ModelConfig(xml_file=broken))
+
+
+def test_assets_readme_quotes_the_computed_inertia_diagonal():
+    """The diag(H) written in assets/README.md is what the model gives (not a stale number)."""
+    import re
+
+    text = asset_path("README.md").read_text() if asset_path("README.md").exists() else ""
+    match = re.search(r"diag\(H\) = \(([^)]*)\) kg·m²", text)
+    assert match, "assets/README.md must quote diag(H)"
+    quoted = [float(x) for x in match.group(1).split(",")]
+    np.testing.assert_allclose(quoted, LinkDynamics(RABBIT).inertia_diag, atol=5e-4)
