@@ -236,11 +236,11 @@ BACKENDS = ("loop", "rollout", "auto")
 # (measured, µs per model-step with 1 / 2 threads: N = 32: 4.8 / 5.0; N = 64: 3.9 / 3.8;
 # N = 128: 3.7 / 2.6). From here on, one thread per core.
 ROLLOUT_THREADED_BATCH = 64
-# From this many copies on, backend="auto" steps them with mujoco.rollout's thread pool.
+# From this many copies on, backend="auto" steps them in one mujoco.rollout call.
 ROLLOUT_MIN_BATCH = 8
 
-# Attributes that are views into MjData: rebuilt after a copy or unpickling.
-_DATA_VIEWS = ("_data_views",)
+# Views (into MjData, the observation buffer or the rollout's arrays): not pickled, rebuilt.
+_VIEWS = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof")
 
 
 class BipedSim:
@@ -432,7 +432,7 @@ class BipedSim:
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for attr in (*_DATA_VIEWS, "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof"):
+        for attr in _VIEWS:
             state.pop(attr, None)
         if self._ideal_encoders:
             state.pop("true_theta", None)  # a view of the observation buffer
@@ -485,7 +485,7 @@ class BipedSim:
             mujoco.mj_getState(self.model, d, self._state[i], self._state_spec)
             self._qfrc_rows[i] = 0.0
             self._restarted = True
-        self._read(i, i + 1)
+        self._read(i)
         self._measure(self._pack(i), [rng], reference=True)
         np.subtract(self.views["theta_ref"][i], self.true_theta[i], out=self.err[i])
 
@@ -824,13 +824,13 @@ class BipedSim:
         self.axes.joint_torque(dist, out=qfrc)  # u = Aᵀ·d
 
     # ------------------------------------------------------------------ sensors
-    def _read(self, start: int, stop: int) -> None:
-        for i in range(start, stop):
-            _, _, _, qpos, qvel, sens, _, _ = self._data_views[i]
-            if not self._direct:
-                self._qpos[i] = qpos
-                self._qvel[i] = qvel
-                self._sens[i] = sens
+    def _read(self, i: int) -> None:
+        """Copy i's state and sensors from its MjData into the batch arrays (after a reset)."""
+        _, _, _, qpos, qvel, sens, _, _ = self._data_views[i]
+        if not self._direct:
+            self._qpos[i] = qpos
+            self._qvel[i] = qvel
+            self._sens[i] = sens
 
     def _pack(self, i: int | None) -> _ViewPack:
         """Views of all copies (i = None) or of copy i, for :meth:`_measure`."""
