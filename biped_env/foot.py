@@ -94,16 +94,23 @@ def as_foot(value: FootParams | None | bool) -> FootParams | None:
     return value
 
 
-def ground_reaction(force: np.ndarray, torque: np.ndarray, x_axis: np.ndarray,
-                    ankle_applied: np.ndarray, push_force: np.ndarray | None,
+# The ground force (Fx, Fz) from the products P = (c·F_x, −s·F_z, c·F_z, −s·F_x) of the site's x axis
+# (c, 0, −s) and the sensed force: Fx = P0 − P1, Fz = P2 + P3. Every output sums two exact
+# ±1-weighted products, so the matrix product gives the same bits in any summation order.
+_AXIS_COLUMNS = np.array([6, 8, 6, 8])  # c, −s, c, −s in the wrench row
+_FORCE_COLUMNS = np.array([0, 2, 2, 0])  # F_x, F_z, F_z, F_x
+_COMBINE = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, 1.0]])
+
+
+def ground_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push_force: np.ndarray | None,
                     foot: FootParams) -> dict[str, np.ndarray]:
     """The ground reaction of a batch, from the ankle sensors (module doc, steps 1–3).
 
     Args:
-      force, torque: (N, 3) readings of the ankle ``force``/``torque`` sensors (N, N·m), in the
-        shank's site frame, which is the world frame turned by θ1 about y.
-      x_axis: (N, 3) that frame's x axis in the world, (cos θ1, 0, −sin θ1), read by a
-        ``framexaxis`` sensor at the same (start-of-step) state as the wrench.
+      wrench: (N, 9) readings at the ankle site, in sensordata order: the ``force`` sensor (N)
+        and the ``torque`` sensor (N·m), both in the shank's site frame (the world frame turned
+        by θ1 about y), then that frame's x axis in the world, (cos θ1, 0, −sin θ1), from a
+        ``framexaxis`` sensor at the same (start-of-step) state.
       ankle_applied: (N,) the disturbance's generalized force on the ankle hinge, N·m.
       push_force: (N, 3) torso push force (N, world frame) or None.
       foot: the sole.
@@ -111,21 +118,18 @@ def ground_reaction(force: np.ndarray, torque: np.ndarray, x_axis: np.ndarray,
     Returns ``ground_force`` (N, 2) (Fx, Fz), ``cop`` (N,) m (inf where Fz ≤ 0: no centre of pressure),
     ``foot_tipping`` and ``foot_slipping`` (N,) bool.
     """
-    c, minus_s = x_axis[:, 0], x_axis[:, 2]
     # site frame → world (rotation by θ1 about +y): x_w = c·x + s·z, z_w = −s·x + c·z
-    fx = c * force[:, 0] - minus_s * force[:, 2]
-    fz = c * force[:, 2] + minus_s * force[:, 0]
+    products = np.take(wrench, _AXIS_COLUMNS, axis=1)
+    products *= np.take(wrench, _FORCE_COLUMNS, axis=1)
+    ground_force = products @ _COMBINE  # (Fx, Fz), exact in any order (see _COMBINE)
     if push_force is not None:
-        fx -= push_force[:, 0]
-        fz -= push_force[:, 2]
-    numerator = torque[:, 1] - ankle_applied
+        ground_force -= push_force[:, ::2]  # the push's (x, z) is not carried by the foot
+    fx, fz = ground_force[:, 0], ground_force[:, 1]
+    numerator = wrench[:, 4] - ankle_applied  # M: the moment about the ankle axis (y)
     numerator += foot.ankle_height * fx
     lifting = fz <= 0.0
     cop = np.divide(numerator, fz, out=np.full(fz.shape, -np.inf), where=~lifting)
-    np.negative(cop, out=cop)
+    np.negative(cop, out=cop)  # x_p = −(M + h·Gx) / Gz
     tipping = (cop < -foot.heel) | (cop > foot.toe) | lifting
     slipping = (np.abs(fx) > foot.friction * fz) | lifting
-    ground_force = np.empty((fx.shape[0], 2))
-    ground_force[:, 0] = fx
-    ground_force[:, 1] = fz
     return {"ground_force": ground_force, "cop": cop, "foot_tipping": tipping, "foot_slipping": slipping}

@@ -49,7 +49,7 @@ from biped_env.sim import (
     make_sim_config,
 )
 
-__all__ = ["Biped5AFCVectorEnv"]
+__all__ = ["Biped5AFCVectorEnv", "INFO_LEVELS"]
 
 # The single env's info keys, in its order (``mujoco_warnings`` is the single env's only).
 _STEP_INFO_KEYS = ("time", "disturbance", "joint_torque", "tracking_error", "unstable",
@@ -57,6 +57,10 @@ _STEP_INFO_KEYS = ("time", "disturbance", "joint_torque", "tracking_error", "uns
                    "reward_ctrl")
 _RESET_INFO_KEYS = ("time", "tracking_error", "unstable")
 _FOOT_INFO_KEYS = ("ground_force", "cop", "foot_tipping", "foot_slipping")
+# info_level="metrics": what biped_env.metrics and the sweep records read per step.
+_METRICS_INFO_KEYS = ("joint_torque", "tracking_error", "termination_reason", "action_clipped")
+_METRICS_FOOT_KEYS = ("foot_tipping", "foot_slipping")
+INFO_LEVELS = ("full", "metrics", "none")
 
 
 class Biped5AFCVectorEnv(gym.vector.VectorEnv):
@@ -75,6 +79,16 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
       width, height, camera, render_fast: the single env's render settings.
       backend: "auto" (default: one ``mujoco.rollout`` call per step from 8 copies on),
         "rollout" or "loop" (one ``mj_step`` per copy from Python). Same trajectories.
+      info_level: what ``step`` puts in ``info`` (``reset`` always returns the full reset info):
+
+        * ``"full"`` (default): every key of the single env, with Gymnasium's ``_key`` masks,
+          exactly as ``SyncVectorEnv`` over single envs gives them;
+        * ``"metrics"``: only what :mod:`biped_env.metrics` and the sweep records need per step:
+          ``joint_torque``, ``tracking_error``, ``termination_reason``, ``action_clipped`` (and
+          ``foot_tipping``, ``foot_slipping`` with a stance foot), with their masks. About half
+          the fixed cost per step of "full" (``benchmarks/speed.py``);
+        * ``"none"``: no step keys (autoreset still adds the reset info of copies it resets, and
+          ``final_obs``/``final_info`` in ``SAME_STEP`` mode).
       sim_kwargs: the other keyword arguments of :class:`biped_env.env.Biped5AFCEnv` (params,
         timestep, control_period, torque_limit, current_limit, current_lag, actuated_ankle,
         reference, sensor_noise, ctrl_cost_weight, healthy_reward, fall_penalty, theta_limit,
@@ -104,15 +118,27 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         camera: str | int = "side",
         render_fast: bool = False,
         backend: str = "auto",
+        info_level: str = "full",
         **sim_kwargs: Any,
     ) -> None:
         mode = check_vector_args(num_envs, render_mode, self.metadata["render_modes"], autoreset_mode,
                                  max_episode_steps)
+        if info_level not in INFO_LEVELS:
+            raise ValueError(f"info_level must be one of {INFO_LEVELS}, got {info_level!r}")
         config = make_sim_config(**sim_kwargs)  # typed and checked there; unknown → TypeError
         sim = BipedSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend)
         self._bind(sim, publish_plant(sim, config.model.params), observation_space(), OBS_LAYOUT,
                    OBS_SLICES, mode, max_episode_steps, render_mode,
                    RenderSettings(width, height, camera, render_fast))
+        foot = config.foot is not None
+        self.info_level = info_level
+        self._step_info_keys = {
+            "full": _STEP_INFO_KEYS + (_FOOT_INFO_KEYS if foot else ()),
+            "metrics": _METRICS_INFO_KEYS + (_METRICS_FOOT_KEYS if foot else ()),
+            "none": (),
+        }[info_level]
+        self._step_mask_keys = tuple(f"_{key}" for key in self._step_info_keys)
+        self._foot_info = foot and info_level != "none"
 
     def _bind(self, sim: Any, plant: Any, single_observation_space: spaces.Dict,
               layout: Mapping[str, Any], slices: Mapping[str, slice], mode: AutoresetMode,
@@ -151,6 +177,9 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self._zeros = np.zeros(self.num_envs)
         self._false = np.zeros(self.num_envs, dtype=bool)
         self._true = np.ones(self.num_envs, dtype=bool)
+        self._no_reasons = np.full(self.num_envs, None, dtype=object)
+        self._obs_index = [(key, (slice(None), sl), shape) for key, sl, shape in self._obs_items]
+        self._max_elapsed = 0  # max(_elapsed): no copy can be truncated before it reaches the limit
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
@@ -211,12 +240,16 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
             for i in np.flatnonzero(resetting):
                 self._reset_copy(int(i))
             self._elapsed += ~resetting
+            self._max_elapsed = int(self._elapsed.max())
         else:
             self._elapsed += 1
+            self._max_elapsed += 1
         sim.step(actions, self._rngs, skip=resetting if any_reset else None)
-        terminated = sim.terminated.copy()
-        truncated = (self._elapsed >= self.max_episode_steps if self.max_episode_steps is not None
-                     else self._false.copy())
+        # (the common case, nobody ended, without a reduction over the batch)
+        limit = self.max_episode_steps
+        truncating = limit is not None and self._max_elapsed >= limit
+        terminated = sim.terminated.copy() if sim.n_diverged else self._false.copy()
+        truncated = self._elapsed >= limit if truncating else self._false.copy()
         reward = sim.reward.copy()
         if any_reset:
             terminated[resetting] = False
@@ -225,15 +258,19 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
             info = self._reset_info(self._info(~resetting), resetting.copy())
         else:
             info = self._info(None)
-        ended = terminated | truncated
+        if sim.n_diverged or truncating:
+            ended = terminated | truncated
+            any_ended = bool(ended.any())
+        else:
+            ended, any_ended = self._false.copy(), False
         if self.autoreset_mode is AutoresetMode.SAME_STEP:
-            if ended.any():
+            if any_ended:
                 info = self._reset_same_step(info, ended)
             self._needs_reset = self._false.copy()
             self._any_needs_reset = False
         else:
             self._needs_reset = ended
-            self._any_needs_reset = bool(ended.any())
+            self._any_needs_reset = any_ended
         return self._observation(), reward, terminated, truncated, info
 
     def _reset_same_step(self, info: dict[str, Any], ended: np.ndarray) -> dict[str, Any]:
@@ -264,36 +301,55 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
 
     def _observation(self) -> dict[str, np.ndarray]:
         flat = self.sim.obs.copy()  # fresh each call
-        return {key: flat[:, sl] if shape is None else flat[:, sl].reshape(shape)
-                for key, sl, shape in self._obs_items}
+        return {key: flat[index] if shape is None else flat[index].reshape(shape)
+                for key, index, shape in self._obs_index}
 
     def _info(self, present: np.ndarray | None) -> dict[str, Any]:
-        """The step info; ``present``: copies that stepped (None = all), the others zeroed."""
+        """The step info at ``info_level``; ``present``: copies that stepped (None = all), the
+        others zeroed."""
+        keys = self._step_info_keys
+        if not keys or (present is not None and not present.any()):
+            return {}  # (nobody stepped: no step keys at all, as in SyncVectorEnv)
         sim = self.sim
-        reasons = np.empty(self.num_envs, dtype=object)
-        reasons[:] = sim.reasons
-        info = {
-            "time": sim.times(),
-            "disturbance": sim.dist.copy(),
-            "joint_torque": sim.applied_torques(),
-            "tracking_error": sim.err.copy(),
-            "unstable": sim.diverged.copy(),
-            "termination_reason": reasons,
-            "action_clipped": sim.clipped.copy(),
-            "reward_survive": sim.reward_survive.copy(),
-            "reward_tracking": sim.reward_tracking.copy(),
-            "reward_ctrl": sim.reward_ctrl.copy(),
-        }
-        keys = _STEP_INFO_KEYS
-        if sim.config.foot is not None:  # the stance foot's ground reaction (biped_env.foot)
-            info.update(sim.ground_reaction(sim.config.foot))
-            keys = _STEP_INFO_KEYS + _FOOT_INFO_KEYS
+        if sim.n_diverged:
+            reasons = np.empty(self.num_envs, dtype=object)
+            reasons[:] = sim.reasons
+        else:
+            reasons = self._no_reasons.copy()
+        if self.info_level == "full":
+            info = {
+                "time": sim.times(),
+                "disturbance": sim.dist.copy(),
+                "joint_torque": sim.applied_torques(),
+                "tracking_error": sim.err.copy(),
+                "unstable": sim.diverged.copy(),
+                "termination_reason": reasons,
+                "action_clipped": sim.clipped.copy(),
+                "reward_survive": sim.reward_survive.copy(),
+                "reward_tracking": sim.reward_tracking.copy(),
+                "reward_ctrl": sim.reward_ctrl.copy(),
+            }
+        else:
+            info = {"joint_torque": sim.applied_torques(), "tracking_error": sim.err.copy(),
+                    "termination_reason": reasons, "action_clipped": sim.clipped.copy()}
+        if self._foot_info:  # the stance foot's ground reaction (biped_env.foot)
+            foot = sim.ground_reaction(sim.config.foot)
+            if self.info_level == "full":
+                info.update(foot)
+            else:
+                info["foot_tipping"] = foot["foot_tipping"]
+                info["foot_slipping"] = foot["foot_slipping"]
+        return self._with_masks(info, keys, present)
+
+    def _with_masks(self, info: dict[str, Any], keys: Sequence[str], present: np.ndarray | None
+                    ) -> dict[str, Any]:
+        """Add Gymnasium's ``_key`` masks (one fresh array each) to the step info of ``keys``;
+        zero the entries of copies not ``present`` (None = all present)."""
         if present is None:
-            for key in keys:
-                info[f"_{key}"] = self._true.copy()
+            masks = np.ones((len(keys), self.num_envs), dtype=bool)
+            for mask_key, mask in zip(self._step_mask_keys, masks, strict=True):  # rows: own arrays
+                info[mask_key] = mask
             return info
-        if not present.any():  # nobody stepped: no step keys at all, as in SyncVectorEnv
-            return {}
         absent = ~present
         for key in keys:
             info[key][absent] = None if key == "termination_reason" else 0

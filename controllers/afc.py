@@ -17,7 +17,7 @@ from controllers.base import (
     OuterLoopParams,
     as_gain,
     column,
-    get_obs,
+    get_obs_many,
     time_constant_factor,
 )
 
@@ -35,6 +35,7 @@ DEFAULT_K_IN = 1.0  # the paper's starting value (section 3.2.1, step 3); the be
 # Walking (NOTES.md §7): the impact's accelerations corrupt Q' for a few ms after each touchdown;
 # holding the estimate this long (s) avoids torque spikes of 150–450 N·m and foot slips.
 DEFAULT_IMPACT_HOLD = 0.020
+_ESTIMATE_KEYS = ("theta_ddot_meas", "current")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,11 +137,12 @@ class AFCCAController(Controller):
 
     def estimate(self, obs: Mapping[str, Any]) -> np.ndarray:
         """Q' = IN·θ̈' − T' (N·m on the axes), eq. (7)–(9), from the measured θ̈' and current."""
-        theta_ddot = get_obs(obs, "theta_ddot_meas", self.n)  # θ̈', rad/s²
-        current = get_obs(obs, "current", self.n)  # I_t', A, per joint
+        theta_ddot, current = get_obs_many(obs, _ESTIMATE_KEYS, self.n)  # θ̈' (rad/s²), I_t' (A)
         # T' = A⁻ᵀ(Km·I_t'), eq. (9): measured joint torques on the axes
         measured_torque = self.plant.axis_torque_from_joint(self._km_joint * current)
-        return self.inertia_estimate * theta_ddot - measured_torque  # Q' = IN·θ̈' − T', eq. (8)
+        q = self.inertia_estimate * theta_ddot
+        q -= measured_torque  # Q' = IN·θ̈' − T', eq. (8)
+        return q
 
     def axis_torque(self, obs: Mapping[str, Any]) -> np.ndarray:
         """T = IN·a − Q̂ (N·m on the axes), shape (..., 5); updates the estimate."""
@@ -158,7 +160,9 @@ class AFCCAController(Controller):
         elif q_hat is None or q_hat.shape != q.shape:
             q_hat = q.copy()  # first sample after reset: prime the filter
         else:
-            q_hat = q_hat + self._beta * (q - q_hat)  # first-order low-pass
+            step = self._beta * np.subtract(q, q_hat)
+            step += q_hat
+            q_hat = step  # Q̂ + β(Q' − Q̂): first-order low-pass
             if self._reprime is not None:  # batch members reset since the last call
                 q_hat = np.where(self._reprime, q, q_hat)
                 self._reprime = None
@@ -168,7 +172,7 @@ class AFCCAController(Controller):
         command = self.inertia_estimate * self.auxiliary_acceleration(obs)  # T_c = IN·a (Fig. 2)
         self.disturbance_estimate = q_hat
         self.command_torque = command
-        return command - q_hat  # T = IN·a − Q̂: I_t = I_c + I_a
+        return np.subtract(command, q_hat)  # T = IN·a − Q̂: I_t = I_c + I_a
 
     def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
         return self.action(self.axis_torque(obs))

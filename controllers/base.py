@@ -26,7 +26,8 @@ import numpy as np
 
 from biped_env.plant import PlantConstants, plant_constants
 
-__all__ = ["Controller", "Gain", "ImpactHold", "OuterLoopParams", "RELABEL", "as_gain", "column", "get_obs"]
+__all__ = ["Controller", "Gain", "ImpactHold", "OuterLoopParams", "RELABEL", "as_gain", "column", "get_obs",
+           "get_obs_many"]
 
 # A gain is one number, or an array of shape (N,) with one value per batch member.
 Gain = float | np.ndarray
@@ -67,6 +68,9 @@ def column(gain: Gain) -> Gain:
     return gain[:, None] if isinstance(gain, np.ndarray) else gain
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
 def get_obs(obs: Mapping[str, Any], key: str, n: int) -> np.ndarray:
     """``obs[key]`` as float64 of shape (..., n); KeyError/ValueError naming ``key``."""
     try:
@@ -76,11 +80,20 @@ def get_obs(obs: Mapping[str, Any], key: str, n: int) -> np.ndarray:
     except (TypeError, IndexError) as err:
         raise ValueError(f"observation must be a dict of arrays (needs {key!r}), got {type(obs).__name__}") \
             from err
-    array = value if type(value) is np.ndarray and value.dtype == np.float64 else np.asarray(
-        value, dtype=np.float64)
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.ndim and value.shape[-1] == n:
+        return value  # what the envs give: no conversion, no copy
+    array = np.asarray(value, dtype=np.float64)
     if array.ndim == 0 or array.shape[-1] != n:
         raise ValueError(f"observation[{key!r}] must have shape (..., {n}), got {array.shape}")
     return array
+
+
+def get_obs_many(obs: Mapping[str, Any], keys: tuple[str, ...], n: int) -> list[np.ndarray]:
+    """:func:`get_obs` of several keys, in order (one call on the hot path)."""
+    return [get_obs(obs, key, n) for key in keys]
+
+
+_OUTER_LOOP_KEYS = ("theta", "theta_dot", "theta_ref", "theta_dot_ref", "theta_ddot_ref")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -155,13 +168,10 @@ class Controller:
 
     def auxiliary_acceleration(self, obs: Mapping[str, Any]) -> np.ndarray:
         """a = θ̈̄ + Kd(θ̇̄ − θ̇) + Kp(θ̄ − θ) (rad/s²), eq. (2); shape (..., 5)."""
-        n = self.n
-        theta = get_obs(obs, "theta", n)
-        theta_dot = get_obs(obs, "theta_dot", n)
-        ref = get_obs(obs, "theta_ref", n)
-        ref_dot = get_obs(obs, "theta_dot_ref", n)
-        ref_ddot = get_obs(obs, "theta_ddot_ref", n)
-        return ref_ddot + self._kd * (ref_dot - theta_dot) + self._kp * (ref - theta)  # eq. (2)
+        theta, theta_dot, ref, ref_dot, ref_ddot = get_obs_many(obs, _OUTER_LOOP_KEYS, self.n)
+        a = self._kd * np.subtract(ref_dot, theta_dot)
+        a += ref_ddot  # (a has the broadcast shape of the gains and the observation)
+        return np.add(a, self._kp * np.subtract(ref, theta))  # eq. (2)
 
     @functools.cached_property
     def _kp(self) -> Gain:

@@ -16,6 +16,8 @@ import os
 import mujoco
 import numpy as np
 
+from biped_env.sim.layout import pair_view
+
 __all__ = ["BACKENDS", "ROLLOUT_MIN_BATCH", "ROLLOUT_THREADED_BATCH", "LoopStepping", "RolloutStepping"]
 
 BACKENDS = ("loop", "rollout", "auto")
@@ -101,10 +103,20 @@ class RolloutStepping:
         """The copies' latest qpos, qvel and sensordata are views of the rollout's last output
         step: a clean step measures straight from there, with no copies in between."""
         last_state, last_sens = self._out_state[:, -1], self._out_sens[:, -1]
-        for name, view in (("_qpos", last_state[:, self._state_qpos]),
-                           ("_qvel", last_state[:, self._state_qvel]), ("_sens", last_sens)):
-            view[...] = getattr(self, name)
-            setattr(self, name, view)
+        last_state[:, self._state_qpos] = self._qpos
+        last_state[:, self._state_qvel] = self._qvel
+        last_sens[...] = self._sens
+        self._rollout_output_views()
+
+    def _rollout_output_views(self) -> None:
+        """Bind ``_qpos``, ``_qvel``, ``_sens`` (and ``_qv``, where q and q̇ are adjacent in the
+        state row) to the rollout's last output step."""
+        last_state = self._out_state[:, -1]
+        self._qpos = last_state[:, self._state_qpos]
+        self._qvel = last_state[:, self._state_qvel]
+        self._sens = self._out_sens[:, -1]
+        qv = last_state[:, self._state_qpos.start: self._state_qvel.stop]
+        self._qv = pair_view(qv) if self._state_qpos.stop == self._state_qvel.start else None
 
     def _bind_control(self) -> None:
         """With one physics step per control step, the motor commands and applied forces live

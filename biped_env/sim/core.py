@@ -30,13 +30,13 @@ from biped_env.sensors import SensorChain
 from biped_env.sim.backends import BACKENDS, ROLLOUT_MIN_BATCH, LoopStepping, RolloutStepping
 from biped_env.sim.config import SimConfig, _torque_limit
 from biped_env.sim.forces import DisturbanceForces
-from biped_env.sim.layout import N_ACCEL, OBS_LAYOUT, OBS_SIZE, OBS_SLICES, DataViews, aligned
+from biped_env.sim.layout import N_ACCEL, OBS_LAYOUT, OBS_SIZE, OBS_SLICES, DataViews, aligned, pair_view
 from biped_env.sim.measure import Measurement
 
 __all__ = ["BipedSim"]
 
 # Views (into MjData, the observation buffer or the rollout's arrays): not pickled, rebuilt.
-_VIEWS = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof")
+_VIEWS = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof", "_theta_ref")
 
 
 class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
@@ -104,8 +104,8 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self._batch_shape = (n, nu)
         self._action_shape = (nu,) if n == 1 else (n, nu)
         self._ctrl = np.zeros((n, nu))
-        self._qpos = np.zeros((n, 5))
-        self._qvel = np.zeros((n, 5))
+        self._qv = np.zeros((n, 2, 5))  # (q, q̇) of each copy, side by side (ViewPack.qv)
+        self._qpos, self._qvel = self._qv[:, 0], self._qv[:, 1]
         self._sens = np.zeros((n, self.model.nsensordata))
         self._tmp_rows = np.zeros((n, 5))  # contiguous scratch rows (ufunc out=)
         # (30 × 5): column k holds −1/spacing_k at link k's proximal x reading and +1/spacing_k
@@ -124,6 +124,8 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self.reasons: list[str | None] = [None] * n
         self.fault_time = np.zeros(n)  # s, when a copy diverged through a MuJoCo warning
         self.stepped = np.ones(n, dtype=bool)
+        self._all_stepped = True  # every entry of ``stepped`` is True
+        self._survive_full = False  # reward_survive holds healthy_reward for every copy
         self.terminated = self.diverged  # a copy stays terminated from its divergence to its reset
         self.clipped = np.zeros(n, dtype=bool)
         self.reward_tracking = np.zeros(n)
@@ -170,6 +172,9 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         if self._ideal_encoders:  # θ read = true θ: one array, no copy per step
             self.true_theta = self.views["theta"]
         self._row0 = (self.err[0], self.true_theta[0], self.views["theta_ref"][0])
+        self._theta_ref = self.views["theta_ref"]
+        assert OBS_SLICES["theta"].stop == OBS_SLICES["theta_dot"].start
+        self._theta_pair = pair_view(self.obs[:, OBS_SLICES["theta"].start: OBS_SLICES["theta_dot"].stop])
         self._pack_all = self._pack(None)
 
     def _bind_views(self) -> None:
@@ -187,6 +192,9 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         if self._direct:
             views = self._data_views[0]
             self._qpos, self._qvel, self._sens = views.qpos[None], views.qvel[None], views.sens[None]
+            self._qv = None
+        elif self.backend == "loop":
+            self._qpos, self._qvel = self._qv[:, 0], self._qv[:, 1]
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -195,8 +203,12 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         if self._ideal_encoders:
             state.pop("true_theta", None)  # a view of the observation buffer
         state["_runner"] = None  # a C thread pool: re-created on unpickling
-        for attr in ("_qpos", "_qvel", "_sens") if self._direct or self.backend == "rollout" else ():
+        for attr in ("_qpos", "_qvel", "_sens", "_qv") if self._direct or self.backend == "rollout" else ():
             state.pop(attr, None)  # views of MjData or of the rollout's outputs
+        state.pop("_theta_pair", None)  # a view of the observation buffer
+        if not self._direct and self.backend == "loop":
+            state.pop("_qpos", None)  # views of _qv
+            state.pop("_qvel", None)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -208,10 +220,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
 
             self._runner = rollout.Rollout(nthread=len(self._thread_datas))
             self._bind_control()
-            last_state = self._out_state[:, -1]
-            self._qpos = last_state[:, self._state_qpos]
-            self._qvel = last_state[:, self._state_qvel]
-            self._sens = self._out_sens[:, -1]
+            self._rollout_output_views()
         self._bind_views()
         self._make_obs_views()
 
@@ -229,6 +238,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self.diverged[i] = False
         self.reasons[i] = None
         self.stepped[i] = True
+        self._survive_full = False
         self.dist[i] = 0.0
         self.push_force[i] = 0.0
         self._steady_until[i] = -math.inf
@@ -313,11 +323,14 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         stepped = self.stepped
         everyone = self.n_diverged == 0 and skip is None
         if everyone:
-            stepped[:] = True
+            if not self._all_stepped:
+                stepped[:] = True
+                self._all_stepped = True
         else:
             np.logical_not(self.diverged, out=stepped)
             if skip is not None:
                 stepped &= ~skip
+            self._all_stepped = False
         if self._runner is not None:
             warned = self._physics_rollout(stepped, everyone)
         else:
@@ -329,20 +342,20 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         else:
             for i in np.flatnonzero(stepped & ~self.diverged):
                 self._measure(self._pack(int(i)), rngs[i: i + 1])
-        err = self.err
-        np.subtract(self.views["theta_ref"], self.true_theta, out=err)
-        np.abs(err, out=self._tmp5)
-        np.sum(self._tmp5, axis=1, out=self.reward_tracking)
+        err, tmp = self.err, self._tmp5
+        np.subtract(self._theta_ref, self.true_theta, out=err)
+        np.abs(err, out=tmp)
+        np.add.reduce(tmp, axis=1, out=self.reward_tracking)
         self.reward_tracking *= -0.2  # −(1/5)·Σ|θ̄ − θ|
         if self._ctrl_cost_weight:
             np.multiply(u, u, out=self._cmp_f)
             self._cmp_f *= self._inv_limit_sq
-            np.sum(self._cmp_f, axis=1, out=self.reward_ctrl)
+            np.add.reduce(self._cmp_f, axis=1, out=self.reward_ctrl)
             self.reward_ctrl *= -self._ctrl_cost_weight / u.shape[1]
         fresh = None if clean else stepped & ~self.diverged  # copies with new measurements
-        np.abs(self.true_theta, out=self._tmp5)
-        np.greater(self._tmp5, self._theta_limit, out=self._over)
-        if self._over.any():  # a link left the sane range
+        np.abs(self.true_theta, out=tmp)
+        if tmp.max() > self._theta_limit:  # a link left the sane range
+            np.greater(tmp, self._theta_limit, out=self._over)
             over = self._over.any(axis=1) if fresh is None else self._over.any(axis=1) & fresh
             for i in np.flatnonzero(over):
                 self._diverge(int(i), "theta_limit")
@@ -353,11 +366,16 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
             # Survival: +healthy_reward for a step that ends healthy, −fall_penalty for the step
             # that ends in a divergence, 0 for copies not stepped.
             survive = self.reward_survive
-            np.multiply(stepped, self._healthy_reward, out=survive)
-            if self.n_diverged:
-                survive[stepped & self.diverged] = -self._fall_penalty
-            np.add(self.reward_tracking, self.reward_ctrl, out=self.reward)
-            self.reward += survive
+            if self.n_diverged or not self._all_stepped or not self._survive_full:
+                np.multiply(stepped, self._healthy_reward, out=survive)
+                if self.n_diverged:
+                    survive[stepped & self.diverged] = -self._fall_penalty
+                self._survive_full = self.n_diverged == 0 and self._all_stepped
+            if self._ctrl_cost_weight:
+                np.add(self.reward_tracking, self.reward_ctrl, out=self.reward)
+                self.reward += survive
+            else:  # (r_track + 0) + r_survive, as the single env adds it
+                np.add(self.reward_tracking, survive, out=self.reward)
 
     def step_one(self, action: np.ndarray,
                  rng: np.random.Generator) -> tuple[float, float, float, bool, bool]:
@@ -370,6 +388,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         d, ctrl, qfrc, _, _, _, _, warn = self._data_views[0]
         if self.n_diverged:
             self.stepped[0] = False
+            self._all_stepped = False
             return 0.0, 0.0, 0.0, 0.0, True, False
         a = action
         if self._within_limits:

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 __all__ = ["ALIGNMENT", "N_ACCEL", "OBS_LAYOUT", "OBS_SIZE", "OBS_SLICES", "DataViews", "ViewPack",
-           "aligned"]
+           "aligned", "pair_view"]
 
 # Observation keys → (shape, unit); in this order they make up the flat observation buffer.
 OBS_LAYOUT: dict[str, tuple[tuple[int, ...], str]] = {
@@ -55,6 +55,12 @@ def aligned(array: np.ndarray) -> np.ndarray:
     return out
 
 
+def pair_view(rows: np.ndarray) -> np.ndarray | None:
+    """(N, 10) rows as an (N, 2, 5) view (no copy), or None where the memory does not allow it."""
+    pair = rows.reshape(rows.shape[0], 2, 5)
+    return pair if np.shares_memory(pair, rows) else None
+
+
 class DataViews(NamedTuple):
     """One copy's MjData and the views into it that the step reads and writes."""
 
@@ -89,3 +95,7 @@ class ViewPack:
     tmp: np.ndarray
     joint_torque: np.ndarray
     single_row: bool
+    # (rows, 2, 5): (q, q̇) and the observation's (θ, θ̇), adjacent in memory, so that one
+    # running sum gives both (a serial chain, A = lower-triangular ones); None: two products.
+    qv: np.ndarray | None = None
+    theta_pair: np.ndarray | None = None

@@ -33,6 +33,7 @@ class Measurement:
         """Views of all copies (i = None) or of copy i, for :meth:`_measure`."""
         rows = slice(None) if i is None else slice(i, i + 1)
         v = self.views
+        chain = self.axes.chain and self._qv is not None and self._theta_pair is not None
         accel = self._accel[rows]
         sens = self._sens[rows]
         return ViewPack(
@@ -45,6 +46,7 @@ class Measurement:
             sens_accel_current=sens[:, self._accel_adr.start: self._current_adr.stop],
             tmp=self._tmp_rows[rows], joint_torque=self.joint_torque[rows],
             single_row=self.num == 1 or i is not None,
+            qv=self._qv[rows] if chain else None, theta_pair=self._theta_pair[rows] if chain else None,
         )
 
     def _measure(self, p: ViewPack, rngs: Sequence[np.random.Generator],
@@ -54,10 +56,15 @@ class Measurement:
         ``reference``: also write θ̄, θ̇̄, θ̈̄ (always done for a time-varying reference; a constant
         one is written at reset only).
         """
-        self.axes.theta(p.qpos, out=p.true_theta)  # θ = A·q (encoders)
-        if p.theta is not p.true_theta and not self._ideal_encoders:
-            p.theta[:] = p.true_theta
-        self.axes.theta(p.qvel, out=p.theta_dot)  # θ̇ = A·q̇
+        if p.qv is not None:  # θ = A·q and θ̇ = A·q̇ (encoders) in one running sum
+            np.add.accumulate(p.qv, axis=-1, out=p.theta_pair)
+            if not self._ideal_encoders:
+                p.true_theta[:] = p.theta
+        else:
+            self.axes.theta(p.qpos, out=p.true_theta)  # θ = A·q (encoders)
+            if not self._ideal_encoders:
+                p.theta[:] = p.true_theta
+            self.axes.theta(p.qvel, out=p.theta_dot)  # θ̇ = A·q̇
         if self._sensors_adjacent:  # accelerometers + currents in one copy
             p.accel_current[:] = p.sens_accel_current
             if not self._direct:  # (one copy: read from MjData on demand, applied_torque())
@@ -107,10 +114,9 @@ class Measurement:
         """The stance foot's ground reaction of every copy in its last step (batched; see
         :func:`biped_env.foot.ground_reaction`)."""
         adr = self.index.ankle_load_adr
-        wrench = self._sens[:, adr: adr + 9]
         ankle_applied = self.dist @ self._a[:, 0]  # (Aᵀ·d)_ankle, N·m
         push = self.push_force if self._any_push else None
-        return ground_reaction(wrench[:, :3], wrench[:, 3:6], wrench[:, 6:9], ankle_applied, push, foot)
+        return ground_reaction(self._sens[:, adr: adr + 9], ankle_applied, push, foot)
 
     def ground_reaction_one(self, foot: FootParams) -> tuple[list[float], float, bool, bool]:
         """:meth:`ground_reaction` of copy 0 in Python floats (the single env's info, ≈ 1.5 µs):
