@@ -45,7 +45,14 @@ COMPARATOR_KINDS = {"ct": "computed torque", "smc": "sliding mode", "dob": "DOB"
 GOAL_WALK_OVERHEAD_RATIO = 0.75  # Biped5Walk-v0's overhead ≤ 0.75 × Walker2d's
 GOAL_WALK_AFC_STEPS_PER_S = 20_000  # walking env + AFC-CA, control steps per second
 GOAL_BATCH_RATIO = 2.0  # batched closed loop at N = 32 per model-step ≤ 2 × raw mj_step (nstep)
-BATCH_SIZES = (1, 8, 32, 128)
+GOAL_BATCH8_RATIO = 4.0  # … and at N = 8 ≤ 4 × raw
+GOAL_BATCH_FIXED_US = 60.0  # fixed cost a of t(N) = a + b·N per batch step, µs
+BATCH_SIZES = (1, 8, 32, 128, 512)
+# The sweeps' level (biped_env.experiments steps at info_level="metrics") carries the goals; the
+# default Gymnasium info ("full", SyncVectorEnv's keys) is timed beside it.
+BATCH_INFO_LEVELS = ("metrics", "full")
+GOAL_INFO_LEVEL = "metrics"
+COUNT_BATCH_N = 32  # the batch whose Python-level operations per step are counted
 
 
 def _stats(samples: list[float]) -> dict[str, float]:
@@ -249,20 +256,90 @@ def _walker_case(steps: int, seed: int, repeats: int) -> dict[str, Any]:
 
 
 # ----------------------------------------------------------------------------- batch
-def _time_batch(n: int, steps: int, seed: int, k_in: float) -> float:
-    """µs per model-step of the batched vector env + batched AFC-CA (K_in spread over the batch)."""
+def _batch_loop(n: int, seed: int, k_in: float, info_level: str = GOAL_INFO_LEVEL):
+    """The batched vector env + one batched AFC-CA (K_in spread over the batch), reset."""
     from biped_env.vector import Biped5AFCVectorEnv
     from controllers import AFCCAController
 
-    envs = Biped5AFCVectorEnv(n)
+    envs = Biped5AFCVectorEnv(n, info_level=info_level)
     kins = np.linspace(0.5 * k_in, k_in, n) if n > 1 else k_in
     ctrl = AFCCAController.from_env(envs, k_in=kins)
     obs, _ = envs.reset(seed=seed)
     ctrl.reset()
+    return envs, ctrl, obs
+
+
+def _time_batch(n: int, steps: int, seed: int, k_in: float, info_level: str = GOAL_INFO_LEVEL) -> float:
+    """µs per model-step of the batched vector env + batched AFC-CA."""
+    envs, ctrl, obs = _batch_loop(n, seed, k_in, info_level)
+    step = envs.step
     start = time.perf_counter()
     for _ in range(steps):
-        obs, *_ = envs.step(ctrl(obs))
+        obs, *_ = step(ctrl(obs))
     return (time.perf_counter() - start) / (steps * n) * 1e6
+
+
+def _fit_batch(per_model_step: dict[str, dict[str, float]], raw_native_us: float) -> dict[str, Any]:
+    """Least-squares t(N) = a + b·N over the batch sizes, t = µs per *batch* step (median)."""
+    sizes = np.array([int(n) for n in per_model_step], dtype=float)
+    per_batch = np.array([d["median"] * int(n) for n, d in per_model_step.items()])
+    (a, b), residual, *_ = np.linalg.lstsq(np.column_stack([np.ones_like(sizes), sizes]), per_batch,
+                                          rcond=None)
+    return {"a_fixed_us": float(a), "b_per_copy_us": float(b), "b_over_raw": float(b / raw_native_us),
+            "sizes": sizes.astype(int).tolist(), "per_batch_step_us": per_batch.tolist(),
+            "fit_residual_us": per_batch - (a + b * sizes)}
+
+
+# Python-level operations, counted from the bytecode each step executes (sys.settrace with
+# opcode events): every call (Python functions, builtins, numpy ufuncs and functions, MuJoCo),
+# every operator (+, −, *, /, in-place; on arrays or scalars), comparison, and subscript (an
+# array slice or index). Deterministic, unlike timings on a shared machine.
+_COUNTED = {"CALL": "calls", "CALL_FUNCTION_EX": "calls", "BINARY_OP": "operators",
+            "COMPARE_OP": "comparisons", "BINARY_SUBSCR": "subscripts", "STORE_SUBSCR": "subscripts"}
+
+
+def _count_operations(fn: Callable[[], Any]) -> dict[str, int]:
+    import dis
+
+    names = dis.opname
+    counts = dict.fromkeys(sorted(set(_COUNTED.values())), 0)
+    counts["bytecodes"] = 0
+
+    def tracer(frame, event, arg):
+        frame.f_trace_opcodes = True
+        if event == "opcode":
+            counts["bytecodes"] += 1
+            kind = _COUNTED.get(names[frame.f_code.co_code[frame.f_lasti]])
+            if kind is not None:
+                counts[kind] += 1
+        return tracer
+
+    sys.settrace(tracer)
+    try:
+        fn()
+    finally:
+        sys.settrace(None)
+    return counts
+
+
+def _operation_counts(n: int, seed: int, k_in: float, steps: int = 20) -> dict[str, Any]:
+    """Operations per batch step of env.step and of the controller, separately, at each info level."""
+    return {level: _count_loop(*_batch_loop(n, seed, k_in, level), steps) for level in BATCH_INFO_LEVELS}
+
+
+def _count_loop(envs, ctrl, obs, steps: int) -> dict[str, dict[str, float]]:
+    for _ in range(5):  # past the first steps' one-off work
+        obs, *_ = envs.step(ctrl(obs))
+    totals: dict[str, dict[str, int]] = {}
+    for _ in range(steps):
+        done: dict[str, Any] = {}
+        parts = (("controller", lambda done=done, obs=obs: done.setdefault("action", ctrl(obs))),
+                 ("env", lambda done=done: done.setdefault("step", envs.step(done["action"]))))
+        for name, fn in parts:
+            counts = _count_operations(fn)
+            totals[name] = {key: totals.get(name, {}).get(key, 0) + value for key, value in counts.items()}
+        obs = done["step"][0]
+    return {name: {key: value / steps for key, value in counts.items()} for name, counts in totals.items()}
 
 
 def _sweep_times(points: int, workers_list: tuple[int, ...], seed: int) -> dict[str, Any]:
@@ -336,8 +413,11 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
         closed[f"{kind}_steps_per_s"] = _repeat(
             lambda kind=kind: _time_closed_loop(controller_class(kind).from_env, steps, seed), repeats)
     batch_steps = max(200, steps // 8)
-    batch = {str(n): _repeat(lambda n=n: _time_batch(n, batch_steps, seed, k_in), max(3, repeats // 2))
-             for n in BATCH_SIZES}
+    batch_by_level = {
+        level: {str(n): _repeat(lambda n=n, level=level: _time_batch(n, batch_steps, seed, k_in, level),
+                                max(3, repeats // 2)) for n in BATCH_SIZES}
+        for level in BATCH_INFO_LEVELS}
+    batch = batch_by_level[GOAL_INFO_LEVEL]
 
     def paper_run() -> float:
         start = time.perf_counter()
@@ -356,6 +436,12 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
     profile_batch = _profile(batch_once)
 
     raw_native = ours["raw_native_us"]["median"]
+    fits = {level: _fit_batch(batch_by_level[level], raw_native) for level in BATCH_INFO_LEVELS}
+    for fit in fits.values():
+        fit["fit_residual_us"] = fit["fit_residual_us"].tolist()
+    fixed = fits[GOAL_INFO_LEVEL]["a_fixed_us"]
+    batch8 = batch["8"]["median"]
+    operations = _operation_counts(COUNT_BATCH_N, seed, k_in)
     ratio_overhead = ours["overhead_us"] / walker["overhead_us"]
     walk_ratio = walk["overhead_us"] / walker["overhead_us"]
     walk_afc = walk["afc_steps_per_s"]["median"]
@@ -370,6 +456,12 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
         "walk": walk,
         "closed_loop": closed,
         "batch_us_per_model_step": batch,
+        "batch_info_level": GOAL_INFO_LEVEL,
+        "batch_us_per_model_step_by_info_level": batch_by_level,
+        "batch_fit": fits,
+        "batch_operations_per_step": {"n": COUNT_BATCH_N, "by_info_level": operations,
+                                      "what": "Python-level operations executed per batch step "
+                                              "(bytecode CALL, BINARY_OP, COMPARE_OP, subscripts)"},
         "batch_steps": batch_steps,
         "paper_run_2s_wall_s": paper_run_s,
         "kin_sweep": {"points": sweep_points, "wall_s_by_workers": sweep,
@@ -381,6 +473,10 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
                                             "met": afc_rate >= GOAL_AFC_STEPS_PER_S},
             "batch32_over_raw_native": {"measured": batch32 / raw_native, "goal": GOAL_BATCH_RATIO,
                                         "met": batch32 / raw_native <= GOAL_BATCH_RATIO},
+            "batch8_over_raw_native": {"measured": batch8 / raw_native, "goal": GOAL_BATCH8_RATIO,
+                                       "met": batch8 / raw_native <= GOAL_BATCH8_RATIO},
+            "batch_fixed_us": {"measured": fixed, "goal": GOAL_BATCH_FIXED_US,
+                               "met": fixed <= GOAL_BATCH_FIXED_US},
             "walk_overhead_ratio_vs_walker": {"measured": walk_ratio, "goal": GOAL_WALK_OVERHEAD_RATIO,
                                               "met": walk_ratio <= GOAL_WALK_OVERHEAD_RATIO},
             "walk_afc_closed_loop_steps_per_s": {"measured": walk_afc, "goal": GOAL_WALK_AFC_STEPS_PER_S,
@@ -397,6 +493,35 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
     }
 
 
+
+
+def _batch_table(res: dict[str, Any]) -> list[str]:
+    """The batched closed loop per N at each info level, the a + b·N fit and the operation counts."""
+    levels = list(res["batch_us_per_model_step_by_info_level"])
+    raw = res["ours"]["raw_native_us"]["median"]
+    by_level = res["batch_us_per_model_step_by_info_level"]
+    lines = ["| batched env + AFC-CA, N | " + " | ".join(
+        f'info "{lv}": µs per model-step (min–max) | × raw' for lv in levels) + " |",
+        "|---|" + "---|---|" * len(levels)]
+    for n in by_level[levels[0]]:
+        cells = []
+        for lv in levels:
+            d = by_level[lv][n]
+            cells += [f"{d['median']:.2f} ({d['min']:.2f}–{d['max']:.2f})", f"{d['median'] / raw:.2f}"]
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    fits = res["batch_fit"]
+    lines.append("| **fit t(N) = a + b·N** per batch step | " + " | ".join(
+        f"a = {fits[lv]['a_fixed_us']:.1f} µs, b = {fits[lv]['b_per_copy_us']:.2f} µs | "
+        f"b / raw = {fits[lv]['b_over_raw']:.2f}" for lv in levels) + " |")
+    ops = res["batch_operations_per_step"]
+    lines += ["", f"Python-level operations per batch step at N = {ops['n']} ({ops['what']}):", "",
+              "| info level | part | calls | operators | comparisons | subscripts | bytecodes |",
+              "|---|---|---|---|---|---|---|"]
+    for lv, parts in ops["by_info_level"].items():
+        for part, c in parts.items():
+            lines.append(f"| {lv} | {part} | {c['calls']:.0f} | {c['operators']:.0f} | "
+                         f"{c['comparisons']:.0f} | {c['subscripts']:.0f} | {c['bytecodes']:.0f} |")
+    return lines
 
 
 def markdown(res: dict[str, Any]) -> str:
@@ -427,9 +552,19 @@ def markdown(res: dict[str, Any]) -> str:
         "|---|---|---|---|",
         goal("overhead_ratio_vs_walker", "our overhead / Walker2d's", "≤"),
         goal("afc_closed_loop_steps_per_s", "env + AFC-CA, control steps/s", "≥", 0),
-        goal("batch32_over_raw_native",
-             "batch N = 32 + batched AFC-CA, per model-step / raw `mj_step` (nstep)", "≤"),
     ]
+    level = res.get("batch_info_level", "full")
+    if "batch_fit" in res:
+        lines += [
+            goal("batch32_over_raw_native", f"batch N = 32 + batched AFC-CA (info \"{level}\"), "
+                 "per model-step / raw `mj_step` (nstep)", "≤"),
+            goal("batch8_over_raw_native", "… N = 8, per model-step / raw `mj_step` (nstep)", "≤"),
+            goal("batch_fixed_us", f"fixed cost a per batch step (fit a + b·N, info \"{level}\"), µs",
+                 "≤", 1),
+        ]
+    else:
+        lines.append(goal("batch32_over_raw_native",
+                          "batch N = 32 + batched AFC-CA, per model-step / raw `mj_step` (nstep)", "≤"))
     if "walk" in res and "walk_overhead_ratio_vs_walker" in g:
         wk = res["walk"]
         lines += [
@@ -453,14 +588,20 @@ def markdown(res: dict[str, Any]) -> str:
     for kind, name in COMPARATOR_KINDS.items():
         if f"{kind}_steps_per_s" in c:
             lines.append(f"| env + {name}, control steps/s | {m(c[f'{kind}_steps_per_s'], 0)} |")
-    for n, d in res["batch_us_per_model_step"].items():
-        lines.append(f"| batched env + AFC-CA, N = {n}, µs per model-step | {m(d)} |")
+    if "batch_fit" not in res:
+        for n, d in res["batch_us_per_model_step"].items():
+            lines.append(f"| batched env + AFC-CA, N = {n}, µs per model-step | {m(d)} |")
     sweep = res["kin_sweep"]
     lines += [
         f"| one 2 s paper run (env + AFC-CA, 2000 steps), s | {m(res['paper_run_2s_wall_s'], 3)} |",
         f"| K_in sweep, {sweep['points']} × 2 s runs, 1 process, s | {sweep['wall_s_by_workers']['1']:.2f} |",
         f"| K_in sweep, {sweep['points']} × 2 s runs, 2 processes, s | {sweep['wall_s_by_workers']['2']:.2f} "
         f"(×{sweep['speedup_2_workers']:.2f}) |",
+        "",
+    ]
+    if "batch_fit" in res:
+        lines += ["", *_batch_table(res)]
+    lines += [
         "",
         f"Machine: {res['machine']['platform']}, {res['machine']['cpu_count']} CPUs; "
         f"versions {', '.join(f'{k} {v}' for k, v in res['versions'].items())}; seed {res['seed']}; "

@@ -40,7 +40,8 @@ class AxisMap:
         """u = Aᵀ·T (N·m): the joint torques that act as generalized torques T on θ."""
         if self.chain:  # u_j = T_j + … + T_n: a running sum from the last axis
             if out is None:
-                out = np.empty(np.shape(axis_torque))
+                shape = axis_torque.shape if type(axis_torque) is np.ndarray else np.shape(axis_torque)
+                out = np.empty(shape)
             np.add.accumulate(axis_torque[..., ::-1], axis=-1, out=out[..., ::-1])
             return out
         return np.matmul(axis_torque, self.matrix, out=out)

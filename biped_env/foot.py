@@ -119,8 +119,8 @@ def ground_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push_force: n
     ``foot_tipping`` and ``foot_slipping`` (N,) bool.
     """
     # site frame → world (rotation by θ1 about +y): x_w = c·x + s·z, z_w = −s·x + c·z
-    products = np.take(wrench, _AXIS_COLUMNS, axis=1)
-    products *= np.take(wrench, _FORCE_COLUMNS, axis=1)
+    products = wrench.take(_AXIS_COLUMNS, axis=1)
+    products *= wrench.take(_FORCE_COLUMNS, axis=1)
     ground_force = products @ _COMBINE  # (Fx, Fz), exact in any order (see _COMBINE)
     if push_force is not None:
         ground_force -= push_force[:, ::2]  # the push's (x, z) is not carried by the foot
@@ -128,7 +128,9 @@ def ground_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push_force: n
     numerator = wrench[:, 4] - ankle_applied  # M: the moment about the ankle axis (y)
     numerator += foot.ankle_height * fx
     lifting = fz <= 0.0
-    cop = np.divide(numerator, fz, out=np.full(fz.shape, -np.inf), where=~lifting)
+    cop = np.empty(fz.shape)
+    cop.fill(-np.inf)  # (no centre of pressure where Fz ≤ 0: +inf after the negation)
+    np.divide(numerator, fz, out=cop, where=~lifting)
     np.negative(cop, out=cop)  # x_p = −(M + h·Gx) / Gz
     tipping = (cop < -foot.heel) | (cop > foot.toe) | lifting
     slipping = (np.abs(fx) > foot.friction * fz) | lifting

@@ -178,7 +178,9 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self._false = np.zeros(self.num_envs, dtype=bool)
         self._true = np.ones(self.num_envs, dtype=bool)
         self._no_reasons = np.full(self.num_envs, None, dtype=object)
-        self._obs_index = [(key, (slice(None), sl), shape) for key, sl, shape in self._obs_items]
+        self._obs_keys = tuple(key for key, _, _ in self._obs_items)
+        self._obs_index = tuple((slice(None), sl) for _, sl, _ in self._obs_items)
+        self._obs_reshape = tuple((key, shape) for key, _, shape in self._obs_items if shape is not None)
         self._max_elapsed = 0  # max(_elapsed): no copy can be truncated before it reaches the limit
 
     # ------------------------------------------------------------------ reset
@@ -300,9 +302,11 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         return self._reset_info(info, ended)
 
     def _observation(self) -> dict[str, np.ndarray]:
-        flat = self.sim.obs.copy()  # fresh each call
-        return {key: flat[index] if shape is None else flat[index].reshape(shape)
-                for key, index, shape in self._obs_index}
+        flat = self.sim.obs.copy()  # fresh each call; the keys are views of it
+        obs = dict(zip(self._obs_keys, map(flat.__getitem__, self._obs_index), strict=True))
+        for key, shape in self._obs_reshape:
+            obs[key] = obs[key].reshape(shape)
+        return obs
 
     def _info(self, present: np.ndarray | None) -> dict[str, Any]:
         """The step info at ``info_level``; ``present``: copies that stepped (None = all), the
@@ -346,7 +350,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         """Add Gymnasium's ``_key`` masks (one fresh array each) to the step info of ``keys``;
         zero the entries of copies not ``present`` (None = all present)."""
         if present is None:
-            masks = np.ones((len(keys), self.num_envs), dtype=bool)
+            masks = np.empty((len(keys), self.num_envs), dtype=bool)
+            masks.fill(True)
             for mask_key, mask in zip(self._step_mask_keys, masks, strict=True):  # rows: own arrays
                 info[mask_key] = mask
             return info

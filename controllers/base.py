@@ -89,8 +89,17 @@ def get_obs(obs: Mapping[str, Any], key: str, n: int) -> np.ndarray:
 
 
 def get_obs_many(obs: Mapping[str, Any], keys: tuple[str, ...], n: int) -> list[np.ndarray]:
-    """:func:`get_obs` of several keys, in order (one call on the hot path)."""
-    return [get_obs(obs, key, n) for key in keys]
+    """:func:`get_obs` of several keys, in order (one call on the hot path: float64 arrays of
+    the right width pass through unchecked, anything else takes :func:`get_obs`)."""
+    try:
+        values = [obs[key] for key in keys]
+    except (KeyError, TypeError, IndexError):
+        values = [None] * len(keys)  # get_obs below raises the error that names the key
+    width = (n,)
+    for value in values:
+        if type(value) is not np.ndarray or value.dtype is not _FLOAT64 or value.shape[-1:] != width:
+            return [get_obs(obs, key, n) for key in keys]
+    return values
 
 
 _OUTER_LOOP_KEYS = ("theta", "theta_dot", "theta_ref", "theta_dot_ref", "theta_ddot_ref")

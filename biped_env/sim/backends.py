@@ -10,6 +10,7 @@ copy that blew up through ``_fail``.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 
@@ -21,11 +22,12 @@ from biped_env.sim.layout import pair_view
 __all__ = ["BACKENDS", "ROLLOUT_MIN_BATCH", "ROLLOUT_THREADED_BATCH", "LoopStepping", "RolloutStepping"]
 
 BACKENDS = ("loop", "rollout", "auto")
-# Below this many copies the rollout runs on one thread. Between two control steps the Python
-# side (controller, sensors, rewards) runs for tens of µs, long enough for a pool's workers to
-# fall asleep, and waking them costs more than a second core gives back on a small batch
-# (measured, µs per model-step with 1 / 2 threads: N = 32: 4.8 / 5.0; N = 64: 3.9 / 3.8;
-# N = 128: 3.7 / 2.6). From here on, one thread per core.
+# Below this many copies the rollout runs on the calling thread (no pool: ``Rollout(nthread=0)``).
+# Between two control steps the Python side (controller, sensors, rewards) runs for tens of µs,
+# long enough for a pool's workers to fall asleep, and handing a small batch to a pool and
+# waking it costs more than a second core gives back (measured, µs per call at N = 8 / 32,
+# CPU time: calling thread 35 / 129, a pool of one 51 / 146, of two 63 / 157; N = 128 with two
+# threads on an idle machine: 3.7 → 2.6 µs per model-step). From here on, one thread per core.
 ROLLOUT_THREADED_BATCH = 64
 # From this many copies on, backend="auto" steps them in one mujoco.rollout call.
 ROLLOUT_MIN_BATCH = 8
@@ -91,10 +93,11 @@ class RolloutStepping:
         self._bind_control()
         self._out_state = np.zeros((n, self.frame_skip, nstate))
         self._out_sens = np.zeros((n, self.frame_skip, model.nsensordata))
-        nthread = 1 if n < ROLLOUT_THREADED_BATCH else max(1, os.cpu_count() or 1)
-        self._thread_datas = [mujoco.MjData(model) for _ in range(nthread)]
+        nthread = 0 if n < ROLLOUT_THREADED_BATCH else max(1, os.cpu_count() or 1)  # 0: this thread
+        self._thread_datas = [mujoco.MjData(model) for _ in range(max(1, nthread))]
         self._models = [model] * n
-        self._chunk = max(1, math.ceil(n / nthread))
+        self._chunk = max(1, math.ceil(n / max(1, nthread)))
+        self._nthread = nthread
         self._runner = rollout.Rollout(nthread=nthread)
         self._bind_rollout_outputs()
         self._make_obs_views()  # the measurement packs now read the rollout's outputs
@@ -110,8 +113,16 @@ class RolloutStepping:
 
     def _rollout_output_views(self) -> None:
         """Bind ``_qpos``, ``_qvel``, ``_sens`` (and ``_qv``, where q and q̇ are adjacent in the
-        state row) to the rollout's last output step."""
+        state row) to the rollout's last output step, and the prepared call of every copy."""
+        self._rollout_all = functools.partial(
+            self._runner.rollout, self._models, self._thread_datas, self._state, self._control,
+            control_spec=self._control_spec, skip_checks=True, nstep=self.frame_skip, state=self._out_state,
+            sensordata=self._out_sens, chunk_size=self._chunk)
         last_state = self._out_state[:, -1]
+        self._out_last = last_state
+        self._out_time = last_state[:, 0]
+        self._state_time = self._state[:, 0]
+        self._advance = np.zeros(self.num)
         self._qpos = last_state[:, self._state_qpos]
         self._qvel = last_state[:, self._state_qvel]
         self._sens = self._out_sens[:, -1]
@@ -142,16 +153,22 @@ class RolloutStepping:
         copy's first step of an episode (t = 0, where that test cannot tell) is taken in its own
         MjData, where the warning is seen directly.
         """
+        if everyone and self._control_views and not self._restarted:
+            # The common step, every copy advancing: a pulse batch between its edges needs no
+            # work, and the outputs need no copies (``_qpos`` … are views of them).
+            if self._pulses is not None and self._clock_upper < self._pulses_steady_until:
+                self._clock_upper += self.dt
+            elif self._pulses is not None or self._any_disturbance:
+                self._apply_disturbances(stepped, everyone)
+            self._rollout_all()
+            np.subtract(self._out_time, self._state_time, out=self._advance)
+            if np.minimum.reduce(self._advance) > 0.0:
+                self._state[...] = self._out_last
+                return False
+            return self._after_blowup(slice(None), self._out_last, self._out_sens[:, -1], self._advance)
         nu, state = self.model.nu, self._state
-        if self._pulses is not None:
-            self._apply_pulses(stepped, lambda: state[:, 0], self._qfrc_rows_dof)
-        else:
-            for i in range(self.num):
-                if not everyone and not stepped[i]:
-                    continue
-                disturbance = self.disturbances[i]
-                if disturbance is not None:
-                    self._apply_disturbance(i, disturbance, None, self._qfrc_rows_dof[i], t=state[i, 0])
+        if self._pulses is not None or self._any_disturbance:
+            self._apply_disturbances(stepped, everyone)
         control = self._control
         if not self._control_views:  # several physics steps per control step: hold the inputs
             control[:, :, :nu] = self._ctrl[:, None, :]
@@ -167,10 +184,7 @@ class RolloutStepping:
         if not everyone and not stepped.any():
             return warned
         if everyone:
-            self._runner.rollout(self._models, self._thread_datas, state, control,
-                                 control_spec=self._control_spec, skip_checks=True, nstep=self.frame_skip,
-                                 state=self._out_state, sensordata=self._out_sens,
-                                 chunk_size=self._chunk)
+            self._rollout_all()
             rows: slice | np.ndarray = slice(None)
             out_state, out_sens = self._out_state[:, -1], self._out_sens[:, -1]
         else:
@@ -185,21 +199,46 @@ class RolloutStepping:
             out_state, out_sens = out_all[:, -1], sens_all[:, -1]
         # A copy MuJoCo reset (it blew up) comes back with its clock no later than it went in.
         advance = out_state[:, 0] - state[rows, 0]
-        if advance.min() <= 0.0:
-            blown = advance <= 0.0
-            indices = np.arange(self.num)[rows]
-            for j in np.flatnonzero(blown):
-                i = int(indices[j])
-                self._fail(i, float(state[i, 0]), self._qfrc_rows[i])
-            keep = ~blown
-            rows, out_state, out_sens = indices[keep], out_state[keep], out_sens[keep]
-            warned = True
+        if np.minimum.reduce(advance) <= 0.0:
+            return self._after_blowup(rows, out_state, out_sens, advance, everyone) or True
         state[rows] = out_state
         if not everyone:  # (otherwise _qpos, _qvel and _sens are views of these outputs)
             self._qpos[rows] = out_state[:, self._state_qpos]
             self._qvel[rows] = out_state[:, self._state_qvel]
             self._sens[rows] = out_sens
         return warned
+
+    def _after_blowup(self, rows: slice | np.ndarray, out_state: np.ndarray, out_sens: np.ndarray,
+                      advance: np.ndarray, everyone: bool = True) -> bool:
+        """End the copies among ``rows`` whose clock did not advance (MuJoCo reset them), keep
+        the others' outputs; True (a copy diverged)."""
+        state = self._state
+        blown = advance <= 0.0
+        indices = np.arange(self.num)[rows]
+        for j in np.flatnonzero(blown):
+            i = int(indices[j])
+            self._fail(i, float(state[i, 0]), self._qfrc_rows[i])
+        keep = ~blown
+        rows, out_state, out_sens = indices[keep], out_state[keep], out_sens[keep]
+        state[rows] = out_state
+        if not everyone:
+            self._qpos[rows] = out_state[:, self._state_qpos]
+            self._qvel[rows] = out_state[:, self._state_qvel]
+            self._sens[rows] = out_sens
+        return True
+
+    def _apply_disturbances(self, stepped: np.ndarray, everyone: bool) -> None:
+        """Every stepping copy's disturbance for the coming step (rollout backend)."""
+        state = self._state
+        if self._pulses is not None:
+            self._apply_pulses(stepped, lambda: state[:, 0], self._qfrc_rows_dof)
+            return
+        for i in range(self.num):
+            if not everyone and not stepped[i]:
+                continue
+            disturbance = self.disturbances[i]
+            if disturbance is not None:
+                self._apply_disturbance(i, disturbance, None, self._qfrc_rows_dof[i], t=state[i, 0])
 
     def _step_in_own_data(self, indices: np.ndarray) -> bool:
         """Step copies ``indices`` from their states in their own MjData (rollout backend)."""

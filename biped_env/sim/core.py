@@ -36,7 +36,8 @@ from biped_env.sim.measure import Measurement
 __all__ = ["BipedSim"]
 
 # Views (into MjData, the observation buffer or the rollout's arrays): not pickled, rebuilt.
-_VIEWS = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof", "_theta_ref")
+_VIEWS = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof", "_theta_ref", "_rollout_all",
+          "_out_last", "_out_time", "_state_time")
 
 
 class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
@@ -72,6 +73,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self.frame_skip = config.frame_skip
         self.dt = config.model.timestep * config.frame_skip
         self.disturbances = list(disturbances)
+        self._any_disturbance = any(d is not None for d in self.disturbances)
         self.reference = config.reference
         # The action bounds: the given limit, or the motors' (N·Km·peak current) where smaller.
         motors = config.model.actuators.take(self.index.actuated_joints, 5)
@@ -218,7 +220,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         if self.backend == "rollout":
             from mujoco import rollout
 
-            self._runner = rollout.Rollout(nthread=len(self._thread_datas))
+            self._runner = rollout.Rollout(nthread=self._nthread)
             self._bind_control()
             self._rollout_output_views()
         self._bind_views()
@@ -287,7 +289,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         else:
             # The largest |a| is within the smallest limit only if every value is finite too
             # (NaN and inf fail the comparison); otherwise look closer.
-            self._within_limits = bool(np.abs(a).max() <= self._min_limit)
+            self._within_limits = bool(np.maximum.reduce(np.abs(a), axis=None) <= self._min_limit)
             if not self._within_limits and not np.isfinite(a).all():
                 raise ValueError(f"action must be finite (no NaN or inf), got {a}")
         return a
@@ -354,7 +356,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
             self.reward_ctrl *= -self._ctrl_cost_weight / u.shape[1]
         fresh = None if clean else stepped & ~self.diverged  # copies with new measurements
         np.abs(self.true_theta, out=tmp)
-        if tmp.max() > self._theta_limit:  # a link left the sane range
+        if np.maximum.reduce(tmp, axis=None) > self._theta_limit:  # a link left the sane range
             np.greater(tmp, self._theta_limit, out=self._over)
             over = self._over.any(axis=1) if fresh is None else self._over.any(axis=1) & fresh
             for i in np.flatnonzero(over):
