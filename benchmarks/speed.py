@@ -52,6 +52,11 @@ BATCH_SIZES = (1, 8, 32, 128, 512)
 # default Gymnasium info ("full", SyncVectorEnv's keys) is timed beside it.
 BATCH_INFO_LEVELS = ("metrics", "full")
 GOAL_INFO_LEVEL = "metrics"
+# The fit needs one per-copy cost across N: every N runs in the rollout backend on the calling
+# thread (the default from 8 to 63 copies). The defaults elsewhere (the loop backend at N = 1,
+# one physics thread per core from 64 copies on) are timed beside it.
+FIT_ENV = {"backend": "rollout", "threads": 0}
+DEFAULT_ENV_SIZES = (1, 128, 512)
 COUNT_BATCH_N = 32  # the batch whose Python-level operations per step are counted
 
 
@@ -256,12 +261,12 @@ def _walker_case(steps: int, seed: int, repeats: int) -> dict[str, Any]:
 
 
 # ----------------------------------------------------------------------------- batch
-def _batch_loop(n: int, seed: int, k_in: float, info_level: str = GOAL_INFO_LEVEL):
+def _batch_loop(n: int, seed: int, k_in: float, info_level: str = GOAL_INFO_LEVEL, **env_kwargs: Any):
     """The batched vector env + one batched AFC-CA (K_in spread over the batch), reset."""
     from biped_env.vector import Biped5AFCVectorEnv
     from controllers import AFCCAController
 
-    envs = Biped5AFCVectorEnv(n, info_level=info_level)
+    envs = Biped5AFCVectorEnv(n, info_level=info_level, **env_kwargs)
     kins = np.linspace(0.5 * k_in, k_in, n) if n > 1 else k_in
     ctrl = AFCCAController.from_env(envs, k_in=kins)
     obs, _ = envs.reset(seed=seed)
@@ -269,9 +274,10 @@ def _batch_loop(n: int, seed: int, k_in: float, info_level: str = GOAL_INFO_LEVE
     return envs, ctrl, obs
 
 
-def _time_batch(n: int, steps: int, seed: int, k_in: float, info_level: str = GOAL_INFO_LEVEL) -> float:
+def _time_batch(n: int, steps: int, seed: int, k_in: float, info_level: str = GOAL_INFO_LEVEL,
+                **env_kwargs: Any) -> float:
     """µs per model-step of the batched vector env + batched AFC-CA."""
-    envs, ctrl, obs = _batch_loop(n, seed, k_in, info_level)
+    envs, ctrl, obs = _batch_loop(n, seed, k_in, info_level, **env_kwargs)
     step = envs.step
     start = time.perf_counter()
     for _ in range(steps):
@@ -324,7 +330,8 @@ def _count_operations(fn: Callable[[], Any]) -> dict[str, int]:
 
 def _operation_counts(n: int, seed: int, k_in: float, steps: int = 20) -> dict[str, Any]:
     """Operations per batch step of env.step and of the controller, separately, at each info level."""
-    return {level: _count_loop(*_batch_loop(n, seed, k_in, level), steps) for level in BATCH_INFO_LEVELS}
+    return {level: _count_loop(*_batch_loop(n, seed, k_in, level, **FIT_ENV), steps)
+            for level in BATCH_INFO_LEVELS}
 
 
 def _count_loop(envs, ctrl, obs, steps: int) -> dict[str, dict[str, float]]:
@@ -413,11 +420,15 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
         closed[f"{kind}_steps_per_s"] = _repeat(
             lambda kind=kind: _time_closed_loop(controller_class(kind).from_env, steps, seed), repeats)
     batch_steps = max(200, steps // 8)
+    batch_repeats = max(3, repeats // 2)
     batch_by_level = {
-        level: {str(n): _repeat(lambda n=n, level=level: _time_batch(n, batch_steps, seed, k_in, level),
-                                max(3, repeats // 2)) for n in BATCH_SIZES}
+        level: {str(n): _repeat(lambda n=n, level=level: _time_batch(n, batch_steps, seed, k_in, level,
+                                                                     **FIT_ENV), batch_repeats)
+                for n in BATCH_SIZES}
         for level in BATCH_INFO_LEVELS}
     batch = batch_by_level[GOAL_INFO_LEVEL]
+    batch_default = {str(n): _repeat(lambda n=n: _time_batch(n, batch_steps, seed, k_in), batch_repeats)
+                     for n in DEFAULT_ENV_SIZES}
 
     def paper_run() -> float:
         start = time.perf_counter()
@@ -458,6 +469,8 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
         "batch_us_per_model_step": batch,
         "batch_info_level": GOAL_INFO_LEVEL,
         "batch_us_per_model_step_by_info_level": batch_by_level,
+        "batch_env": FIT_ENV,
+        "batch_us_per_model_step_default_env": batch_default,
         "batch_fit": fits,
         "batch_operations_per_step": {"n": COUNT_BATCH_N, "by_info_level": operations,
                                       "what": "Python-level operations executed per batch step "
@@ -500,7 +513,11 @@ def _batch_table(res: dict[str, Any]) -> list[str]:
     levels = list(res["batch_us_per_model_step_by_info_level"])
     raw = res["ours"]["raw_native_us"]["median"]
     by_level = res["batch_us_per_model_step_by_info_level"]
-    lines = ["| batched env + AFC-CA, N | " + " | ".join(
+    env = res.get("batch_env", {})
+    lines = [f"Batched env + batched AFC-CA (K_in spread over the batch), backend \"{env.get('backend')}\" "
+             f"with the physics on the calling thread (threads={env.get('threads')}) for every N, so that "
+             "one per-copy cost b fits all N:", "",
+             "| batched env + AFC-CA, N | " + " | ".join(
         f'info "{lv}": µs per model-step (min–max) | × raw' for lv in levels) + " |",
         "|---|" + "---|---|" * len(levels)]
     for n in by_level[levels[0]]:
@@ -509,6 +526,11 @@ def _batch_table(res: dict[str, Any]) -> list[str]:
             d = by_level[lv][n]
             cells += [f"{d['median']:.2f} ({d['min']:.2f}–{d['max']:.2f})", f"{d['median'] / raw:.2f}"]
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    default = res.get("batch_us_per_model_step_default_env", {})
+    if default:
+        lines.append("| default backend and threads (info \"metrics\"): " + ", ".join(
+            f"N = {n}: {d['median']:.2f} ({d['min']:.2f}–{d['max']:.2f})" for n, d in default.items())
+            + " µs per model-step | " + " | ".join([""] * (2 * len(levels) - 1)) + " |")
     fits = res["batch_fit"]
     lines.append("| **fit t(N) = a + b·N** per batch step | " + " | ".join(
         f"a = {fits[lv]['a_fixed_us']:.1f} µs, b = {fits[lv]['b_per_copy_us']:.2f} µs | "

@@ -79,6 +79,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
       width, height, camera, render_fast: the single env's render settings.
       backend: "auto" (default: one ``mujoco.rollout`` call per step from 8 copies on),
         "rollout" or "loop" (one ``mj_step`` per copy from Python). Same trajectories.
+      threads: the rollout backend's physics threads (None: the calling thread below 64 copies,
+        one per core from there; 0/1: the calling thread; k: a pool of k). Same trajectories.
       info_level: what ``step`` puts in ``info`` (``reset`` always returns the full reset info):
 
         * ``"full"`` (default): every key of the single env, with Gymnasium's ``_key`` masks,
@@ -118,6 +120,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         camera: str | int = "side",
         render_fast: bool = False,
         backend: str = "auto",
+        threads: int | None = None,
         info_level: str = "full",
         **sim_kwargs: Any,
     ) -> None:
@@ -126,7 +129,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         if info_level not in INFO_LEVELS:
             raise ValueError(f"info_level must be one of {INFO_LEVELS}, got {info_level!r}")
         config = make_sim_config(**sim_kwargs)  # typed and checked there; unknown → TypeError
-        sim = BipedSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend)
+        sim = BipedSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend, threads=threads)
         self._bind(sim, publish_plant(sim, config.model.params), observation_space(), OBS_LAYOUT,
                    OBS_SLICES, mode, max_episode_steps, render_mode,
                    RenderSettings(width, height, camera, render_fast))

@@ -21,6 +21,27 @@ def test_speed_quick_writes_json_and_table(tmp_path):
     assert walk["env_step_us"]["median"] > 0 and walk["afc_steps_per_s"]["median"] > 0
     assert {"walk_overhead_ratio_vs_walker", "walk_afc_closed_loop_steps_per_s"} <= set(saved["goals"])
     assert "Biped5Walk-v0 overhead / Walker2d's" in (tmp_path / "SPEED.md").read_text()
+    # The a + b·N fit is the least-squares line through the recorded per-N times.
+    fit = saved["batch_fit"][saved["batch_info_level"]]
+    sizes = np.array([int(n) for n in saved["batch_us_per_model_step"]])
+    per_batch = np.array([d["median"] for d in saved["batch_us_per_model_step"].values()]) * sizes
+    b, a = np.polyfit(sizes, per_batch, 1)
+    assert abs(fit["a_fixed_us"] - a) < 1e-9 * abs(per_batch).max()
+    assert abs(fit["b_per_copy_us"] - b) < 1e-9 * abs(per_batch).max()
+    assert saved["goals"]["batch_fixed_us"]["measured"] == fit["a_fixed_us"]
+    ops = saved["batch_operations_per_step"]["by_info_level"]
+    for level in speed.BATCH_INFO_LEVELS:  # counted, and the reduced info does less work
+        assert ops[level]["env"]["calls"] > 0 and ops[level]["controller"]["calls"] > 0
+    assert ops["metrics"]["env"]["bytecodes"] < ops["full"]["env"]["bytecodes"]
+    assert ops["metrics"]["controller"] == ops["full"]["controller"]  # the controller is the same
+
+
+def test_batch_fit_recovers_a_line():
+    per_model_step = {str(n): {"median": (48.0 + 3.5 * n) / n} for n in (1, 8, 32, 128, 512)}
+    fit = speed._fit_batch(per_model_step, raw_native_us=3.5)
+    assert abs(fit["a_fixed_us"] - 48.0) < 1e-9
+    assert abs(fit["b_per_copy_us"] - 3.5) < 1e-12 and abs(fit["b_over_raw"] - 1.0) < 1e-12
+    assert max(abs(r) for r in fit["fit_residual_us"]) < 1e-9
 
 
 def test_readme_blocks_are_the_generated_ones():

@@ -127,3 +127,25 @@ def test_joint_torque_info_is_km_times_current(n):
         km = envs.plant.motor_constant
         np.testing.assert_allclose(info["joint_torque"], obs["current"] * km, atol=1e-9)
         np.testing.assert_allclose(info["joint_torque"], actions, rtol=1e-12)
+
+
+@pytest.mark.parametrize("threads", [0, 2])
+def test_rollout_threads_give_the_same_trajectories(threads):
+    """The physics thread count is a speed setting only: bit-identical states and observations."""
+    default = Biped5AFCVectorEnv(9, backend="rollout")
+    other = Biped5AFCVectorEnv(9, backend="rollout", threads=threads)
+    obs_d, _ = default.reset(seed=4)
+    obs_o, _ = other.reset(seed=4)
+    for _ in range(60):
+        obs_d, rew_d, *_ = default.step(inline_pd(default.plant, obs_d))
+        obs_o, rew_o, *_ = other.step(inline_pd(other.plant, obs_o))
+        for key in obs_d:
+            np.testing.assert_array_equal(obs_o[key], obs_d[key])
+        np.testing.assert_array_equal(rew_o, rew_d)
+    np.testing.assert_array_equal(other.sim._state, default.sim._state)
+
+
+@pytest.mark.parametrize("threads", [-1, 1.5, True, "2"])
+def test_bad_threads_are_rejected_by_name(threads):
+    with pytest.raises(ValueError, match="threads"):
+        Biped5AFCVectorEnv(2, threads=threads)

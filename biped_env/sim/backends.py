@@ -93,7 +93,10 @@ class RolloutStepping:
         self._bind_control()
         self._out_state = np.zeros((n, self.frame_skip, nstate))
         self._out_sens = np.zeros((n, self.frame_skip, model.nsensordata))
-        nthread = 0 if n < ROLLOUT_THREADED_BATCH else max(1, os.cpu_count() or 1)  # 0: this thread
+        if self._threads is None:
+            nthread = 0 if n < ROLLOUT_THREADED_BATCH else max(1, os.cpu_count() or 1)  # 0: this thread
+        else:
+            nthread = 0 if self._threads <= 1 else self._threads
         self._thread_datas = [mujoco.MjData(model) for _ in range(max(1, nthread))]
         self._models = [model] * n
         self._chunk = max(1, math.ceil(n / max(1, nthread)))

@@ -46,6 +46,9 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
     Args:
       config: from :func:`make_sim_config`.
       disturbances: one Disturbance (or None) per copy; each copy owns its object.
+      threads: the rollout backend's physics threads: None (default) = the calling thread below
+        :data:`~biped_env.sim.backends.ROLLOUT_THREADED_BATCH` copies, one per core from there;
+        0 or 1 = the calling thread; k > 1 = a pool of k. Same trajectories.
       backend: "loop" (``mj_step`` on each copy's MjData in turn) or "rollout" (all copies in
         one ``mujoco.rollout`` call, in C); "auto" takes
         "rollout" from :data:`ROLLOUT_MIN_BATCH` copies on. Both give the same trajectories.
@@ -63,7 +66,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
     """
 
     def __init__(self, config: SimConfig, disturbances: Sequence[Disturbance | None],
-                 backend: str = "loop") -> None:
+                 backend: str = "loop", threads: int | None = None) -> None:
         self.config = config
         self.num = len(disturbances)
         if self.num < 1:
@@ -152,6 +155,10 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
                                   and OBS_SLICES["current"].start == OBS_SLICES["accelerometer"].stop)
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
+                                    or threads < 0):
+            raise ValueError(f"threads must be None or a non-negative integer, got {threads!r}")
+        self._threads = None if threads is None else int(threads)
         self.backend = backend if backend != "auto" else ("rollout" if n >= ROLLOUT_MIN_BATCH else "loop")
         self._runner = None
         self._restarted = True  # some copy is at t = 0 (see _physics_rollout)
