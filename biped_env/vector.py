@@ -129,7 +129,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         if info_level not in INFO_LEVELS:
             raise ValueError(f"info_level must be one of {INFO_LEVELS}, got {info_level!r}")
         config = make_sim_config(**sim_kwargs)  # typed and checked there; unknown → TypeError
-        sim = BipedSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend, threads=threads)
+        sim = BipedSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend,
+                       threads=threads)
         self._bind(sim, publish_plant(sim, config.model.params), observation_space(), OBS_LAYOUT,
                    OBS_SLICES, mode, max_episode_steps, render_mode,
                    RenderSettings(width, height, camera, render_fast))

@@ -46,7 +46,8 @@ def _lockstep(level, mode, steps=120):
 def test_metrics_level_keeps_the_metric_keys_with_the_full_values(mode):
     seen_reset = False
     for k, info_f, info_r in _lockstep("metrics", mode):
-        step_keys = {key for key in info_r if not key.startswith("_") and key not in ("final_obs", "final_info")}
+        step_keys = {key for key in info_r
+                     if not key.startswith("_") and key not in ("final_obs", "final_info")}
         reset_keys = {"time", "unstable"}  # reset info of copies autoreset in this step
         assert step_keys - reset_keys <= METRICS_KEYS, f"step {k}: {sorted(step_keys)}"
         seen_reset |= bool(step_keys & reset_keys)
@@ -77,7 +78,8 @@ def test_metrics_level_without_foot_drops_the_foot_keys():
 def test_none_level_has_only_autoreset_info():
     for k, info_f, info_r in _lockstep("none", AutoresetMode.NEXT_STEP):
         if "time" in info_r:  # copies reset this step: their reset info, masked
-            assert set(info_r) == {"time", "_time", "tracking_error", "_tracking_error", "unstable", "_unstable"}
+            assert set(info_r) == {"time", "_time", "tracking_error", "_tracking_error", "unstable",
+                                   "_unstable"}
             np.testing.assert_array_equal(info_r["_time"], info_f["_time"] & ~info_f["_joint_torque"])
         else:
             assert info_r == {}, f"step {k}"

@@ -36,8 +36,8 @@ from biped_env.sim.measure import Measurement
 __all__ = ["BipedSim"]
 
 # Views (into MjData, the observation buffer or the rollout's arrays): not pickled, rebuilt.
-_VIEWS = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof", "_theta_ref", "_rollout_all",
-          "_out_last", "_out_time", "_state_time")
+_VIEWS = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof", "_theta_ref",
+          "_rollout_all", "_out_last", "_out_time", "_state_time")
 
 
 class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
