@@ -49,7 +49,8 @@ class AxisMap:
     def axis_torque(self, joint_torque: np.ndarray) -> np.ndarray:
         """T = A⁻ᵀ·u (N·m): the generalized torques on θ of joint torques u."""
         if self.chain:  # T_k = u_k − u_(k+1), T_n = u_n
-            result = np.array(joint_torque, dtype=np.float64, copy=True)
+            exact = type(joint_torque) is np.ndarray and joint_torque.dtype == np.float64
+            result = joint_torque.copy() if exact else np.array(joint_torque, dtype=np.float64, copy=True)
             result[..., :-1] -= joint_torque[..., 1:]
             return result
         return np.matmul(joint_torque, self._a_inv_t)

@@ -125,13 +125,17 @@ def ground_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push_force: n
     if push_force is not None:
         ground_force -= push_force[:, ::2]  # the push's (x, z) is not carried by the foot
     fx, fz = ground_force[:, 0], ground_force[:, 1]
-    numerator = wrench[:, 4] - ankle_applied  # M: the moment about the ankle axis (y)
-    numerator += foot.ankle_height * fx
+    # −(M + h·Gx) with M = torque_y − ankle_applied, the moment about the ankle axis (exactly the
+    # negation: IEEE rounding is symmetric)
+    minus_moment = ankle_applied - wrench[:, 4]
+    minus_moment -= foot.ankle_height * fx
     lifting = fz <= 0.0
-    cop = np.empty(fz.shape)
-    cop.fill(-np.inf)  # (no centre of pressure where Fz ≤ 0: +inf after the negation)
-    np.divide(numerator, fz, out=cop, where=~lifting)
-    np.negative(cop, out=cop)  # x_p = −(M + h·Gx) / Gz
-    tipping = (cop < -foot.heel) | (cop > foot.toe) | lifting
-    slipping = (np.abs(fx) > foot.friction * fz) | lifting
+    slipping = np.abs(fx) > foot.friction * fz
+    if lifting.any():  # the foot would lift: no centre of pressure (inf), tipping and slipping
+        cop = np.full(fz.shape, np.inf)
+        np.divide(minus_moment, fz, out=cop, where=~lifting)
+        slipping |= lifting
+    else:
+        cop = np.divide(minus_moment, fz, out=minus_moment)  # x_p = −(M + h·Gx) / Gz
+    tipping = (cop < -foot.heel) | (cop > foot.toe)  # (inf where lifting: tipping)
     return {"ground_force": ground_force, "cop": cop, "foot_tipping": tipping, "foot_slipping": slipping}

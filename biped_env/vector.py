@@ -356,8 +356,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         if present is None:
             masks = np.empty((len(keys), self.num_envs), dtype=bool)
             masks.fill(True)
-            for mask_key, mask in zip(self._step_mask_keys, masks, strict=True):  # rows: own arrays
-                info[mask_key] = mask
+            info.update(zip(self._step_mask_keys, masks, strict=True))  # rows: separate arrays
             return info
         absent = ~present
         for key in keys:
