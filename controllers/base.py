@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import operator
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
@@ -69,6 +70,9 @@ def column(gain: Gain) -> Gain:
 
 
 _FLOAT64 = np.dtype(np.float64)
+_IS_NDARRAY = functools.partial(operator.is_, np.ndarray)
+_IS_FLOAT64 = functools.partial(operator.is_, _FLOAT64)
+_DTYPE, _SHAPE, _LAST = operator.attrgetter("dtype"), operator.attrgetter("shape"), operator.itemgetter(-1)
 
 
 def get_obs(obs: Mapping[str, Any], key: str, n: int) -> np.ndarray:
@@ -92,14 +96,14 @@ def get_obs_many(obs: Mapping[str, Any], keys: tuple[str, ...], n: int) -> list[
     """:func:`get_obs` of several keys, in order (one call on the hot path: float64 arrays of
     the right width pass through unchecked, anything else takes :func:`get_obs`)."""
     try:
-        values = [obs[key] for key in keys]
-    except (KeyError, TypeError, IndexError):
-        values = [None] * len(keys)  # get_obs below raises the error that names the key
-    width = (n,)
-    for value in values:
-        if type(value) is not np.ndarray or value.dtype is not _FLOAT64 or value.shape[-1:] != width:
-            return [get_obs(obs, key, n) for key in keys]
-    return values
+        values = list(map(obs.__getitem__, keys))
+        # (the checks of get_obs, looped in C: exactly ndarray, float64, last axis n)
+        if (all(map(_IS_NDARRAY, map(type, values))) and all(map(_IS_FLOAT64, map(_DTYPE, values)))
+                and all(map(n.__eq__, map(_LAST, map(_SHAPE, values))))):
+            return values
+    except (KeyError, TypeError, IndexError, AttributeError):
+        pass
+    return [get_obs(obs, key, n) for key in keys]  # converts, or raises the error naming the key
 
 
 _OUTER_LOOP_KEYS = ("theta", "theta_dot", "theta_ref", "theta_dot_ref", "theta_ddot_ref")
