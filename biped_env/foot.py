@@ -131,7 +131,7 @@ def ground_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push_force: n
     minus_moment -= foot.ankle_height * fx
     lifting = fz <= 0.0
     slipping = np.abs(fx) > foot.friction * fz
-    if lifting.any():  # the foot would lift: no centre of pressure (inf), tipping and slipping
+    if np.logical_or.reduce(lifting):  # the foot would lift: no centre of pressure (inf), tipping, slip
         cop = np.full(fz.shape, np.inf)
         np.divide(minus_moment, fz, out=cop, where=~lifting)
         slipping |= lifting
