@@ -16,6 +16,7 @@ from biped_env.disturbances import (
     StepDisturbance,
     TorsoPush,
 )
+from biped_env.references import MinimumJerk
 from biped_env.sensors import REALISTIC_NOISE
 from biped_env.vector import Biped5AFCVectorEnv
 from tests.helpers import inline_pd
@@ -67,8 +68,8 @@ def _assert_info_equal(batch, sync, where):
             np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12, err_msg=f"{where}: {key}")
 
 
-def _run(kind, backend, mode, steps=150):
-    kwargs = {"sensor_noise": REALISTIC_NOISE}
+def _run(kind, backend, mode, steps=150, **extra):
+    kwargs = {"sensor_noise": REALISTIC_NOISE, **extra}
     batch = Biped5AFCVectorEnv(N, disturbance=[DISTURBANCES[kind]() for _ in range(N)], backend=backend,
                                max_episode_steps=EPISODE, autoreset_mode=mode, **kwargs)
     sync = SyncVectorEnv([lambda: gym.make("Biped5AFC-v0", max_episode_steps=EPISODE,
@@ -161,3 +162,40 @@ def test_make_vec_autoreset_mode_and_rgb_array():
     disabled.step(np.zeros((2, 5)))
     with pytest.raises(RuntimeError, match="reset_mask"):
         disabled.step(np.zeros((2, 5)))
+
+
+class _LateNaNReference(MinimumJerk):
+    """A minimum-jerk move that turns non-finite from 0.04 s on."""
+
+    def __call__(self, t):
+        ref, ref_dot, ref_ddot = super().__call__(t)
+        return (ref * np.nan, ref_dot, ref_ddot) if t >= 0.04 else (ref, ref_dot, ref_ddot)
+
+
+@pytest.mark.parametrize("backend", ["loop", "rollout"])
+def test_time_varying_reference_matches_sync_vector_env_across_partial_autoresets(backend):
+    """The batch evaluates the reference once per distinct clock: after partial autoresets the
+    copies' clocks differ, and every copy still sees its own θ̄(t)."""
+    _run("pulses", backend, AutoresetMode.NEXT_STEP, reference=MinimumJerk(duration=0.06))
+
+
+@pytest.mark.parametrize("backend", ["loop", "rollout"])
+def test_non_finite_reference_ends_each_copy_at_its_own_clock(backend):
+    batch = Biped5AFCVectorEnv(8, reference=_LateNaNReference(duration=0.2), backend=backend)
+    obs, _ = batch.reset(seed=0)
+    ended_at = np.full(8, -1)
+    for k in range(60):
+        if k == 10:  # copies 2 and 5 restart: their clocks lag the others' by 10 steps
+            obs, _ = batch.reset(options={"reset_mask": np.isin(np.arange(8), [2, 5])})
+        if (ended_at >= 0).all():
+            break
+        live = ended_at < 0
+        action = inline_pd(batch.plant, obs)
+        action[~np.isfinite(action).all(axis=1)] = 0.0  # (ended copies: their last obs is NaN)
+        obs, _, terminated, _, info = batch.step(action)
+        for i in np.flatnonzero(terminated & live):  # (the first end of each copy)
+            assert info["termination_reason"][i] == "nonfinite_observation"
+            ended_at[i] = k
+    # t = 0.04 s is reached at step 40 (first measurement at t = 0.001 after step 0) — or 10 later
+    expected = np.where(np.isin(np.arange(8), [2, 5]), 49, 39)
+    np.testing.assert_array_equal(ended_at, expected)

@@ -84,18 +84,40 @@ class Measurement:
             np.subtract(p.accel[:, 3::6], p.accel[:, 0::6], out=p.tmp)
             np.multiply(p.tmp, self._inv_spacing, out=p.theta_ddot)
         if reference or not self._constant_reference:
+            self._write_reference(p)
+
+    def _write_reference(self, p: ViewPack) -> None:
+        """θ̄, θ̇̄, θ̈̄ of rows ``p`` at their clocks. A batch is evaluated once per distinct clock
+        (copies started together share one; copies reset since differ): the same values as one
+        call per copy."""
+        if len(p.indices) == 1:
+            i = p.indices[0]
             v = self.views
-            for i in p.indices:
-                ref, ref_dot, ref_ddot = self.reference(self.clock(i))
-                v["theta_ref"][i] = ref
-                v["theta_dot_ref"][i] = ref_dot
-                v["theta_ddot_ref"][i] = ref_ddot
-                # The state and sensors are finite (MuJoCo checks); a user reference may not be:
-                # never pass a non-finite observation off as fine.
-                refs = self.obs[i, self._ref_span]
-                if not math.isfinite(refs.dot(refs)) and not np.isfinite(refs).all():
-                    if not self.diverged[i]:
-                        self._diverge(i, "nonfinite_observation")
+            v["theta_ref"][i], v["theta_dot_ref"][i], v["theta_ddot_ref"][i] = self.reference(self.clock(i))
+            self._check_reference(self.obs[i: i + 1, self._ref_span], [i], None)
+            return
+        times = (self._state[p.rows, 0] if self._runner is not None
+                 else np.array([self.clock(i) for i in p.indices]))
+        if np.minimum.reduce(times) == np.maximum.reduce(times):
+            distinct, inverse = times[:1], None  # every row at one clock
+        else:
+            distinct, inverse = np.unique(times, return_inverse=True)
+        table = np.empty((len(distinct), self._ref_span.stop - self._ref_span.start))
+        for row, t in zip(table, distinct.tolist(), strict=True):
+            row[:5], row[5:10], row[10:] = self.reference(t)
+        self.obs[p.rows, self._ref_span] = table[0] if inverse is None else table[inverse.ravel()]
+        self._check_reference(table, p.indices, None if inverse is None else inverse.ravel())
+
+    def _check_reference(self, table: np.ndarray, indices: Sequence[int], rows_of: np.ndarray | None) -> None:
+        """The state and sensors are finite (MuJoCo checks); a user reference may not be: never
+        pass a non-finite observation off as fine. ``table``: reference rows; copy ``indices[k]``
+        has row ``rows_of[k]`` (None: row 0)."""
+        if math.isfinite(float(np.add.reduce(table, axis=None))) or np.isfinite(table).all():
+            return
+        bad = ~np.isfinite(table).all(axis=1)
+        for k, i in enumerate(indices):
+            if bad[0 if rows_of is None else rows_of[k]] and not self.diverged[i]:
+                self._diverge(i, "nonfinite_observation")
 
     # ------------------------------------------------------------------ ground truth
     def applied_torque(self, i: int) -> np.ndarray:
