@@ -236,12 +236,22 @@ class RolloutStepping:
         if self._pulses is not None:
             self._apply_pulses(stepped, lambda: state[:, 0], self._qfrc_rows_dof)
             return
-        for i in range(self.num):
-            if not everyone and not stepped[i]:
+        # Axis torques copy by copy (each disturbance owns its state), then u = Aᵀ·d for all
+        # the copies that changed in one call; a torso push takes the full path of its copy.
+        steady, dist, changed = self._steady_until, self.dist, []
+        for i, (disturbance, t) in enumerate(zip(self.disturbances, state[:, 0].tolist(), strict=True)):
+            if disturbance is None or t < steady[i] or not (everyone or stepped[i]):
                 continue
-            disturbance = self.disturbances[i]
-            if disturbance is not None:
-                self._apply_disturbance(i, disturbance, None, self._qfrc_rows_dof[i], t=state[i, 0])
+            if disturbance.torso_force(t) is not None:
+                self._apply_disturbance(i, disturbance, None, self._qfrc_rows_dof[i], t=t)
+                continue
+            dist[i] = disturbance.axis_torque(t)
+            steady[i] = disturbance.constant_until(t)
+            if self._any_push:  # (recorded for the stance foot's reaction)
+                self.push_force[i] = 0.0
+            changed.append(i)
+        if changed:
+            self._qfrc_rows_dof[changed] = self.axes.joint_torque(dist[changed])  # u = Aᵀ·d
 
     def _step_in_own_data(self, indices: np.ndarray) -> bool:
         """Step copies ``indices`` from their states in their own MjData (rollout backend)."""
