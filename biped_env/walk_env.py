@@ -135,11 +135,11 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     taken, as in v0.
 
     ## Rewards
-    Walker2d's form: ``reward = reward_forward + reward_healthy + reward_ctrl`` with
+    Walker2d's form: ``reward = reward_forward + reward_survive + reward_ctrl`` with
 
     * ``reward_forward = forward_reward_weight · min(ẋ, v*) / v*``: the hip's forward progress
       over the step (ẋ = Δx/dt, m/s) up to the gait's speed v* = 0.774 m/s;
-    * ``reward_healthy = healthy_reward`` every step the robot has not fallen (0 on the fall);
+    * ``reward_survive = healthy_reward`` every step the robot has not fallen (0 on the fall);
     * ``reward_ctrl = −ctrl_cost_weight · (1/4) Σⱼ (τⱼ/torque_limitⱼ)²``.
 
     The terms are in ``info`` and sum to the reward. Walking at the gait's speed earns
@@ -165,7 +165,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     before the first), ``touchdown`` (bool, in this step), ``stance``, ``phase``, ``joint_torque``
     (torques applied, action order, N·m), ``disturbance`` (axis torques, N·m), ``torso_force``
     (horizontal push, N), ``action_clipped``, ``unstable``, ``termination_reason``,
-    ``reward_forward``, ``reward_healthy``, ``reward_ctrl``.
+    ``reward_forward``, ``reward_survive``, ``reward_ctrl``.
 
     ## Disturbances
     Any :class:`biped_env.disturbances.Disturbance`: the paper's axis pulses
@@ -306,7 +306,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
             "unstable": bool(sim.diverged[0]),
             "termination_reason": sim.reasons[0],
             "reward_forward": c.reward_forward,
-            "reward_healthy": c.reward_healthy,
+            "reward_survive": c.reward_survive,
             "reward_ctrl": c.reward_ctrl,
         }
 

@@ -26,7 +26,7 @@ __all__ = ["Biped5WalkVectorEnv"]
 # The single env's step info keys, in its order.
 _INFO_KEYS = ("time", "step_count", "step_length", "step_duration", "touchdown", "stance", "phase",
               "joint_torque", "disturbance", "torso_force", "action_clipped", "unstable",
-              "termination_reason", "reward_forward", "reward_healthy", "reward_ctrl")
+              "termination_reason", "reward_forward", "reward_survive", "reward_ctrl")
 
 
 class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
@@ -93,7 +93,7 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
             "unstable": sim.diverged.copy(),
             "termination_reason": reasons,
             "reward_forward": sim.reward_forward.copy(),
-            "reward_healthy": sim.reward_healthy.copy(),
+            "reward_survive": sim.reward_survive.copy(),
             "reward_ctrl": sim.reward_ctrl.copy(),
         }
         if present is None:

@@ -169,7 +169,7 @@ def test_reward_terms_sum_and_walking_beats_falling():
     walked = 0.0
     for _ in range(1500):
         obs, reward, terminated, _, info = env.step(ctrl(obs))
-        assert reward == pytest.approx(info["reward_forward"] + info["reward_healthy"] + info["reward_ctrl"])
+        assert reward == pytest.approx(info["reward_forward"] + info["reward_survive"] + info["reward_ctrl"])
         walked += reward
         assert not terminated
     env.reset(seed=0)

@@ -159,7 +159,7 @@ class _Copy:
 
     __slots__ = ("stance", "phase", "time_in_step", "step_count", "step_length", "step_duration",
                  "touchdown", "joint_torque", "push", "x_before", "reward", "reward_forward",
-                 "reward_healthy", "reward_ctrl", "clipped", "true_theta", "landed", "hip", "pitch",
+                 "reward_survive", "reward_ctrl", "clipped", "true_theta", "landed", "hip", "pitch",
                  "x", "foot_contacts", "readings", "encoders", "ctrl", "steady_until", "flat")
 
     def __init__(self, nu: int) -> None:
@@ -176,7 +176,7 @@ class _Copy:
         self.joint_torque = (0.0,) * nu
         self.push = 0.0
         self.x_before = 0.0
-        self.reward = self.reward_forward = self.reward_healthy = self.reward_ctrl = 0.0
+        self.reward = self.reward_forward = self.reward_survive = self.reward_ctrl = 0.0
         self.clipped = False
         self.true_theta = [0.0] * 5
         self.landed = False
@@ -220,7 +220,7 @@ class WalkSim:
       touchdown: (N,) bool, a touchdown in the last step.
       joint_torque: (N, 4) torques the motors applied in the last step, in action order (N·m).
       push: (N,) the horizontal torso force of the last step (N).
-      reward, reward_forward, reward_healthy, reward_ctrl: (N,) the last step's reward terms.
+      reward, reward_forward, reward_survive, reward_ctrl: (N,) the last step's reward terms.
       dist: (N, 5) axis torques of the disturbance in the last step (N·m).
       diverged (= terminated): (N,) bool; reasons: per copy, why (or None).
     """
@@ -239,7 +239,7 @@ class WalkSim:
     push = _published("push")
     reward = _published("reward")
     reward_forward = _published("reward_forward")
-    reward_healthy = _published("reward_healthy")
+    reward_survive = _published("reward_survive")
     reward_ctrl = _published("reward_ctrl")
     clipped = _published("clipped", bool)
 
@@ -399,7 +399,7 @@ class WalkSim:
             if stepped[i]:
                 self._step_row(i, c, rows[i], rngs[i], within)
             else:
-                c.reward = c.reward_forward = c.reward_healthy = c.reward_ctrl = 0.0
+                c.reward = c.reward_forward = c.reward_survive = c.reward_ctrl = 0.0
 
     def step_one(self, action: np.ndarray, rng: np.random.Generator) -> bool:
         """:meth:`step` for a single copy (N = 1): ``action`` (4,) from :meth:`check_actions`.
@@ -407,7 +407,7 @@ class WalkSim:
         c = self.copies[0]
         if self.n_diverged:
             self.stepped[0] = False
-            c.reward = c.reward_forward = c.reward_healthy = c.reward_ctrl = 0.0
+            c.reward = c.reward_forward = c.reward_survive = c.reward_ctrl = 0.0
             return True
         self._step_row(0, c, action.tolist(), rng, self._within_limits)
         return bool(self.n_diverged)
@@ -443,7 +443,7 @@ class WalkSim:
             self.fault_time[i] = t0 + self.dt
             d.qfrc_applied[:] = 0.0
             c.steady_until = -math.inf
-            c.reward = c.reward_forward = c.reward_healthy = c.reward_ctrl = 0.0
+            c.reward = c.reward_forward = c.reward_survive = c.reward_ctrl = 0.0
             return
         c.time_in_step += self.dt
         self._measure_row(i, rng, True)
@@ -460,14 +460,14 @@ class WalkSim:
         c.x_before = c.x
         target = self.target_speed
         forward = cfg.forward_reward_weight * (velocity if velocity < target else target) / target
-        healthy = 0.0 if self.n_diverged and self.diverged[i] else cfg.healthy_reward
+        survive = 0.0 if self.n_diverged and self.diverged[i] else cfg.healthy_reward
         w0, w1, w2, w3 = self._inv_limit_sq
         u0, u1, u2, u3 = action
         effort = (u0 * u0 * w0 + u1 * u1 * w1 + u2 * u2 * w2 + u3 * u3 * w3) * (-cfg.ctrl_cost_weight / 4.0)
         c.reward_forward = forward
-        c.reward_healthy = healthy
+        c.reward_survive = survive
         c.reward_ctrl = effort
-        c.reward = forward + healthy + effort
+        c.reward = forward + survive + effort
 
     def _swap(self, i: int, c: _Copy) -> None:
         """Touchdown of copy i: record the step, swap the stance leg and re-measure in the new
