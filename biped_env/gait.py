@@ -119,10 +119,19 @@ def load_gait() -> Gait:
 class VirtualConstraints:
     """The phase-based Bezier constraints of a :class:`Gait` and the reference they define.
 
-    The Bezier polynomials are evaluated in power form by Horner's rule on Python floats, one
-    copy at a time (:meth:`reference_row`, the walking core's hot path); the batched
-    :meth:`reference` loops over rows, so both give the same bits.
+    The reference is linear in a few **phase features** (the Bezier polynomials in power form):
+    [θ̄, θ̇̄, θ̈̄] = R·f with
+
+        f = [θ_p, θ̇_p, θ̈_p*, x⁰ … x⁵, ṡ·x⁰ … ṡ·x⁴, ṡ²·x⁰ … ṡ²·x³, s̈*·x⁰ … s̈*·x⁴],
+
+    x = clip(s, 0, 1) and the ṡ² block zero outside [0, 1] (B″ = 0 there). :meth:`phase_features`
+    computes f on Python floats (the walking core's hot path, which folds R into its observation
+    matrix); :attr:`reference_matrix` is R (15 × 23: rows θ̄, θ̇̄, θ̈̄ in rad, rad/s, rad/s²).
     """
+
+    # Index of x = clip(s) in the features (the observation's phase).
+    FEATURE_PHASE = 4
+    N_FEATURES = 23
 
     def __init__(self, gait: Gait | None = None) -> None:
         self.gait = load_gait() if gait is None else gait
@@ -141,6 +150,10 @@ class VirtualConstraints:
         theta_p = g.orbit_q[:, 2] + g.orbit_q[:, 3] + 0.5 * g.orbit_q[:, 4]
         self._s_table = ((theta_p - g.theta_plus) * self.inv_span).tolist()
         self._pdd_table = (g.orbit_ddq[:, 2] + g.orbit_ddq[:, 3] + 0.5 * g.orbit_ddq[:, 4]).tolist()
+        self._s_first, self._s_last = self._s_table[0], self._s_table[-1]
+        self._pdd_first, self._pdd_last = self._pdd_table[0], self._pdd_table[-1]
+        self.reference_matrix = _reference_matrix(power)
+        self.reference_matrix.flags.writeable = False
 
     def phase(self, theta: np.ndarray) -> np.ndarray:
         """s = ((θ1 + θ2)/2 − θ⁺)/(θ⁻ − θ⁺), (N,)."""
@@ -174,44 +187,43 @@ class VirtualConstraints:
         w = (s - table[k]) / (table[k + 1] - table[k])
         return self._pdd_table[k] + w * (self._pdd_table[k + 1] - self._pdd_table[k])
 
-    def reference_row(self, t1: float, t2: float, r1: float, r2: float) -> tuple[float, list[float]]:
-        """Phase s and [θ̄, θ̇̄, θ̈̄] (15 floats: rad, rad/s, rad/s²) for θ1, θ2 (rad) and θ̇1, θ̇2
-        (rad/s) of one copy (see the module doc).
-
-        The walking core's hot path: :meth:`outputs_row`, :meth:`phase_acceleration` and Φ
-        inlined on Python floats (the same operations in the same order, so the same bits)."""
+    def phase_features(self, t1: float, t2: float, r1: float, r2: float) -> tuple[float, list[float]]:
+        """Phase s and the 23 features f (see the class doc) for θ1, θ2 (rad) and θ̇1, θ̇2
+        (rad/s) of one copy, on Python floats (:meth:`phase_acceleration` inlined)."""
         inv_span = self.inv_span
         p = 0.5 * (t1 + t2)
         p_dot = 0.5 * (r1 + r2)
         s = (p - self.theta_plus) * inv_span
         s_dot = p_dot * inv_span
-        x = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
-        (a0, b0, c0, d0, e0, f0), (a1, b1, c1, d1, e1, f1), (a2, b2, c2, d2, e2, f2), \
-            (a3, b3, c3, d3, e3, f3) = self._c0
-        h = 0.5 * (((((a1 * x + b1) * x + c1) * x + d1) * x + e1) * x + f1)  # B(s), knee_st / 2
-        t2r = p - h
-        t3r = t2r - (((((a0 * x + b0) * x + c0) * x + d0) * x + e0) * x + f0)
-        t4r = t3r + (((((a2 * x + b2) * x + c2) * x + d2) * x + e2) * x + f2)
-        dy0, dy1, dy2, dy3 = [(((a * x + b) * x + c) * x + d) * x + e for a, b, c, d, e in self._c1]
-        if 0.0 <= s <= 1.0:
-            ddy0, ddy1, ddy2, ddy3 = [((a * x + b) * x + c) * x + d for a, b, c, d in self._c2]
+        if s <= self._s_first:
+            p_ddot = self._pdd_first
+        elif s >= self._s_last:
+            p_ddot = self._pdd_last
         else:
-            ddy0 = ddy1 = ddy2 = ddy3 = 0.0
-        p_ddot = self.phase_acceleration(s)
+            table, pdd = self._s_table, self._pdd_table
+            k = bisect.bisect_right(table, s) - 1
+            w = (s - table[k]) / (table[k + 1] - table[k])
+            p_ddot = pdd[k] + w * (pdd[k + 1] - pdd[k])
         s_ddot = p_ddot * inv_span
-        s_dot2 = s_dot * s_dot
-        # Φ(θ̇_p, B′·ṡ) and Φ(θ̈_p*, B″·ṡ² + B′·s̈*), as _phi
-        hv = 0.5 * (dy1 * s_dot)
-        v2 = p_dot - hv
-        v3 = v2 - dy0 * s_dot
-        v4 = v3 + dy2 * s_dot
-        ha = 0.5 * (ddy1 * s_dot2 + dy1 * s_ddot)
-        w2 = p_ddot - ha
-        w3 = w2 - (ddy0 * s_dot2 + dy0 * s_ddot)
-        w4 = w3 + (ddy2 * s_dot2 + dy2 * s_ddot)
-        return s, [p + h, t2r, t3r, t4r, t4r + (((((a3 * x + b3) * x + c3) * x + d3) * x + e3) * x + f3),
-                   p_dot + hv, v2, v3, v4, v4 + dy3 * s_dot,
-                   p_ddot + ha, w2, w3, w4, w4 + (ddy3 * s_dot2 + dy3 * s_ddot)]
+        if 0.0 <= s <= 1.0:
+            x = s
+            v = s_dot * s_dot  # B″ is zero outside [0, 1] (module doc)
+        else:
+            x = 0.0 if s < 0.0 else 1.0
+            v = 0.0
+        x2 = x * x
+        x3 = x2 * x
+        x4 = x3 * x
+        return s, [p, p_dot, p_ddot, 1.0, x, x2, x3, x4, x4 * x,
+                   s_dot, s_dot * x, s_dot * x2, s_dot * x3, s_dot * x4,
+                   v, v * x, v * x2, v * x3,
+                   s_ddot, s_ddot * x, s_ddot * x2, s_ddot * x3, s_ddot * x4]
+
+    def reference_row(self, t1: float, t2: float, r1: float, r2: float) -> tuple[float, list[float]]:
+        """Phase s and [θ̄, θ̇̄, θ̈̄] (15 floats: rad, rad/s, rad/s²) for θ1, θ2 (rad) and θ̇1, θ̇2
+        (rad/s) of one copy: R·f (see the class doc)."""
+        s, features = self.phase_features(t1, t2, r1, r2)
+        return s, (self.reference_matrix @ np.array(features)).tolist()
 
     def reference(self, theta: np.ndarray, theta_dot: np.ndarray, ref: np.ndarray,
                   ref_dot: np.ndarray, ref_ddot: np.ndarray) -> np.ndarray:
@@ -222,6 +234,23 @@ class VirtualConstraints:
                                            float(theta_dot[i, 1]))
             ref[i], ref_dot[i], ref_ddot[i] = row[0:5], row[5:10], row[10:15]
         return s
+
+
+def _reference_matrix(power: np.ndarray) -> np.ndarray:
+    """R (15 × 23) of the class doc from the outputs' power-form coefficients ``power`` (4 × 6,
+    ascending, rad): θ̄ = Φ(θ_p, C0·X), θ̇̄ = Φ(θ̇_p, C1·ṡX), θ̈̄ = Φ(θ̈_p*, C2·ṡ²X + C1·s̈*X)."""
+    c1 = np.array([(j + 1) * power[:, j + 1] for j in range(5)]).T  # B′, ascending (4 × 5)
+    c2 = np.array([(j + 2) * (j + 1) * power[:, j + 2] for j in range(4)]).T  # B″ (4 × 4)
+    # Φ(p, y) = p·(1, 1, 1, 1, 1) + Y·y (see _phi)
+    y = np.array([[0.0, 0.5, 0.0, 0.0], [0.0, -0.5, 0.0, 0.0], [-1.0, -0.5, 0.0, 0.0],
+                  [-1.0, -0.5, 1.0, 0.0], [-1.0, -0.5, 1.0, 1.0]])
+    r = np.zeros((15, VirtualConstraints.N_FEATURES))
+    r[0:5, 0] = r[5:10, 1] = r[10:15, 2] = 1.0
+    r[0:5, 3:9] = y @ power
+    r[5:10, 9:14] = y @ c1
+    r[10:15, 14:18] = y @ c2
+    r[10:15, 18:23] = y @ c1
+    return r
 
 
 def _phi(p: float, y: list[float]) -> list[float]:

@@ -283,7 +283,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     def step(self, action):
         """Apply the four joint torques ``action`` (N·m, stance-relative) for one control period."""
         sim = self.sim
-        fallen = sim.step_one(sim.check_actions(action), self.np_random)
+        fallen = sim.step_one(action, self.np_random)
         if self.render_mode == "human":
             self.render()
         return self._observation(), sim.copies[0].reward, fallen, False, self._info()
@@ -299,11 +299,11 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
             "touchdown": c.touchdown,
             "stance": c.stance,
             "phase": c.phase,
-            "joint_torque": np.array(c.joint_torque),
+            "joint_torque": sim.torques[0].copy(),
             "disturbance": sim.dist[0].copy(),
             "torso_force": c.push,
             "action_clipped": c.clipped,
-            "unstable": bool(sim.diverged[0]),
+            "unstable": sim.n_diverged != 0,  # N = 1: the one copy has diverged
             "termination_reason": sim.reasons[0],
             "reward_forward": c.reward_forward,
             "reward_survive": c.reward_survive,
@@ -313,11 +313,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     def _observation(self) -> dict[str, np.ndarray]:
         """A fresh array each call, cut into the keys (literal slices of WALK_OBS_LAYOUT, the
         fastest way in CPython; tests/test_walk.py checks them against WALK_OBS_SLICES)."""
-        c = self.sim.copies[0]
-        flat = c.flat  # the row the last measurement built, or None once handed out
-        if flat is None:  # no new measurement since (a MuJoCo-warning step): copy the last row
-            flat = self.sim.obs[0].copy()
-        c.flat = None  # the returned arrays are views of ``flat``: never handed out twice
+        flat = self.sim.obs[0].copy()
         return {
             "theta": flat[0:5],
             "theta_dot": flat[5:10],

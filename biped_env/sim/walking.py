@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import operator
+import struct
 from collections.abc import Sequence
 from typing import Any
 
@@ -45,6 +45,17 @@ from biped_env.sensors import SensorChain, SensorConfig
 from biped_env.sim.config import _frame_skip, _number, _torque_limit
 from biped_env.sim.core import BipedSim
 from biped_env.sim.layout import aligned
+from biped_env.sim.walk_row import (
+    MOTOR_OF,
+    QPOS_OF,
+    ROW_SIZE,
+    TORQUE_SLICE,
+    WALK_OBS_LAYOUT,
+    WALK_OBS_SIZE,
+    WALK_OBS_SLICES,
+    ZLayout,
+    row_maps,
+)
 
 __all__ = [
     "DEFAULT_WALK_TORQUE_LIMIT",
@@ -56,6 +67,8 @@ __all__ = [
     "make_walk_config",
 ]
 
+_FLOAT64 = np.dtype(np.float64)
+
 # RABBIT-class joint torque limit (N·m): the gait needs ≤ 33 N·m (orbit peak).
 DEFAULT_WALK_TORQUE_LIMIT = 150.0
 # A touchdown is accepted only this long (s) after the last one: scuffing is not a step.
@@ -63,41 +76,6 @@ DEFAULT_MIN_STEP_TIME = 0.15
 # Fall limits: hip height (m; 0.74 m on the gait) and torso pitch (rad; ≈ 0.2 rad on the gait).
 DEFAULT_FALL_HEIGHT = 0.55
 DEFAULT_FALL_PITCH = 1.0
-
-# Observation keys → (shape, unit), in flat-buffer order.
-WALK_OBS_LAYOUT: dict[str, tuple[tuple[int, ...], str]] = {
-    "theta": ((5,), "rad"),
-    "theta_dot": ((5,), "rad/s"),
-    "theta_ddot_meas": ((5,), "rad/s²"),
-    "theta_ref": ((5,), "rad"),
-    "theta_dot_ref": ((5,), "rad/s"),
-    "theta_ddot_ref": ((5,), "rad/s²"),
-    "accelerometer": ((5, 2, 3), "m/s²"),
-    "current": ((5,), "A"),
-    "stance": ((1,), "-"),
-    "phase": ((1,), "-"),
-    "time_in_step": ((1,), "s"),
-    "base_velocity": ((2,), "m/s"),
-    "hip_height": ((1,), "m"),
-    "foot_contact": ((2,), "-"),
-    "ground_force": ((2,), "N"),
-}
-WALK_OBS_SLICES: dict[str, slice] = {}
-_start = 0
-for _key, (_shape, _) in WALK_OBS_LAYOUT.items():
-    WALK_OBS_SLICES[_key] = slice(_start, _start + math.prod(_shape))
-    _start += math.prod(_shape)
-WALK_OBS_SIZE = _start
-
-# Per stance leg (0, 1): qpos indices of (pitch, hip_st, knee_st, hip_sw, knee_sw); physical
-# link bodies (torso 0, thigh_0 1, shank_0 2, thigh_1 3, shank_1 4) of axes θ1…θ5; motors
-# (hip_0 0, knee_0 1, hip_1 2, knee_1 3) of the actions (stance knee, stance hip, swing hip,
-# swing knee) and their signs.
-_QPOS_OF = np.array([[2, 3, 4, 5, 6], [2, 5, 6, 3, 4]])
-_BODY_OF = np.array([[2, 1, 0, 3, 4], [4, 3, 0, 1, 2]])
-_MOTOR_OF = np.array([[1, 0, 2, 3], [3, 2, 0, 1]])
-_MOTOR_SIGN = np.array([-1.0, -1.0, 1.0, 1.0])
-
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class WalkConfig:
@@ -158,9 +136,9 @@ class _Copy:
     and writes these; :class:`WalkSim` publishes them as (N,) arrays)."""
 
     __slots__ = ("stance", "phase", "time_in_step", "step_count", "step_length", "step_duration",
-                 "touchdown", "joint_torque", "push", "x_before", "reward", "reward_forward",
-                 "reward_survive", "reward_ctrl", "clipped", "true_theta", "landed", "hip", "pitch",
-                 "x", "foot_contacts", "readings", "encoders", "ctrl", "steady_until", "flat")
+                 "touchdown", "push", "x_before", "reward", "reward_forward", "reward_survive",
+                 "reward_ctrl", "clipped", "q", "v", "landed", "hip", "pitch", "x", "foot_contacts",
+                 "encoders", "ctrl", "steady_until")
 
     def __init__(self, nu: int) -> None:
         self.clear(nu)
@@ -173,22 +151,20 @@ class _Copy:
         self.step_length = 0.0
         self.step_duration = 0.0
         self.touchdown = False
-        self.joint_torque = (0.0,) * nu
         self.push = 0.0
         self.x_before = 0.0
         self.reward = self.reward_forward = self.reward_survive = self.reward_ctrl = 0.0
         self.clipped = False
-        self.true_theta = [0.0] * 5
+        # The last measurement's qpos and qvel (m, rad; m/s, rad/s), as lists.
+        self.q: list[float] = [0.0] * 7
+        self.v: list[float] = [0.0] * 7
         self.landed = False
         self.hip = self.pitch = self.x = 0.0
         self.foot_contacts = 0.0
-        self.readings: tuple[list[float], list[float]] = ([], [])
-        self.encoders: tuple[list[float], list[float]] = ([], [])
+        # The encoders' (θ, θ̇) of the last measurement with sensor noise (None: ideal sensors).
+        self.encoders: tuple[list[float], list[float]] | None = None
         self.ctrl = [0.0] * nu
         self.steady_until = -math.inf
-        # The last observation row (a fresh array each measurement; None once the single env
-        # has handed it out).
-        self.flat: np.ndarray | None = np.zeros(WALK_OBS_SIZE)
 
     def __getstate__(self) -> dict[str, Any]:
         return {name: getattr(self, name) for name in self.__slots__}
@@ -211,7 +187,9 @@ class WalkSim:
     Attributes:
       model, index: the compiled floor model and its addresses (:class:`FloorIndex`).
       datas: the N MjData. dt: control period, s.
-      obs: (N, WALK_OBS_SIZE) observation rows; ``views[key]`` (N, …) views into it.
+      rows: (N, ROW_SIZE) measurement rows (:mod:`biped_env.sim.walk_row`): obs = rows[:, :WALK_OBS_SIZE],
+        the observation rows, with ``views[key]`` (N, …) views into them, and torques =
+        rows[:, TORQUE_SLICE] (the torques the motors applied in the last step, action order, N·m).
       copies: the per-copy state (:class:`_Copy`); the arrays below are fresh (N,) copies of it:
       true_theta: (N, 5) noise-free θ (rad). stance: (N,) the stance leg (0 or 1).
       phase: (N,) s of the current step (unclipped). time_in_step: (N,) s since the last
@@ -227,7 +205,6 @@ class WalkSim:
 
     check_actions = BipedSim.check_actions  # the same action contract as the pinned core
 
-    true_theta = _published("true_theta")
     stance = _published("stance", np.int64)
     phase = _published("phase")
     time_in_step = _published("time_in_step")
@@ -235,7 +212,6 @@ class WalkSim:
     step_length = _published("step_length")
     step_duration = _published("step_duration")
     touchdown = _published("touchdown", bool)
-    joint_torque = _published("joint_torque")
     push = _published("push")
     reward = _published("reward")
     reward_forward = _published("reward_forward")
@@ -272,7 +248,11 @@ class WalkSim:
         self.target_speed = self.gait.speed
         idx = self.index
         self._lengths = np.array([link.length for link in self.params.links])
-        self.obs = aligned(np.zeros((n, WALK_OBS_SIZE)))
+        # The measurement: row i = maps[stance] · z_i (biped_env/sim/walk_row.py), all aligned.
+        self._z_layout = ZLayout(self.model.nq, self.model.nv, self.model.nsensordata)
+        self._maps = aligned(row_maps(idx, self._z_layout, self.constraints))
+        self._z = aligned(np.zeros((n, self._z_layout.size)))
+        self.rows = aligned(np.zeros((n, ROW_SIZE)))
         self.copies = [_Copy(nu) for _ in range(n)]
         self.dist = np.zeros((n, 5))
         self.stepped = np.ones(n, dtype=bool)
@@ -285,41 +265,64 @@ class WalkSim:
         self._clean_warnings = bytes(self.datas[0].warning.number.nbytes)
         self._start_qpos, self._start_qvel = self._fixed_point()
         # Python-float copies of the constants the per-copy step reads.
+        cfg = config
         self._limits = self.torque_limit.tolist()
         self._inv_limit_sq = inv_limit_sq.tolist()
-        self._qpos_of = _QPOS_OF.tolist()
-        self._body_of = _BODY_OF.tolist()
-        self._motor_of = _MOTOR_OF.tolist()
-        self._inv_spacing = (1.0 / idx.accel_spacing).tolist()
-        self._km = idx.torque_constant.tolist()
+        self._effort_scale = -cfg.ctrl_cost_weight / 4.0
+        self._fall_height, self._fall_pitch = cfg.fall_height, cfg.fall_pitch
+        self._min_step_time = cfg.min_step_time
+        self._qpos_of = [list(joints) for joints in QPOS_OF]
+        self._motor_of = [list(motors) for motors in MOTOR_OF]
         self._length_list = self._lengths.tolist()
         self._contact_adr = (int(idx.contact_adr[0]), int(idx.contact_adr[1]))
-        self._accel_adr = (idx.accel_adr, idx.accel_adr + 30)
-        self._current_adr = (idx.current_adr, idx.current_adr + 4)
-        # Per stance: the 30 raw accelerometer readings in axis order θ1…θ5 (picked at C speed).
-        self._raw_of = [operator.itemgetter(*[6 * b + k for b in bodies for k in range(6)])
-                        for bodies in self._body_of]
+        self._accel = slice(idx.accel_adr, idx.accel_adr + 30)
+        self._current = slice(idx.current_adr, idx.current_adr + 4)
+        self._ideal = self.sensors.ideal
         self._bind_views()
 
     # ------------------------------------------------------------------ copies
     def _bind_views(self) -> None:
-        """The observation views, and per copy the MjData arrays the step reads and writes
-        (qpos, qvel, sensordata, ctrl, warning counts), bound once: reading an MjData attribute
-        builds a new array each time."""
+        """The observation and torque views of ``rows``, and per copy the MjData arrays the step
+        reads and writes (qpos, qvel, sensordata, ctrl, warning counts) with the parts of its z
+        and its row, bound once: reading an MjData attribute builds a new array each time."""
+        self.obs = self.rows[:, :WALK_OBS_SIZE]
+        self.torques = self.rows[:, TORQUE_SLICE]
         self.views = {key: self.obs[:, sl].reshape((self.num, *WALK_OBS_LAYOUT[key][0]))
                       for key, sl in WALK_OBS_SLICES.items()}
-        self._data_views = [(d.qpos, d.qvel, d.sensordata, d.ctrl, d.warning.number) for d in self.datas]
+        zl = self._z_layout
+        self._map_of = list(self._maps)  # per stance, bound once
+        self._pack_ctrl = struct.Struct(f"{self.model.nu}d").pack_into
+        self._data_views = [(d.qpos, d.qvel, d.sensordata, d.ctrl, d.warning.number, z, z[zl.sensor], row)
+                            for d, z, row in zip(self.datas, self._z, self.rows, strict=True)]
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state.pop("views", None)
-        state.pop("_data_views", None)
+        for name in ("views", "_data_views", "obs", "torques", "_map_of", "_pack_ctrl"):
+            state.pop(name, None)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self.obs = aligned(self.obs)
+        self._maps, self._z, self.rows = aligned(self._maps), aligned(self._z), aligned(self.rows)
         self._bind_views()
+
+    @property
+    def true_theta(self) -> np.ndarray:
+        """(N, 5) noise-free θ of the last measurement (rad)."""
+        return np.array([self._true_state(c.q, c.v, c.stance)[0] for c in self.copies])
+
+    @property
+    def joint_torque(self) -> np.ndarray:
+        """(N, 4) torques the motors applied in the last step, action order (N·m)."""
+        return self.torques.copy()
+
+    def _true_state(self, q: list[float], v: list[float], stance: int) -> tuple[list[float], list[float]]:
+        """Noise-free θ (rad) and θ̇ (rad/s) from qpos/qvel lists, relabelled by ``stance``:
+        θ = A·(pitch, hip_st, knee_st, hip_sw, knee_sw) (gait README; theta_from_joint)."""
+        _, i1, i2, i3, i4 = self._qpos_of[stance]
+        p, t2, t4 = q[2], q[2] + q[i1], q[2] + q[i3]
+        r2, r4 = v[2] + v[i1], v[2] + v[i3]
+        return [t2 + q[i2], t2, p, t4, t4 + q[i4]], [r2 + v[i2], r2, v[2], r4, r4 + v[i4]]
 
     # ------------------------------------------------------------------ start
     @property
@@ -401,16 +404,28 @@ class WalkSim:
             else:
                 c.reward = c.reward_forward = c.reward_survive = c.reward_ctrl = 0.0
 
-    def step_one(self, action: np.ndarray, rng: np.random.Generator) -> bool:
-        """:meth:`step` for a single copy (N = 1): ``action`` (4,) from :meth:`check_actions`.
-        Returns whether the copy has fallen (results in ``copies[0]``)."""
+    def step_one(self, action: Any, rng: np.random.Generator) -> bool:
+        """:meth:`step` for a single copy (N = 1): ``action`` the four joint torques (N·m), any
+        value :meth:`check_actions` accepts, checked here (a bad one raises ValueError and leaves
+        the state alone). Returns whether the copy has fallen (results in ``copies[0]``)."""
+        within = False
+        if type(action) is np.ndarray and action.dtype is _FLOAT64 and action.shape == self._action_shape:
+            values = action.tolist()
+            u0, u1, u2, u3 = values
+            lim = self._min_limit
+            # Every torque within the smallest limit, hence finite (NaN fails every comparison):
+            # nothing to check further and nothing to clip.
+            within = -lim <= u0 <= lim and -lim <= u1 <= lim and -lim <= u2 <= lim and -lim <= u3 <= lim
+        if not within:
+            values = self.check_actions(action).tolist()
+            within = self._within_limits
         c = self.copies[0]
         if self.n_diverged:
             self.stepped[0] = False
             c.reward = c.reward_forward = c.reward_survive = c.reward_ctrl = 0.0
             return True
-        self._step_row(0, c, action.tolist(), rng, self._within_limits)
-        return bool(self.n_diverged)
+        self._step_row(0, c, values, rng, within)
+        return self.n_diverged != 0
 
     def _step_row(self, i: int, c: _Copy, action: list[float], rng: np.random.Generator,
                   within: bool) -> None:
@@ -428,7 +443,7 @@ class WalkSim:
         ctrl[m2] = action[2]
         ctrl[m3] = action[3]
         views = self._data_views[i]
-        views[3][:] = ctrl
+        self._pack_ctrl(views[3], 0, *ctrl)  # into MjData's ctrl (struct: no list → array conversion)
         disturbance = self.disturbances[i]
         if disturbance is not None:
             disturbance.observe_phase(d.time, c.step_count, c.phase)
@@ -449,13 +464,13 @@ class WalkSim:
         self._measure_row(i, rng, True)
         if c.landed:
             self._swap(i, c)
-        cfg = self.config
-        if c.hip < cfg.fall_height:  # falls: hip too low, torso too far over, a body on the floor
+        if c.hip < self._fall_height:  # falls: hip too low, torso too far over, a body on the floor
             self._diverge(i, "hip_height")
-        elif abs(c.pitch) > cfg.fall_pitch:
+        elif abs(c.pitch) > self._fall_pitch:
             self._diverge(i, "torso_pitch")
         elif d.ncon > c.foot_contacts:
             self._diverge(i, "body_contact")
+        cfg = self.config
         velocity = (c.x - c.x_before) / self.dt  # m/s over the step (Walker2d's Δx/dt)
         c.x_before = c.x
         target = self.target_speed
@@ -463,7 +478,7 @@ class WalkSim:
         survive = 0.0 if self.n_diverged and self.diverged[i] else cfg.healthy_reward
         w0, w1, w2, w3 = self._inv_limit_sq
         u0, u1, u2, u3 = action
-        effort = (u0 * u0 * w0 + u1 * u1 * w1 + u2 * u2 * w2 + u3 * u3 * w3) * (-cfg.ctrl_cost_weight / 4.0)
+        effort = (u0 * u0 * w0 + u1 * u1 * w1 + u2 * u2 * w2 + u3 * u3 * w3) * self._effort_scale
         c.reward_forward = forward
         c.reward_survive = survive
         c.reward_ctrl = effort
@@ -472,7 +487,7 @@ class WalkSim:
     def _swap(self, i: int, c: _Copy) -> None:
         """Touchdown of copy i: record the step, swap the stance leg and re-measure in the new
         labels (this step's sensor readings, no new noise)."""
-        t = c.true_theta
+        t = self._true_state(c.q, c.v, c.stance)[0]
         l1, l2, _, l4, l5 = self._length_list
         c.step_length = (l1 * math.sin(t[0]) + l2 * math.sin(t[1])
                          - l4 * math.sin(t[3]) - l5 * math.sin(t[4]))
@@ -516,80 +531,70 @@ class WalkSim:
 
     # ------------------------------------------------------------------ measurement
     def _measure_row(self, i: int, rng: np.random.Generator | None, noise: bool) -> None:
-        """Fill copy i's observation row from its MjData, relabelled by the stance flag.
+        """Fill copy i's measurement row from its MjData, relabelled by the stance flag: the
+        features into z, then row = maps[stance] · z (:mod:`biped_env.sim.walk_row`).
 
         ``noise=False`` (the re-measure after a stance swap in the same step) reuses this step's
-        processed readings, relabelled, and draws no new noise."""
+        processed readings (z's sensor part and the encoders), relabelled, and draws no new noise."""
         c = self.copies[i]
-        qpos, qvel, sensordata = self._data_views[i][:3]
+        qpos, qvel, sensordata, _, _, z, z_sensor, row = self._data_views[i]
         st = c.stance
         q = qpos.tolist()
         v = qvel.tolist()
-        sens = sensordata.tolist()
-        _, i1, i2, i3, i4 = self._qpos_of[st]
-        # θ = A·(pitch, hip_st, knee_st, hip_sw, knee_sw) (gait README; theta_from_joint)
-        p, t2, t4 = q[2], q[2] + q[i1], q[2] + q[i3]
-        true_theta = [t2 + q[i2], t2, p, t4, t4 + q[i4]]
-        r2, r4 = v[2] + v[i1], v[2] + v[i3]
-        true_rates = [r2 + v[i2], r2, v[2], r4, r4 + v[i4]]
-        a0, a1 = self._accel_adr
-        c0, c1 = self._current_adr
-        if not noise:  # after a swap: the same readings, relabelled (θ⁺ = (θ5, …, θ1)⁻)
-            accel, current = c.readings
-            theta, rates = c.encoders[0][::-1], c.encoders[1][::-1]
-        elif self.sensors.ideal:
-            accel, current = sens[a0:a1], sens[c0:c1]
-            theta, rates = true_theta, true_rates
-        else:  # the sensor chain on this copy's physical readings
-            acc, cur = np.array([sens[a0:a1]]), np.array([sens[c0:c1]])
-            enc, enc_rate = np.array([true_theta]), np.array([true_rates])
-            self.sensors.encoder(enc, enc_rate, [rng])
-            self.sensors.accelerometer(acc, [rng], slice(i, i + 1))
-            self.sensors.current(cur, [rng])
-            accel, current = acc[0].tolist(), cur[0].tolist()
-            theta, rates = enc[0].tolist(), enc_rate[0].tolist()
-        c.readings = (accel, current)
-        c.encoders = (theta, rates)
-        m0, m1, m2, m3 = self._motor_of[st]
-        inv = self._inv_spacing
-        # α_k = (a_x,far − a_x,near) / spacing_k per physical link (NOTES.md §3), then relabelled
-        b0, b1, b2, b3, b4 = self._body_of[st]
-        theta_ddot = [(accel[6 * b0 + 3] - accel[6 * b0]) * inv[b0],
-                      (accel[6 * b1 + 3] - accel[6 * b1]) * inv[b1],
-                      (accel[6 * b2 + 3] - accel[6 * b2]) * inv[b2],
-                      (accel[6 * b3 + 3] - accel[6 * b3]) * inv[b3],
-                      (accel[6 * b4 + 3] - accel[6 * b4]) * inv[b4]]
-        km = self._km
-        c.joint_torque = (-sens[c0 + m0] * km[m0], -sens[c0 + m1] * km[m1], sens[c0 + m2] * km[m2],
-                          sens[c0 + m3] * km[m3])  # τ = N·Km·I (eq. 9), action order
-        cur = [0.0, -current[m0], -current[m1], current[m2], current[m3]]
-        s, ref = self.constraints.reference_row(theta[0], theta[1], rates[0], rates[1])
-        fa, fb = self._contact_adr
-        found_a, found_b = sens[fa], sens[fb]
-        if st == 0:
-            found_st, found_sw, adr = found_a, found_b, fa
+        encoders = None
+        if noise:
+            z_sensor[:] = sensordata
+            if not self._ideal:
+                encoders = c.encoders = self._noisy_readings(i, rng, q, v, st, z_sensor)
+        elif c.encoders is not None:  # after a swap: the same readings, relabelled (θ⁺ = (θ5, …, θ1)⁻)
+            encoders = c.encoders = (c.encoders[0][::-1], c.encoders[1][::-1])
+        if encoders is None:  # ideal encoders: θ1, θ2 = A·q (see _true_state)
+            _, i1, i2, _, _ = self._qpos_of[st]
+            t2, r2 = q[2] + q[i1], v[2] + v[i1]
+            t1, r1 = t2 + q[i2], r2 + v[i2]
         else:
-            found_st, found_sw, adr = found_b, found_a, fb
+            (t1, t2, *_), (r1, r2, *_) = encoders
+        s, features = self.constraints.phase_features(t1, t2, r1, r2)
+        fa, fb = self._contact_adr
+        found_a, found_b = sensordata.item(fa), sensordata.item(fb)
+        if st == 0:
+            found_st, found_sw = found_a, found_b
+        else:
+            found_st, found_sw = found_b, found_a
         tis = c.time_in_step
-        c.flat = np.array([*theta, *rates, *theta_ddot, *ref, *self._raw_of[st](accel), *cur,
-                          float(st), 0.0 if s < 0.0 else (1.0 if s > 1.0 else s), tis, v[0], v[1], q[1],
-                          1.0 if found_st > 0.0 else 0.0, 1.0 if found_sw > 0.0 else 0.0,
-                          -sens[adr + 1], -sens[adr + 3]])  # the floor on the stance foot (Fx, Fz)
-        self.obs[i] = c.flat
-        c.true_theta = true_theta
+        zl = self._z_layout
+        zl.pack(z, zl.offset, *q, *v, 1.0, tis, 1.0 if found_st > 0.0 else 0.0,
+                1.0 if found_sw > 0.0 else 0.0, *features)
+        self._map_of[st].dot(z, out=row)
+        if encoders is not None:  # the encoders' readings, and the torques from the true currents
+            row[0:5], row[5:10] = encoders
+            row[TORQUE_SLICE] = self._maps[st, TORQUE_SLICE, zl.sensor].dot(sensordata)
+        c.q, c.v = q, v
         c.phase = s
         c.hip, c.pitch, c.x = q[1], q[2], q[0]
         c.foot_contacts = found_a + found_b
         c.landed = False
         if noise:
             c.touchdown = False
-            if found_sw > 0.0 and s > 0.5 and tis >= self.config.min_step_time:
+            if found_sw > 0.0 and s > 0.5 and tis >= self._min_step_time:
                 # Swing foot height rate relative to the stance foot (m/s), leg kinematics.
                 l1, l2, _, l4, l5 = self._length_list
-                t, w = true_theta, true_rates
+                t, w = self._true_state(q, v, st)
                 z_rate = (-l1 * math.sin(t[0]) * w[0] - l2 * math.sin(t[1]) * w[1]
                           + l4 * math.sin(t[3]) * w[3] + l5 * math.sin(t[4]) * w[4])
                 c.landed = z_rate < 0.0
+
+    def _noisy_readings(self, i: int, rng: np.random.Generator | None, q: list[float], v: list[float],
+                        stance: int, z_sensor: np.ndarray) -> tuple[list[float], list[float]]:
+        """The sensor chain on copy i's readings: the accelerometers and currents in place in
+        z's sensor part (physical order), the encoders on the true (θ, θ̇) (axis order), which
+        it returns as lists (rad, rad/s)."""
+        theta, rates = self._true_state(q, v, stance)
+        enc, enc_rate = np.array([theta]), np.array([rates])
+        self.sensors.encoder(enc, enc_rate, [rng])
+        self.sensors.accelerometer(z_sensor[None, self._accel], [rng], slice(i, i + 1))
+        self.sensors.current(z_sensor[None, self._current], [rng])
+        return enc[0].tolist(), enc_rate[0].tolist()
 
     # ------------------------------------------------------------------ ground truth
     def times(self) -> np.ndarray:
