@@ -299,7 +299,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
             "touchdown": c.touchdown,
             "stance": c.stance,
             "phase": c.phase,
-            "joint_torque": sim.torques[0].copy(),
+            "joint_torque": sim.torque_rows[0].copy(),
             "disturbance": sim.dist[0].copy(),
             "torso_force": c.push,
             "action_clipped": c.clipped,

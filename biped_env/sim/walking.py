@@ -4,8 +4,9 @@
 (:mod:`biped_env.floor_model`). It shares the checked settings (:mod:`biped_env.sim.config`),
 the action check, the motors (:func:`biped_env.actuators.apply_actuators`), the sensor chain and
 the disturbances. Each copy is stepped in its own MjData (like the pinned core's "loop"
-backend) and measured on Python floats, the fastest way for one copy. What it adds is what a
-floor needs:
+backend) and measured with one matrix product per copy (:mod:`biped_env.sim.walk_row`: the
+observation row is linear in MjData's readings and a few features computed on Python floats),
+the fastest way for one copy. What it adds is what a floor needs:
 
 * **axes relative to the stance leg.** The paper's θ1 … θ5 (stance shank, stance thigh, torso,
   swing thigh, swing shank; absolute angles from the vertical, rad) are read from the physical
@@ -189,7 +190,8 @@ class WalkSim:
       datas: the N MjData. dt: control period, s.
       rows: (N, ROW_SIZE) measurement rows (:mod:`biped_env.sim.walk_row`): obs = rows[:, :WALK_OBS_SIZE],
         the observation rows, with ``views[key]`` (N, …) views into them, and torques =
-        rows[:, TORQUE_SLICE] (the torques the motors applied in the last step, action order, N·m).
+        rows[:, TORQUE_SLICE] (the torques the motors applied in the last step, action order, N·m),
+        ``torque_rows[i]`` its row i.
       copies: the per-copy state (:class:`_Copy`); the arrays below are fresh (N,) copies of it:
       true_theta: (N, 5) noise-free θ (rad). stance: (N,) the stance leg (0 or 1).
       phase: (N,) s of the current step (unclipped). time_in_step: (N,) s since the last
@@ -269,6 +271,7 @@ class WalkSim:
         self._limits = self.torque_limit.tolist()
         self._inv_limit_sq = inv_limit_sq.tolist()
         self._effort_scale = -cfg.ctrl_cost_weight / 4.0
+        self._forward_weight, self._survive_reward = cfg.forward_reward_weight, cfg.healthy_reward
         self._fall_height, self._fall_pitch = cfg.fall_height, cfg.fall_pitch
         self._min_step_time = cfg.min_step_time
         self._qpos_of = [list(joints) for joints in QPOS_OF]
@@ -287,6 +290,7 @@ class WalkSim:
         and its row, bound once: reading an MjData attribute builds a new array each time."""
         self.obs = self.rows[:, :WALK_OBS_SIZE]
         self.torques = self.rows[:, TORQUE_SLICE]
+        self.torque_rows = list(self.torques)  # per copy, bound once
         self.views = {key: self.obs[:, sl].reshape((self.num, *WALK_OBS_LAYOUT[key][0]))
                       for key, sl in WALK_OBS_SLICES.items()}
         zl = self._z_layout
@@ -297,7 +301,7 @@ class WalkSim:
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for name in ("views", "_data_views", "obs", "torques", "_map_of", "_pack_ctrl"):
+        for name in ("views", "_data_views", "obs", "torques", "_map_of", "_pack_ctrl", "torque_rows"):
             state.pop(name, None)
         return state
 
@@ -389,8 +393,8 @@ class WalkSim:
         ``actions``: (N, 4) from :meth:`check_actions`, in action order (stance knee, stance hip,
         swing hip, swing knee), N·m. Results: ``reward`` and its terms, ``terminated``,
         ``clipped``, ``stepped``, the gait state and the observation rows. Each copy is stepped
-        in its own MjData and measured on Python floats (the same code for N = 1 and N > 1, so a
-        vector env's copy follows the single env's trajectory bit for bit).
+        in its own MjData and measured by :meth:`_measure_row` (the same code for N = 1 and N > 1,
+        so a vector env's copy follows the single env's trajectory bit for bit).
         """
         stepped = self.stepped
         np.logical_not(self.diverged, out=stepped)
@@ -470,12 +474,11 @@ class WalkSim:
             self._diverge(i, "torso_pitch")
         elif d.ncon > c.foot_contacts:
             self._diverge(i, "body_contact")
-        cfg = self.config
         velocity = (c.x - c.x_before) / self.dt  # m/s over the step (Walker2d's Δx/dt)
         c.x_before = c.x
         target = self.target_speed
-        forward = cfg.forward_reward_weight * (velocity if velocity < target else target) / target
-        survive = 0.0 if self.n_diverged and self.diverged[i] else cfg.healthy_reward
+        forward = self._forward_weight * (velocity if velocity < target else target) / target
+        survive = 0.0 if self.n_diverged and self.diverged[i] else self._survive_reward
         w0, w1, w2, w3 = self._inv_limit_sq
         u0, u1, u2, u3 = action
         effort = (u0 * u0 * w0 + u1 * u1 * w1 + u2 * u2 * w2 + u3 * u3 * w3) * self._effort_scale
