@@ -135,11 +135,11 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     taken, as in v0.
 
     ## Rewards
-    Walker2d's form: ``reward = reward_forward + reward_healthy + reward_ctrl`` with
+    Walker2d's form: ``reward = reward_forward + reward_survive + reward_ctrl`` with
 
     * ``reward_forward = forward_reward_weight · min(ẋ, v*) / v*``: the hip's forward progress
       over the step (ẋ = Δx/dt, m/s) up to the gait's speed v* = 0.774 m/s;
-    * ``reward_healthy = healthy_reward`` every step the robot has not fallen (0 on the fall);
+    * ``reward_survive = healthy_reward`` every step the robot has not fallen (0 on the fall);
     * ``reward_ctrl = −ctrl_cost_weight · (1/4) Σⱼ (τⱼ/torque_limitⱼ)²``.
 
     The terms are in ``info`` and sum to the reward. Walking at the gait's speed earns
@@ -165,7 +165,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     before the first), ``touchdown`` (bool, in this step), ``stance``, ``phase``, ``joint_torque``
     (torques applied, action order, N·m), ``disturbance`` (axis torques, N·m), ``torso_force``
     (horizontal push, N), ``action_clipped``, ``unstable``, ``termination_reason``,
-    ``reward_forward``, ``reward_healthy``, ``reward_ctrl``.
+    ``reward_forward``, ``reward_survive``, ``reward_ctrl``.
 
     ## Disturbances
     Any :class:`biped_env.disturbances.Disturbance`: the paper's axis pulses
@@ -283,7 +283,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     def step(self, action):
         """Apply the four joint torques ``action`` (N·m, stance-relative) for one control period."""
         sim = self.sim
-        fallen = sim.step_one(sim.check_actions(action), self.np_random)
+        fallen = sim.step_one(action, self.np_random)
         if self.render_mode == "human":
             self.render()
         return self._observation(), sim.copies[0].reward, fallen, False, self._info()
@@ -299,25 +299,21 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
             "touchdown": c.touchdown,
             "stance": c.stance,
             "phase": c.phase,
-            "joint_torque": np.array(c.joint_torque),
+            "joint_torque": sim.torque_rows[0].copy(),
             "disturbance": sim.dist[0].copy(),
             "torso_force": c.push,
             "action_clipped": c.clipped,
-            "unstable": bool(sim.diverged[0]),
+            "unstable": sim.n_diverged != 0,  # N = 1: the one copy has diverged
             "termination_reason": sim.reasons[0],
             "reward_forward": c.reward_forward,
-            "reward_healthy": c.reward_healthy,
+            "reward_survive": c.reward_survive,
             "reward_ctrl": c.reward_ctrl,
         }
 
     def _observation(self) -> dict[str, np.ndarray]:
         """A fresh array each call, cut into the keys (literal slices of WALK_OBS_LAYOUT, the
         fastest way in CPython; tests/test_walk.py checks them against WALK_OBS_SLICES)."""
-        c = self.sim.copies[0]
-        flat = c.flat  # the row the last measurement built, or None once handed out
-        if flat is None:  # no new measurement since (a MuJoCo-warning step): copy the last row
-            flat = self.sim.obs[0].copy()
-        c.flat = None  # the returned arrays are views of ``flat``: never handed out twice
+        flat = self.sim.obs[0].copy()
         return {
             "theta": flat[0:5],
             "theta_dot": flat[5:10],
