@@ -109,10 +109,15 @@ def _quantize(x: np.ndarray, resolution: float | None) -> None:
 
 
 def _add_noise(x: np.ndarray, std: float, rngs: Sequence[np.random.Generator]) -> None:
-    """Row r of x gets noise from rngs[r] (one generator per simulated copy)."""
+    """Row r of x gets noise from rngs[r] (one generator per simulated copy), drawn now."""
     if std > 0.0:
         for row, rng in zip(x, rngs, strict=True):
             row += std * rng.standard_normal(row.shape)
+
+
+# Standard normals pre-drawn per copy at a time (32 KiB per copy): about 100 control periods of
+# the realistic noise (40 readings a period), so a refill is rare next to the per-step work.
+_BLOCK = 4096
 
 
 class SensorChain:
@@ -121,6 +126,16 @@ class SensorChain:
     Arrays passed in have a leading dimension of copies; ``rngs`` gives one generator per row.
     It holds the accelerometer filter state (``shape``: copies × readings), so copying the env
     copies it.
+
+    Noise is drawn ahead: copy i's generator fills a block of :data:`_BLOCK` standard normals at
+    its first noisy reading, and the readings take the next values of the block in the order they
+    are processed. ``Generator.standard_normal`` fills an array sequentially from the bit stream, so
+    every reading gets exactly the numbers that drawing per reading would give it, whatever the
+    order of the calls, the rows they cover or the copies that skip a step. The block belongs to the
+    generator it came from (a reading with another generator first puts the old one back) and is
+    part of the chain's state (pickled and copied with it). In between, the generator itself is
+    ahead of the readings by the unused part of its block; :meth:`reset` (called before any reset
+    draw) or :meth:`sync` put it back exactly where per-reading drawing would have left it.
     """
 
     def __init__(self, config: SensorConfig, control_dt: float, shape: tuple[int, int]) -> None:
@@ -131,18 +146,156 @@ class SensorChain:
             if config.accel_bandwidth is None
             else 1.0 - math.exp(-2.0 * math.pi * config.accel_bandwidth * control_dt)
         )
+        n = shape[0]
         self._accel_state = np.zeros(shape)
-        self._primed = np.zeros(shape[0], dtype=bool)
+        self._primed = np.zeros(n, dtype=bool)
+        self._n = n
+        # Pre-drawn noise, copy i: _block[i, :_len[i]] holds standard normals of generator
+        # _gens[i]; _pos[i] of them are used. The first _lead[i] were drawn before the state
+        # _anchor[i] (carried over by a refill), the rest from it. No block: _gens[i] is None and
+        # _pos[i] = _len[i] = 0. Allocated at the first noisy reading.
+        self._block: np.ndarray | None = None
+        self._pos = np.zeros(n, dtype=np.int64)
+        self._len = np.zeros(n, dtype=np.int64)
+        self._lead = [0] * n
+        self._gens: list[np.random.Generator | None] = [None] * n
+        self._anchors: list[dict | None] = [None] * n
+        self._owner: dict[int, int] = {}  # id(generator) → the copy whose block it fills
+
+    # ------------------------------------------------------------------ state
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_owner"]  # keyed by id(): rebuilt for the unpickled generators
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._owner = {id(g): i for i, g in enumerate(self._gens) if g is not None}
 
     def reset(self, i: int) -> None:
-        """Forget copy i's filter state; its next reading initialises it."""
+        """Forget copy i's filter state and noise block (its generator put back, see :meth:`sync`);
+        its next reading initialises the filter. Call it before the reset draws from the generator."""
         self._accel_state[i] = 0.0
         self._primed[i] = False
+        self._release(i)
 
+    def sync(self, i: int | None = None) -> None:
+        """Put copy i's generator (every copy's with None) back exactly where drawing the noise
+        reading by reading would have left it, and drop its pre-drawn block."""
+        for j in range(self._n) if i is None else (i,):
+            self._release(j)
+
+    def _release(self, i: int) -> None:
+        gen = self._gens[i]
+        if gen is None:
+            return
+        pos, length = int(self._pos[i]), int(self._len[i])
+        if pos < length:  # rewind to the block's anchor and redraw the used values
+            gen.bit_generator.state = self._anchors[i]
+            used = pos - self._lead[i]
+            if used > 0:
+                gen.standard_normal(out=np.empty(used))
+        del self._owner[id(gen)]
+        self._gens[i] = self._anchors[i] = None
+        self._pos[i] = self._len[i] = self._lead[i] = 0
+
+    def _fill(self, i: int, gen: np.random.Generator) -> None:
+        """(Re)fill copy i's block from ``gen``, keeping the unused values if it is the same one."""
+        if self._block is None:
+            self._block = np.empty((self._n, _BLOCK))
+        row = self._block[i]
+        if self._gens[i] is gen:  # the rest of the block comes first
+            pos, length = int(self._pos[i]), int(self._len[i])
+            lead = length - pos
+            row[:lead] = row[pos:length].copy()
+        else:
+            self._release(i)
+            other = self._owner.get(id(gen))
+            if other is not None:  # the generator moved from another copy
+                self._release(other)
+            self._gens[i] = gen
+            self._owner[id(gen)] = i
+            lead = 0
+        self._anchors[i] = gen.bit_generator.state
+        gen.standard_normal(out=row[lead:])
+        self._lead[i] = lead
+        self._pos[i] = 0
+        self._len[i] = _BLOCK
+
+    # ------------------------------------------------------------------ noise
+    def _noise(self, x: np.ndarray, std: float, rngs: Sequence[np.random.Generator],
+               rows: slice | None) -> None:
+        """x += std · (the next standard normals of row r's generator), row by row, in place.
+
+        ``rows``: the copies x holds (None: all copies if x has one row per copy, else found
+        from the generators)."""
+        if std <= 0.0:
+            return
+        if x.ndim != 2 or x.shape[1] > _BLOCK or len(rngs) != len(x):
+            self._draw_now(x, std, rngs)
+            return
+        m, k = x.shape
+        if rows is None:
+            if m == self._n:
+                start = 0
+            elif m == 1:
+                start = self._owner.get(id(rngs[0]))
+                if start is None:  # no block yet and no row index: draw directly
+                    self._draw_now(x, std, rngs)
+                    return
+            else:
+                self._draw_now(x, std, rngs)
+                return
+        else:
+            start, stop, step = rows.indices(self._n)
+            if step != 1 or stop - start != m:
+                self._draw_now(x, std, rngs)
+                return
+        if m == 1:  # one copy: a slice of its block
+            gen = rngs[0]
+            pos = int(self._pos[start])
+            if self._gens[start] is not gen or pos + k > self._len[start]:
+                self._fill(start, gen)
+                pos = 0
+            self._pos[start] = pos + k
+            x += std * self._block[start, pos: pos + k]
+            return
+        stop = start + m
+        gens = rngs if type(rngs) is list else list(rngs)
+        if self._gens[start:stop] != gens:  # (identity: generators define no ==)
+            if len(set(map(id, gens))) != m:  # one generator for several rows: in row order
+                self._draw_now(x, std, rngs)
+                return
+            for r, gen in enumerate(gens):
+                if self._gens[start + r] is not gen:
+                    self._fill(start + r, gen)
+        pos = self._pos[start:stop]
+        full = pos + k > self._len[start:stop]
+        if full.any():
+            for r in np.flatnonzero(full).tolist():
+                self._fill(start + r, gens[r])
+        p0 = int(pos[0])
+        if (pos == p0).all():  # copies in step: one slice
+            noise = self._block[start:stop, p0: p0 + k]
+        else:
+            noise = self._block[np.arange(start, stop)[:, None], pos[:, None] + np.arange(k)]
+        pos += k
+        noise = noise * std
+        x += noise
+
+    def _draw_now(self, x: np.ndarray, std: float, rngs: Sequence[np.random.Generator]) -> None:
+        """Per-row drawing (rows the chain cannot place): each generator put back first."""
+        for gen in rngs:
+            i = self._owner.get(id(gen))
+            if i is not None:
+                self._release(i)
+        _add_noise(x, std, rngs)
+
+    # ------------------------------------------------------------------ sensors
     def accelerometer(self, x: np.ndarray, rngs: Sequence[np.random.Generator], rows: slice) -> None:
         """Process raw accelerometer readings (m/s²) of copies ``rows`` in place."""
         cfg = self.config
-        _add_noise(x, cfg.accel_noise, rngs)
+        self._noise(x, cfg.accel_noise, rngs, rows)
         if self._beta is not None:
             state, primed = self._accel_state[rows], self._primed[rows]
             if not primed.all():
@@ -152,15 +305,17 @@ class SensorChain:
             x[:] = state
         _quantize(x, cfg.accel_resolution)
 
-    def current(self, x: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
-        """Process measured motor currents (A) in place."""
-        _add_noise(x, self.config.current_noise, rngs)
+    def current(self, x: np.ndarray, rngs: Sequence[np.random.Generator],
+                rows: slice | None = None) -> None:
+        """Process measured motor currents (A) of copies ``rows`` (see :meth:`encoder`) in place."""
+        self._noise(x, self.config.current_noise, rngs, rows)
         _quantize(x, self.config.current_resolution)
 
     def encoder(self, theta: np.ndarray, theta_dot: np.ndarray,
-                rngs: Sequence[np.random.Generator]) -> None:
-        """Process link angles (rad) and rates (rad/s) in place."""
+                rngs: Sequence[np.random.Generator], rows: slice | None = None) -> None:
+        """Process link angles (rad) and rates (rad/s) of copies ``rows`` in place (None: all
+        copies when there is a row per copy, else the rows are found from the generators)."""
         cfg = self.config
-        _add_noise(theta, cfg.encoder_noise, rngs)
+        self._noise(theta, cfg.encoder_noise, rngs, rows)
         _quantize(theta, cfg.encoder_resolution)
-        _add_noise(theta_dot, cfg.encoder_rate_noise, rngs)
+        self._noise(theta_dot, cfg.encoder_rate_noise, rngs, rows)

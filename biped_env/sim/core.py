@@ -218,6 +218,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
     # ------------------------------------------------------------------ reset
     def reset(self, i: int, rng: np.random.Generator) -> None:
         """Put copy ``i`` at the home pose (plus reset noise) at t = 0 and read its sensors."""
+        self.sensors.reset(i)  # first: puts the generator back before the reset draws
         d = self.datas[i]
         mujoco.mj_resetDataKeyframe(self.model, d, self.model.key("home").id)
         scale = self.config.reset_noise_scale
@@ -238,7 +239,6 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         disturbance = self.disturbances[i]
         if disturbance is not None:
             disturbance.reset(rng, self.dt)
-        self.sensors.reset(i)
         mujoco.mj_forward(self.model, d)
         if self._runner is not None:
             mujoco.mj_getState(self.model, d, self._state[i], self._state_spec)

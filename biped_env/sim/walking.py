@@ -354,6 +354,7 @@ class WalkSim:
         """Put copy ``i`` at the gait's fixed point (plus reset noise on the joint angles and
         rates) at t = 0, stance leg 0, and measure. ``qvel_scale`` multiplies the start velocity
         (a perturbed start off the fixed point, e.g. for the Poincaré map)."""
+        self.sensors.reset(i)  # first: puts the generator back before the reset draws
         d = self.datas[i]
         mujoco.mj_resetData(self.model, d)
         d.qpos[:] = self._start_qpos
@@ -373,7 +374,6 @@ class WalkSim:
         disturbance = self.disturbances[i]
         if disturbance is not None:
             disturbance.reset(rng, self.dt)
-        self.sensors.reset(i)
         mujoco.mj_forward(self.model, d)
         c.x_before = float(d.qpos[0])
         self._measure_row(i, rng, True)
