@@ -102,9 +102,10 @@ REALISTIC_NOISE = SensorConfig(
 
 
 def _quantize(x: np.ndarray, resolution: float | None) -> None:
+    """x ← resolution · round(x / resolution) in place (halves to even), in x's unit."""
     if resolution is not None:
         np.divide(x, resolution, out=x)
-        np.round(x, out=x)
+        np.rint(x, out=x)  # = np.round(x) (decimals=0 calls rint), without its Python wrapper
         np.multiply(x, resolution, out=x)
 
 
@@ -253,12 +254,14 @@ class SensorChain:
                 return
         if m == 1:  # one copy: a slice of its block
             gen = rngs[0]
-            pos = int(self._pos[start])
-            if self._gens[start] is not gen or pos + k > self._len[start]:
+            pos = self._pos.item(start)
+            end = pos + k
+            if end > self._len.item(start) or self._gens[start] is not gen:
                 self._fill(start, gen)
-                pos = 0
-            self._pos[start] = pos + k
-            x += std * self._block[start, pos: pos + k]
+                pos, end = 0, k
+            self._pos[start] = end
+            row = x[0]  # (a 1-D add: broadcasting a row costs more than the add)
+            row += std * self._block[start, pos: end]
             return
         stop = start + m
         gens = rngs if type(rngs) is list else list(rngs)
