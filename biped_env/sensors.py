@@ -119,6 +119,10 @@ def _add_noise(x: np.ndarray, std: float, rngs: Sequence[np.random.Generator]) -
 # Standard normals pre-drawn per copy at a time (32 KiB per copy): about 100 control periods of
 # the realistic noise (40 readings a period), so a refill is rare next to the per-step work.
 _BLOCK = 4096
+# Bytes all copies' blocks may take together; beyond 512 copies each gets a shorter block (not
+# under _MIN_BLOCK normals, 4 KiB).
+_BLOCK_BYTES = 16 * 2**20
+_MIN_BLOCK = 512
 
 
 class SensorChain:
@@ -128,15 +132,16 @@ class SensorChain:
     It holds the accelerometer filter state (``shape``: copies × readings), so copying the env
     copies it.
 
-    Noise is drawn ahead: copy i's generator fills a block of :data:`_BLOCK` standard normals at
-    its first noisy reading, and the readings take the next values of the block in the order they
-    are processed. ``Generator.standard_normal`` fills an array sequentially from the bit stream, so
-    every reading gets exactly the numbers that drawing per reading would give it, whatever the
-    order of the calls, the rows they cover or the copies that skip a step. The block belongs to the
-    generator it came from (a reading with another generator first puts the old one back) and is
-    part of the chain's state (pickled and copied with it). In between, the generator itself is
-    ahead of the readings by the unused part of its block; :meth:`reset` (called before any reset
-    draw) or :meth:`sync` put it back exactly where per-reading drawing would have left it.
+    Noise is drawn ahead: copy i's generator fills a block of :data:`_BLOCK` standard normals
+    (fewer beyond 512 copies: 16 MiB in all) at its first noisy reading, and the readings take the
+    next values of the block in the order they are processed. ``Generator.standard_normal`` fills
+    an array sequentially from the bit stream, so every reading gets exactly the numbers that
+    drawing per reading would give it, whatever the order of the calls, the rows they cover or the
+    copies that skip a step. The block belongs to the generator it came from (a reading with
+    another generator first puts the old one back) and is part of the chain's state (pickled and
+    copied with it). In between, the generator itself is ahead of the readings by the unused part
+    of its block; :meth:`reset` (called before any reset draw) or :meth:`sync` put it back exactly
+    where per-reading drawing would have left it.
     """
 
     def __init__(self, config: SensorConfig, control_dt: float, shape: tuple[int, int]) -> None:
@@ -153,8 +158,9 @@ class SensorChain:
         self._n = n
         # Pre-drawn noise, copy i: _block[i, :_len[i]] holds standard normals of generator
         # _gens[i]; _pos[i] of them are used. The first _lead[i] were drawn before the state
-        # _anchor[i] (carried over by a refill), the rest from it. No block: _gens[i] is None and
-        # _pos[i] = _len[i] = 0. Allocated at the first noisy reading.
+        # _anchors[i] (carried over by a refill), the rest from it. No block: _gens[i] is None and
+        # _pos[i] = _len[i] = 0. Allocated at the first noisy reading, _size normals a copy.
+        self._size = min(_BLOCK, max(_MIN_BLOCK, _BLOCK_BYTES // (8 * n)))
         self._block: np.ndarray | None = None
         self._pos = np.zeros(n, dtype=np.int64)
         self._len = np.zeros(n, dtype=np.int64)
@@ -187,6 +193,7 @@ class SensorChain:
             self._release(j)
 
     def _release(self, i: int) -> None:
+        """Drop copy i's block, its generator rewound to the first unused value."""
         gen = self._gens[i]
         if gen is None:
             return
@@ -203,7 +210,7 @@ class SensorChain:
     def _fill(self, i: int, gen: np.random.Generator) -> None:
         """(Re)fill copy i's block from ``gen``, keeping the unused values if it is the same one."""
         if self._block is None:
-            self._block = np.empty((self._n, _BLOCK))
+            self._block = np.empty((self._n, self._size))
         row = self._block[i]
         if self._gens[i] is gen:  # the rest of the block comes first
             pos, length = int(self._pos[i]), int(self._len[i])
@@ -221,7 +228,7 @@ class SensorChain:
         gen.standard_normal(out=row[lead:])
         self._lead[i] = lead
         self._pos[i] = 0
-        self._len[i] = _BLOCK
+        self._len[i] = self._size
 
     # ------------------------------------------------------------------ noise
     def _noise(self, x: np.ndarray, std: float, rngs: Sequence[np.random.Generator],
@@ -232,7 +239,7 @@ class SensorChain:
         from the generators)."""
         if std <= 0.0:
             return
-        if x.ndim != 2 or x.shape[1] > _BLOCK or len(rngs) != len(x):
+        if x.ndim != 2 or x.shape[1] > self._size or len(rngs) != len(x):
             self._draw_now(x, std, rngs)
             return
         m, k = x.shape

@@ -182,6 +182,16 @@ def test_stream_matches_per_reading_drawing_in_lockstep(block, n, config):
     twin.assert_generators_in_step()
 
 
+def test_many_copies_get_shorter_blocks_and_the_same_stream():
+    """Beyond 512 copies the blocks shrink (16 MiB in all); refills come sooner, numbers do not change."""
+    twin = _Twin(1100, ALL_NOISE, seed=1)
+    assert twin.chain._size < sensors._BLOCK
+    plan = np.random.default_rng(2)
+    _run(twin, plan, steps=60, skip_rate=0.0, alone_rate=0.0, reset_rate=0.0)  # 45 normals a step
+    twin.step(plan, skip_rate=0.01, alone_rate=0.0)
+    twin.assert_generators_in_step()
+
+
 @pytest.mark.parametrize("n", [1, 3, 8])
 def test_stream_with_skips_rows_alone_resets_and_new_generators(block, n):
     """Copies skipping steps (diverged, resetting), rows measured alone with and without their
