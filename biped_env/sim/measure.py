@@ -74,9 +74,9 @@ class Measurement:
             p.current[:, self._actuated] = p.sens_current
             p.joint_torque[:, self._actuated] = p.sens_current * self._km
         if not self.sensors.ideal:
-            self.sensors.encoder(p.theta, p.theta_dot, rngs)
+            self.sensors.encoder(p.theta, p.theta_dot, rngs, p.rows)
             self.sensors.accelerometer(p.accel, rngs, p.rows)
-            self.sensors.current(p.current, rngs)
+            self.sensors.current(p.current, rngs, p.rows)
         # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3)
         if p.single_row:  # one contiguous, cache-aligned row: a small matrix product
             np.dot(p.accel, self._alpha_from_accel, out=p.theta_ddot)
