@@ -100,6 +100,7 @@ def as_foot(value: FootParams | None | bool) -> FootParams | None:
 _AXIS_COLUMNS = np.array([6, 8, 6, 8])  # c, −s, c, −s in the wrench row
 _FORCE_COLUMNS = np.array([0, 2, 2, 0])  # F_x, F_z, F_z, F_x
 _COMBINE = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, 1.0]])
+_COMBINE_T = np.ascontiguousarray(_COMBINE.T)
 
 
 def ground_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push_force: np.ndarray | None,
@@ -121,10 +122,13 @@ def ground_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push_force: n
     # site frame → world (rotation by θ1 about +y): x_w = c·x + s·z, z_w = −s·x + c·z
     products = wrench.take(_AXIS_COLUMNS, axis=1)
     products *= wrench.take(_FORCE_COLUMNS, axis=1)
-    ground_force = products @ _COMBINE  # (Fx, Fz), exact in any order (see _COMBINE)
+    # (Fx, Fz) as two contiguous rows (the fast path of the element-wise steps below), exact in
+    # any order (see _COMBINE); the info's (N, 2) array is their transpose
+    force_rows = _COMBINE_T @ products.T
     if push_force is not None:
-        ground_force -= push_force[:, ::2]  # the push's (x, z) is not carried by the foot
-    fx, fz = ground_force[:, 0], ground_force[:, 1]
+        force_rows -= push_force[:, ::2].T  # the push's (x, z) is not carried by the foot
+    fx, fz = force_rows
+    ground_force = force_rows.T
     # −(M + h·Gx) with M = torque_y − ankle_applied, the moment about the ankle axis (exactly the
     # negation: IEEE rounding is symmetric)
     minus_moment = ankle_applied - wrench[:, 4]

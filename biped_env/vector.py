@@ -306,8 +306,10 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         return self._reset_info(info, ended)
 
     def _observation(self) -> dict[str, np.ndarray]:
-        flat = self.sim.obs.copy()  # fresh each call; the keys are views of it
-        obs = dict(zip(self._obs_keys, map(flat.__getitem__, self._obs_index), strict=True))
+        # One fresh, contiguous array per key (as SyncVectorEnv's batches are): what a policy
+        # computes on them takes numpy's fast path, unlike strided views of one buffer.
+        flat = self.sim.obs
+        obs = {key: flat[index].copy() for key, index in zip(self._obs_keys, self._obs_index, strict=True)}
         for key, shape in self._obs_reshape:
             obs[key] = obs[key].reshape(shape)
         return obs

@@ -138,11 +138,16 @@ class AFCCAController(Controller):
     def estimate(self, obs: Mapping[str, Any]) -> np.ndarray:
         """Q' = IN·θ̈' − T' (N·m on the axes), eq. (7)–(9), from the measured θ̈' and current."""
         theta_ddot, current = get_obs_many(obs, _ESTIMATE_KEYS, self.n)  # θ̈' (rad/s²), I_t' (A)
+        inertia, km = self.shaped_gains(theta_ddot.shape)[2:4]
         # T' = A⁻ᵀ(Km·I_t'), eq. (9): measured joint torques on the axes
-        measured_torque = self.plant.axis_torque_from_joint(self._km_joint * current)
-        q = self.inertia_estimate * theta_ddot
+        measured_torque = self.plant.axis_torque_from_joint(km * current)
+        q = inertia * theta_ddot
         q -= measured_torque  # Q' = IN·θ̈' − T', eq. (8)
         return q
+
+    def _gains_to_shape(self) -> tuple[Gain, ...]:
+        """IN, Km per joint and the filter's β, element-wise (see :meth:`shaped_gains`)."""
+        return (self.inertia_estimate, self._km_joint) + (() if self._beta is None else (self._beta,))
 
     def axis_torque(self, obs: Mapping[str, Any]) -> np.ndarray:
         """T = IN·a − Q̂ (N·m on the axes), shape (..., 5); updates the estimate."""
@@ -160,7 +165,7 @@ class AFCCAController(Controller):
         elif q_hat is None or q_hat.shape != q.shape:
             q_hat = q.copy()  # first sample after reset: prime the filter
         else:
-            step = self._beta * np.subtract(q, q_hat)
+            step = self.shaped_gains(q.shape)[4] * np.subtract(q, q_hat)
             step += q_hat
             q_hat = step  # Q̂ + β(Q' − Q̂): first-order low-pass
             if self._reprime is not None:  # batch members reset since the last call
@@ -169,7 +174,8 @@ class AFCCAController(Controller):
         if held is not None:  # just after a touchdown: keep the estimate from before it
             q_hat = np.where(held[0], held[1], q_hat)
         self._q_hat = q_hat
-        command = self.inertia_estimate * self.auxiliary_acceleration(obs)  # T_c = IN·a (Fig. 2)
+        a = self.auxiliary_acceleration(obs)
+        command = self.shaped_gains(a.shape)[2] * a  # T_c = IN·a (Fig. 2)
         self.disturbance_estimate = q_hat
         self.command_torque = command
         return np.subtract(command, q_hat)  # T = IN·a − Q̂: I_t = I_c + I_a

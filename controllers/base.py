@@ -182,9 +182,29 @@ class Controller:
     def auxiliary_acceleration(self, obs: Mapping[str, Any]) -> np.ndarray:
         """a = θ̈̄ + Kd(θ̇̄ − θ̇) + Kp(θ̄ − θ) (rad/s²), eq. (2); shape (..., 5)."""
         theta, theta_dot, ref, ref_dot, ref_ddot = get_obs_many(obs, _OUTER_LOOP_KEYS, self.n)
-        a = self._kd * np.subtract(ref_dot, theta_dot)
+        kp, kd = self.shaped_gains(theta.shape)[:2]
+        a = np.subtract(ref_dot, theta_dot)
+        a = np.multiply(kd, a, out=a) if a.shape == kd.shape else kd * a
         a += ref_ddot  # (a has the broadcast shape of the gains and the observation)
-        return np.add(a, self._kp * np.subtract(ref, theta))  # eq. (2)
+        position = np.subtract(ref, theta)
+        position = np.multiply(kp, position, out=position) if position.shape == kp.shape else kp * position
+        return np.add(a, position)  # eq. (2)
+
+    def shaped_gains(self, shape: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+        """The element-wise gains (Kp, Kd, then those of :meth:`_gains_to_shape`) broadcast to
+        observation arrays of ``shape`` and materialised, once per shape: a product of two arrays
+        of one shape is numpy's fastest path (same values as the broadcast product)."""
+        cache = self.__dict__.setdefault("_shaped_gains", {})
+        gains = cache.get(shape)
+        if gains is None:
+            gains = tuple(np.array(np.broadcast_to(g, np.broadcast_shapes(np.shape(g), shape)))
+                          for g in (self._kp, self._kd, *self._gains_to_shape()))
+            cache[shape] = gains
+        return gains
+
+    def _gains_to_shape(self) -> tuple[Gain, ...]:
+        """Further gains :meth:`shaped_gains` materialises (none here)."""
+        return ()
 
     @functools.cached_property
     def _kp(self) -> Gain:
