@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 __all__ = ["ALIGNMENT", "N_ACCEL", "OBS_LAYOUT", "OBS_SIZE", "OBS_SLICES", "DataViews", "ViewPack",
-           "aligned", "pair_view"]
+           "aligned", "layout_slices", "pair_view"]
 
 # Observation keys → (shape, unit); in this order they make up the flat observation buffer.
 OBS_LAYOUT: dict[str, tuple[tuple[int, ...], str]] = {
@@ -29,12 +29,19 @@ OBS_LAYOUT: dict[str, tuple[tuple[int, ...], str]] = {
     "accelerometer": ((5, 2, 3), "m/s²"),
     "current": ((5,), "A"),
 }
-OBS_SLICES: dict[str, slice] = {}
-_start = 0
-for _key, (_shape, _) in OBS_LAYOUT.items():
-    OBS_SLICES[_key] = slice(_start, _start + math.prod(_shape))
-    _start += math.prod(_shape)
-OBS_SIZE = _start
+
+
+def layout_slices(layout: dict[str, tuple[tuple[int, ...], str]]) -> tuple[dict[str, slice], int]:
+    """Each key's slice of the flat buffer a layout describes (keys in order), and its size."""
+    slices: dict[str, slice] = {}
+    start = 0
+    for key, (shape, _) in layout.items():
+        slices[key] = slice(start, start + math.prod(shape))
+        start += math.prod(shape)
+    return slices, start
+
+
+OBS_SLICES, OBS_SIZE = layout_slices(OBS_LAYOUT)
 N_ACCEL = 30  # 5 links × 2 sites × xyz
 
 

@@ -20,13 +20,13 @@ bits.
 
 from __future__ import annotations
 
-import math
 import struct
 
 import numpy as np
 
 from biped_env.floor_model import FloorIndex
 from biped_env.gait import VirtualConstraints, theta_from_joint
+from biped_env.sim.layout import OBS_LAYOUT, layout_slices
 
 __all__ = [
     "BODY_OF",
@@ -42,16 +42,9 @@ __all__ = [
     "row_maps",
 ]
 
-# Observation keys → (shape, unit), in flat-buffer order.
+# Observation keys → (shape, unit), in flat-buffer order: the pinned env's, then the floor's.
 WALK_OBS_LAYOUT: dict[str, tuple[tuple[int, ...], str]] = {
-    "theta": ((5,), "rad"),
-    "theta_dot": ((5,), "rad/s"),
-    "theta_ddot_meas": ((5,), "rad/s²"),
-    "theta_ref": ((5,), "rad"),
-    "theta_dot_ref": ((5,), "rad/s"),
-    "theta_ddot_ref": ((5,), "rad/s²"),
-    "accelerometer": ((5, 2, 3), "m/s²"),
-    "current": ((5,), "A"),
+    **OBS_LAYOUT,
     "stance": ((1,), "-"),
     "phase": ((1,), "-"),
     "time_in_step": ((1,), "s"),
@@ -60,12 +53,7 @@ WALK_OBS_LAYOUT: dict[str, tuple[tuple[int, ...], str]] = {
     "foot_contact": ((2,), "-"),
     "ground_force": ((2,), "N"),
 }
-WALK_OBS_SLICES: dict[str, slice] = {}
-_start = 0
-for _key, (_shape, _) in WALK_OBS_LAYOUT.items():
-    WALK_OBS_SLICES[_key] = slice(_start, _start + math.prod(_shape))
-    _start += math.prod(_shape)
-WALK_OBS_SIZE = _start
+WALK_OBS_SLICES, WALK_OBS_SIZE = layout_slices(WALK_OBS_LAYOUT)
 # After the observation: the joint torques applied (N·m, action order); padded to 8 floats.
 TORQUE_SLICE = slice(WALK_OBS_SIZE, WALK_OBS_SIZE + 4)
 ROW_SIZE = -(-TORQUE_SLICE.stop // 8) * 8
