@@ -11,9 +11,17 @@ from typing import Any
 
 from benchmarks.common import write_block
 
-__all__ = ["atlas_markdown", "write_atlas_section", "BEGIN", "END"]
+__all__ = ["atlas_markdown", "machine_share", "write_atlas_section", "BEGIN", "END"]
 
 BEGIN, END = "<!-- BEGIN atlas -->", "<!-- END atlas -->"
+
+
+def machine_share(run: dict[str, Any]) -> str:
+    """Whether the run's workers had their cores to themselves, from the CPU time they got."""
+    used = run.get("cores_used")
+    if used is not None and used == used and used >= 0.95 * run["workers"]:
+        return f"the workers had their cores to themselves ({used:.2f} of {run['workers']} on average)"
+    return "other jobs shared the machine"
 
 
 def _f(x: Any, digits: int = 4) -> str:
@@ -32,7 +40,7 @@ def atlas_markdown(s: dict[str, Any]) -> str:
         f"twin, shared where equal) of {g['duration']:g} s in {run['wall_s']:.0f} s on {run['backend']} × "
         f"{run['workers']} ({run['episodes_per_s']:.0f} episodes/s; {s['machine']['cpu_count']} CPUs, load "
         f"average {run['load_average_before'][0]:.1f} at the start and {run['load_average_after'][0]:.1f} at "
-        "the end: other jobs shared the machine)."
+        f"the end: {machine_share(run)})."
         + (f" The workers' CPU time was {run['cpu_s']:.0f} s (they got {run['cores_used']:.2f} of the "
            f"{s['machine']['cpu_count']} cores on average): on {run['workers']} cores of their own the same "
            f"work would take ≈ {run['cpu_s'] / run['workers'] / 60:.1f} min (an estimate from the CPU time)."

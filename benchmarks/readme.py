@@ -25,6 +25,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from benchmarks.atlas_report import machine_share
+
 __all__ = ["main", "blocks"]
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -180,8 +182,8 @@ def _atlas_block(atlas: dict[str, Any]) -> str:
     head = (f"Generated from `docs/results/atlas.json`: {c['episodes']:,} episodes ({c['jobs']:,} jobs and "
             f"their undisturbed twins) in {run['wall_s'] / 60:.1f} min on {run['backend']} × "
             f"{run['workers']} ({run['episodes_per_s']:.0f} episodes/s) on {atlas['machine']['cpu_count']} "
-            f"CPUs shared with other work (load average {run['load_average_before'][0]:.1f} → "
-            f"{run['load_average_after'][0]:.1f})."
+            f"CPUs (load average {run['load_average_before'][0]:.1f} → "
+            f"{run['load_average_after'][0]:.1f}; {machine_share(run)})."
             + (f" Its workers' CPU time, {run['cpu_s']:.0f} s, is ≈ "
                f"{run['cpu_s'] / run['workers'] / 60:.1f} min on {run['workers']} cores of their own (an "
                "estimate from the CPU time)."

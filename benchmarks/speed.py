@@ -293,7 +293,7 @@ def _fit_batch(per_model_step: dict[str, dict[str, float]], raw_native_us: float
                                           rcond=None)
     return {"a_fixed_us": float(a), "b_per_copy_us": float(b), "b_over_raw": float(b / raw_native_us),
             "sizes": sizes.astype(int).tolist(), "per_batch_step_us": per_batch.tolist(),
-            "fit_residual_us": per_batch - (a + b * sizes)}
+            "fit_residual_us": (per_batch - (a + b * sizes)).tolist()}
 
 
 # Python-level operations, counted from the bytecode each step executes (sys.settrace with
@@ -448,8 +448,6 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
 
     raw_native = ours["raw_native_us"]["median"]
     fits = {level: _fit_batch(batch_by_level[level], raw_native) for level in BATCH_INFO_LEVELS}
-    for fit in fits.values():
-        fit["fit_residual_us"] = fit["fit_residual_us"].tolist()
     fixed = fits[GOAL_INFO_LEVEL]["a_fixed_us"]
     batch8 = batch["8"]["median"]
     operations = _operation_counts(COUNT_BATCH_N, seed, k_in)

@@ -87,8 +87,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
           exactly as ``SyncVectorEnv`` over single envs gives them;
         * ``"metrics"``: only what :mod:`biped_env.metrics` and the sweep records need per step:
           ``joint_torque``, ``tracking_error``, ``termination_reason``, ``action_clipped`` (and
-          ``foot_tipping``, ``foot_slipping`` with a stance foot), with their masks. About half
-          the fixed cost per step of "full" (``benchmarks/speed.py``);
+          ``foot_tipping``, ``foot_slipping`` with a stance foot), with their masks
+          (``benchmarks/speed.py`` times both levels);
         * ``"none"``: no step keys (autoreset still adds the reset info of copies it resets, and
           ``final_obs``/``final_info`` in ``SAME_STEP`` mode).
       sim_kwargs: the other keyword arguments of :class:`biped_env.env.Biped5AFCEnv` (params,
@@ -176,15 +176,15 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._needs_reset = np.ones(self.num_envs, dtype=bool)
         self._any_needs_reset = True
-        self._obs_items = [(key, slices[key], (self.num_envs, *shape) if len(shape) > 1 else None)
-                           for key, (shape, _) in layout.items()]
+        items = [(key, slices[key], (self.num_envs, *shape) if len(shape) > 1 else None)
+                 for key, (shape, _) in layout.items()]
         self._zeros = np.zeros(self.num_envs)
         self._false = np.zeros(self.num_envs, dtype=bool)
         self._true = np.ones(self.num_envs, dtype=bool)
         self._no_reasons = np.full(self.num_envs, None, dtype=object)
-        self._obs_keys = tuple(key for key, _, _ in self._obs_items)
-        self._obs_index = tuple((slice(None), sl) for _, sl, _ in self._obs_items)
-        self._obs_reshape = tuple((key, shape) for key, _, shape in self._obs_items if shape is not None)
+        self._obs_keys = tuple(key for key, _, _ in items)
+        self._obs_index = tuple((slice(None), sl) for _, sl, _ in items)
+        self._obs_reshape = tuple((key, shape) for key, _, shape in items if shape is not None)
         self._max_elapsed = 0  # max(_elapsed): no copy can be truncated before it reaches the limit
 
     # ------------------------------------------------------------------ reset

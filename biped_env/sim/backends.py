@@ -203,7 +203,7 @@ class RolloutStepping:
         # A copy MuJoCo reset (it blew up) comes back with its clock no later than it went in.
         advance = out_state[:, 0] - state[rows, 0]
         if np.minimum.reduce(advance) <= 0.0:
-            return self._after_blowup(rows, out_state, out_sens, advance, everyone) or True
+            return self._after_blowup(rows, out_state, out_sens, advance, everyone)
         state[rows] = out_state
         if not everyone:  # (otherwise _qpos, _qvel and _sens are views of these outputs)
             self._qpos[rows] = out_state[:, self._state_qpos]
