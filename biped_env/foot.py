@@ -38,6 +38,8 @@ import math
 
 import numpy as np
 
+from biped_env import kernels
+
 __all__ = ["FootParams", "DEFAULT_FOOT", "as_foot", "ground_reaction"]
 
 
@@ -94,13 +96,7 @@ def as_foot(value: FootParams | None | bool) -> FootParams | None:
     return value
 
 
-# The ground force (Fx, Fz) from the products P = (c·F_x, −s·F_z, c·F_z, −s·F_x) of the site's x axis
-# (c, 0, −s) and the sensed force: Fx = P0 − P1, Fz = P2 + P3. Every output sums two exact
-# ±1-weighted products, so the matrix product gives the same bits in any summation order.
-_AXIS_COLUMNS = np.array([6, 8, 6, 8])  # c, −s, c, −s in the wrench row
-_FORCE_COLUMNS = np.array([0, 2, 2, 0])  # F_x, F_z, F_z, F_x
-_COMBINE = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, 1.0]])
-_COMBINE_T = np.ascontiguousarray(_COMBINE.T)
+_NO_PUSH = np.zeros((0, 3))
 
 
 def ground_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push_force: np.ndarray | None,
@@ -119,27 +115,15 @@ def ground_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push_force: n
     Returns ``ground_force`` (N, 2) (Fx, Fz), ``cop`` (N,) m (inf where Fz ≤ 0: no centre of pressure),
     ``foot_tipping`` and ``foot_slipping`` (N,) bool.
     """
-    # site frame → world (rotation by θ1 about +y): x_w = c·x + s·z, z_w = −s·x + c·z
-    products = wrench.take(_AXIS_COLUMNS, axis=1)
-    products *= wrench.take(_FORCE_COLUMNS, axis=1)
-    # (Fx, Fz) as two contiguous rows (the fast path of the element-wise steps below), exact in
-    # any order (see _COMBINE); the info's (N, 2) array is their transpose
-    force_rows = _COMBINE_T @ products.T
-    if push_force is not None:
-        force_rows -= push_force[:, ::2].T  # the push's (x, z) is not carried by the foot
-    fx, fz = force_rows
-    ground_force = force_rows.T
-    # −(M + h·Gx) with M = torque_y − ankle_applied, the moment about the ankle axis (exactly the
-    # negation: IEEE rounding is symmetric)
-    minus_moment = ankle_applied - wrench[:, 4]
-    minus_moment -= foot.ankle_height * fx
-    lifting = fz <= 0.0
-    slipping = np.abs(fx) > foot.friction * fz
-    if np.logical_or.reduce(lifting):  # the foot would lift: no centre of pressure (inf), tipping, slip
-        cop = np.full(fz.shape, np.inf)
-        np.divide(minus_moment, fz, out=cop, where=~lifting)
-        slipping |= lifting
-    else:
-        cop = np.divide(minus_moment, fz, out=minus_moment)  # x_p = −(M + h·Gx) / Gz
-    tipping = (cop < -foot.heel) | (cop > foot.toe)  # (inf where lifting: tipping)
+    wrench = np.asarray(wrench, dtype=np.float64)
+    ankle_applied = np.asarray(ankle_applied, dtype=np.float64)
+    push_force = _NO_PUSH if push_force is None else np.asarray(push_force, dtype=np.float64)
+    n = wrench.shape[0]
+    ground_force, cop = np.empty((n, 2)), np.empty(n)
+    tipping, slipping = np.empty((2, n), dtype=bool)  # (rows: two arrays, one allocation)
+    # site frame → world (rotation by θ1 about +y), the push's (x, z) taken off, the moment about
+    # the ankle, x_p = −(M + h·Gx) / Gz and the checks, in one compiled loop (biped_env.kernels)
+    kernels.foot_reaction(wrench, ankle_applied, push_force,
+                          foot.ankle_height, foot.friction, foot.heel, foot.toe, ground_force, cop,
+                          tipping, slipping)
     return {"ground_force": ground_force, "cop": cop, "foot_tipping": tipping, "foot_slipping": slipping}

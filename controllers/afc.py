@@ -8,8 +8,10 @@ from typing import Any
 
 import numpy as np
 
+from controllers import kernels
 from controllers.base import (
     DEFAULT_BANDWIDTH,
+    OUTER_LOOP_KEYS,
     RELABEL,
     Controller,
     Gain,
@@ -18,6 +20,7 @@ from controllers.base import (
     as_gain,
     column,
     get_obs_many,
+    kernel_rows,
     time_constant_factor,
 )
 
@@ -36,6 +39,8 @@ DEFAULT_K_IN = 1.0  # the paper's starting value (section 3.2.1, step 3); the be
 # holding the estimate this long (s) avoids torque spikes of 150–450 N·m and foot slips.
 DEFAULT_IMPACT_HOLD = 0.020
 _ESTIMATE_KEYS = ("theta_ddot_meas", "current")
+# What the compiled law reads, in afc_law's order.
+_KERNEL_KEYS = OUTER_LOOP_KEYS + _ESTIMATE_KEYS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -181,4 +186,46 @@ class AFCCAController(Controller):
         return np.subtract(command, q_hat)  # T = IN·a − Q̂: I_t = I_c + I_a
 
     def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
-        return self.action(self.axis_torque(obs))
+        actuated = self._actuated if type(self).axis_torque is AFCCAController.axis_torque else None
+        found = None if actuated is None else kernel_rows(obs, _KERNEL_KEYS, self.n)
+        gains = None if found is None else self.kernel_gains(found[0][0].shape)
+        if gains is None:  # the numpy path (the walking env, other shapes)
+            return self.action(self.axis_torque(obs))
+        return self._kernel_call(*found, gains, actuated)
+
+    def _kernel_call(self, rows: list[np.ndarray], one: bool, gains: tuple[np.ndarray, ...],
+                     actuated: np.ndarray) -> np.ndarray:
+        """:meth:`axis_torque` and the action in one compiled call (:func:`controllers.kernels.afc_law`):
+        the same values and the same state afterwards."""
+        shape = rows[0].shape
+        q_hat = self._q_hat
+        reprime = self._no_reprime(shape[0])
+        if self._beta is None:
+            mode, q_hat = kernels.FILTER_NONE, rows[0]  # (q_hat unread)
+        elif q_hat is None or q_hat.shape != (shape[1:] if one else shape):
+            mode, q_hat = kernels.FILTER_PRIME, rows[0]  # first sample after reset: prime the filter
+        else:
+            mode = kernels.FILTER_RUN
+            if one:
+                q_hat = q_hat.reshape(shape)
+            if self._reprime is not None:  # batch members reset since the last call
+                reprime = np.ascontiguousarray(self._reprime.reshape(shape)[:, 0])
+                self._reprime = None
+        estimate = np.empty((2, *shape))  # Q̂ and T_c: rows of one allocation
+        action = np.empty((shape[0], len(actuated)))
+        kp, kd, inertia, km = gains[:4]
+        beta = gains[4] if len(gains) > 4 else inertia  # (unread without a filter)
+        kernels.afc_law(*rows, kp, kd, inertia, km, beta, q_hat, mode, reprime, actuated, estimate[0],
+                        estimate[1], action)
+        q_hat, command = (estimate[0, 0], estimate[1, 0]) if one else (estimate[0], estimate[1])
+        self._q_hat = self.disturbance_estimate = q_hat
+        self.command_torque = command
+        return action[0] if one else action
+
+    def _no_reprime(self, n: int) -> np.ndarray:
+        """(n,) False: no batch member to re-prime (one array per n, never written)."""
+        cache = self.__dict__.setdefault("_no_reprime_rows", {})
+        rows = cache.get(n)
+        if rows is None:
+            rows = cache[n] = np.zeros(n, dtype=bool)
+        return rows

@@ -28,7 +28,7 @@ import numpy as np
 from biped_env.plant import PlantConstants, plant_constants
 
 __all__ = ["Controller", "Gain", "ImpactHold", "OuterLoopParams", "RELABEL", "as_gain", "column", "get_obs",
-           "get_obs_many"]
+           "get_obs_many", "kernel_rows"]
 
 # A gain is one number, or an array of shape (N,) with one value per batch member.
 Gain = float | np.ndarray
@@ -106,7 +106,23 @@ def get_obs_many(obs: Mapping[str, Any], keys: tuple[str, ...], n: int) -> list[
     return [get_obs(obs, key, n) for key in keys]  # converts, or raises the error naming the key
 
 
-_OUTER_LOOP_KEYS = ("theta", "theta_dot", "theta_ref", "theta_dot_ref", "theta_ddot_ref")
+OUTER_LOOP_KEYS = ("theta", "theta_dot", "theta_ref", "theta_dot_ref", "theta_ddot_ref")
+
+
+def kernel_rows(obs: Mapping[str, Any], keys: tuple[str, ...],
+                n: int) -> tuple[list[np.ndarray], bool] | None:
+    """``obs[key]`` for ``keys`` as (N, n) float64 rows of one shape, for the compiled laws of
+    :mod:`controllers.kernels`, and whether the observation was one (n,) row (made a (1, n)
+    view); None if it takes the numpy path (other shapes, the walking env's observation)."""
+    if "stance" in obs:  # the walking env: its estimate is relabelled at touchdowns
+        return None
+    values = get_obs_many(obs, keys, n)
+    shape = values[0].shape
+    if not all(map(shape.__eq__, map(_SHAPE, values))):
+        return None
+    if len(shape) == 1:
+        return [value.reshape(1, n) for value in values], True
+    return (values, False) if len(shape) == 2 else None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -181,7 +197,7 @@ class Controller:
 
     def auxiliary_acceleration(self, obs: Mapping[str, Any]) -> np.ndarray:
         """a = θ̈̄ + Kd(θ̇̄ − θ̇) + Kp(θ̄ − θ) (rad/s²), eq. (2); shape (..., 5)."""
-        theta, theta_dot, ref, ref_dot, ref_ddot = get_obs_many(obs, _OUTER_LOOP_KEYS, self.n)
+        theta, theta_dot, ref, ref_dot, ref_ddot = get_obs_many(obs, OUTER_LOOP_KEYS, self.n)
         kp, kd = self.shaped_gains(theta.shape)[:2]
         a = np.subtract(ref_dot, theta_dot)
         a = np.multiply(kd, a, out=a) if a.shape == kd.shape else kd * a
@@ -213,6 +229,20 @@ class Controller:
     @functools.cached_property
     def _kd(self) -> Gain:
         return column(self.params.gain_d)  # Kd = 2λ (eq. 3), shaped for a batch
+
+    def kernel_gains(self, rows_shape: tuple[int, ...]) -> tuple[np.ndarray, ...] | None:
+        """:meth:`shaped_gains` for (N, 5) kernel rows, or None where a gain has more rows
+        (a batch of gains on one observation: the numpy path broadcasts it)."""
+        gains = self.shaped_gains(rows_shape)
+        return gains if gains[0].shape == rows_shape else None
+
+    @functools.cached_property
+    def _actuated(self) -> np.ndarray | None:
+        """The actuated joints' indices (int64) for the kernels, or None where the axis map is
+        not a serial chain (the kernels' u = Aᵀ·T is the chain's running sum)."""
+        if not self.plant.axes.chain or self.n != 5:
+            return None
+        return np.array(self.plant.actuated_joints, dtype=np.int64)
 
     def action(self, axis_torque: np.ndarray) -> np.ndarray:
         """The env action (joint torques, N·m, shape (..., n_actions)) for axis torques T: u = Aᵀ·T."""

@@ -8,7 +8,16 @@ from typing import Any
 
 import numpy as np
 
-from controllers.base import DEFAULT_BANDWIDTH, Controller, Gain, OuterLoopParams, check_choice
+from controllers import kernels
+from controllers.base import (
+    DEFAULT_BANDWIDTH,
+    OUTER_LOOP_KEYS,
+    Controller,
+    Gain,
+    OuterLoopParams,
+    check_choice,
+    kernel_rows,
+)
 
 __all__ = ["PDController", "PDParams", "PD_MODES"]
 
@@ -68,4 +77,12 @@ class PDController(Controller):
         return self._inertia * self.auxiliary_acceleration(obs)
 
     def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
-        return self.action(self.axis_torque(obs))
+        actuated = self._actuated if type(self).axis_torque is PDController.axis_torque else None
+        found = None if actuated is None else kernel_rows(obs, OUTER_LOOP_KEYS, self.n)
+        gains = None if found is None else self.kernel_gains(found[0][0].shape)
+        if gains is None:  # the numpy path
+            return self.action(self.axis_torque(obs))
+        rows, one = found
+        action = np.empty((rows[0].shape[0], len(actuated)))
+        kernels.pd_law(*rows, gains[0], gains[1], self._inertia, actuated, action)  # eq. (2)–(4)
+        return action[0] if one else action

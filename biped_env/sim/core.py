@@ -22,6 +22,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from biped_env import kernels
 from biped_env.axes import AxisMap
 from biped_env.disturbances import Disturbance, PulseBatch, PulseTrain
 from biped_env.model import ModelIndex, load_model
@@ -130,7 +131,6 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self.fault_time = np.zeros(n)  # s, when a copy diverged through a MuJoCo warning
         self.stepped = np.ones(n, dtype=bool)
         self._all_stepped = True  # every entry of ``stepped`` is True
-        self._survive_full = False  # reward_survive holds healthy_reward for every copy
         self.terminated = self.diverged  # a copy stays terminated from its divergence to its reset
         self.clipped = np.zeros(n, dtype=bool)
         self.reward_tracking = np.zeros(n)
@@ -141,10 +141,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self._shaped = bool(config.ctrl_cost_weight or config.healthy_reward or config.fall_penalty)
         # With only the tracking term the reward is that term itself (one array).
         self.reward = np.zeros(n) if self._shaped else self.reward_tracking
-        self._cmp = np.zeros((n, nu), dtype=bool)
-        self._cmp_f = np.zeros((n, nu))
-        self._tmp5 = np.zeros((n, 5))
-        self._over = np.zeros((n, 5), dtype=bool)
+        self._over = np.zeros(n, dtype=bool)  # copies that left the θ range in the last step
         self._accel_adr = slice(idx.accel_adr, idx.accel_adr + N_ACCEL)
         self._current_adr = slice(idx.current_adr, idx.current_adr + nu)
         self._clean_warnings = bytes(self.datas[0].warning.number.nbytes)
@@ -248,7 +245,6 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self.diverged[i] = False
         self.reasons[i] = None
         self.stepped[i] = True
-        self._survive_full = False
         self.dist[i] = 0.0
         self.push_force[i] = 0.0
         self._steady_until[i] = -math.inf
@@ -294,11 +290,10 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
             # Every value within the smallest limit: nothing to clip.
             self._within_limits = max(values) <= self._min_limit and min(values) >= -self._min_limit
         else:
-            # The largest |a| is within the smallest limit only if every value is finite too
-            # (NaN and inf fail the comparison); otherwise look closer.
-            self._within_limits = bool(np.maximum.reduce(np.abs(a), axis=None) <= self._min_limit)
-            if not self._within_limits and not np.isfinite(a).all():
+            verdict = kernels.scan_actions(a, self._min_limit)
+            if verdict == kernels.ACTIONS_NONFINITE:
                 raise ValueError(f"action must be finite (no NaN or inf), got {a}")
+            self._within_limits = verdict == kernels.ACTIONS_WITHIN
         return a
 
     def step(self, actions: np.ndarray, rngs: Sequence[np.random.Generator],
@@ -323,10 +318,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
                 self._any_clipped = False
         else:
             u = self.u
-            np.minimum(actions, self.torque_limit, out=u)  # a motor driver saturates
-            np.maximum(u, self._neg_limit, out=u)
-            np.not_equal(u, actions, out=self._cmp)
-            np.any(self._cmp, axis=1, out=self.clipped)
+            kernels.clip_actions(actions, self.torque_limit, u, self.clipped)  # a motor driver saturates
             self._any_clipped = True
         self._ctrl[:] = u  # the motors' gain 1/Km makes the current I_c = τ/Km (eq. 9)
         stepped = self.stepped
@@ -344,47 +336,19 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
             warned = self._physics_rollout(stepped, everyone)
         else:
             warned = self._physics_loop(stepped, everyone)
-        clean = everyone and not warned  # every copy stepped and measured
-        if clean:
+        if everyone and not warned:  # every copy stepped: measure them together
             self._measure(self._pack_all, rngs)
-            clean = self.n_diverged == 0  # (a non-finite reference is found while measuring)
         else:
             for i in np.flatnonzero(stepped & ~self.diverged):
                 self._measure(self._pack(int(i)), rngs[i: i + 1])
-        err, tmp = self.err, self._tmp5
-        np.subtract(self._theta_ref, self.true_theta, out=err)
-        np.abs(err, out=tmp)
-        np.add.reduce(tmp, axis=1, out=self.reward_tracking)
-        self.reward_tracking *= -0.2  # −(1/5)·Σ|θ̄ − θ|
-        if self._ctrl_cost_weight:
-            np.multiply(u, u, out=self._cmp_f)
-            self._cmp_f *= self._inv_limit_sq
-            np.add.reduce(self._cmp_f, axis=1, out=self.reward_ctrl)
-            self.reward_ctrl *= -self._ctrl_cost_weight / u.shape[1]
-        fresh = None if clean else stepped & ~self.diverged  # copies with new measurements
-        np.abs(self.true_theta, out=tmp)
-        if np.maximum.reduce(tmp, axis=None) > self._theta_limit:  # a link left the sane range
-            np.greater(tmp, self._theta_limit, out=self._over)
-            over = self._over.any(axis=1) if fresh is None else self._over.any(axis=1) & fresh
-            for i in np.flatnonzero(over):
-                self._diverge(int(i), "theta_limit")
-        if fresh is not None:
-            self.reward_tracking[~fresh] = 0.0
-            self.reward_ctrl[~fresh] = 0.0
-        if self._shaped:
-            # Survival: +healthy_reward for a step that ends healthy, −fall_penalty for the step
-            # that ends in a divergence, 0 for copies not stepped.
-            survive = self.reward_survive
-            if self.n_diverged or not self._all_stepped or not self._survive_full:
-                np.multiply(stepped, self._healthy_reward, out=survive)
-                if self.n_diverged:
-                    survive[stepped & self.diverged] = -self._fall_penalty
-                self._survive_full = self.n_diverged == 0 and self._all_stepped
-            if self._ctrl_cost_weight:
-                np.add(self.reward_tracking, self.reward_ctrl, out=self.reward)
-                self.reward += survive
-            else:  # (r_track + 0) + r_survive, as the single env adds it
-                np.add(self.reward_tracking, survive, out=self.reward)
+        newly = kernels.step_rewards(
+            self._theta_ref, self.true_theta, u, self._inv_limit_sq, self._ctrl_cost_weight,
+            self._theta_limit, self._healthy_reward, self._fall_penalty, self._shaped, stepped,
+            self.diverged, self.err, self.reward_tracking, self.reward_ctrl, self.reward_survive, self.reward, self._over)
+        if newly:  # links left the sane range: those copies diverged (the kernel set ``diverged``)
+            for i in np.flatnonzero(self._over):
+                self.reasons[i] = "theta_limit"
+            self.n_diverged += newly
 
     def step_one(self, action: np.ndarray,
                  rng: np.random.Generator) -> tuple[float, float, float, bool, bool]:

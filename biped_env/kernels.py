@@ -1,0 +1,162 @@
+"""Compiled loops of the batched step: one call where numpy would need a dozen.
+
+A batch step of the vector env is dominated, at small N, by the fixed cost of numpy calls (about
+1 µs each on the machines of ``benchmarks/speed.py``), not by arithmetic: clipping the actions,
+the rewards and the stance foot's ground reaction took ~40 numpy calls per step. Each function here
+does one of those passes over all copies in one loop compiled by numba, with the same
+floating-point operations in the same order as the numpy code it replaces (element-wise
+products, sums over an axis from left to right as ``np.add.reduce`` does for five numbers), so the
+results are bit-identical to the single env's. ``tests/test_kernels.py`` checks each against a
+numpy transcription of its formula.
+
+Every function writes into arrays the caller owns (``out`` arguments) and allocates nothing.
+Shapes: N copies, nu actuators, five axes.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["ACTIONS_WITHIN", "ACTIONS_BEYOND", "ACTIONS_NONFINITE", "scan_actions", "clip_actions",
+           "step_rewards", "foot_reaction"]
+
+_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+
+# scan_actions' verdicts.
+ACTIONS_WITHIN = 0  # every |a| within the smallest torque limit: nothing to clip
+ACTIONS_BEYOND = 1  # finite, some beyond a limit: clip
+ACTIONS_NONFINITE = 2  # a NaN or an infinity
+
+
+@numba.njit(**_JIT)
+def scan_actions(actions: np.ndarray, min_limit: float) -> int:
+    """Classify (N, nu) actions (N·m) against ``min_limit`` (N·m, the smallest torque limit)."""
+    verdict = ACTIONS_WITHIN
+    for i in range(actions.shape[0]):
+        for j in range(actions.shape[1]):
+            a = actions[i, j]
+            if not np.isfinite(a):
+                return ACTIONS_NONFINITE
+            if a > min_limit or a < -min_limit:
+                verdict = ACTIONS_BEYOND
+    return verdict
+
+
+@numba.njit(**_JIT)
+def clip_actions(actions: np.ndarray, limit: np.ndarray, u: np.ndarray, clipped: np.ndarray) -> None:
+    """u = min(max(a, −limit), limit) (a motor driver saturates; N·m) and clipped[i] = any u ≠ a.
+
+    ``actions``, ``u``: (N, nu); ``limit``: (nu,) N·m, > 0; ``clipped``: (N,) bool."""
+    for i in range(actions.shape[0]):
+        hit = False
+        for j in range(actions.shape[1]):
+            a = actions[i, j]
+            v = min(a, limit[j])
+            v = max(v, -limit[j])
+            u[i, j] = v
+            hit = hit or v != a
+        clipped[i] = hit
+
+
+@numba.njit(**_JIT)
+def step_rewards(theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray, inv_limit_sq: np.ndarray,
+                 ctrl_cost_weight: float, theta_limit: float, healthy_reward: float, fall_penalty: float,
+                 shaped: bool, stepped: np.ndarray, diverged: np.ndarray, err: np.ndarray,
+                 reward_tracking: np.ndarray, reward_ctrl: np.ndarray, reward_survive: np.ndarray,
+                 reward: np.ndarray, over: np.ndarray) -> int:
+    """The step's tracking error, reward terms and θ-limit check of every copy (Biped5AFC-v0's doc).
+
+    Args:
+      theta_ref, true_theta: (N, 5) θ̄ and the noise-free θ after the step, rad.
+      u: (N, nu) the applied (clipped) actions, N·m; inv_limit_sq: (nu,) 1/limit², 1/(N·m)².
+      ctrl_cost_weight, theta_limit (rad), healthy_reward, fall_penalty: the env's constants;
+        ``shaped``: any of ctrl_cost_weight, healthy_reward, fall_penalty is non-zero (else the
+        reward is r_track itself and ``reward``/``reward_survive`` are left alone).
+      stepped: (N,) bool, the copies advanced this step; diverged: (N,) bool, those that have
+        diverged (updated here: a copy whose |θ_k| exceeds ``theta_limit`` diverges).
+
+    Writes ``err`` = θ̄ − θ (N, 5) for every copy; for the copies that stepped and had not
+    diverged ("fresh"), r_track = −(1/5)·Σ|err|, r_ctrl = −w/nu·Σ(u/limit)², else 0;
+    r_survive = healthy_reward if stepped, −fall_penalty if the step ended in a divergence,
+    0 if not stepped; reward = (r_track + r_ctrl) + r_survive (r_track + r_survive without a
+    control cost, as the single env adds them); ``over`` (N,) the copies that left the θ range
+    now. Returns how many did.
+    """
+    n, nu = u.shape
+    ctrl_factor = -ctrl_cost_weight / nu
+    newly = 0
+    for i in range(n):
+        fresh = stepped[i] and not diverged[i]
+        track = 0.0
+        beyond = False
+        for k in range(5):
+            e = theta_ref[i, k] - true_theta[i, k]
+            err[i, k] = e
+            track += abs(e)  # left to right, as np.add.reduce sums five numbers
+            beyond = beyond or abs(true_theta[i, k]) > theta_limit
+        ctrl = 0.0
+        if ctrl_cost_weight != 0.0:
+            for j in range(nu):
+                ctrl += u[i, j] * u[i, j] * inv_limit_sq[j]
+        track = track * -0.2 if fresh else 0.0  # −(1/5)·Σ|θ̄ − θ|
+        reward_tracking[i] = track
+        if ctrl_cost_weight != 0.0:
+            ctrl = ctrl * ctrl_factor if fresh else 0.0
+            reward_ctrl[i] = ctrl
+        over[i] = fresh and beyond
+        if over[i]:
+            diverged[i] = True
+            newly += 1
+        if shaped:
+            if not stepped[i]:
+                survive = 0.0
+            elif diverged[i]:
+                survive = -fall_penalty
+            else:
+                survive = healthy_reward
+            reward_survive[i] = survive
+            reward[i] = (track + ctrl) + survive if ctrl_cost_weight != 0.0 else track + survive
+    return newly
+
+
+@numba.njit(**_JIT)
+def foot_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push: np.ndarray, ankle_height: float,
+                  friction: float, heel: float, toe: float, force: np.ndarray, cop: np.ndarray,
+                  tipping: np.ndarray, slipping: np.ndarray) -> None:
+    """The stance foot's ground reaction of every copy (:func:`biped_env.foot.ground_reaction`).
+
+    Args:
+      wrench: (N, 9) ankle readings: force (N) and torque (N·m) in the site frame, then the site's
+        x axis in the world (cos θ1, 0, −sin θ1).
+      ankle_applied: (N,) the disturbance's generalized force on the ankle hinge, N·m.
+      push: (N, 3) a torso push (N, world frame; its x and z are not carried by the foot), or
+        (0, 3) for none.
+      ankle_height, heel, toe: m; friction: μ.
+
+    Writes ``force`` (N, 2) = (Fx, Fz) N, ``cop`` (N,) m (inf where Fz ≤ 0), ``tipping`` and
+    ``slipping`` (N,) bool (a lifting foot tips and slips).
+    """
+    pushed = push.shape[0] > 0
+    for i in range(wrench.shape[0]):
+        c, minus_s = wrench[i, 6], wrench[i, 8]
+        fx = c * wrench[i, 0] - minus_s * wrench[i, 2]  # site frame → world: x_w = c·x + s·z
+        fz = c * wrench[i, 2] + minus_s * wrench[i, 0]  # z_w = −s·x + c·z
+        if pushed:
+            fx -= push[i, 0]
+            fz -= push[i, 2]
+        force[i, 0] = fx
+        force[i, 1] = fz
+        # −(M + h·Gx) with M = torque_y − ankle_applied (exactly the negation: IEEE rounding is
+        # symmetric), and x_p = −(M + h·Gx) / Gz
+        minus_moment = ankle_applied[i] - wrench[i, 4]
+        minus_moment -= ankle_height * fx
+        if fz <= 0.0:  # the foot would lift: no centre of pressure
+            cop[i] = np.inf
+            tipping[i] = True
+            slipping[i] = True
+        else:
+            x = minus_moment / fz
+            cop[i] = x
+            tipping[i] = x < -heel or x > toe
+            slipping[i] = abs(fx) > friction * fz
