@@ -234,7 +234,7 @@ class Controller:
         """:meth:`shaped_gains` for (N, 5) kernel rows, or None where a gain has more rows
         (a batch of gains on one observation: the numpy path broadcasts it)."""
         gains = self.shaped_gains(rows_shape)
-        return gains if gains[0].shape == rows_shape else None
+        return gains if all(map(rows_shape.__eq__, map(_SHAPE, gains))) else None
 
     @functools.cached_property
     def _actuated(self) -> np.ndarray | None:

@@ -344,7 +344,8 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         newly = kernels.step_rewards(
             self._theta_ref, self.true_theta, u, self._inv_limit_sq, self._ctrl_cost_weight,
             self._theta_limit, self._healthy_reward, self._fall_penalty, self._shaped, stepped,
-            self.diverged, self.err, self.reward_tracking, self.reward_ctrl, self.reward_survive, self.reward, self._over)
+            self.diverged, self.err, self.reward_tracking, self.reward_ctrl, self.reward_survive,
+            self.reward, self._over)
         if newly:  # links left the sane range: those copies diverged (the kernel set ``diverged``)
             for i in np.flatnonzero(self._over):
                 self.reasons[i] = "theta_limit"

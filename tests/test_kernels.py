@@ -1,0 +1,183 @@
+"""The compiled loops (biped_env.kernels, controllers.kernels) against numpy transcriptions of the
+same formulas: bit-identical results, on random inputs that reach every branch."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from biped_env import kernels
+from biped_env.env import Biped5AFCEnv
+from biped_env.foot import DEFAULT_FOOT, ground_reaction
+from controllers import AFCCAController, PDController, TimeDelayController
+
+OBS_KEYS = ("theta", "theta_dot", "theta_ddot_meas", "current", "theta_ref", "theta_dot_ref",
+            "theta_ddot_ref")
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal bits (NaN-free arrays): values equal and the signs of zeros too."""
+    return a.shape == b.shape and np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+
+
+@pytest.fixture(scope="module", params=[True, False], ids=["ankle-actuated", "ankle-passive"])
+def plant(request):
+    return Biped5AFCEnv(actuated_ankle=request.param).plant
+
+
+# ----------------------------------------------------------------------------- env kernels
+def test_scan_and_clip_actions_match_numpy():
+    rng = np.random.default_rng(0)
+    limit = np.array([50.0, 80.0, 80.0, 120.0, 150.0])
+    for scale in (10.0, 100.0, 400.0):
+        a = rng.normal(0.0, scale, (16, 5))
+        verdict = kernels.scan_actions(a, float(limit.min()))
+        assert verdict == (kernels.ACTIONS_WITHIN if np.abs(a).max() <= limit.min() else kernels.ACTIONS_BEYOND)
+        u, clipped = np.empty_like(a), np.empty(16, dtype=bool)
+        kernels.clip_actions(a, limit, u, clipped)
+        expected = np.maximum(np.minimum(a, limit), -limit)
+        assert _same(u, expected)
+        assert np.array_equal(clipped, (expected != a).any(axis=1))
+    for bad in (np.nan, np.inf, -np.inf):
+        a = rng.normal(0.0, 1.0, (4, 5))
+        a[2, 3] = bad
+        assert kernels.scan_actions(a, 10.0) == kernels.ACTIONS_NONFINITE
+
+
+def _numpy_rewards(ref, theta, u, inv_sq, w, limit, healthy, fall, stepped, diverged):
+    """The batched step's reward code before the kernel (biped_env/sim/core.py at bd52117)."""
+    err = ref - theta
+    track = np.add.reduce(np.abs(err), axis=1) * -0.2
+    ctrl = np.add.reduce(u * u * inv_sq, axis=1) * (-w / u.shape[1]) if w else np.zeros(len(u))
+    fresh = stepped & ~diverged
+    over = (np.abs(theta) > limit).any(axis=1) & fresh
+    diverged = diverged | over
+    track[~fresh] = 0.0
+    ctrl[~fresh] = 0.0
+    survive = stepped * healthy
+    survive[stepped & diverged] = -fall
+    total = track + ctrl + survive if w else track + survive
+    return err, track, ctrl, survive, total, over, diverged
+
+
+@pytest.mark.parametrize("weights", [(1e-3, 1.0, 10.0), (0.0, 1.0, 10.0), (0.0, 0.0, 0.0), (0.5, 0.0, 0.0)])
+def test_step_rewards_match_numpy(weights):
+    w, healthy, fall = weights
+    rng = np.random.default_rng(1)
+    n = 64
+    ref, theta = rng.normal(0.0, 1.0, (n, 5)), rng.normal(0.0, 1.5, (n, 5))
+    theta[::7] = ref[::7]  # zero error rows
+    u = rng.normal(0.0, 60.0, (n, 4))
+    inv_sq = 1.0 / np.array([150.0, 150.0, 150.0, 150.0]) ** 2
+    stepped, diverged = rng.random(n) < 0.8, rng.random(n) < 0.1
+    expected = _numpy_rewards(ref, theta, u, inv_sq, w, 3.0, healthy, fall, stepped, diverged)
+    err, track, ctrl, survive, total = (np.zeros((n, 5)), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
+    over, div = np.zeros(n, dtype=bool), diverged.copy()
+    shaped = bool(w or healthy or fall)
+    newly = kernels.step_rewards(ref, theta, u, inv_sq, w, 3.0, healthy, fall, shaped, stepped, div, err,
+                                 track, ctrl, survive, total, over)
+    assert newly == int(expected[5].sum()) > 0
+    for got, want in zip((err, track, ctrl, over, div), (expected[0], expected[1], expected[2], expected[5],
+                                                          expected[6]), strict=True):
+        assert np.array_equal(got, want)
+    if shaped:
+        assert np.array_equal(survive, expected[3]) and np.array_equal(total, expected[4])
+    else:  # the reward is r_track itself: the kernel leaves these alone
+        assert not survive.any() and not total.any()
+
+
+def _numpy_foot(wrench, ankle_applied, push, foot):
+    """The ground reaction before the kernel: ±1-weighted products, then the checks."""
+    fx = wrench[:, 6] * wrench[:, 0] - wrench[:, 8] * wrench[:, 2]
+    fz = wrench[:, 6] * wrench[:, 2] + wrench[:, 8] * wrench[:, 0]
+    if push is not None:
+        fx, fz = fx - push[:, 0], fz - push[:, 2]
+    minus_moment = ankle_applied - wrench[:, 4]
+    minus_moment -= foot.ankle_height * fx
+    lifting = fz <= 0.0
+    cop = np.full(fz.shape, np.inf)
+    np.divide(minus_moment, fz, out=cop, where=~lifting)
+    slipping = (np.abs(fx) > foot.friction * fz) | lifting
+    tipping = (cop < -foot.heel) | (cop > foot.toe)
+    return np.column_stack([fx, fz]), cop, tipping, slipping
+
+
+@pytest.mark.parametrize("pushed", [False, True])
+def test_foot_reaction_matches_numpy(pushed):
+    rng = np.random.default_rng(2)
+    n = 200
+    angle = rng.uniform(-0.5, 0.5, n)
+    wrench = np.column_stack([rng.normal(0, 100, n), np.zeros(n), rng.normal(300, 250, n),  # force
+                              np.zeros(n), rng.normal(0, 40, n), np.zeros(n),  # torque
+                              np.cos(angle), np.zeros(n), -np.sin(angle)])  # the site's x axis
+    applied = rng.normal(0.0, 20.0, n)
+    push = np.column_stack([rng.normal(0, 200, n), np.zeros(n), rng.normal(0, 50, n)]) if pushed else None
+    got = ground_reaction(wrench, applied, push, DEFAULT_FOOT)
+    want = _numpy_foot(wrench, applied, push, DEFAULT_FOOT)
+    for key, value in zip(("ground_force", "cop", "foot_tipping", "foot_slipping"), want, strict=True):
+        assert np.array_equal(got[key], value), key
+    # every branch reached: lifting, tipping without lifting, slipping, and a planted foot
+    fz = want[0][:, 1]
+    assert (fz <= 0).any() and (want[2] & (fz > 0)).any() and (want[3] & (fz > 0)).any() and (~want[2]).any()
+
+
+# ----------------------------------------------------------------------------- control laws
+def _obs(rng: np.random.Generator, batch: tuple[int, ...]) -> dict[str, np.ndarray]:
+    return {key: rng.normal(0.0, 1.0, batch + (5,)) for key in OBS_KEYS}
+
+
+def _numpy_path(ctrl, obs):
+    return ctrl.action(ctrl.axis_torque(obs))
+
+
+@pytest.mark.parametrize("batch", [(), (1,), (6,)])
+@pytest.mark.parametrize("make", [
+    lambda p, n: PDController.from_env(p),
+    lambda p, n: PDController.from_env(p, mode="direct", bandwidth=np.linspace(10, 40, n) if n else 20.0),
+    lambda p, n: AFCCAController.from_env(p),
+    lambda p, n: AFCCAController.from_env(p, k_in=np.linspace(0.2, 2.0, n) if n else 0.5,
+                                          filter_tau=np.linspace(0.005, 0.03, n) if n else 0.01),
+    lambda p, n: AFCCAController.from_env(p, filter_tau=None),
+    lambda p, n: TimeDelayController.from_env(p),
+], ids=["pd", "pd-direct-batched", "afc", "afc-batched", "afc-nofilter", "tdc"])
+def test_control_laws_match_the_numpy_path(plant, make, batch, monkeypatch):
+    """Actions, the estimate Q̂ and the command T_c after each call are those of the numpy path,
+    over calls that prime, run and (batched) re-prime the filter; every call took the kernel."""
+    from controllers import kernels as laws
+
+    calls = []
+    for name in ("pd_law", "afc_law"):
+        law = getattr(laws, name)
+        monkeypatch.setattr(laws, name, lambda *args, _law=law: calls.append(1) or _law(*args))
+    n = batch[0] if batch else 0
+    rng = np.random.default_rng(3)
+    fast = make(plant, n)
+    slow = copy.deepcopy(fast)
+    for step in range(6):
+        if step == 3 and n > 1 and isinstance(fast, AFCCAController):
+            mask = np.zeros(n, dtype=bool)
+            mask[1] = True
+            fast.reset(mask)
+            slow.reset(mask)
+        obs = _obs(rng, batch)
+        got, want = fast(obs), _numpy_path(slow, obs)
+        assert got.shape == want.shape == batch + (len(plant.actuated_joints),)
+        assert _same(got, want), step
+        for attr in ("disturbance_estimate", "command_torque"):
+            if hasattr(slow, attr):
+                assert _same(getattr(fast, attr), getattr(slow, attr)), (attr, step)
+    assert len(calls) == 6
+
+
+def test_a_batch_of_gains_on_one_observation_broadcasts(plant):
+    """(N,) gains on a (5,) observation give (N, nu) actions (the numpy path's broadcast)."""
+    rng = np.random.default_rng(4)
+    a = AFCCAController.from_env(plant, k_in=np.array([0.5, 1.0, 2.0]))
+    b = copy.deepcopy(a)
+    for _ in range(3):
+        obs = _obs(rng, ())
+        got = a(obs)
+        assert got.shape == (3, len(plant.actuated_joints))
+        assert _same(got, _numpy_path(b, obs))
