@@ -17,11 +17,20 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba import types
 
 __all__ = ["ACTIONS_WITHIN", "ACTIONS_BEYOND", "ACTIONS_NONFINITE", "scan_actions", "clip_actions",
-           "step_rewards", "foot_reaction"]
+           "step_rewards", "foot_reaction", "measure_rows", "link_acceleration", "clocks_advanced"]
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+# Signatures given up front: each kernel is compiled (or loaded from numba's cache) at import, so
+# no first call pays for compilation in the middle of an episode. Arrays of any layout ("A"):
+# views into the observation and sensor buffers are strided.
+# Inputs are typed read-only (writable arrays pass too), outputs writable.
+_F1, _F2, _F3 = types.float64[:], types.float64[:, :], types.float64[:, :, :]
+_B1, _F, _I, _B = types.boolean[:], types.float64, types.int64, types.boolean
+_R1, _R2, _R3 = (types.Array(types.float64, d, "A", readonly=True) for d in (1, 2, 3))
+_RB1 = types.Array(types.boolean, 1, "A", readonly=True)
 
 # scan_actions' verdicts.
 ACTIONS_WITHIN = 0  # every |a| within the smallest torque limit: nothing to clip
@@ -29,7 +38,7 @@ ACTIONS_BEYOND = 1  # finite, some beyond a limit: clip
 ACTIONS_NONFINITE = 2  # a NaN or an infinity
 
 
-@numba.njit(**_JIT)
+@numba.njit(_I(_R2, _F), **_JIT)
 def scan_actions(actions: np.ndarray, min_limit: float) -> int:
     """Classify (N, nu) actions (N·m) against ``min_limit`` (N·m, the smallest torque limit)."""
     verdict = ACTIONS_WITHIN
@@ -43,7 +52,7 @@ def scan_actions(actions: np.ndarray, min_limit: float) -> int:
     return verdict
 
 
-@numba.njit(**_JIT)
+@numba.njit(types.void(_R2, _R1, _F2, _B1), **_JIT)
 def clip_actions(actions: np.ndarray, limit: np.ndarray, u: np.ndarray, clipped: np.ndarray) -> None:
     """u = min(max(a, −limit), limit) (a motor driver saturates; N·m) and clipped[i] = any u ≠ a.
 
@@ -59,7 +68,7 @@ def clip_actions(actions: np.ndarray, limit: np.ndarray, u: np.ndarray, clipped:
         clipped[i] = hit
 
 
-@numba.njit(**_JIT)
+@numba.njit(_I(_R2, _R2, _R2, _R1, _F, _F, _F, _F, _B, _RB1, _B1, _F2, _F1, _F1, _F1, _F1, _B1), **_JIT)
 def step_rewards(theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray, inv_limit_sq: np.ndarray,
                  ctrl_cost_weight: float, theta_limit: float, healthy_reward: float, fall_penalty: float,
                  shaped: bool, stepped: np.ndarray, diverged: np.ndarray, err: np.ndarray,
@@ -120,7 +129,7 @@ def step_rewards(theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray, i
     return newly
 
 
-@numba.njit(**_JIT)
+@numba.njit(types.void(_R2, _R1, _R2, _F, _F, _F, _F, _F2, _F1, _B1, _B1), **_JIT)
 def foot_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push: np.ndarray, ankle_height: float,
                   friction: float, heel: float, toe: float, force: np.ndarray, cop: np.ndarray,
                   tipping: np.ndarray, slipping: np.ndarray) -> None:
@@ -160,3 +169,54 @@ def foot_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push: np.ndarra
             cop[i] = x
             tipping[i] = x < -heel or x > toe
             slipping[i] = abs(fx) > friction * fz
+
+
+@numba.njit(types.void(_R3, _R2, _R1, _F3, _F2, _F2), **_JIT)
+def measure_rows(qv: np.ndarray, sensors: np.ndarray, km: np.ndarray, theta_pair: np.ndarray,
+                 readings: np.ndarray, joint_torque: np.ndarray) -> None:
+    """The encoders and the copied sensors of every copy (serial chain, sensors adjacent).
+
+    Args:
+      qv: (N, 2, 5) joint angles q (rad) and rates q̇ (rad/s).
+      sensors: (N, 30 + 5) MuJoCo's accelerometer readings (m/s²) then motor currents (A).
+      km: (5,) Km per joint, N·m/A.
+
+    Writes θ = A·q and θ̇ = A·q̇ (running sums over the chain, as ``np.add.accumulate``) into
+    ``theta_pair`` (N, 2, 5), the readings into ``readings`` (N, 35) and τ = Km·I (eq. 9) into
+    ``joint_torque`` (N, 5).
+    """
+    n_accel = sensors.shape[1] - 5
+    for i in range(qv.shape[0]):
+        for r in range(2):
+            acc = qv[i, r, 0]
+            theta_pair[i, r, 0] = acc
+            for k in range(1, 5):
+                acc = acc + qv[i, r, k]
+                theta_pair[i, r, k] = acc
+        for j in range(sensors.shape[1]):
+            readings[i, j] = sensors[i, j]
+        for k in range(5):
+            joint_torque[i, k] = sensors[i, n_accel + k] * km[k]
+
+
+@numba.njit(types.void(_R2, _R1, _F2), **_JIT)
+def link_acceleration(accel: np.ndarray, inv_spacing: np.ndarray, theta_ddot: np.ndarray) -> None:
+    """α_k = (a_x,distal − a_x,proximal) / spacing_k (rad/s², NOTES.md §3) of every copy.
+
+    ``accel``: (N, 30) readings, link-major, proximal then distal site, xyz (m/s²);
+    ``inv_spacing``: (5,) 1/m; writes ``theta_ddot`` (N, 5)."""
+    for i in range(accel.shape[0]):
+        for k in range(5):
+            theta_ddot[i, k] = (accel[i, 6 * k + 3] - accel[i, 6 * k]) * inv_spacing[k]
+
+
+@numba.njit(_B(_R1, _R1, _F1), **_JIT)
+def clocks_advanced(after: np.ndarray, before: np.ndarray, advance: np.ndarray) -> bool:
+    """advance = after − before (s) for every copy; whether every clock moved forward (a copy
+    that blew up inside ``mujoco.rollout`` was reset by MuJoCo: its clock did not)."""
+    forward = True
+    for i in range(after.shape[0]):
+        step = after[i] - before[i]
+        advance[i] = step
+        forward = forward and step > 0.0
+    return forward

@@ -16,10 +16,17 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba import types
 
 __all__ = ["FILTER_NONE", "FILTER_PRIME", "FILTER_RUN", "pd_law", "afc_law"]
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+# Signatures given up front: compiled (or loaded from numba's cache) at import, not at the first
+# call of an episode. Arrays of any layout.
+# Inputs (observations, gains) typed read-only: writable arrays pass too.
+_F2 = types.float64[:, :]
+_R1, _R2 = (types.Array(types.float64, d, "A", readonly=True) for d in (1, 2))
+_I1, _RB1 = (types.Array(t, 1, "A", readonly=True) for t in (types.int64, types.boolean))
 
 # afc_law's filter modes
 FILTER_NONE = 0  # no filter: Q̂ = Q'
@@ -49,7 +56,7 @@ def _write_action(torque, i, actuated, action):
         action[i, j] = joint[actuated[j]]
 
 
-@numba.njit(**_JIT)
+@numba.njit(types.void(_R2, _R2, _R2, _R2, _R2, _R2, _R2, _R1, _I1, _F2), **_JIT)
 def pd_law(theta, theta_dot, ref, ref_dot, ref_ddot, kp, kd, inertia, actuated, action):
     """PD, eq. (2)–(4): T = inertia·a (N·m on the axes), u = Aᵀ·T into ``action`` (N, nu).
 
@@ -62,7 +69,8 @@ def pd_law(theta, theta_dot, ref, ref_dot, ref_ddot, kp, kd, inertia, actuated, 
         _write_action(torque, i, actuated, action)
 
 
-@numba.njit(**_JIT)
+@numba.njit(types.void(_R2, _R2, _R2, _R2, _R2, _R2, _R2, _R2, _R2, _R2, _R2, _R2, _R2, types.int64,
+                        _RB1, _I1, _F2, _F2, _F2), **_JIT)
 def afc_law(theta, theta_dot, ref, ref_dot, ref_ddot, theta_ddot, current, kp, kd, inertia, km, beta,
             q_hat, mode, reprime, actuated, q_hat_out, command_out, action):
     """AFC-CA, eq. (7)–(10) and Figure 2, on every row.

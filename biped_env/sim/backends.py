@@ -17,6 +17,7 @@ import os
 import mujoco
 import numpy as np
 
+from biped_env import kernels
 from biped_env.sim.layout import pair_view
 
 __all__ = ["BACKENDS", "ROLLOUT_MIN_BATCH", "ROLLOUT_THREADED_BATCH", "LoopStepping", "RolloutStepping"]
@@ -164,8 +165,7 @@ class RolloutStepping:
             elif self._pulses is not None or self._any_disturbance:
                 self._apply_disturbances(stepped, everyone)
             self._rollout_all()
-            np.subtract(self._out_time, self._state_time, out=self._advance)
-            if np.minimum.reduce(self._advance) > 0.0:
+            if kernels.clocks_advanced(self._out_time, self._state_time, self._advance):
                 self._state[...] = self._out_last
                 return False
             return self._after_blowup(slice(None), self._out_last, self._out_sens[:, -1], self._advance)

@@ -113,7 +113,6 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self._qv = np.zeros((n, 2, 5))  # (q, q̇) of each copy, side by side (ViewPack.qv)
         self._qpos, self._qvel = self._qv[:, 0], self._qv[:, 1]
         self._sens = np.zeros((n, self.model.nsensordata))
-        self._tmp_rows = np.zeros((n, 5))  # contiguous scratch rows (ufunc out=)
         # (30 × 5): column k holds −1/spacing_k at link k's proximal x reading and +1/spacing_k
         # at its distal one (readings: link-major, proximal then distal, xyz).
         self._alpha_from_accel = aligned(np.zeros((N_ACCEL, 5)))

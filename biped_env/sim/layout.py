@@ -99,7 +99,6 @@ class ViewPack:
     sens_current: np.ndarray
     accel_current: np.ndarray
     sens_accel_current: np.ndarray
-    tmp: np.ndarray
     joint_torque: np.ndarray
     single_row: bool
     # (rows, 2, 5): (q, q̇) and the observation's (θ, θ̇), adjacent in memory, so that one

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from biped_env import kernels
 from biped_env.foot import FootParams, ground_reaction
 from biped_env.sim.layout import OBS_SLICES, ViewPack
 
@@ -44,7 +45,7 @@ class Measurement:
             sens_accel=sens[:, self._accel_adr], sens_current=sens[:, self._current_adr],
             accel_current=self.obs[rows, OBS_SLICES["accelerometer"].start:],
             sens_accel_current=sens[:, self._accel_adr.start: self._current_adr.stop],
-            tmp=self._tmp_rows[rows], joint_torque=self.joint_torque[rows],
+            joint_torque=self.joint_torque[rows],
             single_row=self.num == 1 or i is not None,
             qv=self._qv[rows] if chain else None, theta_pair=self._theta_pair[rows] if chain else None,
         )
@@ -56,6 +57,30 @@ class Measurement:
         ``reference``: also write θ̄, θ̇̄, θ̈̄ (always done for a time-varying reference; a constant
         one is written at reset only).
         """
+        if p.qv is not None and self._sensors_adjacent and not self._direct:
+            # the batch's common case in one compiled loop: θ = A·q and θ̇ = A·q̇ (encoders), the
+            # accelerometers and currents copied, τ = Km·I (eq. 9)
+            kernels.measure_rows(p.qv, p.sens_accel_current, self._km, p.theta_pair, p.accel_current,
+                                 p.joint_torque)
+            if not self._ideal_encoders:
+                p.true_theta[:] = p.theta
+        else:
+            self._read_sensors(p)
+        if not self.sensors.ideal:
+            self.sensors.encoder(p.theta, p.theta_dot, rngs, p.rows)
+            self.sensors.accelerometer(p.accel, rngs, p.rows)
+            self.sensors.current(p.current, rngs, p.rows)
+        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3)
+        if p.single_row:  # one contiguous, cache-aligned row: a small matrix product
+            np.dot(p.accel, self._alpha_from_accel, out=p.theta_ddot)
+        else:  # x of link k's two sites at 6k and 6k + 3
+            kernels.link_acceleration(p.accel, self._inv_spacing, p.theta_ddot)
+        if reference or not self._constant_reference:
+            self._write_reference(p)
+
+    def _read_sensors(self, p: ViewPack) -> None:
+        """The encoders and the copied sensors in the general case (one copy read straight from
+        MjData, another axis map, a passive joint): what :func:`kernels.measure_rows` does."""
         if p.qv is not None:  # θ = A·q and θ̇ = A·q̇ (encoders) in one running sum
             np.add.accumulate(p.qv, axis=-1, out=p.theta_pair)
             if not self._ideal_encoders:
@@ -73,18 +98,6 @@ class Measurement:
             p.accel[:] = p.sens_accel
             p.current[:, self._actuated] = p.sens_current
             p.joint_torque[:, self._actuated] = p.sens_current * self._km
-        if not self.sensors.ideal:
-            self.sensors.encoder(p.theta, p.theta_dot, rngs, p.rows)
-            self.sensors.accelerometer(p.accel, rngs, p.rows)
-            self.sensors.current(p.current, rngs, p.rows)
-        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3)
-        if p.single_row:  # one contiguous, cache-aligned row: a small matrix product
-            np.dot(p.accel, self._alpha_from_accel, out=p.theta_ddot)
-        else:  # x of link k's two sites at 6k and 6k + 3
-            np.subtract(p.accel[:, 3::6], p.accel[:, 0::6], out=p.tmp)
-            np.multiply(p.tmp, self._inv_spacing, out=p.theta_ddot)
-        if reference or not self._constant_reference:
-            self._write_reference(p)
 
     def _write_reference(self, p: ViewPack) -> None:
         """θ̄, θ̇̄, θ̈̄ of rows ``p`` at their clocks. A batch is evaluated once per distinct clock
