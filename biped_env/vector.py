@@ -173,7 +173,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self.observation_space = batch_space(single_observation_space, self.num_envs)
 
         self._rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(self.num_envs)]
-        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        self._clock = 0  # steps taken by this vector env
+        self._episode_start = np.zeros(self.num_envs, dtype=np.int64)  # _clock at each copy's reset
         self._needs_reset = np.ones(self.num_envs, dtype=bool)
         self._any_needs_reset = True
         items = [(key, slices[key], (self.num_envs, *shape) if len(shape) > 1 else None)
@@ -185,7 +186,12 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self._obs_keys = tuple(key for key, _, _ in items)
         self._obs_index = tuple((slice(None), sl) for _, sl, _ in items)
         self._obs_reshape = tuple((key, shape) for key, _, shape in items if shape is not None)
-        self._max_elapsed = 0  # max(_elapsed): no copy can be truncated before it reaches the limit
+        self._max_elapsed = 0  # ≥ max(_elapsed): no copy can be truncated before it reaches the limit
+
+    @property
+    def _elapsed(self) -> np.ndarray:
+        """(N,) steps since each copy's reset."""
+        return self._clock - self._episode_start
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
@@ -215,7 +221,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
 
     def _reset_copy(self, i: int) -> None:
         self.sim.reset(i, self._rngs[i])
-        self._elapsed[i] = 0
+        self._episode_start[i] = self._clock
 
     def _reset_info(self, info: dict[str, Any], reset: np.ndarray) -> dict[str, Any]:
         """Put the reset info of copies ``reset`` into ``info`` (the single env's reset info)."""
@@ -243,12 +249,12 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
                 raise RuntimeError(
                     f"step: copies {np.flatnonzero(resetting).tolist()} have ended and "
                     "autoreset_mode is DISABLED; reset them with reset(options={'reset_mask': mask})")
+            self._clock += 1
             for i in np.flatnonzero(resetting):
-                self._reset_copy(int(i))
-            self._elapsed += ~resetting
+                self._reset_copy(int(i))  # (0 steps elapsed after this one)
             self._max_elapsed = int(self._elapsed.max())
         else:
-            self._elapsed += 1
+            self._clock += 1
             self._max_elapsed += 1
         sim.step(actions, self._rngs, skip=resetting if any_reset else None)
         # (the common case, nobody ended, without a reduction over the batch)

@@ -189,25 +189,27 @@ class AFCCAController(Controller):
         actuated = self._actuated if type(self).axis_torque is AFCCAController.axis_torque else None
         found = None if actuated is None else kernel_rows(obs, _KERNEL_KEYS, self.n)
         gains = None if found is None else self.kernel_gains(found[0][0].shape)
-        if gains is None:  # the numpy path (the walking env, other shapes)
+        if gains is None:  # the numpy path (other shapes, axis maps)
             return self.action(self.axis_torque(obs))
-        return self._kernel_call(*found, gains, actuated)
+        return self._kernel_call(obs, *found, gains, actuated)
 
-    def _kernel_call(self, rows: list[np.ndarray], one: bool, gains: tuple[np.ndarray, ...],
-                     actuated: np.ndarray) -> np.ndarray:
+    def _kernel_call(self, obs: Mapping[str, Any], rows: list[np.ndarray], one: bool,
+                     gains: tuple[np.ndarray, ...], actuated: np.ndarray) -> np.ndarray:
         """:meth:`axis_torque` and the action in one compiled call (:func:`controllers.kernels.afc_law`):
         the same values and the same state afterwards."""
         shape = rows[0].shape
-        q_hat = self._q_hat
-        reprime = self._no_reprime(shape[0])
+        last = self._q_hat
+        have_last = last is not None and last.shape == (shape[1:] if one else shape)
+        quiet = self._no_reprime(shape[0])
+        reprime = swapped = holding = quiet
+        if have_last and "stance" in obs:  # walking env: the touchdowns since the last call
+            swapped, holding = (np.asarray(flags).reshape(shape[0]) for flags in self._impact.update(obs))
         if self._beta is None:
-            mode, q_hat = kernels.FILTER_NONE, rows[0]  # (q_hat unread)
-        elif q_hat is None or q_hat.shape != (shape[1:] if one else shape):
-            mode, q_hat = kernels.FILTER_PRIME, rows[0]  # first sample after reset: prime the filter
+            mode = kernels.FILTER_NONE
+        elif not have_last:
+            mode = kernels.FILTER_PRIME  # first sample after reset: prime the filter
         else:
             mode = kernels.FILTER_RUN
-            if one:
-                q_hat = q_hat.reshape(shape)
             if self._reprime is not None:  # batch members reset since the last call
                 reprime = np.ascontiguousarray(self._reprime.reshape(shape)[:, 0])
                 self._reprime = None
@@ -215,8 +217,8 @@ class AFCCAController(Controller):
         action = np.empty((shape[0], len(actuated)))
         kp, kd, inertia, km = gains[:4]
         beta = gains[4] if len(gains) > 4 else inertia  # (unread without a filter)
-        kernels.afc_law(*rows, kp, kd, inertia, km, beta, q_hat, mode, reprime, actuated, estimate[0],
-                        estimate[1], action)
+        kernels.afc_law(*rows, kp, kd, inertia, km, beta, last.reshape(shape) if have_last else rows[0], mode,
+                        reprime, swapped, holding, actuated, estimate[0], estimate[1], action)
         q_hat, command = (estimate[0, 0], estimate[1, 0]) if one else (estimate[0], estimate[1])
         self._q_hat = self.disturbance_estimate = q_hat
         self.command_torque = command

@@ -113,9 +113,7 @@ def kernel_rows(obs: Mapping[str, Any], keys: tuple[str, ...],
                 n: int) -> tuple[list[np.ndarray], bool] | None:
     """``obs[key]`` for ``keys`` as (N, n) float64 rows of one shape, for the compiled laws of
     :mod:`controllers.kernels`, and whether the observation was one (n,) row (made a (1, n)
-    view); None if it takes the numpy path (other shapes, the walking env's observation)."""
-    if "stance" in obs:  # the walking env: its estimate is relabelled at touchdowns
-        return None
+    view); None if it takes the numpy path (other shapes)."""
     values = get_obs_many(obs, keys, n)
     shape = values[0].shape
     if not all(map(shape.__eq__, map(_SHAPE, values))):

@@ -5,9 +5,9 @@ axis, which at small N costs about twenty numpy calls per step, each ~1 µs of f
 (``benchmarks/speed.py`` counts them). These kernels compute the same laws in one loop compiled by
 numba, element by element with the same floating-point operations in the same order, so their
 actions are bit-identical to the numpy path (``tests/test_kernels.py`` checks it). The controllers
-take them for the common case — the pinned env's observations, float64 arrays of shape (N, 5) or
-(5,), and a serial-chain axis map (θ = A·q with A the lower-triangular ones) — and keep the numpy
-path for everything else (the walking env's relabelled estimate, other axis maps).
+take them for the common case — float64 observations of shape (N, 5) or (5,) (pinned or walking)
+and a serial-chain axis map (θ = A·q with A the lower-triangular ones) — and keep the numpy path
+for everything else (other shapes, other axis maps).
 
 Shapes: N rows, five axes, ``actuated``: the nu joint indices that carry an action.
 """
@@ -70,9 +70,9 @@ def pd_law(theta, theta_dot, ref, ref_dot, ref_ddot, kp, kd, inertia, actuated, 
 
 
 @numba.njit(types.void(_R2, _R2, _R2, _R2, _R2, _R2, _R2, _R2, _R2, _R2, _R2, _R2, _R2, types.int64,
-                        _RB1, _I1, _F2, _F2, _F2), **_JIT)
+                        _RB1, _RB1, _RB1, _I1, _F2, _F2, _F2), **_JIT)
 def afc_law(theta, theta_dot, ref, ref_dot, ref_ddot, theta_ddot, current, kp, kd, inertia, km, beta,
-            q_hat, mode, reprime, actuated, q_hat_out, command_out, action):
+            q_hat, mode, reprime, swapped, holding, actuated, q_hat_out, command_out, action):
     """AFC-CA, eq. (7)–(10) and Figure 2, on every row.
 
     Args:
@@ -80,9 +80,13 @@ def afc_law(theta, theta_dot, ref, ref_dot, ref_ddot, theta_ddot, current, kp, k
       theta_ddot: θ̈' (N, 5) rad/s², from the accelerometers; current: I_t' (N, 5) A per joint.
       kp, kd, inertia (IN = K_in·diag(H), kg·m²), km (Km per joint, N·m/A), beta (the filter's
         β = 1 − e^(−Δt/τ)): (N, 5) gains, element-wise.
-      q_hat: (N, 5) the last estimate Q̂ (N·m; read in FILTER_RUN mode only).
+      q_hat: (N, 5) the last estimate Q̂ (N·m; read in FILTER_RUN mode and where ``holding``).
       mode: FILTER_NONE, FILTER_PRIME or FILTER_RUN; reprime: (N,) bool, rows reset since the
         last call (FILTER_RUN: they take Q̂ = Q').
+      swapped, holding: (N,) bool, the walking env's touchdowns (:class:`controllers.base.ImpactHold`):
+        rows whose stance leg swapped since the last call read the last Q̂ relabelled
+        (θ⁺ = (θ5, …, θ1)⁻, :data:`controllers.base.RELABEL`); rows within the hold window after a
+        touchdown keep it. All False in the pinned env.
 
     Writes Q̂ (N·m) into ``q_hat_out``, T_c = IN·a (N·m) into ``command_out`` and u = Aᵀ(T_c − Q̂)
     into ``action`` (N, nu).
@@ -95,10 +99,13 @@ def afc_law(theta, theta_dot, ref, ref_dot, ref_ddot, theta_ddot, current, kp, k
                 measured = measured - km[i, k + 1] * current[i, k + 1]
             q = inertia[i, k] * theta_ddot[i, k]
             q -= measured  # Q' = IN·θ̈' − T', eq. (8)
+            last = q_hat[i, 4 - k] if swapped[i] else q_hat[i, k]  # (relabelled at a touchdown)
             if mode == FILTER_RUN and not reprime[i]:
-                step = beta[i, k] * (q - q_hat[i, k])
-                step += q_hat[i, k]
+                step = beta[i, k] * (q - last)
+                step += last
                 q = step  # Q̂ + β(Q' − Q̂): first-order low-pass
+            if holding[i]:  # just after a touchdown: keep the estimate from before it
+                q = last
             q_hat_out[i, k] = q
             command = inertia[i, k] * _auxiliary(theta, theta_dot, ref, ref_dot, ref_ddot, kp, kd, i, k)
             command_out[i, k] = command  # T_c = IN·a (Fig. 2)

@@ -34,7 +34,8 @@ def test_scan_and_clip_actions_match_numpy():
     for scale in (10.0, 100.0, 400.0):
         a = rng.normal(0.0, scale, (16, 5))
         verdict = kernels.scan_actions(a, float(limit.min()))
-        assert verdict == (kernels.ACTIONS_WITHIN if np.abs(a).max() <= limit.min() else kernels.ACTIONS_BEYOND)
+        within = np.abs(a).max() <= limit.min()
+        assert verdict == (kernels.ACTIONS_WITHIN if within else kernels.ACTIONS_BEYOND)
         u, clipped = np.empty_like(a), np.empty(16, dtype=bool)
         kernels.clip_actions(a, limit, u, clipped)
         expected = np.maximum(np.minimum(a, limit), -limit)
@@ -181,3 +182,29 @@ def test_a_batch_of_gains_on_one_observation_broadcasts(plant):
         got = a(obs)
         assert got.shape == (3, len(plant.actuated_joints))
         assert _same(got, _numpy_path(b, obs))
+
+
+@pytest.mark.parametrize("kind", ["afc", "afc-nofilter", "pd"])
+def test_walking_laws_match_the_numpy_path_across_touchdowns(kind):
+    """On Biped5Walk-v0 the compiled law relabels and holds the estimate at each touchdown exactly
+    as the numpy path does (actions, Q̂ and T_c bit-identical over several steps)."""
+    from biped_env.walk_env import Biped5WalkEnv
+
+    env = Biped5WalkEnv()
+    fast = {"afc": lambda: AFCCAController.from_env(env),
+            "afc-nofilter": lambda: AFCCAController.from_env(env, filter_tau=None),
+            "pd": lambda: PDController.from_env(env)}[kind]()
+    slow = copy.deepcopy(fast)
+    obs, _ = env.reset(seed=0)
+    stances, holds = set(), 0
+    for _ in range(1200):
+        got, want = fast(obs), _numpy_path(slow, obs)
+        assert _same(got, want)
+        if kind != "pd":
+            assert _same(fast.disturbance_estimate, slow.disturbance_estimate)
+            holds += float(obs["time_in_step"][0]) < fast.params.impact_hold and len(stances) > 1
+        stances.add(float(obs["stance"][0]))
+        obs, _, terminated, _, _ = env.step(got)
+        assert not terminated
+    assert stances == {0.0, 1.0}  # touchdowns happened
+    assert kind == "pd" or holds > 0  # and the hold window was exercised
