@@ -20,7 +20,8 @@ import numpy as np
 from numba import types
 
 __all__ = ["ACTIONS_WITHIN", "ACTIONS_BEYOND", "ACTIONS_NONFINITE", "scan_actions", "clip_actions",
-           "step_rewards", "foot_reaction", "measure_rows", "link_acceleration", "clocks_advanced"]
+           "step_rewards", "foot_reaction", "measure_rows", "link_acceleration", "clocks_advanced",
+           "sensor_chain"]
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # Signatures given up front: each kernel is compiled (or loaded from numba's cache) at import, so
@@ -31,6 +32,7 @@ _F1, _F2, _F3 = types.float64[:], types.float64[:, :], types.float64[:, :, :]
 _B1, _F, _I, _B = types.boolean[:], types.float64, types.int64, types.boolean
 _R1, _R2, _R3 = (types.Array(types.float64, d, "A", readonly=True) for d in (1, 2, 3))
 _RB1 = types.Array(types.boolean, 1, "A", readonly=True)
+_I1W = types.int64[:]
 
 # scan_actions' verdicts.
 ACTIONS_WITHIN = 0  # every |a| within the smallest torque limit: nothing to clip
@@ -220,3 +222,69 @@ def clocks_advanced(after: np.ndarray, before: np.ndarray, advance: np.ndarray) 
         advance[i] = step
         forward = forward and step > 0.0
     return forward
+
+
+@numba.njit(inline="always")
+def _quantized(x, resolution):
+    """resolution · round(x / resolution), halves to even (``np.rint``); resolution 0: x."""
+    return np.rint(x / resolution) * resolution if resolution > 0.0 else x
+
+
+@numba.njit(types.void(_F2, _F2, _F2, _F2, _R2, _I1W, _R1, _F, _B, _F2, _B1), **_JIT)
+def sensor_chain(theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray, current: np.ndarray,
+                 normals: np.ndarray, pos: np.ndarray, config: np.ndarray, accel_beta: float,
+                 has_filter: bool, accel_state: np.ndarray, primed: np.ndarray) -> None:
+    """Every copy's readings through :class:`biped_env.sensors.SensorChain`, in its order.
+
+    Args:
+      theta, theta_dot (N, 5) rad, rad/s; accel (N, 30) m/s²; current (N, 5) A: processed in place.
+      normals: (N, block) each copy's pre-drawn standard normals; pos: (N,) the first unused one
+        of each row (advanced here by the readings that get noise).
+      config: (7,) the noise standard deviations and quanta (0 = none): encoder_noise,
+        encoder_resolution, encoder_rate_noise, accel_noise, accel_resolution, current_noise,
+        current_resolution.
+      accel_beta: the accelerometer low-pass's β (with ``has_filter``);
+      accel_state (N, 30), primed (N,): its state (an unprimed row starts at its reading).
+
+    Per reading: x + std·w (w the next normal of the copy, readings in the order θ, θ̇, a, I),
+    then for the accelerometers y ← y + β(x − y), then quantization. The operations of the
+    numpy chain, element by element.
+    """
+    enc_std, enc_res, rate_std, acc_std, acc_res, cur_std, cur_res = (
+        config[0], config[1], config[2], config[3], config[4], config[5], config[6])
+    for i in range(theta.shape[0]):
+        p = pos[i]
+        for k in range(theta.shape[1]):
+            x = theta[i, k]
+            if enc_std > 0.0:
+                x = x + normals[i, p + k] * enc_std
+            theta[i, k] = _quantized(x, enc_res)
+        if enc_std > 0.0:
+            p += theta.shape[1]
+        if rate_std > 0.0:
+            for k in range(theta_dot.shape[1]):
+                theta_dot[i, k] = theta_dot[i, k] + normals[i, p + k] * rate_std
+            p += theta_dot.shape[1]
+        fresh = has_filter and not primed[i]
+        for k in range(accel.shape[1]):
+            x = accel[i, k]
+            if acc_std > 0.0:
+                x = x + normals[i, p + k] * acc_std
+            if has_filter:
+                y = x if fresh else accel_state[i, k]  # (an unprimed filter starts at the reading)
+                y += accel_beta * (x - y)  # y ← y + β(x − y)
+                accel_state[i, k] = y
+                x = y
+            accel[i, k] = _quantized(x, acc_res)
+        if has_filter:
+            primed[i] = True
+        if acc_std > 0.0:
+            p += accel.shape[1]
+        for k in range(current.shape[1]):
+            x = current[i, k]
+            if cur_std > 0.0:
+                x = x + normals[i, p + k] * cur_std
+            current[i, k] = _quantized(x, cur_res)
+        if cur_std > 0.0:
+            p += current.shape[1]
+        pos[i] = p

@@ -20,6 +20,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from biped_env import kernels
+
 __all__ = ["SensorConfig", "SensorChain", "REALISTIC_NOISE"]
 
 
@@ -168,6 +170,14 @@ class SensorChain:
         self._gens: list[np.random.Generator | None] = [None] * n
         self._anchors: list[dict | None] = [None] * n
         self._owner: dict[int, int] = {}  # id(generator) → the copy whose block it fills
+        # process_all's view of the config: the stds and quanta (0 = none), the normals a copy
+        # takes per step (θ, θ̇, accelerometers, currents that get noise)
+        self._config_row = np.array([config.encoder_noise, config.encoder_resolution or 0.0,
+                                     config.encoder_rate_noise, config.accel_noise,
+                                     config.accel_resolution or 0.0, config.current_noise,
+                                     config.current_resolution or 0.0])
+        self._per_step = 5 * ((config.encoder_noise > 0) + (config.encoder_rate_noise > 0)
+                              + (config.current_noise > 0)) + shape[1] * (config.accel_noise > 0)
 
     # ------------------------------------------------------------------ state
     def __getstate__(self) -> dict:
@@ -302,6 +312,37 @@ class SensorChain:
         _add_noise(x, std, rngs)
 
     # ------------------------------------------------------------------ sensors
+    def process_all(self, theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray, current: np.ndarray,
+                    rngs: Sequence[np.random.Generator]) -> bool:
+        """:meth:`encoder`, :meth:`accelerometer` and :meth:`current` of every copy in one
+        compiled pass (:func:`biped_env.kernels.sensor_chain`): the same readings and the same
+        chain state afterwards. Arrays: (N, 5) θ (rad), θ̇ (rad/s), (N, 30) accelerometers (m/s²),
+        (N, 5) currents (A), one row per copy, ``rngs`` one generator each.
+
+        Returns False, having done nothing, where it does not apply (rows that are not every
+        copy, a generator shared by copies): the per-sensor methods then take over."""
+        n = self._n
+        if len(theta) != n or len(rngs) != n or self._per_step > self._size:
+            return False
+        if self._per_step:
+            gens = rngs if type(rngs) is list else list(rngs)
+            if self._gens != gens:  # (identity: generators define no ==)
+                if len(set(map(id, gens))) != n:
+                    return False
+                for i, gen in enumerate(gens):
+                    if self._gens[i] is not gen:
+                        self._fill(i, gen)
+            short = self._pos + self._per_step > self._len
+            if short.any():  # a refill keeps the unused normals first: the same stream
+                for i in np.flatnonzero(short).tolist():
+                    self._fill(i, gens[i])
+            normals = self._block
+        else:  # quantization only: no normals
+            normals = np.empty((n, 0))
+        kernels.sensor_chain(theta, theta_dot, accel, current, normals, self._pos, self._config_row,
+                             self._beta or 0.0, self._beta is not None, self._accel_state, self._primed)
+        return True
+
     def accelerometer(self, x: np.ndarray, rngs: Sequence[np.random.Generator], rows: slice) -> None:
         """Process raw accelerometer readings (m/s²) of copies ``rows`` in place."""
         cfg = self.config

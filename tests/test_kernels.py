@@ -208,3 +208,21 @@ def test_walking_laws_match_the_numpy_path_across_touchdowns(kind):
         assert not terminated
     assert stances == {0.0, 1.0}  # touchdowns happened
     assert kind == "pd" or holds > 0  # and the hold window was exercised
+
+
+def test_a_noisy_batch_takes_the_compiled_sensor_chain(monkeypatch):
+    """Every all-copies step of a noisy batch goes through kernels.sensor_chain (test_sensor_noise
+    checks its readings bit for bit against drawing reading by reading)."""
+    from biped_env import sensors
+    from biped_env.sensors import REALISTIC_NOISE
+    from biped_env.vector import Biped5AFCVectorEnv
+
+    calls = []
+    chain = kernels.sensor_chain
+    monkeypatch.setattr(sensors.kernels, "sensor_chain", lambda *a: calls.append(1) or chain(*a))
+    env = Biped5AFCVectorEnv(4, sensor_noise=REALISTIC_NOISE, backend="rollout")
+    obs, _ = env.reset(seed=0)
+    ctrl = AFCCAController.from_env(env)
+    for _ in range(20):
+        obs, *_ = env.step(ctrl(obs))
+    assert len(calls) == 20

@@ -53,6 +53,9 @@ class ReferenceChain(SensorChain):
     def sync(self, i: int | None = None) -> None:
         pass  # nothing is drawn ahead
 
+    def process_all(self, *args) -> bool:
+        return False  # sensor by sensor, below
+
     def accelerometer(self, x, rngs, rows) -> None:
         cfg = self.config
         _reference_noise(x, cfg.accel_noise, rngs)

@@ -18,6 +18,8 @@ from biped_env.sim.layout import OBS_SLICES, ViewPack
 
 __all__ = ["Measurement"]
 
+_ALL = slice(None)  # the rows of a whole batch
+
 
 class Measurement:
     """Reads the sensors into the observation buffer; ground-truth accessors for tests."""
@@ -66,7 +68,8 @@ class Measurement:
                 p.true_theta[:] = p.theta
         else:
             self._read_sensors(p)
-        if not self.sensors.ideal:
+        if not self.sensors.ideal and not (p.rows == _ALL and self.sensors.process_all(
+                p.theta, p.theta_dot, p.accel, p.current, rngs)):
             self.sensors.encoder(p.theta, p.theta_dot, rngs, p.rows)
             self.sensors.accelerometer(p.accel, rngs, p.rows)
             self.sensors.current(p.current, rngs, p.rows)
