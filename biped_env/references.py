@@ -123,6 +123,29 @@ class MinimumJerk:
         d = self._delta
         return self.start + d * p, d * dp, d * ddp
 
+    def at_times(self, times: np.ndarray) -> np.ndarray:
+        """(θ̄, θ̇̄, θ̈̄) at each of ``times`` (s, shape (M,)) as rows (M, 15): the values of
+        :meth:`__call__` to the bit (the same operations, element-wise), for a batch whose copies'
+        clocks differ."""
+        times = np.asarray(times, dtype=np.float64)
+        T = self.duration
+        s = times / T
+        s2 = s * s
+        p = s2 * s * (10.0 + s * (-15.0 + 6.0 * s))
+        dp = s2 * (30.0 + s * (-60.0 + 30.0 * s)) / T
+        ddp = s * (60.0 + s * (-180.0 + 120.0 * s)) / (T * T)
+        d = self._delta
+        out = np.empty((len(times), 15))
+        np.add(self.start, d * p[:, None], out=out[:, :5])
+        np.multiply(d, dp[:, None], out=out[:, 5:10])
+        np.multiply(d, ddp[:, None], out=out[:, 10:])
+        before, after = times <= 0.0, times >= T
+        if before.any():
+            out[before] = np.concatenate([self.start, self._zero, self._zero])
+        if after.any():
+            out[after] = np.concatenate([self.target, self._zero, self._zero])
+        return out
+
 
 def as_reference(value: object) -> Reference:
     """A Reference from a Reference, a 5-sequence (a step target) or None (the paper's step)."""

@@ -84,3 +84,35 @@ def test_bad_duration_raises(bad) -> None:
 def test_bad_target_raises() -> None:
     with pytest.raises(ValueError, match="target"):
         MinimumJerk((1.0, 2.0), duration=1.0)
+
+
+def test_at_times_gives_the_calls_bits() -> None:
+    """MinimumJerk.at_times (a batch whose clocks differ) equals one __call__ per time, to the bit,
+    before, during and after the move."""
+    ref = MinimumJerk(duration=0.7, start=(0.1, -0.2, 0.0, 0.3, 0.05))
+    times = np.concatenate([[-0.1, 0.0, 0.7, 0.9], np.random.default_rng(0).uniform(0.0, 0.7, 300),
+                            np.arange(0, 1001) * 1e-3])
+    table = ref.at_times(times)
+    want = np.array([np.concatenate(ref(float(t))) for t in times])
+    assert table.shape == (len(times), 15)
+    assert table.tobytes() == want.tobytes()
+
+
+def test_a_batch_with_staggered_clocks_reads_the_single_envs_reference() -> None:
+    """Vector copies reset at different times see θ̄ at their own clocks (the at_times path)."""
+    from biped_env.vector import Biped5AFCVectorEnv
+
+    ref = MinimumJerk(duration=0.2)
+    env = Biped5AFCVectorEnv(3, reference=ref, autoreset_mode="Disabled")
+    env.reset(seed=0)
+    for _ in range(30):
+        env.step(np.zeros((3, env.single_action_space.shape[0])))
+    obs, _ = env.reset(options={"reset_mask": np.array([False, True, False])})
+    for _ in range(7):
+        obs, *_ = env.step(np.zeros((3, env.single_action_space.shape[0])))
+    times = env.sim.times()
+    assert times[1] < times[0] == times[2]
+    for i, t in enumerate(times.tolist()):
+        want = np.concatenate(ref(t))
+        got = np.concatenate([obs["theta_ref"][i], obs["theta_dot_ref"][i], obs["theta_ddot_ref"][i]])
+        assert got.tobytes() == want.tobytes()

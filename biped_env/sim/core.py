@@ -101,6 +101,8 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self._actuated = list(idx.actuated_joints)
         self._all_actuated = len(self._actuated) == 5
         self._constant_reference = bool(getattr(self.reference, "constant", False))
+        # θ̄ rows at many clocks in one call (MinimumJerk.at_times), where the reference has it
+        self._reference_at_times = getattr(self.reference, "at_times", None)
         self.obs = aligned(np.zeros((n, OBS_SIZE)))
         self.true_theta = np.zeros((n, 5))
         self.err = np.zeros((n, 5))

@@ -116,6 +116,11 @@ class Measurement:
                  else np.array([self.clock(i) for i in p.indices]))
         if np.minimum.reduce(times) == np.maximum.reduce(times):
             distinct, inverse = times[:1], None  # every row at one clock
+        elif self._reference_at_times is not None:  # a reference evaluated for all clocks at once
+            table = self._reference_at_times(times)
+            self.obs[p.rows, self._ref_span] = table
+            self._check_reference(table, p.indices, np.arange(len(table)))
+            return
         else:
             distinct, inverse = np.unique(times, return_inverse=True)
         table = np.empty((len(distinct), self._ref_span.stop - self._ref_span.start))
