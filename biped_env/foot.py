@@ -40,7 +40,7 @@ import numpy as np
 
 from biped_env import kernels
 
-__all__ = ["FootParams", "DEFAULT_FOOT", "as_foot", "ground_reaction"]
+__all__ = ["FootParams", "DEFAULT_FOOT", "as_foot", "ground_reaction", "reaction_rows"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,15 +115,24 @@ def ground_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push_force: n
     Returns ``ground_force`` (N, 2) (Fx, Fz), ``cop`` (N,) m (inf where Fz ≤ 0: no centre of pressure),
     ``foot_tipping`` and ``foot_slipping`` (N,) bool.
     """
-    wrench = np.asarray(wrench, dtype=np.float64)
-    ankle_applied = np.asarray(ankle_applied, dtype=np.float64)
-    push_force = _NO_PUSH if push_force is None else np.asarray(push_force, dtype=np.float64)
+    applied = np.asarray(ankle_applied, dtype=np.float64).reshape(-1, 1)
+    return reaction_rows(np.asarray(wrench, dtype=np.float64), applied, _ONE, push_force, foot)
+
+
+_ONE = np.ones(1)
+
+
+def reaction_rows(wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray,
+                  push_force: np.ndarray | None, foot: FootParams) -> dict[str, np.ndarray]:
+    """:func:`ground_reaction` with the ankle's applied moment as Σ_k ankle_row[k]·applied[:, k]
+    (N·m; e.g. the axis torques d (N, 5) and the first column of A: (Aᵀ·d)_ankle), in one
+    compiled loop (:func:`biped_env.kernels.foot_reaction`): site frame → world (rotation by θ1
+    about +y), the push's (x, z) taken off, the moment about the ankle, x_p = −(M + h·Gx) / Gz
+    and the checks."""
+    push = _NO_PUSH if push_force is None else np.asarray(push_force, dtype=np.float64)
     n = wrench.shape[0]
     ground_force, cop = np.empty((n, 2)), np.empty(n)
-    tipping, slipping = np.empty((2, n), dtype=bool)  # (rows: two arrays, one allocation)
-    # site frame → world (rotation by θ1 about +y), the push's (x, z) taken off, the moment about
-    # the ankle, x_p = −(M + h·Gx) / Gz and the checks, in one compiled loop (biped_env.kernels)
-    kernels.foot_reaction(wrench, ankle_applied, push_force,
-                          foot.ankle_height, foot.friction, foot.heel, foot.toe, ground_force, cop,
-                          tipping, slipping)
+    tipping, slipping = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+    kernels.foot_reaction(wrench, applied, ankle_row, push, foot.ankle_height, foot.friction, foot.heel,
+                          foot.toe, ground_force, cop, tipping, slipping)
     return {"ground_force": ground_force, "cop": cop, "foot_tipping": tipping, "foot_slipping": slipping}

@@ -131,16 +131,19 @@ def step_rewards(theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray, i
     return newly
 
 
-@numba.njit(types.void(_R2, _R1, _R2, _F, _F, _F, _F, _F2, _F1, _B1, _B1), **_JIT)
-def foot_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push: np.ndarray, ankle_height: float,
-                  friction: float, heel: float, toe: float, force: np.ndarray, cop: np.ndarray,
-                  tipping: np.ndarray, slipping: np.ndarray) -> None:
+@numba.njit(types.void(_R2, _R2, _R1, _R2, _F, _F, _F, _F, _F2, _F1, _B1, _B1), **_JIT)
+def foot_reaction(wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray, push: np.ndarray,
+                  ankle_height: float, friction: float, heel: float, toe: float, force: np.ndarray,
+                  cop: np.ndarray, tipping: np.ndarray, slipping: np.ndarray) -> None:
     """The stance foot's ground reaction of every copy (:func:`biped_env.foot.ground_reaction`).
 
     Args:
       wrench: (N, 9) ankle readings: force (N) and torque (N·m) in the site frame, then the site's
         x axis in the world (cos θ1, 0, −sin θ1).
-      ankle_applied: (N,) the disturbance's generalized force on the ankle hinge, N·m.
+      applied, ankle_row: the disturbance's generalized force on the ankle hinge (N·m) is
+        Σ_k ankle_row[k]·applied[i, k], summed from the last k (for the axis torques d (N, 5) and
+        the first column of A, the running sum of u = Aᵀ·d that qfrc_applied holds; for that force
+        itself, (N, 1) and [1]).
       push: (N, 3) a torso push (N, world frame; its x and z are not carried by the foot), or
         (0, 3) for none.
       ankle_height, heel, toe: m; friction: μ.
@@ -160,7 +163,11 @@ def foot_reaction(wrench: np.ndarray, ankle_applied: np.ndarray, push: np.ndarra
         force[i, 1] = fz
         # −(M + h·Gx) with M = torque_y − ankle_applied (exactly the negation: IEEE rounding is
         # symmetric), and x_p = −(M + h·Gx) / Gz
-        minus_moment = ankle_applied[i] - wrench[i, 4]
+        last = ankle_row.shape[0] - 1
+        ankle = ankle_row[last] * applied[i, last]
+        for k in range(last - 1, -1, -1):
+            ankle = ankle + ankle_row[k] * applied[i, k]
+        minus_moment = ankle - wrench[i, 4]
         minus_moment -= ankle_height * fx
         if fz <= 0.0:  # the foot would lift: no centre of pressure
             cop[i] = np.inf

@@ -13,13 +13,13 @@ a 5-sequence (a step to that target) or any object with the call signature above
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 __all__ = ["Reference", "StepReference", "SinusoidReference", "MinimumJerk", "PAPER_TARGET",
-           "as_reference"]
+           "as_reference", "times_evaluator"]
 
 # θ̄1…θ̄5 of section 4 (rad).
 PAPER_TARGET = (0.385, 0.370, 0.100, 0.260, 0.050)
@@ -145,6 +145,18 @@ class MinimumJerk:
         if after.any():
             out[after] = np.concatenate([self.target, self._zero, self._zero])
         return out
+
+
+def times_evaluator(reference: object) -> Callable[[np.ndarray], np.ndarray] | None:
+    """``reference.at_times`` (θ̄ rows at many clocks in one call) where it evaluates the same
+    ``__call__`` it came with; None otherwise (no such method, or a subclass that overrides
+    ``__call__`` and so must be called clock by clock)."""
+    at_times = getattr(reference, "at_times", None)
+    if at_times is None:
+        return None
+    cls = type(reference)
+    owner = next((c for c in cls.__mro__ if "at_times" in c.__dict__), None)
+    return at_times if owner is not None and cls.__call__ is owner.__dict__.get("__call__") else None
 
 
 def as_reference(value: object) -> Reference:

@@ -124,6 +124,24 @@ def test_foot_reaction_matches_numpy(pushed):
     assert (fz <= 0).any() and (want[2] & (fz > 0)).any() and (want[3] & (fz > 0)).any() and (~want[2]).any()
 
 
+def test_the_ankle_moment_of_axis_torques_is_the_applied_hinge_force():
+    """reaction_rows' Σ_k A[k, 0]·d_k (from the last axis) is (Aᵀ·d)_ankle as the chain's running
+    sum gives it (what qfrc_applied holds and the single env reads), to the bit."""
+    from biped_env.axes import AxisMap
+    from biped_env.foot import reaction_rows
+
+    rng = np.random.default_rng(5)
+    n = 64
+    wrench = np.column_stack([rng.normal(0, 100, n), np.zeros(n), rng.normal(400, 50, n), np.zeros(n),
+                              rng.normal(0, 40, n), np.zeros(n), np.ones(n), np.zeros(n), np.zeros(n)])
+    d = rng.normal(0.0, 30.0, (n, 5))
+    axes = AxisMap(np.tril(np.ones((5, 5))))
+    got = reaction_rows(wrench, d, axes.matrix[:, 0].copy(), None, DEFAULT_FOOT)
+    want = ground_reaction(wrench, axes.joint_torque(d)[:, 0], None, DEFAULT_FOOT)
+    for key in want:
+        assert got[key].tobytes() == want[key].tobytes(), key
+
+
 # ----------------------------------------------------------------------------- control laws
 def _obs(rng: np.random.Generator, batch: tuple[int, ...]) -> dict[str, np.ndarray]:
     return {key: rng.normal(0.0, 1.0, batch + (5,)) for key in OBS_KEYS}

@@ -116,3 +116,14 @@ def test_a_batch_with_staggered_clocks_reads_the_single_envs_reference() -> None
         want = np.concatenate(ref(t))
         got = np.concatenate([obs["theta_ref"][i], obs["theta_dot_ref"][i], obs["theta_ddot_ref"][i]])
         assert got.tobytes() == want.tobytes()
+
+
+def test_a_subclass_that_overrides_call_is_evaluated_clock_by_clock() -> None:
+    from biped_env.references import times_evaluator
+
+    class Shifted(MinimumJerk):
+        def __call__(self, t):
+            return super().__call__(t - 0.1)
+
+    assert times_evaluator(MinimumJerk()) is not None
+    assert times_evaluator(Shifted()) is None

@@ -27,6 +27,7 @@ from biped_env.axes import AxisMap
 from biped_env.disturbances import Disturbance, PulseBatch, PulseTrain
 from biped_env.model import ModelIndex, load_model
 from biped_env.params import GRAVITY
+from biped_env.references import times_evaluator
 from biped_env.sensors import SensorChain
 from biped_env.sim.backends import BACKENDS, ROLLOUT_MIN_BATCH, LoopStepping, RolloutStepping
 from biped_env.sim.config import SimConfig, _torque_limit
@@ -88,6 +89,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         idx: ModelIndex = self.index
         self._a = idx.axis_from_joint.copy()
         self.axes = AxisMap(self._a)
+        self._ankle_column = np.ascontiguousarray(self._a[:, 0])  # (Aᵀ·d)_ankle = Σ_k A[k, 0]·d_k
         self._km = idx.motor_constant.copy()
         self._inv_spacing = 1.0 / idx.accel_spacing
         self._neg_limit = -self.torque_limit
@@ -102,7 +104,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self._all_actuated = len(self._actuated) == 5
         self._constant_reference = bool(getattr(self.reference, "constant", False))
         # θ̄ rows at many clocks in one call (MinimumJerk.at_times), where the reference has it
-        self._reference_at_times = getattr(self.reference, "at_times", None)
+        self._reference_at_times = times_evaluator(self.reference)
         self.obs = aligned(np.zeros((n, OBS_SIZE)))
         self.true_theta = np.zeros((n, 5))
         self.err = np.zeros((n, 5))

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from biped_env import kernels
-from biped_env.foot import FootParams, ground_reaction
+from biped_env.foot import FootParams, reaction_rows
 from biped_env.sim.layout import OBS_SLICES, ViewPack
 
 __all__ = ["Measurement"]
@@ -157,9 +157,9 @@ class Measurement:
         """The stance foot's ground reaction of every copy in its last step (batched; see
         :func:`biped_env.foot.ground_reaction`)."""
         adr = self.index.ankle_load_adr
-        ankle_applied = self.dist @ self._a[:, 0]  # (Aᵀ·d)_ankle, N·m
         push = self.push_force if self._any_push else None
-        return ground_reaction(self._sens[:, adr: adr + 9], ankle_applied, push, foot)
+        # the disturbance's moment on the ankle hinge, (Aᵀ·d)_ankle = Σ_k A[k, 0]·d_k (N·m)
+        return reaction_rows(self._sens[:, adr: adr + 9], self.dist, self._ankle_column, push, foot)
 
     def ground_reaction_one(self, foot: FootParams) -> tuple[list[float], float, bool, bool]:
         """:meth:`ground_reaction` of copy 0 in Python floats (the single env's info, ≈ 1.5 µs):
