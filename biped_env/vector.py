@@ -142,6 +142,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
             "none": (),
         }[info_level]
         self._step_mask_keys = tuple(f"_{key}" for key in self._step_info_keys)
+        self._all_masks = np.ones((len(self._step_info_keys), self.num_envs), dtype=bool)
         self._foot_info = foot and info_level != "none"
 
     def _bind(self, sim: Any, plant: Any, single_observation_space: spaces.Dict,
@@ -362,9 +363,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         """Add Gymnasium's ``_key`` masks (one fresh array each) to the step info of ``keys``;
         zero the entries of copies not ``present`` (None = all present)."""
         if present is None:
-            masks = np.empty((len(keys), self.num_envs), dtype=bool)
-            masks.fill(True)
-            info.update(zip(self._step_mask_keys, masks, strict=True))  # rows: separate arrays
+            # all True: rows of one fresh copy of a template (separate arrays to the user)
+            info.update(zip(self._step_mask_keys, self._all_masks.copy(), strict=True))
             return info
         absent = ~present
         for key in keys:
