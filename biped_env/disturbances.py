@@ -176,11 +176,20 @@ class PulseBatch:
 
     def constant_until(self, times: np.ndarray, on: np.ndarray) -> float:
         """The earliest :meth:`PulseTrain.constant_until` over the copies (s)."""
+        return float(self._until(times, on).min())
+
+    def slack(self, times: np.ndarray, on: np.ndarray) -> float:
+        """min over the copies of (constant_until − time), s: for how long yet no pulse switches,
+        each copy on its own clock (also when the clocks differ, e.g. after a partial reset)."""
+        return float((self._until(times, on) - times).min())
+
+    def _until(self, times: np.ndarray, on: np.ndarray) -> np.ndarray:
+        """(N,) :meth:`PulseTrain.constant_until` of every copy at its own time (s)."""
         cycle = np.floor((times - self.start) / self.period + _PHASE_EPS)
         rise = self.start + cycle * self.period
         edge = np.where(times < self.start, self.start,
                         np.where(on, rise + self.duty * self.period, rise + self.period))
-        return float((edge - _EDGE_MARGIN * self.period).min())
+        return edge - _EDGE_MARGIN * self.period
 
 
 class StepDisturbance(_Timed):

@@ -159,8 +159,8 @@ class RolloutStepping:
         if everyone and self._control_views and not self._restarted:
             # The common step, every copy advancing: a pulse batch between its edges needs no
             # work, and the outputs need no copies (``_qpos`` … are views of them).
-            if self._pulses is not None and self._clock_upper < self._pulses_steady_until:
-                self._clock_upper += self.dt
+            if self._pulses is not None and self._pulses_slack > 0.0:
+                self._pulses_slack -= self.dt
             elif self._pulses is not None or self._any_disturbance:
                 self._apply_disturbances(stepped, everyone)
             self._rollout_all()

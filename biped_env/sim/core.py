@@ -167,8 +167,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self._pulses = (PulseBatch(self.disturbances) if n > 1 and all(
             type(d) is PulseTrain for d in self.disturbances) else None)
         self._pulse_on = np.zeros(n, dtype=bool)
-        self._pulses_steady_until = -math.inf  # s
-        self._clock_upper = 0.0  # s, ≥ every copy's clock at the start of the next step
+        self._pulses_slack = -math.inf  # s, see DisturbanceForces._apply_pulses
         self._bind_views()
         self._make_obs_views()
         if self.backend == "rollout":
@@ -253,7 +252,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self.push_force[i] = 0.0
         self._steady_until[i] = -math.inf
         self._pulse_on[i] = False
-        self._pulses_steady_until = -math.inf
+        self._pulses_slack = -math.inf
         self.joint_torque[i] = 0.0
         disturbance = self.disturbances[i]
         if disturbance is not None:

@@ -25,20 +25,22 @@ class DisturbanceForces:
                       qfrc_rows: Sequence[np.ndarray]) -> None:
         """The pulse trains of all copies at once; rewrite the forces only where one switched.
 
-        Nothing is evaluated while every copy's clock is still before the earliest next edge
-        (an upper bound on the clocks is kept as a float)."""
-        upper = self._clock_upper
-        self._clock_upper = upper + self.dt
-        if upper < self._pulses_steady_until:
+        Nothing is evaluated while no copy can reach its next edge: ``_pulses_slack`` (s) is
+        min_i(constant_until_i − t_i) over the copies' clocks at the coming step, counted down
+        by dt a step (a copy that does not step only has more slack than that) and −∞ after a
+        reset, so clocks that differ (copies reset at other times) keep their skips."""
+        slack = self._pulses_slack
+        if slack > 0.0:
+            self._pulses_slack = slack - self.dt
             return
         times = times()
         on = self._pulses.on(times)
-        self._pulses_steady_until = self._pulses.constant_until(times, on)
+        self._pulses_slack = self._pulses.slack(times, on) - self.dt
         due = on != self._pulse_on
         changed = due & stepped
         if (due & ~stepped & ~self.diverged).any():
             # A copy skipped this step (being reset) still has a switch to make: look again next step.
-            self._pulses_steady_until = -math.inf
+            self._pulses_slack = -math.inf
         if not changed.any():
             return
         switched = np.flatnonzero(changed)
