@@ -223,6 +223,63 @@ class Sinusoid(_Timed):
         return self._out
 
 
+class SinusoidBatch:
+    """Many :class:`Sinusoid` evaluated at once (the rollout backend's batched path).
+
+    :meth:`advance` gives every copy what its :meth:`Sinusoid.axis_torque` gives at its own time,
+    bit for bit: the phase 2π·f·(t − start) with the scalar code's operations in its order
+    (numpy's elementwise products and differences round as Python's do), its sine from
+    ``math.sin`` copy by copy (numpy's ``sin`` may differ from the C library's in the last bit),
+    times the amplitudes. The parameters are read at construction and by :meth:`refresh`.
+    """
+
+    def __init__(self, sinusoids: Sequence[Sinusoid]) -> None:
+        self.sinusoids = list(sinusoids)
+        k = len(self.sinusoids)
+        self._omega = np.zeros(k)  # rad/s: 2π·f
+        self.start = np.zeros(k)  # s
+        self.torque_on = np.zeros((k, N_AXES))  # N·m: the amplitude on the selected axes
+        self._late = False  # some copy starts after t = 0
+        for j in range(k):
+            self.refresh(j)
+
+    def refresh(self, k: int) -> None:
+        """Read copy k's frequency, start and amplitude again (after a reset, which may change them)."""
+        d = self.sinusoids[k]
+        self._omega[k] = 2.0 * math.pi * d.frequency  # (2π·f grouped first, as axis_torque does)
+        self.start[k] = d.start
+        self.torque_on[k] = d._on
+        self._late = bool(self.start.any())
+
+    def advance(self, times: np.ndarray, out: np.ndarray) -> None:
+        """Every copy's axis torques (N·m) at its time ``times`` (s) into ``out`` (a row each)."""
+        self._torques(times, out, self._omega, self.start, self.torque_on)
+
+    def advance_rows(self, rows: np.ndarray, times: np.ndarray, out: np.ndarray) -> None:
+        """:meth:`advance` for copies ``rows`` (indices into the batch); ``times`` and ``out``
+        cover ``rows``."""
+        self._torques(times, out, self._omega[rows], self.start[rows], self.torque_on[rows])
+
+    def _torques(self, times: np.ndarray, out: np.ndarray, omega: np.ndarray, start: np.ndarray,
+                 on: np.ndarray) -> None:
+        phase = omega * (times - start)  # rad: (2π·f)·(t − start), axis_torque's order
+        sines = np.fromiter(map(math.sin, phase.tolist()), dtype=np.float64, count=len(phase))
+        np.multiply(on, sines[:, None], out=out)
+        if self._late:
+            out[times < start] = 0.0  # (t ≥ 0 ≥ every start otherwise)
+
+    # The batch protocol of NoiseBatch, for a disturbance without state of its own:
+    def release(self, k: int) -> None:
+        """Nothing to give back (a sinusoid has no state)."""
+
+    def release_all(self) -> None:
+        """Nothing to give back."""
+
+    def shares_generator(self, k: int, rng: np.random.Generator) -> list[int]:
+        """[]: a sinusoid draws nothing."""
+        return []
+
+
 class BandLimitedNoise(_Timed):
     """Seeded Gaussian noise low-passed at ``bandwidth`` Hz, rms ``amplitude`` N·m per axis.
 
@@ -230,6 +287,11 @@ class BandLimitedNoise(_Timed):
     x ← a·x + √(1 − a²)·σ·w, a = exp(−2π·bandwidth·Δt), w ~ N(0, 1) from the env's generator,
     started from its stationary distribution at ``reset``.
     """
+
+    # The NoiseBatch that holds this process (its state, and normals drawn ahead from its
+    # generator) while a batched env steps it, or None. Using the object directly (axis_torque,
+    # reset, pickling) takes it back first, so it behaves as if it had drawn step by step.
+    _lender: NoiseBatch | None = None
 
     def __init__(self, amplitude: float = 20.0, bandwidth: float = 5.0,
                  axes: Sequence[int] | None = None, start: float = 0.0) -> None:
@@ -240,12 +302,21 @@ class BandLimitedNoise(_Timed):
         self._rng: np.random.Generator | None = None
         self._a = 0.0
 
+    def __getstate__(self) -> dict:
+        if self._lender is not None:
+            self._lender.give_back(self)
+        return self.__dict__
+
     def reset(self, rng: np.random.Generator, dt: float) -> None:
+        if self._lender is not None:
+            self._lender.give_back(self)
         self._rng = np.random.default_rng(rng.integers(2**63))
         self._a = math.exp(-2.0 * math.pi * self.bandwidth * dt)
         self._state[:] = self._rng.standard_normal(N_AXES)
 
     def axis_torque(self, t: float) -> np.ndarray:
+        if self._lender is not None:
+            self._lender.give_back(self)
         if self._rng is None:
             raise RuntimeError("BandLimitedNoise.reset(rng, dt) must be called before use")
         self._state *= self._a
@@ -254,6 +325,186 @@ class BandLimitedNoise(_Timed):
             return self._zero
         np.multiply(self._on, self._state, out=self._out)
         return self._out
+
+
+# Control steps of normals a NoiseBatch draws ahead per copy (5 a step: 10 KiB), fewer beyond
+# 1638 copies (16 MiB for all copies together), never under _NOISE_MIN_STEPS.
+_NOISE_STEPS = 256
+_NOISE_BYTES = 16 * 2**20
+_NOISE_MIN_STEPS = 16
+
+
+class NoiseBatch:
+    """Many :class:`BandLimitedNoise` processes advanced at once (the rollout backend's batched path).
+
+    Every copy keeps its own generator (its object's; a subclass may seed it otherwise, as
+    :class:`biped_env.experiments.SeededNoise` does, as long as no other copy or the env shares
+    it). The batch draws each copy's normals ahead, a block of ``steps`` control periods at a
+    time: ``Generator.standard_normal`` fills an array in stream order, so 5·k normals at once are
+    exactly k calls of ``standard_normal(5)``. Then one Gauss–Markov update for all copies,
+    x ← a·x + √(1 − a²)·w, with :meth:`BandLimitedNoise.axis_torque`'s operations in its order:
+    the axis torques are bit for bit the objects' own.
+
+    From a copy's first step (after each reset) the batch holds its process: the state x, and
+    its generator, ahead of the process by the unused part of the block. :meth:`release` gives
+    both back exactly (x written to the object, the generator rewound to the first unused
+    normal); the object calls it before any direct use (axis_torque, reset, pickling).
+
+    The held blocks are in step: column ``p`` of every block is the coming step's normals. A copy
+    taken on mid-block fills columns p… only, and one that skips a step is released (it is taken
+    on again, in step, when it next steps), so all copies refill together, at the block's end.
+    """
+
+    def __init__(self, noises: Sequence[BandLimitedNoise], steps: int | None = None) -> None:
+        self.noises = list(noises)
+        k = len(self.noises)
+        if steps is None:
+            steps = min(_NOISE_STEPS, max(_NOISE_MIN_STEPS, _NOISE_BYTES // (8 * N_AXES * k)))
+        self.steps = int(steps)
+        self.start = np.array([d.start for d in self.noises])  # s
+        self.torque_on = np.array([d._on for d in self.noises])  # N·m: rms on the selected axes
+        self._late = bool(self.start.any())  # some copy starts after t = 0
+        self.state = np.zeros((k, N_AXES))  # x of the held copies
+        self._a = np.zeros((k, 1))  # a = exp(−2π·bandwidth·Δt) per copy
+        self._gain = np.zeros((k, 1))  # √(1 − a²)
+        self._tmp = np.zeros((k, N_AXES))
+        self._block: np.ndarray | None = None  # (k, steps, 5) normals, allocated at the first step
+        self._p = 0  # the coming step's column
+        self._gens: list[np.random.Generator | None] = [None] * k  # None: not held
+        self._anchors: list[dict | None] = [None] * k  # generator state before the fill
+        self._from = [0] * k  # the column the fill began at
+        self._free = set(range(k))  # copies not held (their objects own their processes)
+        self._slot = {id(d): j for j, d in enumerate(self.noises)}
+
+    # ------------------------------------------------------------------ state
+    def __getstate__(self) -> dict:
+        self.release_all()  # a pickle holds no normals drawn ahead (nor ids)
+        state = self.__dict__.copy()
+        del state["_slot"]
+        state["_block"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._slot = {id(d): j for j, d in enumerate(self.noises)}
+
+    def refresh(self, k: int) -> None:
+        """Read copy k's start and amplitude again (after a reset, which may change them); its
+        bandwidth and generator are read when it is next taken on."""
+        d = self.noises[k]
+        self.start[k] = d.start
+        self.torque_on[k] = d._on
+        self._late = bool(self.start.any())
+
+    def shares_generator(self, k: int, rng: np.random.Generator) -> list[int]:
+        """The copies (k among them) whose generator is copy k's, if another copy's or ``rng``
+        (the env's) is it too; [] when copy k's is its own. Such copies cannot draw ahead."""
+        gen = self.noises[k]._rng
+        if gen is None:
+            return []
+        shared = [j for j, d in enumerate(self.noises) if d._rng is gen]
+        return shared if len(shared) > 1 or gen is rng else []
+
+    # ------------------------------------------------------------------ lending
+    def give_back(self, noise: BandLimitedNoise) -> None:
+        """Give ``noise`` its process back (see :meth:`release`)."""
+        self.release(self._slot[id(noise)])
+
+    def release(self, k: int) -> None:
+        """Write copy k's state to its object and rewind its generator to the first unused
+        normal (where drawing step by step leaves it); the batch takes it on again at its next step."""
+        gen = self._gens[k]
+        if gen is None:
+            return
+        d = self.noises[k]
+        d._state[:] = self.state[k]
+        used = N_AXES * (self._p - self._from[k])
+        if used < N_AXES * (self.steps - self._from[k]):  # rewind, redraw the used normals
+            gen.bit_generator.state = self._anchors[k]
+            if used:
+                gen.standard_normal(out=np.empty(used))
+        self._gens[k] = self._anchors[k] = None
+        self._free.add(k)
+        d._lender = None
+
+    def release_all(self) -> None:
+        """:meth:`release` every copy."""
+        for k in range(len(self.noises)):
+            self.release(k)
+
+    def _take(self, ks: Sequence[int], p: int) -> None:
+        """Hold copies ``ks`` from column ``p``: their state, a and √(1 − a²) from their objects,
+        their normals for columns p… from their generators."""
+        if self._block is None:
+            self._block = np.empty((len(self.noises), self.steps, N_AXES))
+        for k in ks:
+            d = self.noises[k]
+            gen = d._rng
+            if gen is None:
+                raise RuntimeError("BandLimitedNoise.reset(rng, dt) must be called before use")
+            a = d._a
+            self.state[k] = d._state
+            self._a[k] = a
+            self._gain[k] = math.sqrt(1.0 - a**2)  # as axis_torque computes it
+            self._anchors[k] = gen.bit_generator.state
+            gen.standard_normal(out=self._block[k].reshape(-1)[N_AXES * p:])
+            self._gens[k] = gen
+            self._from[k] = p
+            d._lender = self
+        self._free.difference_update(ks)
+
+    def _refill(self) -> int:
+        """Every held copy's next block, from column 0 (all have used theirs up); returns 0."""
+        for k, gen in enumerate(self._gens):
+            if gen is not None:
+                self._anchors[k] = gen.bit_generator.state
+                gen.standard_normal(out=self._block[k].reshape(-1))
+                self._from[k] = 0
+        self._p = 0
+        return 0
+
+    # ------------------------------------------------------------------ stepping
+    def advance(self, times: np.ndarray, out: np.ndarray) -> None:
+        """Advance every copy's process by one control period; its axis torques (N·m) at the
+        copies' times ``times`` (s) into ``out`` (one row per copy)."""
+        p = self._p
+        if p == self.steps:
+            p = self._refill()
+        if self._free:
+            self._take(sorted(self._free), p)
+        x, tmp = self.state, self._tmp
+        # axis_torque's order: x ← a·x, then x ← x + √(1 − a²)·w (the product rounded first).
+        x *= self._a
+        np.multiply(self._gain, self._block[:, p], out=tmp)
+        x += tmp
+        self._p = p + 1
+        np.multiply(self.torque_on, x, out=out)
+        if self._late:
+            out[times < self.start] = 0.0  # (the process runs before its start too)
+
+    def advance_rows(self, rows: np.ndarray, times: np.ndarray, out: np.ndarray) -> None:
+        """:meth:`advance` for copies ``rows`` (indices into the batch, increasing) only; the
+        others are released (they take no step). ``times`` and ``out`` cover ``rows``."""
+        stepping = set(rows.tolist())
+        for k in range(len(self.noises)):
+            if k not in stepping:
+                self.release(k)
+        if not stepping:
+            return
+        p = self._p
+        if p == self.steps:
+            p = self._refill()
+        free = sorted(self._free & stepping)
+        if free:
+            self._take(free, p)
+        x = self.state[rows]
+        x *= self._a[rows]  # (the order of advance)
+        x += self._gain[rows] * self._block[rows, p]
+        self.state[rows] = x
+        self._p = p + 1
+        np.multiply(self.torque_on[rows], x, out=out)
+        if self._late:
+            out[times < self.start[rows]] = 0.0
 
 
 class TorsoPush(Disturbance):

@@ -102,6 +102,7 @@ class RolloutStepping:
         self._chunk = max(1, math.ceil(n / max(1, nthread)))
         self._nthread = nthread
         self._runner = rollout.Rollout(nthread=nthread)
+        self._setup_batches()
         self._bind_rollout_outputs()
         self._make_obs_views()  # the measurement packs now read the rollout's outputs
 
@@ -236,11 +237,18 @@ class RolloutStepping:
         if self._pulses is not None:
             self._apply_pulses(stepped, lambda: state[:, 0], self._qfrc_rows_dof)
             return
-        # Axis torques copy by copy (each disturbance owns its state), then u = Aᵀ·d for all
+        # Sinusoids and noise in their batches (DisturbanceForces._setup_batches), the other
+        # axis torques copy by copy (each disturbance owns its state), then u = Aᵀ·d for all
         # the copies that changed in one call; a torso push takes the full path of its copy.
-        steady, dist, changed = self._steady_until, self.dist, []
-        for i, (disturbance, t) in enumerate(zip(self.disturbances, state[:, 0].tolist(), strict=True)):
-            if disturbance is None or t < steady[i] or not (everyone or stepped[i]):
+        times = state[:, 0]
+        changed = self._apply_batched(times, stepped, everyone)
+        if changed is None:  # one batch of every copy: done
+            return
+        steady, dist = self._steady_until, self.dist
+        for i in self._loose:
+            t = times.item(i)
+            disturbance = self.disturbances[i]
+            if t < steady[i] or not (everyone or stepped[i]):
                 continue
             if disturbance.torso_force(t) is not None:
                 self._apply_disturbance(i, disturbance, None, self._qfrc_rows_dof[i], t=t)

@@ -250,13 +250,8 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self._survive_full = False
         self.dist[i] = 0.0
         self.push_force[i] = 0.0
-        self._steady_until[i] = -math.inf
-        self._pulse_on[i] = False
-        self._pulses_slack = -math.inf
         self.joint_torque[i] = 0.0
-        disturbance = self.disturbances[i]
-        if disturbance is not None:
-            disturbance.reset(rng, self.dt)
+        self._reset_disturbance(i, rng)
         mujoco.mj_forward(self.model, d)
         if self._runner is not None:
             mujoco.mj_getState(self.model, d, self._state[i], self._state_spec)
