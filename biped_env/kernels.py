@@ -237,6 +237,17 @@ def _quantized(x, resolution):
     return np.rint(x / resolution) * resolution if resolution > 0.0 else x
 
 
+@numba.njit(inline="always")
+def _noisy_row(x, i, normals, p, std, resolution):
+    """Row i of x: + std·(copy i's normals from p on), then quantized; the next unused normal."""
+    for k in range(x.shape[1]):
+        v = x[i, k]
+        if std > 0.0:
+            v = v + normals[i, p + k] * std
+        x[i, k] = _quantized(v, resolution)
+    return p + x.shape[1] if std > 0.0 else p
+
+
 @numba.njit(types.void(_F2, _F2, _F2, _F2, _R2, _I1W, _R1, _F, _B, _F2, _B1), **_JIT)
 def sensor_chain(theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray, current: np.ndarray,
                  normals: np.ndarray, pos: np.ndarray, config: np.ndarray, accel_beta: float,
@@ -260,18 +271,8 @@ def sensor_chain(theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray, cu
     enc_std, enc_res, rate_std, acc_std, acc_res, cur_std, cur_res = (
         config[0], config[1], config[2], config[3], config[4], config[5], config[6])
     for i in range(theta.shape[0]):
-        p = pos[i]
-        for k in range(theta.shape[1]):
-            x = theta[i, k]
-            if enc_std > 0.0:
-                x = x + normals[i, p + k] * enc_std
-            theta[i, k] = _quantized(x, enc_res)
-        if enc_std > 0.0:
-            p += theta.shape[1]
-        if rate_std > 0.0:
-            for k in range(theta_dot.shape[1]):
-                theta_dot[i, k] = theta_dot[i, k] + normals[i, p + k] * rate_std
-            p += theta_dot.shape[1]
+        p = _noisy_row(theta, i, normals, pos[i], enc_std, enc_res)
+        p = _noisy_row(theta_dot, i, normals, p, rate_std, 0.0)
         fresh = has_filter and not primed[i]
         for k in range(accel.shape[1]):
             x = accel[i, k]
@@ -287,11 +288,5 @@ def sensor_chain(theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray, cu
             primed[i] = True
         if acc_std > 0.0:
             p += accel.shape[1]
-        for k in range(current.shape[1]):
-            x = current[i, k]
-            if cur_std > 0.0:
-                x = x + normals[i, p + k] * cur_std
-            current[i, k] = _quantized(x, cur_res)
-        if cur_std > 0.0:
-            p += current.shape[1]
+        p = _noisy_row(current, i, normals, p, cur_std, cur_res)
         pos[i] = p

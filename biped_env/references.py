@@ -83,6 +83,16 @@ class SinusoidReference:
         )
 
 
+def _minimum_jerk(s, T):
+    """p(s), p'(s)/T and p''(s)/T² of the minimum-jerk quintic (floats or arrays, element-wise:
+    the same operations either way)."""
+    s2 = s * s
+    p = s2 * s * (10.0 + s * (-15.0 + 6.0 * s))
+    dp = s2 * (30.0 + s * (-60.0 + 30.0 * s)) / T
+    ddp = s * (60.0 + s * (-180.0 + 120.0 * s)) / (T * T)
+    return p, dp, ddp
+
+
 class MinimumJerk:
     """A minimum-jerk move from ``start`` (default the home pose θ = 0) to ``target`` over
     ``duration`` s, starting at t = 0, then holding ``target``. Exact derivatives:
@@ -114,12 +124,7 @@ class MinimumJerk:
             return self.start, self._zero, self._zero
         if t >= self.duration:
             return self.target, self._zero, self._zero
-        T = self.duration
-        s = t / T
-        s2 = s * s
-        p = s2 * s * (10.0 + s * (-15.0 + 6.0 * s))
-        dp = s2 * (30.0 + s * (-60.0 + 30.0 * s)) / T
-        ddp = s * (60.0 + s * (-180.0 + 120.0 * s)) / (T * T)
+        p, dp, ddp = _minimum_jerk(t / self.duration, self.duration)
         d = self._delta
         return self.start + d * p, d * dp, d * ddp
 
@@ -129,11 +134,7 @@ class MinimumJerk:
         clocks differ."""
         times = np.asarray(times, dtype=np.float64)
         T = self.duration
-        s = times / T
-        s2 = s * s
-        p = s2 * s * (10.0 + s * (-15.0 + 6.0 * s))
-        dp = s2 * (30.0 + s * (-60.0 + 30.0 * s)) / T
-        ddp = s * (60.0 + s * (-180.0 + 120.0 * s)) / (T * T)
+        p, dp, ddp = _minimum_jerk(times / T, T)
         d = self._delta
         out = np.empty((len(times), 15))
         np.add(self.start, d * p[:, None], out=out[:, :5])
