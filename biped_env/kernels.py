@@ -33,6 +33,7 @@ _B1, _F, _I, _B = types.boolean[:], types.float64, types.int64, types.boolean
 _R1, _R2, _R3 = (types.Array(types.float64, d, "A", readonly=True) for d in (1, 2, 3))
 _RB1 = types.Array(types.boolean, 1, "A", readonly=True)
 _I1W = types.int64[:]
+_RI1 = types.Array(types.int64, 1, "A", readonly=True)
 
 # scan_actions' verdicts.
 ACTIONS_WITHIN = 0  # every |a| within the smallest torque limit: nothing to clip
@@ -180,12 +181,13 @@ def foot_reaction(wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray
             slipping[i] = abs(fx) > friction * fz
 
 
-@numba.njit(types.void(_R3, _R2, _R1, _F3, _F2, _F2), **_JIT)
-def measure_rows(qv: np.ndarray, sensors: np.ndarray, km: np.ndarray, theta_pair: np.ndarray,
-                 readings: np.ndarray, joint_torque: np.ndarray) -> None:
-    """The encoders and the copied sensors of every copy (serial chain, sensors adjacent).
+@numba.njit(types.void(_RI1, _R3, _R2, _R1, _F3, _F2, _F2), **_JIT)
+def measure_rows(rows: np.ndarray, qv: np.ndarray, sensors: np.ndarray, km: np.ndarray,
+                 theta_pair: np.ndarray, readings: np.ndarray, joint_torque: np.ndarray) -> None:
+    """The encoders and the copied sensors of copies ``rows`` (serial chain, sensors adjacent).
 
     Args:
+      rows: the row indices to measure (int64).
       qv: (N, 2, 5) joint angles q (rad) and rates q̇ (rad/s).
       sensors: (N, 30 + 5) MuJoCo's accelerometer readings (m/s²) then motor currents (A).
       km: (5,) Km per joint, N·m/A.
@@ -195,7 +197,7 @@ def measure_rows(qv: np.ndarray, sensors: np.ndarray, km: np.ndarray, theta_pair
     ``joint_torque`` (N, 5).
     """
     n_accel = sensors.shape[1] - 5
-    for i in range(qv.shape[0]):
+    for i in rows:
         for r in range(2):
             acc = qv[i, r, 0]
             theta_pair[i, r, 0] = acc
@@ -208,13 +210,14 @@ def measure_rows(qv: np.ndarray, sensors: np.ndarray, km: np.ndarray, theta_pair
             joint_torque[i, k] = sensors[i, n_accel + k] * km[k]
 
 
-@numba.njit(types.void(_R2, _R1, _F2), **_JIT)
-def link_acceleration(accel: np.ndarray, inv_spacing: np.ndarray, theta_ddot: np.ndarray) -> None:
-    """α_k = (a_x,distal − a_x,proximal) / spacing_k (rad/s², NOTES.md §3) of every copy.
+@numba.njit(types.void(_RI1, _R2, _R1, _F2), **_JIT)
+def link_acceleration(rows: np.ndarray, accel: np.ndarray, inv_spacing: np.ndarray,
+                      theta_ddot: np.ndarray) -> None:
+    """α_k = (a_x,distal − a_x,proximal) / spacing_k (rad/s², NOTES.md §3) of copies ``rows``.
 
     ``accel``: (N, 30) readings, link-major, proximal then distal site, xyz (m/s²);
     ``inv_spacing``: (5,) 1/m; writes ``theta_ddot`` (N, 5)."""
-    for i in range(accel.shape[0]):
+    for i in rows:
         for k in range(5):
             theta_ddot[i, k] = (accel[i, 6 * k + 3] - accel[i, 6 * k]) * inv_spacing[k]
 
@@ -248,13 +251,14 @@ def _noisy_row(x, i, normals, p, std, resolution):
     return p + x.shape[1] if std > 0.0 else p
 
 
-@numba.njit(types.void(_F2, _F2, _F2, _F2, _R2, _I1W, _R1, _F, _B, _F2, _B1), **_JIT)
-def sensor_chain(theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray, current: np.ndarray,
-                 normals: np.ndarray, pos: np.ndarray, config: np.ndarray, accel_beta: float,
-                 has_filter: bool, accel_state: np.ndarray, primed: np.ndarray) -> None:
-    """Every copy's readings through :class:`biped_env.sensors.SensorChain`, in its order.
+@numba.njit(types.void(_RI1, _F2, _F2, _F2, _F2, _R2, _I1W, _R1, _F, _B, _F2, _B1), **_JIT)
+def sensor_chain(rows: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray,
+                 current: np.ndarray, normals: np.ndarray, pos: np.ndarray, config: np.ndarray,
+                 accel_beta: float, has_filter: bool, accel_state: np.ndarray, primed: np.ndarray) -> None:
+    """The readings of copies ``rows`` through :class:`biped_env.sensors.SensorChain`, in its order.
 
     Args:
+      rows: the copies (row indices, int64).
       theta, theta_dot (N, 5) rad, rad/s; accel (N, 30) m/s²; current (N, 5) A: processed in place.
       normals: (N, block) each copy's pre-drawn standard normals; pos: (N,) the first unused one
         of each row (advanced here by the readings that get noise).
@@ -270,7 +274,7 @@ def sensor_chain(theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray, cu
     """
     enc_std, enc_res, rate_std, acc_std, acc_res, cur_std, cur_res = (
         config[0], config[1], config[2], config[3], config[4], config[5], config[6])
-    for i in range(theta.shape[0]):
+    for i in rows:
         p = _noisy_row(theta, i, normals, pos[i], enc_std, enc_res)
         p = _noisy_row(theta_dot, i, normals, p, rate_std, 0.0)
         fresh = has_filter and not primed[i]

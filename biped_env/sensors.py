@@ -312,15 +312,16 @@ class SensorChain:
         _add_noise(x, std, rngs)
 
     # ------------------------------------------------------------------ sensors
-    def process_all(self, theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray, current: np.ndarray,
-                    rngs: Sequence[np.random.Generator]) -> bool:
-        """:meth:`encoder`, :meth:`accelerometer` and :meth:`current` of every copy in one
+    def process(self, theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray, current: np.ndarray,
+                rngs: Sequence[np.random.Generator], rows: np.ndarray) -> bool:
+        """:meth:`encoder`, :meth:`accelerometer` and :meth:`current` of copies ``rows`` in one
         compiled pass (:func:`biped_env.kernels.sensor_chain`): the same readings and the same
         chain state afterwards. Arrays: (N, 5) θ (rad), θ̇ (rad/s), (N, 30) accelerometers (m/s²),
-        (N, 5) currents (A), one row per copy, ``rngs`` one generator each.
+        (N, 5) currents (A), one row per copy, ``rngs`` one generator per copy; ``rows`` (int64)
+        the copies to process.
 
-        Returns False, having done nothing, where it does not apply (rows that are not every
-        copy, a generator shared by copies): the per-sensor methods then take over."""
+        Returns False, having done nothing, where it does not apply (arrays that are not one
+        row per copy, a generator shared by copies): the per-sensor methods then take over."""
         n = self._n
         if len(theta) != n or len(rngs) != n or self._per_step > self._size:
             return False
@@ -329,17 +330,17 @@ class SensorChain:
             if self._gens != gens:  # (identity: generators define no ==)
                 if len(set(map(id, gens))) != n:
                     return False
-                for i, gen in enumerate(gens):
-                    if self._gens[i] is not gen:
-                        self._fill(i, gen)
-            short = self._pos + self._per_step > self._len
+                for i in rows.tolist():
+                    if self._gens[i] is not gens[i]:
+                        self._fill(i, gens[i])
+            short = self._pos[rows] + self._per_step > self._len[rows]
             if short.any():  # a refill keeps the unused normals first: the same stream
-                for i in np.flatnonzero(short).tolist():
+                for i in rows[short].tolist():
                     self._fill(i, gens[i])
             normals = self._block
         else:  # quantization only: no normals
             normals = np.empty((n, 0))
-        kernels.sensor_chain(theta, theta_dot, accel, current, normals, self._pos, self._config_row,
+        kernels.sensor_chain(rows, theta, theta_dot, accel, current, normals, self._pos, self._config_row,
                              self._beta or 0.0, self._beta is not None, self._accel_state, self._primed)
         return True
 

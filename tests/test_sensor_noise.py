@@ -53,7 +53,7 @@ class ReferenceChain(SensorChain):
     def sync(self, i: int | None = None) -> None:
         pass  # nothing is drawn ahead
 
-    def process_all(self, *args) -> bool:
+    def process(self, *args) -> bool:
         return False  # sensor by sensor, below
 
     def accelerometer(self, x, rngs, rows) -> None:

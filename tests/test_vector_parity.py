@@ -58,14 +58,13 @@ def _assert_info_equal(batch, sync, where):
             for g, e in zip(got, expected, strict=True):
                 if isinstance(e, dict):  # final_obs
                     for k in e:
-                        np.testing.assert_allclose(g[k], e[k], rtol=1e-12, atol=1e-12,
-                                                   err_msg=f"{where}: {key}")
+                        np.testing.assert_array_equal(g[k], e[k], err_msg=f"{where}: {key}")
                 else:
                     assert g == e, f"{where}: {key}: {got} != {expected}"
         else:
             assert got.shape == expected.shape, f"{where}: {key}"
             assert got.dtype.kind == expected.dtype.kind, f"{where}: {key} {got.dtype} vs {expected.dtype}"
-            np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12, err_msg=f"{where}: {key}")
+            np.testing.assert_array_equal(got, expected, err_msg=f"{where}: {key}")
 
 
 def _run(kind, backend, mode, steps=150, **extra):
@@ -90,15 +89,14 @@ def _run(kind, backend, mode, steps=150, **extra):
                 obs_s, info_s = sync.reset(options={"reset_mask": ended.copy()})
                 _assert_info_equal(info_b, info_s, f"reset_mask at {step}")
                 for key in obs_s:
-                    np.testing.assert_allclose(obs_b[key], obs_s[key], rtol=1e-12, atol=1e-12)
+                    np.testing.assert_array_equal(obs_b[key], obs_s[key])
         out_b = batch.step(actions)
         out_s = sync.step(actions)
         obs_b, obs_s = out_b[0], out_s[0]
         where = f"{kind}/{backend}/{mode} step {step}"
         for key in obs_s:
-            np.testing.assert_allclose(obs_b[key], obs_s[key], rtol=1e-12, atol=1e-12,
-                                       err_msg=f"{where}: {key}")
-        np.testing.assert_allclose(out_b[1], out_s[1], rtol=1e-12, atol=1e-14, err_msg=f"{where}: reward")
+            np.testing.assert_array_equal(obs_b[key], obs_s[key], err_msg=f"{where}: {key}")
+        np.testing.assert_array_equal(out_b[1], out_s[1], err_msg=f"{where}: reward")
         np.testing.assert_array_equal(out_b[2], out_s[2], err_msg=f"{where}: terminated")
         np.testing.assert_array_equal(out_b[3], out_s[3], err_msg=f"{where}: truncated")
         info_s = {k: v for k, v in out_s[4].items() if k not in ("mujoco_warnings", "_mujoco_warnings")}

@@ -117,12 +117,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self._qv = np.zeros((n, 2, 5))  # (q, q̇) of each copy, side by side (ViewPack.qv)
         self._qpos, self._qvel = self._qv[:, 0], self._qv[:, 1]
         self._sens = np.zeros((n, self.model.nsensordata))
-        # (30 × 5): column k holds −1/spacing_k at link k's proximal x reading and +1/spacing_k
-        # at its distal one (readings: link-major, proximal then distal, xyz).
-        self._alpha_from_accel = aligned(np.zeros((N_ACCEL, 5)))
-        for k in range(5):
-            self._alpha_from_accel[6 * k, k] = -self._inv_spacing[k]
-            self._alpha_from_accel[6 * k + 3, k] = self._inv_spacing[k]
+        self._all_rows = np.arange(n, dtype=np.int64)  # every copy's row (the kernels' rows)
         self._push = np.zeros(self.model.nv)
         self.push_force = np.zeros((n, 3))  # N, world frame: a torso push in the last step
         self._any_push = False
@@ -222,7 +217,6 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self.obs = aligned(self.obs)  # unpickled arrays lose the alignment; BLAS sums depend on it
-        self._alpha_from_accel = aligned(self._alpha_from_accel)
         if self.backend == "rollout":
             from mujoco import rollout
 
@@ -335,6 +329,10 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
             warned = self._physics_loop(stepped, everyone)
         if everyone and not warned:  # every copy stepped: measure them together
             self._measure(self._pack_all, rngs)
+        elif self._pack_all.qv is not None and self._sensors_adjacent and not self._direct:
+            rows = np.flatnonzero(stepped & ~self.diverged)  # the copies that stepped, together
+            if len(rows):
+                self._measure(self._pack_all, rngs, rows=rows)
         else:
             for i in np.flatnonzero(stepped & ~self.diverged):
                 self._measure(self._pack(int(i)), rngs[i: i + 1])

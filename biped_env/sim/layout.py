@@ -100,7 +100,8 @@ class ViewPack:
     accel_current: np.ndarray
     sens_accel_current: np.ndarray
     joint_torque: np.ndarray
-    single_row: bool
+    all_rows: np.ndarray  # (int64) every row index of the pack
+    whole: bool  # the pack covers every copy (row i = copy i)
     # (rows, 2, 5): (q, q̇) and the observation's (θ, θ̇), adjacent in memory, so that one
     # running sum gives both (a serial chain, A = lower-triangular ones); None: two products.
     qv: np.ndarray | None = None

@@ -18,7 +18,7 @@ from biped_env.sim.layout import OBS_SLICES, ViewPack
 
 __all__ = ["Measurement"]
 
-_ALL = slice(None)  # the rows of a whole batch
+_ROW0 = np.zeros(1, dtype=np.int64)  # the one row of a one-copy pack
 
 
 class Measurement:
@@ -48,38 +48,54 @@ class Measurement:
             accel_current=self.obs[rows, OBS_SLICES["accelerometer"].start:],
             sens_accel_current=sens[:, self._accel_adr.start: self._current_adr.stop],
             joint_torque=self.joint_torque[rows],
-            single_row=self.num == 1 or i is not None,
+            all_rows=self._all_rows if i is None else _ROW0, whole=i is None,
             qv=self._qv[rows] if chain else None, theta_pair=self._theta_pair[rows] if chain else None,
         )
 
     def _measure(self, p: ViewPack, rngs: Sequence[np.random.Generator],
-                 reference: bool = False) -> None:
+                 reference: bool = False, rows: np.ndarray | None = None) -> None:
         """Fill observation rows from the copied MuJoCo state and sensors.
 
         ``reference``: also write θ̄, θ̇̄, θ̈̄ (always done for a time-varying reference; a constant
-        one is written at reset only).
+        one is written at reset only). ``rows``: with ``p`` the whole batch's pack, the copies to
+        measure (int64 indices; None: all of ``p``'s rows), e.g. those that stepped while others
+        were being reset; ``rngs`` has one generator per copy of ``p``.
         """
+        idx = p.all_rows if rows is None else rows
         if p.qv is not None and self._sensors_adjacent and not self._direct:
-            # the batch's common case in one compiled loop: θ = A·q and θ̇ = A·q̇ (encoders), the
+            # the common case in one compiled loop: θ = A·q and θ̇ = A·q̇ (encoders), the
             # accelerometers and currents copied, τ = Km·I (eq. 9)
-            kernels.measure_rows(p.qv, p.sens_accel_current, self._km, p.theta_pair, p.accel_current,
+            kernels.measure_rows(idx, p.qv, p.sens_accel_current, self._km, p.theta_pair, p.accel_current,
                                  p.joint_torque)
             if not self._ideal_encoders:
-                p.true_theta[:] = p.theta
-        else:
+                p.true_theta[idx] = p.theta[idx]
+        elif rows is None:
             self._read_sensors(p)
-        if not self.sensors.ideal and not (p.rows == _ALL and self.sensors.process_all(
-                p.theta, p.theta_dot, p.accel, p.current, rngs)):
+        else:
+            raise RuntimeError("_measure: rows need the batch's compiled path")  # (see step)
+        if not self.sensors.ideal:
+            self._sense(p, rngs, idx, rows is not None)
+        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3)
+        kernels.link_acceleration(idx, p.accel, self._inv_spacing, p.theta_ddot)
+        if reference or not self._constant_reference:
+            self._write_reference(p.rows if rows is None else rows, p.indices if rows is None else rows)
+
+    def _sense(self, p: ViewPack, rngs: Sequence[np.random.Generator], idx: np.ndarray, subset: bool) -> None:
+        """The sensor chain on rows ``idx`` of ``p``: the whole batch in one compiled pass where
+        the chain can (:meth:`SensorChain.process`), else sensor by sensor (copy by copy for a
+        subset)."""
+        if p.whole and self.sensors.process(p.theta, p.theta_dot, p.accel, p.current, rngs, idx):
+            return
+        if not subset:
             self.sensors.encoder(p.theta, p.theta_dot, rngs, p.rows)
             self.sensors.accelerometer(p.accel, rngs, p.rows)
             self.sensors.current(p.current, rngs, p.rows)
-        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3)
-        if p.single_row:  # one contiguous, cache-aligned row: a small matrix product
-            np.dot(p.accel, self._alpha_from_accel, out=p.theta_ddot)
-        else:  # x of link k's two sites at 6k and 6k + 3
-            kernels.link_acceleration(p.accel, self._inv_spacing, p.theta_ddot)
-        if reference or not self._constant_reference:
-            self._write_reference(p)
+            return
+        for i in idx.tolist():
+            one, gen = slice(i, i + 1), rngs[i: i + 1]
+            self.sensors.encoder(p.theta[one], p.theta_dot[one], gen, one)
+            self.sensors.accelerometer(p.accel[one], gen, one)
+            self.sensors.current(p.current[one], gen, one)
 
     def _read_sensors(self, p: ViewPack) -> None:
         """The encoders and the copied sensors in the general case (one copy read straight from
@@ -102,32 +118,33 @@ class Measurement:
             p.current[:, self._actuated] = p.sens_current
             p.joint_torque[:, self._actuated] = p.sens_current * self._km
 
-    def _write_reference(self, p: ViewPack) -> None:
-        """θ̄, θ̇̄, θ̈̄ of rows ``p`` at their clocks. A batch is evaluated once per distinct clock
-        (copies started together share one; copies reset since differ): the same values as one
-        call per copy."""
-        if len(p.indices) == 1:
-            i = p.indices[0]
+    def _write_reference(self, rows: slice | np.ndarray, indices: Sequence[int]) -> None:
+        """θ̄, θ̇̄, θ̈̄ of copies ``indices`` (the observation rows ``rows``: a slice or the same
+        indices) at their clocks. A batch is evaluated once per distinct clock (copies started
+        together share one; copies reset since differ), or for every clock at once where the
+        reference can (:func:`~biped_env.references.times_evaluator`): the values of one call per copy."""
+        if len(indices) == 1:
+            i = int(indices[0])
             v = self.views
             v["theta_ref"][i], v["theta_dot_ref"][i], v["theta_ddot_ref"][i] = self.reference(self.clock(i))
             self._check_reference(self.obs[i: i + 1, self._ref_span], [i], None)
             return
-        times = (self._state[p.rows, 0] if self._runner is not None
-                 else np.array([self.clock(i) for i in p.indices]))
+        times = (self._state[rows, 0] if self._runner is not None
+                 else np.array([self.clock(i) for i in indices]))
         if np.minimum.reduce(times) == np.maximum.reduce(times):
             distinct, inverse = times[:1], None  # every row at one clock
         elif self._reference_at_times is not None:  # a reference evaluated for all clocks at once
             table = self._reference_at_times(times)
-            self.obs[p.rows, self._ref_span] = table
-            self._check_reference(table, p.indices, np.arange(len(table)))
+            self.obs[rows, self._ref_span] = table
+            self._check_reference(table, indices, np.arange(len(table)))
             return
         else:
             distinct, inverse = np.unique(times, return_inverse=True)
         table = np.empty((len(distinct), self._ref_span.stop - self._ref_span.start))
         for row, t in zip(table, distinct.tolist(), strict=True):
             row[:5], row[5:10], row[10:] = self.reference(t)
-        self.obs[p.rows, self._ref_span] = table[0] if inverse is None else table[inverse.ravel()]
-        self._check_reference(table, p.indices, None if inverse is None else inverse.ravel())
+        self.obs[rows, self._ref_span] = table[0] if inverse is None else table[inverse.ravel()]
+        self._check_reference(table, indices, None if inverse is None else inverse.ravel())
 
     def _check_reference(self, table: np.ndarray, indices: Sequence[int], rows_of: np.ndarray | None) -> None:
         """The state and sensors are finite (MuJoCo checks); a user reference may not be: never
