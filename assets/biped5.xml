@@ -12,7 +12,12 @@
 <mujoco model="biped5">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
 
-  <option timestep="0.001" integrator="Euler"/>
+  <!-- warmstart off: the constraint solver (the motors' frictionloss) starts from the unconstrained
+       acceleration every step, so a copy stepped by mujoco.rollout (which cannot carry a copy's
+       warmstart from one call to the next) and one stepped in its own MjData agree bit for bit -->
+  <option timestep="0.001" integrator="Euler">
+    <flag warmstart="disable"/>
+  </option>
 
   <default>
     <default class="biped">

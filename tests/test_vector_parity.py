@@ -197,3 +197,22 @@ def test_non_finite_reference_ends_each_copy_at_its_own_clock(backend):
     # t = 0.04 s is reached at step 40 (first measurement at t = 0.001 after step 0) — or 10 later
     expected = np.where(np.isin(np.arange(8), [2, 5]), 49, 39)
     np.testing.assert_array_equal(ended_at, expected)
+
+
+def test_backends_agree_with_the_geared_motors_friction_constraints():
+    """The RABBIT-class motors' frictionloss makes MuJoCo solve constraints, whose answer depends
+    on the solver's starting point: the model disables warmstart (mujoco.rollout cannot carry a
+    copy's warmstart between calls), so the two backends still agree bit for bit."""
+    from controllers import AFCCAController
+
+    def run(backend):
+        env = Biped5AFCVectorEnv(8, backend=backend, actuators="rabbit")
+        obs, _ = env.reset(seed=1)
+        ctrl = AFCCAController.from_env(env, k_in=1.4, filter_tau=None)  # a torque-limit cycle
+        out = []
+        for _ in range(400):
+            obs, *_ = env.step(ctrl(obs))
+            out.append(obs["theta"].copy())
+        return np.array(out)
+
+    assert run("loop").tobytes() == run("rollout").tobytes()
