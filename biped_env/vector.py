@@ -91,6 +91,11 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
           (``benchmarks/speed.py`` times both levels);
         * ``"none"``: no step keys (autoreset still adds the reset info of copies it resets, and
           ``final_obs``/``final_info`` in ``SAME_STEP`` mode).
+      hold_ended: with ``autoreset_mode="Disabled"``: copies that ended are *held* until reset —
+        not stepped (no physics spent on them), their last observation, reward 0, terminated and
+        truncated False, no step info — instead of ``step`` raising (as ``SyncVectorEnv`` asserts).
+        For loops that run a batch to its end and ignore what follows an ending (the sweeps of
+        :mod:`biped_env.experiments`).
       sim_kwargs: the other keyword arguments of :class:`biped_env.env.Biped5AFCEnv` (params,
         timestep, control_period, torque_limit, current_limit, current_lag, actuated_ankle,
         reference, sensor_noise, ctrl_cost_weight, healthy_reward, fall_penalty, theta_limit,
@@ -122,18 +127,25 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         backend: str = "auto",
         threads: int | None = None,
         info_level: str = "full",
+        hold_ended: bool = False,
         **sim_kwargs: Any,
     ) -> None:
         mode = check_vector_args(num_envs, render_mode, self.metadata["render_modes"], autoreset_mode,
                                  max_episode_steps)
         if info_level not in INFO_LEVELS:
             raise ValueError(f"info_level must be one of {INFO_LEVELS}, got {info_level!r}")
+        if not isinstance(hold_ended, bool):
+            raise TypeError(f"hold_ended must be a bool, got {hold_ended!r}")
+        if hold_ended and mode is not AutoresetMode.DISABLED:
+            raise ValueError("hold_ended=True needs autoreset_mode='Disabled' "
+                             "(the other modes reset ended copies)")
         config = make_sim_config(**sim_kwargs)  # typed and checked there; unknown → TypeError
         sim = BipedSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend,
                        threads=threads)
         self._bind(sim, publish_plant(sim, config.model.params), observation_space(), OBS_LAYOUT,
                    OBS_SLICES, mode, max_episode_steps, render_mode,
                    RenderSettings(width, height, camera, render_fast))
+        self._hold_ended = hold_ended
         foot = config.foot is not None
         self.info_level = info_level
         self._step_info_keys = {
@@ -174,6 +186,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self.observation_space = batch_space(single_observation_space, self.num_envs)
 
         self._rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(self.num_envs)]
+        self._hold_ended = False  # DISABLED mode: ended copies raise on step (True: they are held)
         self._clock = 0  # steps taken by this vector env
         self._episode_start = np.zeros(self.num_envs, dtype=np.int64)  # _clock at each copy's reset
         self._needs_reset = np.ones(self.num_envs, dtype=bool)
@@ -243,13 +256,16 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         """Joint torques (N, nu), N·m, for every copy; see the module doc for autoreset."""
         sim = self.sim
         actions = sim.check_actions(actions, batched=True)
-        resetting = self._needs_reset
+        resetting = self._needs_reset  # (held copies, with hold_ended)
         any_reset = self._any_needs_reset
-        if any_reset:
-            if self.autoreset_mode is AutoresetMode.DISABLED:
+        held = any_reset and self.autoreset_mode is AutoresetMode.DISABLED
+        if held:
+            if not self._hold_ended:
                 raise RuntimeError(
                     f"step: copies {np.flatnonzero(resetting).tolist()} have ended and "
                     "autoreset_mode is DISABLED; reset them with reset(options={'reset_mask': mask})")
+            self._clock += 1
+        elif any_reset:
             self._clock += 1
             for i in np.flatnonzero(resetting):
                 self._reset_copy(int(i))  # (0 steps elapsed after this one)
@@ -268,7 +284,9 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
             terminated[resetting] = False
             truncated[resetting] = False
             reward[resetting] = 0.0
-            info = self._reset_info(self._info(~resetting), resetting.copy())
+            info = self._info(~resetting)
+            if not held:
+                info = self._reset_info(info, resetting.copy())
         else:
             info = self._info(None)
         if sim.n_diverged or truncating:
@@ -281,6 +299,9 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
                 info = self._reset_same_step(info, ended)
             self._needs_reset = self._false.copy()
             self._any_needs_reset = False
+        elif held:  # they stay held until reset
+            self._needs_reset = ended | resetting
+            self._any_needs_reset = True
         else:
             self._needs_reset = ended
             self._any_needs_reset = any_ended

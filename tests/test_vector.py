@@ -149,3 +149,42 @@ def test_rollout_threads_give_the_same_trajectories(threads):
 def test_bad_threads_are_rejected_by_name(threads):
     with pytest.raises(ValueError, match="threads"):
         Biped5AFCVectorEnv(2, threads=threads)
+
+
+@pytest.mark.parametrize("backend", ["loop", "rollout"])
+def test_hold_ended_keeps_an_ended_copy_still_and_the_others_exact(backend):
+    """autoreset_mode="Disabled", hold_ended=True: a copy that ends is not stepped again (same
+    observation, reward 0, not terminated again, no step info) until reset, and the other copies
+    follow their single envs bit for bit meanwhile."""
+    n, kick = 4, 1
+    env = Biped5AFCVectorEnv(n, backend=backend, autoreset_mode="Disabled", hold_ended=True)
+    singles = [Biped5AFCEnv() for _ in range(n)]
+    obs, _ = env.reset(seed=3)
+    single_obs = [s.reset(seed=3 + i)[0] for i, s in enumerate(singles)]
+    ended_at, held_obs = None, None
+    for k in range(120):
+        action = inline_pd(env.plant, obs)
+        if ended_at is None:
+            action[kick] = 3e3  # copy 1 falls
+        obs, reward, terminated, truncated, info = env.step(action)
+        for i in range(n):
+            if i != kick:
+                o, r, *_ = singles[i].step(action[i])
+                assert all(o[key].tobytes() == obs[key][i].tobytes() for key in o) and r == reward[i]
+        if ended_at is None and terminated[kick]:
+            ended_at, held_obs = k, {key: value[kick].copy() for key, value in obs.items()}
+        elif ended_at is not None:
+            assert not terminated[kick] and not truncated[kick] and reward[kick] == 0.0
+            assert not info["_tracking_error"][kick] and info["_tracking_error"].sum() == n - 1
+            assert all(obs[key][kick].tobytes() == held_obs[key].tobytes() for key in obs)
+    assert ended_at is not None
+    obs, _ = env.reset(seed=3, options={"reset_mask": np.arange(n) == kick})  # reset frees it
+    obs, reward, terminated, *_ = env.step(inline_pd(env.plant, obs))
+    assert reward[kick] != 0.0 and not terminated.any()
+
+
+def test_hold_ended_needs_the_disabled_mode():
+    with pytest.raises(ValueError, match="hold_ended"):
+        Biped5AFCVectorEnv(2, hold_ended=True)
+    with pytest.raises(TypeError, match="hold_ended"):
+        Biped5AFCVectorEnv(2, autoreset_mode="Disabled", hold_ended=1)

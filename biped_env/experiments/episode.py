@@ -84,7 +84,9 @@ def simulate(kind: str, params: Sequence[Mapping[str, Any]], scenario: Scenario,
     if not (len(disturbances) == len(seeds) == n) or n == 0:
         raise ValueError("simulate: params, disturbances and seeds need one entry per copy")
     specs = [Job(kind, tuple(sorted(p.items())), scenario) for p in params]
-    envs = scenario.make_vec_env(n, list(disturbances), info_level="metrics")  # the keys read below
+    # the info keys read below; a copy that ends is held (no physics spent on what follows)
+    envs = scenario.make_vec_env(n, list(disturbances), info_level="metrics", autoreset_mode="Disabled",
+                                 hold_ended=True)
     try:
         # The controller knows the nominal robot only (differs from the env when plant_mass_scale != 1).
         plant = envs.plant if scenario.plant_mass_scale == 1.0 else scenario.nominal_plant()

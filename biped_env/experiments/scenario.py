@@ -232,16 +232,18 @@ class Scenario:
 
         return Biped5AFCEnv(disturbance=self.make_disturbance(), **self.env_kwargs(nominal))
 
-    def make_vec_env(self, num_envs: int, disturbances: list | None = None, info_level: str = "full"):
+    def make_vec_env(self, num_envs: int, disturbances: list | None = None, info_level: str = "full",
+                     **vector_kwargs: Any):
         """``num_envs`` copies of this scenario in one batched vector env (no time limit);
         ``disturbances``: one Disturbance (or None) per copy instead of this scenario's;
-        ``info_level``: see :class:`biped_env.vector.Biped5AFCVectorEnv` ("metrics" for sweeps)."""
+        ``info_level`` and ``vector_kwargs`` (``autoreset_mode``, ``hold_ended``, ``backend``,
+        …): see :class:`biped_env.vector.Biped5AFCVectorEnv` ("metrics" for sweeps)."""
         from biped_env.vector import Biped5AFCVectorEnv
 
         if disturbances is None:
             disturbances = [self.make_disturbance() for _ in range(num_envs)]
         return Biped5AFCVectorEnv(num_envs, disturbance=disturbances, info_level=info_level,
-                                  **self.env_kwargs(nominal=False))
+                                  **vector_kwargs, **self.env_kwargs(nominal=False))
 
     def nominal_plant(self):
         """The PlantConstants the controllers are built from (the nominal robot)."""

@@ -198,7 +198,7 @@ class RolloutStepping:
             sens_all = np.empty((n, self.frame_skip, self.model.nsensordata))
             self._runner.rollout(self._models[:n], self._thread_datas, np.ascontiguousarray(state[rows]),
                                  np.ascontiguousarray(control[rows]), control_spec=self._control_spec,
-                                 nstep=self.frame_skip, state=out_all, sensordata=sens_all,
+                                 skip_checks=True, nstep=self.frame_skip, state=out_all, sensordata=sens_all,
                                  chunk_size=max(1, math.ceil(n / len(self._thread_datas))))
             out_state, out_sens = out_all[:, -1], sens_all[:, -1]
         # A copy MuJoCo reset (it blew up) comes back with its clock no later than it went in.
