@@ -232,3 +232,29 @@ def test_equal_jobs_run_once_and_grid_refuses_unknown_axes() -> None:
         grid("afc", Scenario(), params={"k_in": 1.0}, param_grid={"k_in": [1.0]})
     with pytest.raises(ValueError, match="backend"):
         run([spec], backend="dask", progress=False)
+
+
+def test_a_jobs_record_does_not_depend_on_its_batch() -> None:
+    """A job's record is the same run alone (with its twin, on the loop backend) as inside a
+    batch of 16 (rollout backend) whose other copies fail and are held meanwhile: geared motors
+    with friction constraints, sensor noise, mixed disturbances."""
+    from biped_env.experiments.records import record_batch
+
+    jobs = []
+    for dist in ("paper", "sinusoid", "noise", "push"):
+        scen = Scenario(disturbance=dist, duration=0.6, noise=1.0, actuators="rabbit", plant_mass_scale=1.3,
+                        reference="minimum_jerk", reference_duration=0.3)
+        jobs += grid("afc", scen, seeds=[0], params={"filter_tau": None}, param_grid={"k_in": [0.05, 1.5]},
+                     metrics=ALL)
+    together = {row["job_id"]: row for row in record_batch(jobs)}
+    statuses = {row["status"] for row in together.values()}
+    assert "unstable" in statuses and len(statuses) > 1  # some copies end early, others run on
+    timing = set(TIMING_COLUMNS) | {"batch_size", "batch_episodes"}
+    for spec in jobs:
+        alone = record_batch([spec])[0]
+        batched = together[job_id(spec)]
+        for key, value in alone.items():
+            if key in timing:
+                continue
+            nan = isinstance(value, float) and value != value and batched[key] != batched[key]
+            assert value == batched[key] or nan, (spec.label, key, value, batched[key])
