@@ -58,6 +58,7 @@ GOAL_INFO_LEVEL = "metrics"
 FIT_ENV = {"backend": "rollout", "threads": 0}
 DEFAULT_ENV_SIZES = (1, 128, 512)
 COUNT_BATCH_N = 32  # the batch whose Python-level operations per step are counted
+RAW_BESIDE_BATCH_STEPS = 20_000  # raw mj_step timed before each batch repeat (≈ 0.1 s)
 
 
 def _stats(samples: list[float]) -> dict[str, float]:
@@ -285,6 +286,24 @@ def _time_batch(n: int, steps: int, seed: int, k_in: float, info_level: str = GO
     return (time.perf_counter() - start) / (steps * n) * 1e6
 
 
+def _batch_vs_raw(n: int, steps: int, seed: int, k_in: float, repeats: int, model,
+                  info_level: str = GOAL_INFO_LEVEL, **env_kwargs: Any) -> dict[str, Any]:
+    """:func:`_time_batch` with raw ``mj_step`` (MuJoCo's loop) timed just before each repeat:
+    the ratio of each pair is immune to the machine changing speed during the run (this VM's raw
+    step drifted by 1.6× within one run). The batch's stats, plus ``raw_native_us`` and
+    ``over_raw`` (stats of the per-repeat ratios)."""
+    def pair() -> tuple[float, float]:
+        raw = _time_raw_native(model, RAW_BESIDE_BATCH_STEPS)
+        return _time_batch(n, steps, seed, k_in, info_level, **env_kwargs), raw
+
+    pair()  # warm-up
+    pairs = [pair() for _ in range(repeats)]
+    out: dict[str, Any] = _stats([b for b, _ in pairs])
+    out["raw_native_us"] = _stats([r for _, r in pairs])
+    out["over_raw"] = _stats([b / r for b, r in pairs])
+    return out
+
+
 def _fit_batch(per_model_step: dict[str, dict[str, float]], raw_native_us: float) -> dict[str, Any]:
     """Least-squares t(N) = a + b·N over the batch sizes, t = µs per *batch* step (median)."""
     sizes = np.array([int(n) for n in per_model_step], dtype=float)
@@ -422,8 +441,7 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
     batch_steps = max(200, steps // 8)
     batch_repeats = max(3, repeats // 2)
     batch_by_level = {
-        level: {str(n): _repeat(lambda n=n, level=level: _time_batch(n, batch_steps, seed, k_in, level,
-                                                                     **FIT_ENV), batch_repeats)
+        level: {str(n): _batch_vs_raw(n, batch_steps, seed, k_in, batch_repeats, env.model, level, **FIT_ENV)
                 for n in BATCH_SIZES}
         for level in BATCH_INFO_LEVELS}
     batch = batch_by_level[GOAL_INFO_LEVEL]
@@ -446,15 +464,16 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
 
     profile_batch = _profile(batch_once)
 
-    raw_native = ours["raw_native_us"]["median"]
-    fits = {level: _fit_batch(batch_by_level[level], raw_native) for level in BATCH_INFO_LEVELS}
+    # (b / raw against the raw steps timed beside the batch)
+    fits = {level: _fit_batch(batch_by_level[level], statistics.median(
+        d["raw_native_us"]["median"] for d in batch_by_level[level].values())) for level in BATCH_INFO_LEVELS}
     fixed = fits[GOAL_INFO_LEVEL]["a_fixed_us"]
-    batch8 = batch["8"]["median"]
+    batch8 = batch["8"]["over_raw"]["median"]
     operations = _operation_counts(COUNT_BATCH_N, seed, k_in)
     ratio_overhead = ours["overhead_us"] / walker["overhead_us"]
     walk_ratio = walk["overhead_us"] / walker["overhead_us"]
     walk_afc = walk["afc_steps_per_s"]["median"]
-    batch32 = batch["32"]["median"]
+    batch32 = batch["32"]["over_raw"]["median"]
     afc_rate = closed["afc_steps_per_s"]["median"]
     return {
         "what": "µs per step unless stated; medians over repeats (min/max beside)",
@@ -482,10 +501,10 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
                                          "met": ratio_overhead <= GOAL_OVERHEAD_RATIO},
             "afc_closed_loop_steps_per_s": {"measured": afc_rate, "goal": GOAL_AFC_STEPS_PER_S,
                                             "met": afc_rate >= GOAL_AFC_STEPS_PER_S},
-            "batch32_over_raw_native": {"measured": batch32 / raw_native, "goal": GOAL_BATCH_RATIO,
-                                        "met": batch32 / raw_native <= GOAL_BATCH_RATIO},
-            "batch8_over_raw_native": {"measured": batch8 / raw_native, "goal": GOAL_BATCH8_RATIO,
-                                       "met": batch8 / raw_native <= GOAL_BATCH8_RATIO},
+            "batch32_over_raw_native": {"measured": batch32, "goal": GOAL_BATCH_RATIO,
+                                        "met": batch32 <= GOAL_BATCH_RATIO},
+            "batch8_over_raw_native": {"measured": batch8, "goal": GOAL_BATCH8_RATIO,
+                                       "met": batch8 <= GOAL_BATCH8_RATIO},
             "batch_fixed_us": {"measured": fixed, "goal": GOAL_BATCH_FIXED_US,
                                "met": fixed <= GOAL_BATCH_FIXED_US},
             "walk_overhead_ratio_vs_walker": {"measured": walk_ratio, "goal": GOAL_WALK_OVERHEAD_RATIO,
@@ -514,7 +533,8 @@ def _batch_table(res: dict[str, Any]) -> list[str]:
     env = res.get("batch_env", {})
     lines = [f"Batched env + batched AFC-CA (K_in spread over the batch), backend \"{env.get('backend')}\" "
              f"with the physics on the calling thread (threads={env.get('threads')}) for every N, so that "
-             "one per-copy cost b fits all N:", "",
+             "one per-copy cost b fits all N; × raw: each repeat against raw `mj_step` timed just before "
+             "it (median, min–max of the ratios):", "",
              "| batched env + AFC-CA, N | " + " | ".join(
         f'info "{lv}": µs per model-step (min–max) | × raw' for lv in levels) + " |",
         "|---|" + "---|---|" * len(levels)]
@@ -522,7 +542,10 @@ def _batch_table(res: dict[str, Any]) -> list[str]:
         cells = []
         for lv in levels:
             d = by_level[lv][n]
-            cells += [f"{d['median']:.2f} ({d['min']:.2f}–{d['max']:.2f})", f"{d['median'] / raw:.2f}"]
+            ratio = d["over_raw"] if "over_raw" in d else None  # (timed beside raw mj_step)
+            cells += [f"{d['median']:.2f} ({d['min']:.2f}–{d['max']:.2f})",
+                      f"{ratio['median']:.2f} ({ratio['min']:.2f}–{ratio['max']:.2f})" if ratio
+                      else f"{d['median'] / raw:.2f}"]
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
     default = res.get("batch_us_per_model_step_default_env", {})
     if default:
