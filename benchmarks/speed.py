@@ -305,12 +305,23 @@ def _batch_vs_raw(n: int, steps: int, seed: int, k_in: float, repeats: int, mode
 
 
 def _fit_batch(per_model_step: dict[str, dict[str, float]], raw_native_us: float) -> dict[str, Any]:
-    """Least-squares t(N) = a + b·N over the batch sizes, t = µs per *batch* step (median)."""
+    """Least-squares t(N) = a + b·N over the batch sizes, t = µs per *batch* step.
+
+    Where each N was timed beside raw ``mj_step`` (``over_raw``: the per-repeat ratios), the line
+    is fitted in raw steps per batch step (ratio × N), which a machine changing speed during the
+    run does not bend, and a, b are given in µs at ``raw_native_us``; otherwise through the
+    per-N medians in µs."""
     sizes = np.array([int(n) for n in per_model_step], dtype=float)
-    per_batch = np.array([d["median"] * int(n) for n, d in per_model_step.items()])
+    paired = all("over_raw" in d for d in per_model_step.values())
+    if paired:
+        ratios = np.array([d["over_raw"]["median"] * int(n) for n, d in per_model_step.items()])
+        per_batch = ratios * raw_native_us  # raw steps per batch step, in µs
+    else:
+        per_batch = np.array([d["median"] * int(n) for n, d in per_model_step.items()])
     (a, b), residual, *_ = np.linalg.lstsq(np.column_stack([np.ones_like(sizes), sizes]), per_batch,
                                           rcond=None)
     return {"a_fixed_us": float(a), "b_per_copy_us": float(b), "b_over_raw": float(b / raw_native_us),
+            "raw_native_us": raw_native_us, "in_raw_steps": paired,
             "sizes": sizes.astype(int).tolist(), "per_batch_step_us": per_batch.tolist(),
             "fit_residual_us": (per_batch - (a + b * sizes)).tolist()}
 

@@ -22,9 +22,12 @@ def test_speed_quick_writes_json_and_table(tmp_path):
     assert {"walk_overhead_ratio_vs_walker", "walk_afc_closed_loop_steps_per_s"} <= set(saved["goals"])
     assert "Biped5Walk-v0 overhead / Walker2d's" in (tmp_path / "SPEED.md").read_text()
     # The a + b·N fit is the least-squares line through the recorded per-N times.
+    # (each N timed beside raw mj_step: the line through ratio × N, in µs at the fit's raw step)
     fit = saved["batch_fit"][saved["batch_info_level"]]
     sizes = np.array([int(n) for n in saved["batch_us_per_model_step"]])
-    per_batch = np.array([d["median"] for d in saved["batch_us_per_model_step"].values()]) * sizes
+    assert fit["in_raw_steps"]
+    ratios = np.array([d["over_raw"]["median"] for d in saved["batch_us_per_model_step"].values()])
+    per_batch = ratios * sizes * fit["raw_native_us"]
     b, a = np.polyfit(sizes, per_batch, 1)
     assert abs(fit["a_fixed_us"] - a) < 1e-9 * abs(per_batch).max()
     assert abs(fit["b_per_copy_us"] - b) < 1e-9 * abs(per_batch).max()
@@ -39,9 +42,23 @@ def test_speed_quick_writes_json_and_table(tmp_path):
 def test_batch_fit_recovers_a_line():
     per_model_step = {str(n): {"median": (48.0 + 3.5 * n) / n} for n in (1, 8, 32, 128, 512)}
     fit = speed._fit_batch(per_model_step, raw_native_us=3.5)
-    assert abs(fit["a_fixed_us"] - 48.0) < 1e-9
+    assert abs(fit["a_fixed_us"] - 48.0) < 1e-9 and not fit["in_raw_steps"]
     assert abs(fit["b_per_copy_us"] - 3.5) < 1e-12 and abs(fit["b_over_raw"] - 1.0) < 1e-12
     assert max(abs(r) for r in fit["fit_residual_us"]) < 1e-9
+
+
+def test_batch_fit_in_raw_steps_ignores_a_drifting_machine():
+    """Timed beside raw mj_step, a machine that slows down during the run (raw 3 → 6 µs from
+    N = 1 to 512) still gives the line of its cost in raw steps: a = 16 raw steps, b = 1.5."""
+    raws = dict(zip((1, 8, 32, 128, 512), (3.0, 3.5, 4.0, 5.0, 6.0), strict=True))
+    per_model_step = {str(n): {"median": (16.0 + 1.5 * n) * raw / n,
+                               "over_raw": {"median": (16.0 + 1.5 * n) / n}} for n, raw in raws.items()}
+    fit = speed._fit_batch(per_model_step, raw_native_us=4.0)
+    assert fit["in_raw_steps"]
+    assert abs(fit["a_fixed_us"] - 64.0) < 1e-9 and abs(fit["b_over_raw"] - 1.5) < 1e-12
+    # through the µs medians instead, the drift bends the line: a comes out far off
+    drifted = speed._fit_batch({n: {"median": d["median"]} for n, d in per_model_step.items()}, 4.0)
+    assert abs(drifted["a_fixed_us"] - 64.0) > 10.0
 
 
 def test_readme_blocks_are_the_generated_ones():
