@@ -304,13 +304,32 @@ def _batch_vs_raw(n: int, steps: int, seed: int, k_in: float, repeats: int, mode
     return out
 
 
+def _batch_fits(batch_by_level: dict[str, dict[str, dict[str, Any]]]) -> dict[str, dict[str, Any]]:
+    """:func:`_fit_batch` at each info level, b / raw against the raw steps timed beside the batch."""
+    return {level: _fit_batch(per_n, statistics.median(d["raw_native_us"]["median"] for d in per_n.values()))
+            for level, per_n in batch_by_level.items()}
+
+
+def refit(res: dict[str, Any]) -> dict[str, Any]:
+    """``res`` (a speed.json) with the batch fit and its goal recomputed from its recorded per-N
+    timings (``--refit``: a change of the fit needs no new timing)."""
+    res = dict(res)
+    res["batch_fit"] = _batch_fits(res["batch_us_per_model_step_by_info_level"])
+    fixed = res["batch_fit"][res["batch_info_level"]]["a_fixed_us"]
+    res["goals"] = {**res["goals"], "batch_fixed_us": {"measured": fixed, "goal": GOAL_BATCH_FIXED_US,
+                                                       "met": fixed <= GOAL_BATCH_FIXED_US}}
+    return res
+
+
 def _fit_batch(per_model_step: dict[str, dict[str, float]], raw_native_us: float) -> dict[str, Any]:
     """Least-squares t(N) = a + b·N over the batch sizes, t = µs per *batch* step.
 
     Where each N was timed beside raw ``mj_step`` (``over_raw``: the per-repeat ratios), the line
     is fitted in raw steps per batch step (ratio × N), which a machine changing speed during the
     run does not bend, and a, b are given in µs at ``raw_native_us``; otherwise through the
-    per-N medians in µs."""
+    per-N medians in µs. The residuals are weighted by 1/t (relative): a timing's noise grows
+    with its size (N = 512 takes 500× the time of N = 1), and unweighted, a few % of noise at
+    N = 512 swings the intercept a by more than a itself (it came out −4 µs in one run)."""
     sizes = np.array([int(n) for n in per_model_step], dtype=float)
     paired = all("over_raw" in d for d in per_model_step.values())
     if paired:
@@ -318,10 +337,11 @@ def _fit_batch(per_model_step: dict[str, dict[str, float]], raw_native_us: float
         per_batch = ratios * raw_native_us  # raw steps per batch step, in µs
     else:
         per_batch = np.array([d["median"] * int(n) for n, d in per_model_step.items()])
-    (a, b), residual, *_ = np.linalg.lstsq(np.column_stack([np.ones_like(sizes), sizes]), per_batch,
+    weight = 1.0 / per_batch
+    (a, b), residual, *_ = np.linalg.lstsq(np.column_stack([weight, sizes * weight]), per_batch * weight,
                                           rcond=None)
     return {"a_fixed_us": float(a), "b_per_copy_us": float(b), "b_over_raw": float(b / raw_native_us),
-            "raw_native_us": raw_native_us, "in_raw_steps": paired,
+            "raw_native_us": raw_native_us, "in_raw_steps": paired, "weights": "1/t (relative residuals)",
             "sizes": sizes.astype(int).tolist(), "per_batch_step_us": per_batch.tolist(),
             "fit_residual_us": (per_batch - (a + b * sizes)).tolist()}
 
@@ -475,9 +495,7 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
 
     profile_batch = _profile(batch_once)
 
-    # (b / raw against the raw steps timed beside the batch)
-    fits = {level: _fit_batch(batch_by_level[level], statistics.median(
-        d["raw_native_us"]["median"] for d in batch_by_level[level].values())) for level in BATCH_INFO_LEVELS}
+    fits = _batch_fits(batch_by_level)
     fixed = fits[GOAL_INFO_LEVEL]["a_fixed_us"]
     batch8 = batch["8"]["over_raw"]["median"]
     operations = _operation_counts(COUNT_BATCH_N, seed, k_in)
@@ -672,9 +690,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--sweep-points", type=int, default=31, help="K_in points of the timed sweep")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quick", action="store_true", help="a short run (CI): fewer steps and repeats")
+    ap.add_argument("--refit", action="store_true",
+                    help="recompute the batch fit and the goals from --out's speed.json (no timing)")
     args = ap.parse_args(argv)
     steps, repeats, points = (2000, 2, 4) if args.quick else (args.steps, args.repeats, args.sweep_points)
-    res = run(steps, repeats, args.seed, points, args.quick)
+    if args.refit:
+        res = refit(json.loads((args.out / "speed.json").read_text()))
+    else:
+        res = run(steps, repeats, args.seed, points, args.quick)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "speed.json").write_text(json.dumps(res, indent=1))
     table = markdown(res)

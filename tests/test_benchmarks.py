@@ -28,7 +28,7 @@ def test_speed_quick_writes_json_and_table(tmp_path):
     assert fit["in_raw_steps"]
     ratios = np.array([d["over_raw"]["median"] for d in saved["batch_us_per_model_step"].values()])
     per_batch = ratios * sizes * fit["raw_native_us"]
-    b, a = np.polyfit(sizes, per_batch, 1)
+    b, a = np.polyfit(sizes, per_batch, 1, w=1.0 / per_batch)  # (relative residuals)
     assert abs(fit["a_fixed_us"] - a) < 1e-9 * abs(per_batch).max()
     assert abs(fit["b_per_copy_us"] - b) < 1e-9 * abs(per_batch).max()
     assert saved["goals"]["batch_fixed_us"]["measured"] == fit["a_fixed_us"]

@@ -160,7 +160,8 @@ def test_hold_ended_keeps_an_ended_copy_still_and_the_others_exact(backend):
     env = Biped5AFCVectorEnv(n, backend=backend, autoreset_mode="Disabled", hold_ended=True)
     singles = [Biped5AFCEnv() for _ in range(n)]
     obs, _ = env.reset(seed=3)
-    single_obs = [s.reset(seed=3 + i)[0] for i, s in enumerate(singles)]
+    for i, single in enumerate(singles):
+        single.reset(seed=3 + i)
     ended_at, held_obs = None, None
     for k in range(120):
         action = inline_pd(env.plant, obs)
