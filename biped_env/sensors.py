@@ -346,8 +346,11 @@ class SensorChain:
 
     def accelerometer(self, x: np.ndarray, rngs: Sequence[np.random.Generator], rows: slice) -> None:
         """Process raw accelerometer readings (m/s²) of copies ``rows`` in place."""
-        cfg = self.config
-        self._noise(x, cfg.accel_noise, rngs, rows)
+        self._noise(x, self.config.accel_noise, rngs, rows)
+        self.filter_and_quantize(x, rows)
+
+    def filter_and_quantize(self, x: np.ndarray, rows: slice) -> None:
+        """The accelerometer readings' (m/s², noise added) low-pass and quantization, in place."""
         if self._beta is not None:
             state, primed = self._accel_state[rows], self._primed[rows]
             if not primed.all():
@@ -355,7 +358,7 @@ class SensorChain:
                 self._primed[rows] = True
             state += self._beta * (x - state)  # y ← y + β(x − y)
             x[:] = state
-        _quantize(x, cfg.accel_resolution)
+        _quantize(x, self.config.accel_resolution)
 
     def current(self, x: np.ndarray, rngs: Sequence[np.random.Generator],
                 rows: slice | None = None) -> None:

@@ -57,16 +57,8 @@ class ReferenceChain(SensorChain):
         return False  # sensor by sensor, below
 
     def accelerometer(self, x, rngs, rows) -> None:
-        cfg = self.config
-        _reference_noise(x, cfg.accel_noise, rngs)
-        if self._beta is not None:
-            state, primed = self._accel_state[rows], self._primed[rows]
-            if not primed.all():
-                state[~primed] = x[~primed]
-                self._primed[rows] = True
-            state += self._beta * (x - state)  # y ← y + β(x − y)
-            x[:] = state
-        sensors._quantize(x, cfg.accel_resolution)
+        _reference_noise(x, self.config.accel_noise, rngs)
+        self.filter_and_quantize(x, rows)
 
     def current(self, x, rngs, rows=None) -> None:
         _reference_noise(x, self.config.current_noise, rngs)

@@ -32,7 +32,7 @@ from biped_env.sensors import SensorChain
 from biped_env.sim.backends import BACKENDS, ROLLOUT_MIN_BATCH, LoopStepping, RolloutStepping
 from biped_env.sim.config import SimConfig, _torque_limit
 from biped_env.sim.forces import DisturbanceForces
-from biped_env.sim.layout import N_ACCEL, OBS_LAYOUT, OBS_SIZE, OBS_SLICES, DataViews, aligned, pair_view
+from biped_env.sim.layout import N_ACCEL, OBS_LAYOUT, OBS_SIZE, OBS_SLICES, DataViews, pair_view
 from biped_env.sim.measure import Measurement
 
 __all__ = ["BipedSim"]
@@ -105,7 +105,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self._constant_reference = bool(getattr(self.reference, "constant", False))
         # θ̄ rows at many clocks in one call (MinimumJerk.at_times), where the reference has it
         self._reference_at_times = times_evaluator(self.reference)
-        self.obs = aligned(np.zeros((n, OBS_SIZE)))
+        self.obs = np.zeros((n, OBS_SIZE))
         self.true_theta = np.zeros((n, 5))
         self.err = np.zeros((n, 5))
         self.dist = np.zeros((n, 5))
@@ -179,6 +179,10 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         assert OBS_SLICES["theta"].stop == OBS_SLICES["theta_dot"].start
         self._theta_pair = pair_view(self.obs[:, OBS_SLICES["theta"].start: OBS_SLICES["theta_dot"].stop])
         self._pack_all = self._pack(None)
+        # the batch's measurement in compiled loops (kernels.measure_rows), any subset of copies:
+        # a serial chain, accelerometers and currents adjacent, copies not read straight from MjData
+        self._compiled_measure = (self._pack_all.qv is not None and self._sensors_adjacent
+                                  and not self._direct)
 
     def _bind_views(self) -> None:
         """Per-copy views into MjData (views do not survive a deepcopy or pickle)."""
@@ -216,7 +220,6 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self.obs = aligned(self.obs)  # unpickled arrays lose the alignment; BLAS sums depend on it
         if self.backend == "rollout":
             from mujoco import rollout
 
@@ -329,7 +332,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
             warned = self._physics_loop(stepped, everyone)
         if everyone and not warned:  # every copy stepped: measure them together
             self._measure(self._pack_all, rngs)
-        elif self._pack_all.qv is not None and self._sensors_adjacent and not self._direct:
+        elif self._compiled_measure:
             rows = np.flatnonzero(stepped & ~self.diverged)  # the copies that stepped, together
             if len(rows):
                 self._measure(self._pack_all, rngs, rows=rows)

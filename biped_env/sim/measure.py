@@ -62,7 +62,7 @@ class Measurement:
         were being reset; ``rngs`` has one generator per copy of ``p``.
         """
         idx = p.all_rows if rows is None else rows
-        if p.qv is not None and self._sensors_adjacent and not self._direct:
+        if self._compiled_measure:
             # the common case in one compiled loop: θ = A·q and θ̇ = A·q̇ (encoders), the
             # accelerometers and currents copied, τ = Km·I (eq. 9)
             kernels.measure_rows(idx, p.qv, p.sens_accel_current, self._km, p.theta_pair, p.accel_current,
