@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
+import operator
 from collections.abc import Mapping
 from typing import Any
 
@@ -20,7 +22,6 @@ from controllers.base import (
     as_gain,
     column,
     get_obs_many,
-    kernel_rows,
     time_constant_factor,
 )
 
@@ -39,7 +40,7 @@ DEFAULT_K_IN = 1.0  # the paper's starting value (section 3.2.1, step 3); the be
 # holding the estimate this long (s) avoids torque spikes of 150–450 N·m and foot slips.
 DEFAULT_IMPACT_HOLD = 0.020
 _ESTIMATE_KEYS = ("theta_ddot_meas", "current")
-# What the compiled law reads, in afc_law's order.
+# What the compiled law reads, in afc_step's order.
 _KERNEL_KEYS = OUTER_LOOP_KEYS + _ESTIMATE_KEYS
 
 
@@ -186,24 +187,37 @@ class AFCCAController(Controller):
         return np.subtract(command, q_hat)  # T = IN·a − Q̂: I_t = I_c + I_a
 
     def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
-        actuated = self._actuated if type(self).axis_torque is AFCCAController.axis_torque else None
-        found = None if actuated is None else kernel_rows(obs, _KERNEL_KEYS, self.n)
-        gains = None if found is None else self.kernel_gains(found[0][0].shape)
-        if gains is None:  # the numpy path (other shapes, axis maps)
-            return self.action(self.axis_torque(obs))
-        return self._kernel_call(obs, *found, gains, actuated)
+        if self._compiled:
+            action = self._compiled_call(obs)
+            if action is not None:
+                return action
+        return self.action(self.axis_torque(obs))  # the numpy path (other shapes, axis maps)
 
-    def _kernel_call(self, obs: Mapping[str, Any], rows: list[np.ndarray], one: bool,
-                     gains: tuple[np.ndarray, ...], actuated: np.ndarray) -> np.ndarray:
-        """:meth:`axis_torque` and the action in one compiled call (:func:`controllers.kernels.afc_law`):
-        the same values and the same state afterwards."""
-        shape = rows[0].shape
+    @functools.cached_property
+    def _compiled(self) -> bool:
+        """Whether calls take :func:`controllers.kernels.afc_step` (a serial chain, and the law
+        of this class: a subclass that overrides :meth:`axis_torque` keeps its own)."""
+        return self._actuated is not None and type(self).axis_torque is AFCCAController.axis_torque
+
+    def _compiled_call(self, obs: Mapping[str, Any]) -> np.ndarray | None:
+        """:meth:`axis_torque` and the action in one compiled call: the same values and the same
+        state afterwards; None (nothing changed) for what the kernel does not take: the numpy
+        path then computes it or raises the error that names the key."""
+        try:
+            walk = "stance" in obs  # the walking env: touchdowns to relabel and hold at
+            values = (_WALK_VALUES if walk else _VALUES)(obs)
+            shape = values[0].shape
+        except (KeyError, TypeError, IndexError, AttributeError):
+            return None
+        plan = self._plans.get(shape)
+        if plan is None:
+            plan = self._plans[shape] = self._plan(shape)
+        if not plan:
+            return None
+        law, rows, gains, quiet, idle, estimate_shape, action_shape = plan
         last = self._q_hat
-        have_last = last is not None and last.shape == (shape[1:] if one else shape)
-        quiet = self._no_reprime(shape[0])
-        reprime = swapped = holding = quiet
-        if have_last and "stance" in obs:  # walking env: the touchdowns since the last call
-            swapped, holding = (np.asarray(flags).reshape(shape[0]) for flags in self._impact.update(obs))
+        have_last = last is not None and last.shape == shape
+        reprime = quiet
         if self._beta is None:
             mode = kernels.FILTER_NONE
         elif not have_last:
@@ -211,23 +225,63 @@ class AFCCAController(Controller):
         else:
             mode = kernels.FILTER_RUN
             if self._reprime is not None:  # batch members reset since the last call
-                reprime = np.ascontiguousarray(self._reprime.reshape(shape)[:, 0])
-                self._reprime = None
-        estimate = np.empty((2, *shape))  # Q̂ and T_c: rows of one allocation
-        action = np.empty((shape[0], len(actuated)))
-        kp, kd, inertia, km = gains[:4]
-        beta = gains[4] if len(gains) > 4 else inertia  # (unread without a filter)
-        kernels.afc_law(*rows, kp, kd, inertia, km, beta, last.reshape(shape) if have_last else rows[0], mode,
-                        reprime, swapped, holding, actuated, estimate[0], estimate[1], action)
-        q_hat, command = (estimate[0, 0], estimate[1, 0]) if one else (estimate[0], estimate[1])
-        self._q_hat = self.disturbance_estimate = q_hat
-        self.command_torque = command
-        return action[0] if one else action
+                reprime = np.ascontiguousarray(self._reprime.reshape(rows, -1)[:, 0])
+        if not have_last:
+            last = values[0]  # (unread)
+        impact = self._impact
+        stance, time_in_step, touch = idle
+        fresh = False
+        if walk and have_last:  # the walking env: the touchdowns since the last call
+            stance, time_in_step = values[7:9]
+            touch = impact.state
+            if touch is None or touch.shape != (2, rows):
+                touch, fresh = np.empty((2, rows)), True
+                mode += _FIRST_TOUCHDOWNS
+            else:
+                mode += _TRACK_TOUCHDOWNS
+        estimate = np.empty(estimate_shape)  # Q̂ and T_c: rows of one allocation
+        action = np.empty(action_shape)
+        try:
+            status = law(*values[:7], gains, last, mode, reprime, stance, time_in_step, touch, impact.hold,
+                         self._actuated, estimate, action)
+        except TypeError:  # numba: no signature for these types (not float64, other ranks)
+            return None
+        if status != kernels.OK:
+            return None
+        if fresh:
+            impact.state = touch
+        if reprime is not quiet:
+            self._reprime = None
+        self._q_hat = self.disturbance_estimate = estimate[0]
+        self.command_torque = estimate[1]
+        return action
 
-    def _no_reprime(self, n: int) -> np.ndarray:
-        """(n,) False: no batch member to re-prime (one array per n, never written)."""
-        cache = self.__dict__.setdefault("_no_reprime_rows", {})
-        rows = cache.get(n)
-        if rows is None:
-            rows = cache[n] = np.zeros(n, dtype=bool)
-        return rows
+    @functools.cached_property
+    def _plans(self) -> dict:
+        """Per observation shape, what :meth:`_compiled_call` hands the kernel (or False)."""
+        return {}
+
+    def _plan(self, shape: tuple[int, ...]) -> tuple | bool:
+        """The kernel, row count, packed gains, no-reprime flags, the pinned env's stand-ins for
+        the walking arrays and the output shapes for observations of ``shape``; False where the
+        kernel does not apply (the numpy path broadcasts or raises)."""
+        if len(shape) not in (1, 2) or shape[-1] != self.n:
+            return False
+        one = len(shape) == 1
+        rows = 1 if one else shape[0]
+        gains = self.packed_gains(rows)
+        if gains is None:
+            return False
+        quiet = np.zeros(rows, dtype=bool)  # (read-only: never written)
+        quiet.flags.writeable = False
+        idle = (np.zeros(1), np.zeros(1)) if one else (np.zeros((1, 1)), np.zeros((1, 1)))
+        nu = len(self._actuated)
+        return (kernels.afc_step_one if one else kernels.afc_step, rows, gains, quiet,
+                idle + (np.zeros((2, 1)),), (2, 5) if one else (2, rows, 5), nu if one else (rows, nu))
+
+
+# What the compiled law reads, in afc_step's order (the walking env adds two keys).
+_VALUES = operator.itemgetter(*_KERNEL_KEYS)
+_WALK_VALUES = operator.itemgetter(*_KERNEL_KEYS, "stance", "time_in_step")
+_FIRST_TOUCHDOWNS = kernels.walk_mode(kernels.WALK_FIRST)
+_TRACK_TOUCHDOWNS = kernels.walk_mode(kernels.WALK_TRACK)

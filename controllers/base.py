@@ -28,7 +28,7 @@ import numpy as np
 from biped_env.plant import PlantConstants, plant_constants
 
 __all__ = ["Controller", "Gain", "ImpactHold", "OuterLoopParams", "RELABEL", "as_gain", "column", "get_obs",
-           "get_obs_many", "kernel_rows"]
+           "get_obs_many"]
 
 # A gain is one number, or an array of shape (N,) with one value per batch member.
 Gain = float | np.ndarray
@@ -107,20 +107,6 @@ def get_obs_many(obs: Mapping[str, Any], keys: tuple[str, ...], n: int) -> list[
 
 
 OUTER_LOOP_KEYS = ("theta", "theta_dot", "theta_ref", "theta_dot_ref", "theta_ddot_ref")
-
-
-def kernel_rows(obs: Mapping[str, Any], keys: tuple[str, ...],
-                n: int) -> tuple[list[np.ndarray], bool] | None:
-    """``obs[key]`` for ``keys`` as (N, n) float64 rows of one shape, for the compiled laws of
-    :mod:`controllers.kernels`, and whether the observation was one (n,) row (made a (1, n)
-    view); None if it takes the numpy path (other shapes)."""
-    values = get_obs_many(obs, keys, n)
-    shape = values[0].shape
-    if not all(map(shape.__eq__, map(_SHAPE, values))):
-        return None
-    if len(shape) == 1:
-        return [value.reshape(1, n) for value in values], True
-    return (values, False) if len(shape) == 2 else None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -228,11 +214,25 @@ class Controller:
     def _kd(self) -> Gain:
         return column(self.params.gain_d)  # Kd = 2λ (eq. 3), shaped for a batch
 
-    def kernel_gains(self, rows_shape: tuple[int, ...]) -> tuple[np.ndarray, ...] | None:
-        """:meth:`shaped_gains` for (N, 5) kernel rows, or None where a gain has more rows
-        (a batch of gains on one observation: the numpy path broadcasts it)."""
-        gains = self.shaped_gains(rows_shape)
-        return gains if all(map(rows_shape.__eq__, map(_SHAPE, gains))) else None
+    def packed_gains(self, rows: int) -> np.ndarray | None:
+        """:meth:`shaped_gains` for ``rows`` observation rows of five axes, stacked into one
+        read-only (G, rows, 5) array for the compiled laws (:mod:`controllers.kernels`), once per
+        row count; None where a gain has another batch size (a batch of gains on one
+        observation, or a mismatch: the numpy path broadcasts it or raises)."""
+        cache = self.__dict__.setdefault("_packed_gains", {})
+        if rows in cache:
+            return cache[rows]
+        shape = (rows, 5)
+        try:
+            gains = self.shaped_gains(shape)
+        except ValueError:  # gains of another batch size
+            gains = ()
+        packed = None
+        if gains and all(map(shape.__eq__, map(_SHAPE, gains))):
+            packed = np.stack(gains)
+            packed.flags.writeable = False
+        cache[rows] = packed
+        return packed
 
     @functools.cached_property
     def _actuated(self) -> np.ndarray | None:
@@ -290,27 +290,31 @@ class ImpactHold:
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Forget the touchdown history (of all members, or of those in ``mask``)."""
-        if mask is None or getattr(self, "_stance", None) is None:
-            self._stance: np.ndarray | None = None
-            self._landed: np.ndarray | None = None
+        if mask is None or getattr(self, "state", None) is None:
+            self.state: np.ndarray | None = None
             return
         rows = np.asarray(mask, dtype=bool)
-        self._landed = np.where(rows, False, self._landed)
-        self._stance = np.where(rows, 0.0, self._stance)  # a reset starts on leg 0
+        self.state = np.where(rows, 0.0, self.state)  # a reset starts on leg 0, not landed
 
     def update(self, obs: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
-        """(swapped, holding): bool arrays of the batch shape."""
+        """(swapped, holding): bool arrays of the batch shape.
+
+        The state (attribute ``state``) is one (2, N) float64 array, N = 1 for one env: the stance
+        leg of each member at the last call, and whether it has landed since its reset (0/1);
+        None before the first call. The compiled AFC-CA law updates the same array in place
+        (:func:`controllers.kernels.afc_step`)."""
         stance = np.asarray(obs["stance"], dtype=np.float64)[..., 0]
         time_in_step = np.asarray(obs["time_in_step"], dtype=np.float64)[..., 0]
-        if self._stance is None or self._stance.shape != stance.shape:
-            swapped = np.zeros(stance.shape, dtype=bool)
+        flat = stance.reshape(-1)
+        if self.state is None or self.state.shape[1:] != flat.shape:
+            swapped = np.zeros(flat.shape, dtype=bool)
             landed = swapped
         else:
-            swapped = stance != self._stance
-            landed = self._landed | swapped
-        self._stance = stance.copy()
-        self._landed = landed
-        return swapped, landed & (time_in_step < self.hold)
+            swapped = flat != self.state[0]
+            landed = (self.state[1] != 0.0) | swapped
+        self.state = np.stack([flat, landed.astype(np.float64)])
+        holding = landed & (time_in_step.reshape(-1) < self.hold)
+        return swapped.reshape(stance.shape), holding.reshape(stance.shape)
 
 
 def applied_axis_torque(plant: PlantConstants, action: np.ndarray) -> np.ndarray:

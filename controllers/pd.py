@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
+import operator
 from collections.abc import Mapping
 from typing import Any
 
@@ -16,7 +18,6 @@ from controllers.base import (
     Gain,
     OuterLoopParams,
     check_choice,
-    kernel_rows,
 )
 
 __all__ = ["PDController", "PDParams", "PD_MODES"]
@@ -77,12 +78,35 @@ class PDController(Controller):
         return self._inertia * self.auxiliary_acceleration(obs)
 
     def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
-        actuated = self._actuated if type(self).axis_torque is PDController.axis_torque else None
-        found = None if actuated is None else kernel_rows(obs, OUTER_LOOP_KEYS, self.n)
-        gains = None if found is None else self.kernel_gains(found[0][0].shape)
-        if gains is None:  # the numpy path
-            return self.action(self.axis_torque(obs))
-        rows, one = found
-        action = np.empty((rows[0].shape[0], len(actuated)))
-        kernels.pd_law(*rows, gains[0], gains[1], self._inertia, actuated, action)  # eq. (2)–(4)
-        return action[0] if one else action
+        if self._compiled:
+            action = self._compiled_call(obs)
+            if action is not None:
+                return action
+        return self.action(self.axis_torque(obs))  # the numpy path (other shapes, axis maps)
+
+    @functools.cached_property
+    def _compiled(self) -> bool:
+        """Whether calls take :func:`controllers.kernels.pd_step` (a serial chain and this
+        class's law)."""
+        return self._actuated is not None and type(self).axis_torque is PDController.axis_torque
+
+    def _compiled_call(self, obs: Mapping[str, Any]) -> np.ndarray | None:
+        """The action in one compiled call, eq. (2)–(4); None for what the kernel does not take."""
+        try:
+            values = _VALUES(obs)
+            one = len(values[0].shape) == 1
+        except (KeyError, TypeError, IndexError, AttributeError):
+            return None
+        gains = self.packed_gains(1 if one else values[0].shape[0])
+        if gains is None:
+            return None
+        action = np.empty(len(self._actuated) if one else (values[0].shape[0], len(self._actuated)))
+        law = kernels.pd_step_one if one else kernels.pd_step
+        try:
+            status = law(*values, gains, self._inertia, self._actuated, action)  # eq. (2)–(4)
+        except TypeError:  # numba: no signature for these types
+            return None
+        return action if status == kernels.OK else None
+
+
+_VALUES = operator.itemgetter(*OUTER_LOOP_KEYS)

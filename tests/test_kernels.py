@@ -167,7 +167,7 @@ def test_control_laws_match_the_numpy_path(plant, make, batch, monkeypatch):
     from controllers import kernels as laws
 
     calls = []
-    for name in ("pd_law", "afc_law"):
+    for name in ("pd_step", "pd_step_one", "afc_step", "afc_step_one"):
         law = getattr(laws, name)
         monkeypatch.setattr(laws, name, lambda *args, _law=law: calls.append(1) or _law(*args))
     n = batch[0] if batch else 0
@@ -226,6 +226,63 @@ def test_walking_laws_match_the_numpy_path_across_touchdowns(kind):
         assert not terminated
     assert stances == {0.0, 1.0}  # touchdowns happened
     assert kind == "pd" or holds > 0  # and the hold window was exercised
+
+
+def test_the_compiled_and_numpy_calls_share_one_state_across_touchdowns(monkeypatch):
+    """Observations the kernel does not take (lists, float32) go the numpy path; alternating the
+    two paths on one walking AFC-CA controller gives the numpy path's actions throughout (both
+    read and write the same filter and touchdown state), and the kernel ran on the others."""
+    from biped_env.walk_env import Biped5WalkEnv
+    from controllers import kernels as laws
+
+    calls = []
+    law = laws.afc_step_one
+
+    def counted(*args):
+        status = law(*args)  # (a TypeError for float32: not counted)
+        calls.append(status)
+        return status
+
+    monkeypatch.setattr(laws, "afc_step_one", counted)
+    env = Biped5WalkEnv()
+    mixed = AFCCAController.from_env(env)
+    slow = copy.deepcopy(mixed)
+    obs, _ = env.reset(seed=1)
+    stances = set()
+    for k in range(700):
+        given = obs
+        if k % 3 == 1:
+            given = {key: value.tolist() for key, value in obs.items()}
+        elif k % 3 == 2:
+            given = {key: value.astype(np.float32).astype(np.float64) if key == "theta" else value
+                     for key, value in obs.items()}
+            given["current"] = given["current"].astype(np.float32)  # (not exact: both paths see it)
+        got, want = mixed(given), _numpy_path(slow, given)
+        assert _same(got, want), k
+        assert _same(mixed.disturbance_estimate, slow.disturbance_estimate), k
+        stances.add(float(obs["stance"][0]))
+        obs, _, terminated, _, _ = env.step(got)
+        assert not terminated
+    assert stances == {0.0, 1.0}
+    assert calls == [laws.OK] * len(range(0, 700, 3))
+
+
+def test_observations_the_kernel_cannot_take_raise_the_numpy_paths_errors(plant):
+    """A key missing or of the wrong width: the same error (naming the key) on either path,
+    and the controller's state is untouched by the failed call."""
+    rng = np.random.default_rng(5)
+    for ctrl in (AFCCAController.from_env(plant), PDController.from_env(plant)):
+        ctrl(_obs(rng, ()))
+        before = copy.deepcopy(getattr(ctrl, "disturbance_estimate", None))
+        bad = _obs(rng, ())
+        bad["theta_ref"] = bad["theta_ref"][:4]
+        with pytest.raises(ValueError, match="theta_ref"):
+            ctrl(bad)
+        del bad["theta_ref"]
+        with pytest.raises(KeyError, match="theta_ref"):
+            ctrl(bad)
+        if before is not None:
+            assert _same(ctrl.disturbance_estimate, before)
 
 
 def test_a_noisy_batch_takes_the_compiled_sensor_chain(monkeypatch):
