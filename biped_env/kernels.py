@@ -20,8 +20,8 @@ import numpy as np
 from numba import types
 
 __all__ = ["ACTIONS_WITHIN", "ACTIONS_BEYOND", "ACTIONS_NONFINITE", "scan_actions", "clip_actions",
-           "step_rewards", "foot_reaction", "measure_rows", "link_acceleration", "clocks_advanced",
-           "sensor_chain"]
+           "REWARD_CONSTANTS", "reward_constants", "step_rewards", "foot_reaction", "measure_rows",
+           "link_acceleration", "measured_step", "clocks_advanced", "sensor_chain"]
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # Signatures given up front: each kernel is compiled (or loaded from numba's cache) at import, so
@@ -71,10 +71,60 @@ def clip_actions(actions: np.ndarray, limit: np.ndarray, u: np.ndarray, clipped:
         clipped[i] = hit
 
 
-@numba.njit(_I(_R2, _R2, _R2, _R1, _F, _F, _F, _F, _B, _RB1, _B1, _F2, _F1, _F1, _F1, _F1, _B1), **_JIT)
+# step_rewards' constants, in the order of ``reward_constants``
+REWARD_CONSTANTS = ("ctrl_cost_weight", "theta_limit", "healthy_reward", "fall_penalty", "shaped")
+
+
+def reward_constants(ctrl_cost_weight: float, theta_limit: float, healthy_reward: float,
+                     fall_penalty: float, shaped: bool) -> np.ndarray:
+    """The env's reward constants as one read-only (5,) array (``shaped`` as 0/1)."""
+    constants = np.array([ctrl_cost_weight, theta_limit, healthy_reward, fall_penalty, float(shaped)])
+    constants.flags.writeable = False
+    return constants
+
+
+@numba.njit(inline="always")
+def _reward_row(i, theta_ref, true_theta, u, inv_limit_sq, constants, stepped, diverged, err,
+                reward_tracking, reward_ctrl, reward_survive, reward, over):
+    """Row i of :func:`step_rewards`; 1 if the copy left the θ range now, else 0."""
+    ctrl_cost_weight, theta_limit = constants[0], constants[1]
+    fresh = stepped[i] and not diverged[i]
+    track = 0.0
+    beyond = False
+    for k in range(5):
+        e = theta_ref[i, k] - true_theta[i, k]
+        err[i, k] = e
+        track += abs(e)  # left to right, as np.add.reduce sums five numbers
+        beyond = beyond or abs(true_theta[i, k]) > theta_limit
+    ctrl = 0.0
+    if ctrl_cost_weight != 0.0:
+        for j in range(u.shape[1]):
+            ctrl += u[i, j] * u[i, j] * inv_limit_sq[j]
+    track = track * -0.2 if fresh else 0.0  # −(1/5)·Σ|θ̄ − θ|
+    reward_tracking[i] = track
+    if ctrl_cost_weight != 0.0:
+        ctrl = ctrl * (-ctrl_cost_weight / u.shape[1]) if fresh else 0.0
+        reward_ctrl[i] = ctrl
+    over[i] = fresh and beyond
+    newly = 0
+    if over[i]:
+        diverged[i] = True
+        newly = 1
+    if constants[4] != 0.0:  # shaped
+        if not stepped[i]:
+            survive = 0.0
+        elif diverged[i]:
+            survive = -constants[3]  # −fall_penalty
+        else:
+            survive = constants[2]  # healthy_reward
+        reward_survive[i] = survive
+        reward[i] = (track + ctrl) + survive if ctrl_cost_weight != 0.0 else track + survive
+    return newly
+
+
+@numba.njit(_I(_R2, _R2, _R2, _R1, _R1, _RB1, _B1, _F2, _F1, _F1, _F1, _F1, _B1), **_JIT)
 def step_rewards(theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray, inv_limit_sq: np.ndarray,
-                 ctrl_cost_weight: float, theta_limit: float, healthy_reward: float, fall_penalty: float,
-                 shaped: bool, stepped: np.ndarray, diverged: np.ndarray, err: np.ndarray,
+                 constants: np.ndarray, stepped: np.ndarray, diverged: np.ndarray, err: np.ndarray,
                  reward_tracking: np.ndarray, reward_ctrl: np.ndarray, reward_survive: np.ndarray,
                  reward: np.ndarray, over: np.ndarray) -> int:
     """The step's tracking error, reward terms and θ-limit check of every copy (Biped5AFC-v0's doc).
@@ -82,9 +132,9 @@ def step_rewards(theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray, i
     Args:
       theta_ref, true_theta: (N, 5) θ̄ and the noise-free θ after the step, rad.
       u: (N, nu) the applied (clipped) actions, N·m; inv_limit_sq: (nu,) 1/limit², 1/(N·m)².
-      ctrl_cost_weight, theta_limit (rad), healthy_reward, fall_penalty: the env's constants;
-        ``shaped``: any of ctrl_cost_weight, healthy_reward, fall_penalty is non-zero (else the
-        reward is r_track itself and ``reward``/``reward_survive`` are left alone).
+      constants: :func:`reward_constants`: ctrl_cost_weight, theta_limit (rad), healthy_reward,
+        fall_penalty and ``shaped`` (1: any of the weights is non-zero; 0: the reward is r_track
+        itself and ``reward``/``reward_survive`` are left alone).
       stepped: (N,) bool, the copies advanced this step; diverged: (N,) bool, those that have
         diverged (updated here: a copy whose |θ_k| exceeds ``theta_limit`` diverges).
 
@@ -95,40 +145,10 @@ def step_rewards(theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray, i
     control cost, as the single env adds them); ``over`` (N,) the copies that left the θ range
     now. Returns how many did.
     """
-    n, nu = u.shape
-    ctrl_factor = -ctrl_cost_weight / nu
     newly = 0
-    for i in range(n):
-        fresh = stepped[i] and not diverged[i]
-        track = 0.0
-        beyond = False
-        for k in range(5):
-            e = theta_ref[i, k] - true_theta[i, k]
-            err[i, k] = e
-            track += abs(e)  # left to right, as np.add.reduce sums five numbers
-            beyond = beyond or abs(true_theta[i, k]) > theta_limit
-        ctrl = 0.0
-        if ctrl_cost_weight != 0.0:
-            for j in range(nu):
-                ctrl += u[i, j] * u[i, j] * inv_limit_sq[j]
-        track = track * -0.2 if fresh else 0.0  # −(1/5)·Σ|θ̄ − θ|
-        reward_tracking[i] = track
-        if ctrl_cost_weight != 0.0:
-            ctrl = ctrl * ctrl_factor if fresh else 0.0
-            reward_ctrl[i] = ctrl
-        over[i] = fresh and beyond
-        if over[i]:
-            diverged[i] = True
-            newly += 1
-        if shaped:
-            if not stepped[i]:
-                survive = 0.0
-            elif diverged[i]:
-                survive = -fall_penalty
-            else:
-                survive = healthy_reward
-            reward_survive[i] = survive
-            reward[i] = (track + ctrl) + survive if ctrl_cost_weight != 0.0 else track + survive
+    for i in range(u.shape[0]):
+        newly += _reward_row(i, theta_ref, true_theta, u, inv_limit_sq, constants, stepped, diverged, err,
+                             reward_tracking, reward_ctrl, reward_survive, reward, over)
     return newly
 
 
@@ -181,6 +201,29 @@ def foot_reaction(wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray
             slipping[i] = abs(fx) > friction * fz
 
 
+@numba.njit(inline="always")
+def _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque):
+    """Row i of :func:`measure_rows`."""
+    n_accel = sensors.shape[1] - 5
+    for r in range(2):
+        acc = qv[i, r, 0]
+        theta_pair[i, r, 0] = acc
+        for k in range(1, 5):
+            acc = acc + qv[i, r, k]
+            theta_pair[i, r, k] = acc
+    for j in range(sensors.shape[1]):
+        readings[i, j] = sensors[i, j]
+    for k in range(5):
+        joint_torque[i, k] = sensors[i, n_accel + k] * km[k]
+
+
+@numba.njit(inline="always")
+def _link_acceleration_row(i, accel, inv_spacing, theta_ddot):
+    """Row i of :func:`link_acceleration`."""
+    for k in range(5):
+        theta_ddot[i, k] = (accel[i, 6 * k + 3] - accel[i, 6 * k]) * inv_spacing[k]
+
+
 @numba.njit(types.void(_RI1, _R3, _R2, _R1, _F3, _F2, _F2), **_JIT)
 def measure_rows(rows: np.ndarray, qv: np.ndarray, sensors: np.ndarray, km: np.ndarray,
                  theta_pair: np.ndarray, readings: np.ndarray, joint_torque: np.ndarray) -> None:
@@ -196,18 +239,8 @@ def measure_rows(rows: np.ndarray, qv: np.ndarray, sensors: np.ndarray, km: np.n
     ``theta_pair`` (N, 2, 5), the readings into ``readings`` (N, 35) and τ = Km·I (eq. 9) into
     ``joint_torque`` (N, 5).
     """
-    n_accel = sensors.shape[1] - 5
     for i in rows:
-        for r in range(2):
-            acc = qv[i, r, 0]
-            theta_pair[i, r, 0] = acc
-            for k in range(1, 5):
-                acc = acc + qv[i, r, k]
-                theta_pair[i, r, k] = acc
-        for j in range(sensors.shape[1]):
-            readings[i, j] = sensors[i, j]
-        for k in range(5):
-            joint_torque[i, k] = sensors[i, n_accel + k] * km[k]
+        _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque)
 
 
 @numba.njit(types.void(_RI1, _R2, _R1, _F2), **_JIT)
@@ -218,8 +251,29 @@ def link_acceleration(rows: np.ndarray, accel: np.ndarray, inv_spacing: np.ndarr
     ``accel``: (N, 30) readings, link-major, proximal then distal site, xyz (m/s²);
     ``inv_spacing``: (5,) 1/m; writes ``theta_ddot`` (N, 5)."""
     for i in rows:
-        for k in range(5):
-            theta_ddot[i, k] = (accel[i, 6 * k + 3] - accel[i, 6 * k]) * inv_spacing[k]
+        _link_acceleration_row(i, accel, inv_spacing, theta_ddot)
+
+
+@numba.njit(_I(_R3, _R2, _R1, _F3, _F2, _F2, _R1, _F2, _R2, _R2, _R2, _R1, _R1, _RB1, _B1, _F2, _F1, _F1, _F1,
+               _F1, _B1), **_JIT)
+def measured_step(qv: np.ndarray, sensors: np.ndarray, km: np.ndarray, theta_pair: np.ndarray,
+                  readings: np.ndarray, joint_torque: np.ndarray, inv_spacing: np.ndarray,
+                  theta_ddot: np.ndarray, theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray,
+                  inv_limit_sq: np.ndarray, constants: np.ndarray, stepped: np.ndarray, diverged: np.ndarray,
+                  err: np.ndarray, reward_tracking: np.ndarray, reward_ctrl: np.ndarray,
+                  reward_survive: np.ndarray, reward: np.ndarray, over: np.ndarray) -> int:
+    """The common batch step after the physics, every copy, in one call: :func:`measure_rows`,
+    :func:`link_acceleration` (from the accelerometer readings, the first 30 of ``sensors``)
+    and :func:`step_rewards`, row by row (each row reads only what the same row wrote: the same
+    values as the three passes). For exact sensors (no chain between the readings and θ̈) and a
+    reference written at reset only. Returns how many copies left the θ range."""
+    newly = 0
+    for i in range(qv.shape[0]):
+        _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque)
+        _link_acceleration_row(i, sensors, inv_spacing, theta_ddot)
+        newly += _reward_row(i, theta_ref, true_theta, u, inv_limit_sq, constants, stepped, diverged, err,
+                             reward_tracking, reward_ctrl, reward_survive, reward, over)
+    return newly
 
 
 @numba.njit(_B(_R1, _R1, _F1), **_JIT)

@@ -337,7 +337,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         # One fresh, contiguous array per key (as SyncVectorEnv's batches are): what a policy
         # computes on them takes numpy's fast path, unlike strided views of one buffer.
         flat = self.sim.obs
-        obs = {key: flat[index].copy() for key, index in zip(self._obs_keys, self._obs_index, strict=True)}
+        # (strict=False: the end check costs ~1 µs per step; the lengths match by construction)
+        obs = {key: flat[index].copy() for key, index in zip(self._obs_keys, self._obs_index, strict=False)}
         for key, shape in self._obs_reshape:
             obs[key] = obs[key].reshape(shape)
         return obs
@@ -385,7 +386,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         zero the entries of copies not ``present`` (None = all present)."""
         if present is None:
             # all True: rows of one fresh copy of a template (separate arrays to the user)
-            info.update(zip(self._step_mask_keys, self._all_masks.copy(), strict=True))
+            info.update(zip(self._step_mask_keys, self._all_masks.copy(), strict=False))  # (lengths match)
             return info
         absent = ~present
         for key in keys:

@@ -77,8 +77,9 @@ def test_step_rewards_match_numpy(weights):
     err, track, ctrl, survive, total = (np.zeros((n, 5)), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
     over, div = np.zeros(n, dtype=bool), diverged.copy()
     shaped = bool(w or healthy or fall)
-    newly = kernels.step_rewards(ref, theta, u, inv_sq, w, 3.0, healthy, fall, shaped, stepped, div, err,
-                                 track, ctrl, survive, total, over)
+    constants = kernels.reward_constants(w, 3.0, healthy, fall, shaped)
+    newly = kernels.step_rewards(ref, theta, u, inv_sq, constants, stepped, div, err, track, ctrl, survive,
+                                 total, over)
     assert newly == int(expected[5].sum()) > 0
     for got, want in zip((err, track, ctrl, over, div), (expected[0], expected[1], expected[2], expected[5],
                                                           expected[6]), strict=True):
@@ -87,6 +88,56 @@ def test_step_rewards_match_numpy(weights):
         assert np.array_equal(survive, expected[3]) and np.array_equal(total, expected[4])
     else:  # the reward is r_track itself: the kernel leaves these alone
         assert not survive.any() and not total.any()
+
+
+@pytest.mark.parametrize("weights", [(1e-3, 1.0, 10.0), (0.0, 0.0, 0.0)])
+def test_the_fused_step_is_the_three_passes(weights):
+    """measured_step = measure_rows, then link_acceleration on the readings, then step_rewards:
+    every output bit for bit, including copies that leave the θ range."""
+    rng = np.random.default_rng(6)
+    n, nu = 16, 5
+    qv, sensors = rng.normal(0.0, 0.5, (n, 2, 5)), rng.normal(0.0, 3.0, (n, 35))
+    qv[3] = 2.0  # θ far beyond the limit
+    km, inv_spacing = rng.uniform(0.1, 1.0, 5), rng.uniform(5.0, 20.0, 5)
+    ref, u = rng.normal(0.0, 1.0, (n, 5)), rng.normal(0.0, 60.0, (n, nu))
+    inv_sq = 1.0 / np.full(nu, 150.0) ** 2
+    constants = kernels.reward_constants(*weights[:1], 3.0, *weights[1:], bool(any(weights)))
+    stepped, diverged = np.ones(n, dtype=bool), rng.random(n) < 0.1
+    diverged[3] = False
+    outputs = []
+    for fused in (True, False):
+        pair, readings, torque = np.zeros((n, 2, 5)), np.zeros((n, 35)), np.zeros((n, 5))
+        ddot, err, div, over = np.zeros((n, 5)), np.zeros((n, 5)), diverged.copy(), np.zeros(n, dtype=bool)
+        rewards = [np.zeros(n) for _ in range(4)]
+        if fused:
+            newly = kernels.measured_step(qv, sensors, km, pair, readings, torque, inv_spacing, ddot, ref,
+                                          pair[:, 0], u, inv_sq, constants, stepped, div, err, *rewards, over)
+        else:
+            rows = np.arange(n, dtype=np.int64)
+            kernels.measure_rows(rows, qv, sensors, km, pair, readings, torque)
+            kernels.link_acceleration(rows, readings[:, :30], inv_spacing, ddot)
+            newly = kernels.step_rewards(ref, pair[:, 0], u, inv_sq, constants, stepped, div, err, *rewards,
+                                         over)
+        outputs.append((newly, pair, readings, torque, ddot, err, div, over, *rewards))
+    assert outputs[0][0] == outputs[1][0] > 0
+    for got, want in zip(outputs[0][1:], outputs[1][1:], strict=True):
+        assert got.tobytes() == want.tobytes()
+
+
+def test_a_clean_batch_step_is_one_compiled_call(monkeypatch):
+    """Exact sensors and a constant reference: every all-copies step takes measured_step (the
+    batch still follows its single envs bit for bit: tests/test_vector_parity.py)."""
+    from biped_env.vector import Biped5AFCVectorEnv
+
+    calls = []
+    fused = kernels.measured_step
+    monkeypatch.setattr(kernels, "measured_step", lambda *a: calls.append(1) or fused(*a))
+    env = Biped5AFCVectorEnv(4, backend="rollout")
+    obs, _ = env.reset(seed=0)
+    ctrl = AFCCAController.from_env(env)
+    for _ in range(20):
+        obs, *_ = env.step(ctrl(obs))
+    assert len(calls) == 20
 
 
 def _numpy_foot(wrench, ankle_applied, push, foot):

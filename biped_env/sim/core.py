@@ -139,6 +139,8 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self._shaped = bool(config.ctrl_cost_weight or config.healthy_reward or config.fall_penalty)
         # With only the tracking term the reward is that term itself (one array).
         self.reward = np.zeros(n) if self._shaped else self.reward_tracking
+        self._reward_constants = kernels.reward_constants(
+            self._ctrl_cost_weight, self._theta_limit, self._healthy_reward, self._fall_penalty, self._shaped)
         self._over = np.zeros(n, dtype=bool)  # copies that left the θ range in the last step
         self._accel_adr = slice(idx.accel_adr, idx.accel_adr + N_ACCEL)
         self._current_adr = slice(idx.current_adr, idx.current_adr + nu)
@@ -183,6 +185,10 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         # a serial chain, accelerometers and currents adjacent, copies not read straight from MjData
         self._compiled_measure = (self._pack_all.qv is not None and self._sensors_adjacent
                                   and not self._direct)
+        # … and with exact sensors and a reference written at reset only, the whole step after
+        # the physics (measurement, θ̈, rewards) in one (kernels.measured_step)
+        self._fused_step = (self._compiled_measure and self.sensors.ideal and self._ideal_encoders
+                            and self._constant_reference)
 
     def _bind_views(self) -> None:
         """Per-copy views into MjData (views do not survive a deepcopy or pickle)."""
@@ -330,6 +336,16 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
             warned = self._physics_rollout(stepped, everyone)
         else:
             warned = self._physics_loop(stepped, everyone)
+        if everyone and not warned and self._fused_step:  # the common step: one compiled call
+            p = self._pack_all
+            newly = kernels.measured_step(
+                p.qv, p.sens_accel_current, self._km, p.theta_pair, p.accel_current, p.joint_torque,
+                self._inv_spacing, p.theta_ddot, self._theta_ref, self.true_theta, u, self._inv_limit_sq,
+                self._reward_constants, stepped, self.diverged, self.err, self.reward_tracking,
+                self.reward_ctrl, self.reward_survive, self.reward, self._over)
+            if newly:
+                self._diverged_theta(newly)
+            return
         if everyone and not warned:  # every copy stepped: measure them together
             self._measure(self._pack_all, rngs)
         elif self._compiled_measure:
@@ -340,14 +356,17 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
             for i in np.flatnonzero(stepped & ~self.diverged):
                 self._measure(self._pack(int(i)), rngs[i: i + 1])
         newly = kernels.step_rewards(
-            self._theta_ref, self.true_theta, u, self._inv_limit_sq, self._ctrl_cost_weight,
-            self._theta_limit, self._healthy_reward, self._fall_penalty, self._shaped, stepped,
+            self._theta_ref, self.true_theta, u, self._inv_limit_sq, self._reward_constants, stepped,
             self.diverged, self.err, self.reward_tracking, self.reward_ctrl, self.reward_survive,
             self.reward, self._over)
-        if newly:  # links left the sane range: those copies diverged (the kernel set ``diverged``)
-            for i in np.flatnonzero(self._over):
-                self.reasons[i] = "theta_limit"
-            self.n_diverged += newly
+        if newly:
+            self._diverged_theta(newly)
+
+    def _diverged_theta(self, newly: int) -> None:
+        """``newly`` copies' links left the sane range: they diverged (the kernel set ``diverged``)."""
+        for i in np.flatnonzero(self._over):
+            self.reasons[i] = "theta_limit"
+        self.n_diverged += newly
 
     def step_one(self, action: np.ndarray,
                  rng: np.random.Generator) -> tuple[float, float, float, bool, bool]:
