@@ -38,11 +38,11 @@ DISTURBANCES = {
 
 def _actions(plant, obs, step):
     """PD for every copy; copy 1 (and copy 2, at other times) slammed to the torque limit so that
-    it falls and autoresets alone, again and again."""
+    it falls and autoresets alone, again and again (a single copy: that copy)."""
     a = np.asarray(inline_pd(plant, obs), dtype=np.float32)
     if step % 37 >= 12:
-        a[1] = 1e4
-    if step % 53 >= 30:
+        a[1 % len(a)] = 1e4
+    if step % 53 >= 30 and len(a) > 2:
         a[2] = -1e4
     return a
 
@@ -67,12 +67,12 @@ def _assert_info_equal(batch, sync, where):
             np.testing.assert_array_equal(got, expected, err_msg=f"{where}: {key}")
 
 
-def _run(kind, backend, mode, steps=150, **extra):
+def _run(kind, backend, mode, steps=150, num=N, **extra):
     kwargs = {"sensor_noise": REALISTIC_NOISE, **extra}
-    batch = Biped5AFCVectorEnv(N, disturbance=[DISTURBANCES[kind]() for _ in range(N)], backend=backend,
+    batch = Biped5AFCVectorEnv(num, disturbance=[DISTURBANCES[kind]() for _ in range(num)], backend=backend,
                                max_episode_steps=EPISODE, autoreset_mode=mode, **kwargs)
     sync = SyncVectorEnv([lambda: gym.make("Biped5AFC-v0", max_episode_steps=EPISODE,
-                                           disturbance=DISTURBANCES[kind](), **kwargs) for _ in range(N)],
+                                           disturbance=DISTURBANCES[kind](), **kwargs) for _ in range(num)],
                          autoreset_mode=mode)
     assert batch.metadata["autoreset_mode"] is sync.metadata["autoreset_mode"] is AutoresetMode(mode)
     obs_b, info_b = batch.reset(seed=5)
@@ -122,6 +122,16 @@ def test_batch_matches_sync_vector_env_across_partial_autoresets(kind, backend):
 @pytest.mark.parametrize("kind", ["pulses", "noise"])
 def test_batch_matches_sync_vector_env_in_every_autoreset_mode(kind, mode, backend):
     assert _run(kind, backend, mode) >= 3
+
+
+@pytest.mark.parametrize("kind", ["pulses", "short_pulses"])
+def test_one_copy_on_the_rollout_backend_takes_the_pulse_batch_and_matches(kind):
+    """One copy on the rollout backend evaluates its pulses as every batch does (PulseBatch, with
+    the skip between edges) and still follows the single env bit for bit, across resets."""
+    probe = Biped5AFCVectorEnv(1, disturbance=[DISTURBANCES[kind]()], backend="rollout")
+    assert probe.sim._pulses is not None
+    probe.close()
+    _run(kind, "rollout", AutoresetMode.NEXT_STEP, num=1, steps=160)
 
 
 def test_pulses_after_a_partial_autoreset_start_at_t0():

@@ -161,7 +161,9 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self._restarted = True  # some copy is at t = 0 (see _physics_rollout)
         # A batch of pure pulse trains (the paper's disturbance, amplitude/period sweeps) is
         # evaluated in one vectorised call; qfrc_applied is rewritten only where a pulse switches.
-        self._pulses = (PulseBatch(self.disturbances) if n > 1 and all(
+        # (Also one copy on the rollout backend: the batch step's path at every N. The single
+        # env's step_one applies its disturbance itself.)
+        self._pulses = (PulseBatch(self.disturbances) if (n > 1 or self.backend == "rollout") and all(
             type(d) is PulseTrain for d in self.disturbances) else None)
         self._pulse_on = np.zeros(n, dtype=bool)
         self._pulses_slack = -math.inf  # s, see DisturbanceForces._apply_pulses
