@@ -372,12 +372,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
             info = {"joint_torque": sim.applied_torques(), "tracking_error": sim.err.copy(),
                     "termination_reason": reasons, "action_clipped": sim.clipped.copy()}
         if self._foot_info:  # the stance foot's ground reaction (biped_env.foot)
-            foot = sim.ground_reaction(sim.config.foot)
-            if self.info_level == "full":
-                info.update(foot)
-            else:
-                info["foot_tipping"] = foot["foot_tipping"]
-                info["foot_slipping"] = foot["foot_slipping"]
+            info.update(sim.ground_reaction(sim.config.foot, flags_only=self.info_level != "full"))
         return self._with_masks(info, keys, present)
 
     def _with_masks(self, info: dict[str, Any], keys: Sequence[str], present: np.ndarray | None

@@ -170,13 +170,19 @@ class Measurement:
             return self._data_views[0].qact[None].copy()
         return self.joint_torque.copy()
 
-    def ground_reaction(self, foot: FootParams) -> dict[str, np.ndarray]:
+    def ground_reaction(self, foot: FootParams, flags_only: bool = False) -> dict[str, np.ndarray]:
         """The stance foot's ground reaction of every copy in its last step (batched; see
-        :func:`biped_env.foot.ground_reaction`)."""
+        :func:`biped_env.foot.ground_reaction`); ``flags_only``: ``foot_tipping`` and
+        ``foot_slipping`` only (the force and the CoP go to scratch arrays)."""
         adr = self.index.ankle_load_adr
         push = self.push_force if self._any_push else None
+        scratch = None
+        if flags_only:
+            scratch = self.__dict__.get("_reaction_scratch")
+            if scratch is None:
+                scratch = self._reaction_scratch = (np.empty((self.num, 2)), np.empty(self.num))
         # the disturbance's moment on the ankle hinge, (Aᵀ·d)_ankle = Σ_k A[k, 0]·d_k (N·m)
-        return reaction_rows(self._sens[:, adr: adr + 9], self.dist, self._ankle_column, push, foot)
+        return reaction_rows(self._sens[:, adr: adr + 9], self.dist, self._ankle_column, push, foot, scratch)
 
     def ground_reaction_one(self, foot: FootParams) -> tuple[list[float], float, bool, bool]:
         """:meth:`ground_reaction` of copy 0 in Python floats (the single env's info, ≈ 1.5 µs):
