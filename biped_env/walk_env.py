@@ -20,6 +20,7 @@ from biped_env.params import RABBIT, BipedParams
 from biped_env.plant import PlantConstants
 from biped_env.rendering import OffscreenRenderer, RenderSettings
 from biped_env.sensors import SensorConfig
+from biped_env.sim import walk_kernels as wk
 from biped_env.sim.config import as_disturbance
 from biped_env.sim.walking import (
     DEFAULT_FALL_HEIGHT,
@@ -286,34 +287,39 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
         fallen = sim.step_one(action, self.np_random)
         if self.render_mode == "human":
             self.render()
-        return self._observation(), sim.copies[0].reward, fallen, False, self._info()
+        f, n = sim.state_rows[0]
+        state, flags = f.tolist(), n.tolist()  # the copy's state as Python numbers, read once
+        return self._observation(), state[wk.REWARD], fallen, False, self._info(state, flags)
 
-    def _info(self) -> dict[str, Any]:
+    def _info(self, state: list[float] | None = None, flags: list[int] | None = None) -> dict[str, Any]:
+        """The step info from the copy's float and int state (``sim.state_rows[0]`` as lists; read
+        here when not given)."""
         sim = self.sim
-        c = sim.copies[0]
+        if state is None or flags is None:
+            state, flags = sim.state_rows[0][0].tolist(), sim.state_rows[0][1].tolist()
         return {
             "time": self.data.time if not sim.n_diverged else sim.time_of(0),
-            "step_count": c.step_count,
-            "step_length": c.step_length,
-            "step_duration": c.step_duration,
-            "touchdown": c.touchdown,
-            "stance": c.stance,
-            "phase": c.phase,
+            "step_count": flags[wk.STEP_COUNT],
+            "step_length": state[wk.STEP_LENGTH],
+            "step_duration": state[wk.STEP_DURATION],
+            "touchdown": flags[wk.TOUCHDOWN] != 0,
+            "stance": flags[wk.STANCE],
+            "phase": state[wk.PHASE],
             "joint_torque": sim.torque_rows[0].copy(),
             "disturbance": sim.dist[0].copy(),
-            "torso_force": c.push,
-            "action_clipped": c.clipped,
+            "torso_force": state[wk.PUSH],
+            "action_clipped": flags[wk.CLIPPED] != 0,
             "unstable": sim.n_diverged != 0,  # N = 1: the one copy has diverged
             "termination_reason": sim.reasons[0],
-            "reward_forward": c.reward_forward,
-            "reward_survive": c.reward_survive,
-            "reward_ctrl": c.reward_ctrl,
+            "reward_forward": state[wk.REWARD_FORWARD],
+            "reward_survive": state[wk.REWARD_SURVIVE],
+            "reward_ctrl": state[wk.REWARD_CTRL],
         }
 
     def _observation(self) -> dict[str, np.ndarray]:
         """A fresh array each call, cut into the keys (literal slices of WALK_OBS_LAYOUT, the
         fastest way in CPython; tests/test_walk.py checks them against WALK_OBS_SLICES)."""
-        flat = self.sim.obs[0].copy()
+        flat = self.sim.obs_rows[0].copy()
         return {
             "theta": flat[0:5],
             "theta_dot": flat[5:10],

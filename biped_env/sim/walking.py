@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import struct
 from collections.abc import Sequence
 from typing import Any
 
@@ -43,9 +42,9 @@ from biped_env.gait import VirtualConstraints, theta_from_joint
 from biped_env.model import ModelConfig
 from biped_env.params import GRAVITY, RABBIT, BipedParams
 from biped_env.sensors import SensorChain, SensorConfig
+from biped_env.sim import walk_kernels as wk
 from biped_env.sim.config import _frame_skip, _number, _torque_limit
 from biped_env.sim.core import BipedSim
-from biped_env.sim.layout import aligned
 from biped_env.sim.walk_row import (
     MOTOR_OF,
     QPOS_OF,
@@ -69,6 +68,7 @@ __all__ = [
 ]
 
 _FLOAT64 = np.dtype(np.float64)
+_actuate, _measure = wk.walk_actuate, wk.walk_measure  # module globals: one lookup less per step
 
 # RABBIT-class joint torque limit (N·m): the gait needs ≤ 33 N·m (orbit peak).
 DEFAULT_WALK_TORQUE_LIMIT = 150.0
@@ -132,52 +132,73 @@ def make_walk_config(
     )
 
 
+def _float_column(k: int) -> property:
+    return property(lambda self: self.f.item(k), lambda self, value: self.f.__setitem__(k, value))
+
+
+def _int_column(k: int, kind: type = int) -> property:
+    return property(lambda self: kind(self.n.item(k)), lambda self, value: self.n.__setitem__(k, value))
+
+
 class _Copy:
-    """One copy's gait state and last-step results, as Python scalars (the per-copy step reads
-    and writes these; :class:`WalkSim` publishes them as (N,) arrays)."""
+    """One copy's gait state and last-step results as attributes: views of its rows ``f`` and
+    ``n`` of :class:`WalkSim`'s float and int state (columns in :mod:`biped_env.sim.walk_kernels`,
+    which reads and writes them); the Python disturbance path and ``info`` go through these."""
 
-    __slots__ = ("stance", "phase", "time_in_step", "step_count", "step_length", "step_duration",
-                 "touchdown", "push", "x_before", "reward", "reward_forward", "reward_survive",
-                 "reward_ctrl", "clipped", "q", "v", "landed", "hip", "pitch", "x", "foot_contacts",
-                 "encoders", "ctrl", "steady_until")
+    __slots__ = ("f", "n", "_nq", "_nv", "_noisy")
 
-    def __init__(self, nu: int) -> None:
-        self.clear(nu)
+    def __init__(self, f: np.ndarray, n: np.ndarray, nq: int, nv: int, noisy: bool) -> None:
+        self.f, self.n, self._nq, self._nv, self._noisy = f, n, nq, nv, noisy
 
-    def clear(self, nu: int) -> None:
-        self.stance = 0
-        self.phase = 0.0
-        self.time_in_step = 0.0
-        self.step_count = 0
-        self.step_length = 0.0
-        self.step_duration = 0.0
-        self.touchdown = False
-        self.push = 0.0
-        self.x_before = 0.0
-        self.reward = self.reward_forward = self.reward_survive = self.reward_ctrl = 0.0
-        self.clipped = False
-        # The last measurement's qpos and qvel (m, rad; m/s, rad/s), as lists.
-        self.q: list[float] = [0.0] * 7
-        self.v: list[float] = [0.0] * 7
-        self.landed = False
-        self.hip = self.pitch = self.x = 0.0
-        self.foot_contacts = 0.0
-        # The encoders' (θ, θ̇) of the last measurement with sensor noise (None: ideal sensors).
-        self.encoders: tuple[list[float], list[float]] | None = None
-        self.ctrl = [0.0] * nu
-        self.steady_until = -math.inf
+    stance = _int_column(wk.STANCE)
+    step_count = _int_column(wk.STEP_COUNT)
+    touchdown = _int_column(wk.TOUCHDOWN, bool)
+    clipped = _int_column(wk.CLIPPED, bool)
+    phase = _float_column(wk.PHASE)
+    time_in_step = _float_column(wk.TIME_IN_STEP)
+    step_length = _float_column(wk.STEP_LENGTH)
+    step_duration = _float_column(wk.STEP_DURATION)
+    push = _float_column(wk.PUSH)
+    x_before = _float_column(wk.X_BEFORE)
+    reward = _float_column(wk.REWARD)
+    reward_forward = _float_column(wk.REWARD_FORWARD)
+    reward_survive = _float_column(wk.REWARD_SURVIVE)
+    reward_ctrl = _float_column(wk.REWARD_CTRL)
+    hip = _float_column(wk.HIP)
+    pitch = _float_column(wk.PITCH)
+    x = _float_column(wk.X)
+    foot_contacts = _float_column(wk.FOOT_CONTACTS)
+    steady_until = _float_column(wk.STEADY_UNTIL)
 
-    def __getstate__(self) -> dict[str, Any]:
-        return {name: getattr(self, name) for name in self.__slots__}
+    @property
+    def q(self) -> list[float]:
+        """The last measurement's qpos (m, rad)."""
+        return self.f[wk.Q: wk.Q + self._nq].tolist()
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        for name, value in state.items():
-            setattr(self, name, value)
+    @property
+    def v(self) -> list[float]:
+        """The last measurement's qvel (m/s, rad/s)."""
+        return self.f[wk.Q + self._nq: wk.Q + self._nq + self._nv].tolist()
+
+    @property
+    def encoders(self) -> tuple[list[float], list[float]] | None:
+        """The encoders' (θ, θ̇) of the last measurement with sensor noise (None: ideal sensors)."""
+        if not self._noisy:
+            return None
+        return self.f[wk.ENC: wk.ENC + 5].tolist(), self.f[wk.ENC + 5: wk.ENC + 10].tolist()
+
+    def clear(self) -> None:
+        self.f[:] = 0.0
+        self.f[wk.STEADY_UNTIL] = -math.inf
+        self.n[:] = 0
 
 
-def _published(name: str, dtype: type = np.float64, doc: str = "") -> property:
+def _published(column: int, kind: str = "float", doc: str = "") -> property:
     def get(self: WalkSim) -> np.ndarray:
-        return np.array([getattr(c, name) for c in self.copies], dtype=dtype)
+        if kind == "float":
+            return self.float_state[:, column].copy()
+        values = self.int_state[:, column].copy()
+        return values.astype(bool) if kind == "bool" else values
 
     return property(get, doc=doc)
 
@@ -207,19 +228,19 @@ class WalkSim:
 
     check_actions = BipedSim.check_actions  # the same action contract as the pinned core
 
-    stance = _published("stance", np.int64)
-    phase = _published("phase")
-    time_in_step = _published("time_in_step")
-    step_count = _published("step_count", np.int64)
-    step_length = _published("step_length")
-    step_duration = _published("step_duration")
-    touchdown = _published("touchdown", bool)
-    push = _published("push")
-    reward = _published("reward")
-    reward_forward = _published("reward_forward")
-    reward_survive = _published("reward_survive")
-    reward_ctrl = _published("reward_ctrl")
-    clipped = _published("clipped", bool)
+    stance = _published(wk.STANCE, "int")
+    phase = _published(wk.PHASE)
+    time_in_step = _published(wk.TIME_IN_STEP)
+    step_count = _published(wk.STEP_COUNT, "int")
+    step_length = _published(wk.STEP_LENGTH)
+    step_duration = _published(wk.STEP_DURATION)
+    touchdown = _published(wk.TOUCHDOWN, "bool")
+    push = _published(wk.PUSH)
+    reward = _published(wk.REWARD)
+    reward_forward = _published(wk.REWARD_FORWARD)
+    reward_survive = _published(wk.REWARD_SURVIVE)
+    reward_ctrl = _published(wk.REWARD_CTRL)
+    clipped = _published(wk.CLIPPED, "bool")
 
     def __init__(self, config: WalkConfig, disturbances: Sequence[Disturbance | None],
                  backend: str = "loop") -> None:
@@ -250,12 +271,17 @@ class WalkSim:
         self.target_speed = self.gait.speed
         idx = self.index
         self._lengths = np.array([link.length for link in self.params.links])
-        # The measurement: row i = maps[stance] · z_i (biped_env/sim/walk_row.py), all aligned.
-        self._z_layout = ZLayout(self.model.nq, self.model.nv, self.model.nsensordata)
-        self._maps = aligned(row_maps(idx, self._z_layout, self.constraints))
-        self._z = aligned(np.zeros((n, self._z_layout.size)))
-        self.rows = aligned(np.zeros((n, ROW_SIZE)))
-        self.copies = [_Copy(nu) for _ in range(n)]
+        # The measurement: row i = maps[stance] · z_i (biped_env/sim/walk_row.py), summed by the
+        # kernel over the nonzeros of the maps (biped_env/sim/walk_kernels.py).
+        zl = self._z_layout = ZLayout(self.model.nq, self.model.nv, self.model.nsensordata)
+        self._maps = row_maps(idx, zl, self.constraints)
+        self.rows = np.zeros((n, ROW_SIZE))
+        # Per copy, the gait state and the last step's results (columns: walk_kernels), then z:
+        # ``work`` rows; float_state and _z are views of them.
+        self._state_size = wk.float_state_size(self.model.nq, self.model.nv)
+        self.work = np.zeros((n, self._state_size + zl.size))
+        self.work[:, wk.STEADY_UNTIL] = -math.inf
+        self.int_state = np.zeros((n, wk.INT_STATE_SIZE), dtype=np.int64)
         self.dist = np.zeros((n, 5))
         self.stepped = np.ones(n, dtype=bool)
         self.diverged = np.zeros(n, dtype=bool)
@@ -266,22 +292,40 @@ class WalkSim:
         self._zero3 = np.zeros(3)
         self._clean_warnings = bytes(self.datas[0].warning.number.nbytes)
         self._start_qpos, self._start_qvel = self._fixed_point()
-        # Python-float copies of the constants the per-copy step reads.
-        cfg = config
-        self._limits = self.torque_limit.tolist()
-        self._inv_limit_sq = inv_limit_sq.tolist()
-        self._effort_scale = -cfg.ctrl_cost_weight / 4.0
-        self._forward_weight, self._survive_reward = cfg.forward_reward_weight, cfg.healthy_reward
-        self._fall_height, self._fall_pitch = cfg.fall_height, cfg.fall_pitch
-        self._min_step_time = cfg.min_step_time
         self._qpos_of = [list(joints) for joints in QPOS_OF]
-        self._motor_of = [list(motors) for motors in MOTOR_OF]
         self._length_list = self._lengths.tolist()
-        self._contact_adr = (int(idx.contact_adr[0]), int(idx.contact_adr[1]))
         self._accel = slice(idx.accel_adr, idx.accel_adr + 30)
         self._current = slice(idx.current_adr, idx.current_adr + 4)
         self._ideal = self.sensors.ideal
+        self._consts, self._iconsts = self._kernel_constants(inv_limit_sq)
         self._bind_views()
+
+    def _kernel_constants(self, inv_limit_sq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The constants of the kernels (float and int columns of biped_env/sim/walk_kernels.py)."""
+        cfg, zl = self.config, self._z_layout
+        consts = np.zeros(wk.N_CONSTS)
+        consts[wk.C_DT] = self.dt
+        consts[wk.C_MIN_STEP_TIME] = cfg.min_step_time
+        consts[wk.C_FALL_HEIGHT], consts[wk.C_FALL_PITCH] = cfg.fall_height, cfg.fall_pitch
+        consts[wk.C_FORWARD_WEIGHT] = cfg.forward_reward_weight
+        consts[wk.C_SURVIVE_REWARD] = cfg.healthy_reward
+        consts[wk.C_EFFORT_SCALE] = -cfg.ctrl_cost_weight / 4.0
+        consts[wk.C_TARGET_SPEED] = self.target_speed
+        consts[wk.C_THETA_PLUS] = self.constraints.theta_plus
+        consts[wk.C_INV_SPAN] = self.constraints.inv_span
+        consts[wk.C_LIMIT: wk.C_LIMIT + 4] = self.torque_limit
+        consts[wk.C_INV_LIMIT_SQ: wk.C_INV_LIMIT_SQ + 4] = inv_limit_sq
+        consts[wk.C_LENGTH: wk.C_LENGTH + 5] = self._lengths
+        iconsts = np.zeros(wk.N_ICONSTS, dtype=np.int64)
+        iconsts[wk.I_CONTACT: wk.I_CONTACT + 2] = self.index.contact_adr[:2]
+        iconsts[wk.I_QPOS_OF: wk.I_QPOS_OF + 10] = np.ravel(QPOS_OF)
+        iconsts[wk.I_MOTOR_OF: wk.I_MOTOR_OF + 8] = np.ravel(MOTOR_OF)
+        iconsts[wk.I_Z_QPOS], iconsts[wk.I_Z_FEATURES] = zl.qpos.start, zl.features
+        iconsts[wk.I_TORQUE], iconsts[wk.I_TORQUE + 1] = TORQUE_SLICE.start, TORQUE_SLICE.stop
+        iconsts[wk.I_NOISY] = 0 if self._ideal else 1
+        iconsts[wk.I_STATE_SIZE] = self._state_size
+        vc = self.constraints
+        return wk.pack_constants(consts, iconsts, self._maps, np.array([vc._s_table, vc._pdd_table]))
 
     # ------------------------------------------------------------------ copies
     def _bind_views(self) -> None:
@@ -291,23 +335,28 @@ class WalkSim:
         self.obs = self.rows[:, :WALK_OBS_SIZE]
         self.torques = self.rows[:, TORQUE_SLICE]
         self.torque_rows = list(self.torques)  # per copy, bound once
+        self.obs_rows = list(self.obs)
         self.views = {key: self.obs[:, sl].reshape((self.num, *WALK_OBS_LAYOUT[key][0]))
                       for key, sl in WALK_OBS_SLICES.items()}
         zl = self._z_layout
-        self._map_of = list(self._maps)  # per stance, bound once
-        self._pack_ctrl = struct.Struct(f"{self.model.nu}d").pack_into
-        self._data_views = [(d.qpos, d.qvel, d.sensordata, d.ctrl, d.warning.number, z, z[zl.sensor], row)
-                            for d, z, row in zip(self.datas, self._z, self.rows, strict=True)]
+        self.float_state = self.work[:, :self._state_size]
+        self._z = self.work[:, self._state_size:]
+        self.state_rows = list(zip(self.float_state, self.int_state, strict=True))  # per copy
+        self.copies = [_Copy(f, n, self.model.nq, self.model.nv, not self._ideal) for f, n in self.state_rows]
+        self._data_views = [
+            (d, d.qpos, d.qvel, d.sensordata, d.ctrl, d.warning.number, z[zl.sensor], row, work, n)
+            for d, z, row, work, n in zip(self.datas, self._z, self.rows, self.work, self.int_state,
+                                          strict=True)]
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for name in ("views", "_data_views", "obs", "torques", "_map_of", "_pack_ctrl", "torque_rows"):
+        for name in ("views", "_data_views", "obs", "torques", "torque_rows", "obs_rows", "state_rows",
+                     "copies", "float_state", "_z"):
             state.pop(name, None)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._maps, self._z, self.rows = aligned(self._maps), aligned(self._z), aligned(self.rows)
         self._bind_views()
 
     @property
@@ -375,15 +424,13 @@ class WalkSim:
         self.diverged[i] = False
         self.reasons[i] = None
         self.stepped[i] = True
-        c = self.copies[i]
-        c.clear(self.model.nu)
+        self.copies[i].clear()
         self.dist[i] = 0.0
         disturbance = self.disturbances[i]
         if disturbance is not None:
             disturbance.reset(rng, self.dt)
         mujoco.mj_forward(self.model, d)
-        c.x_before = float(d.qpos[0])
-        self._measure_row(i, rng, True)
+        self._measure(i, rng, wk.MODE_RESET)  # x_before = x
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray, rngs: Sequence[np.random.Generator],
@@ -393,63 +440,45 @@ class WalkSim:
         ``actions``: (N, 4) from :meth:`check_actions`, in action order (stance knee, stance hip,
         swing hip, swing knee), N·m. Results: ``reward`` and its terms, ``terminated``,
         ``clipped``, ``stepped``, the gait state and the observation rows. Each copy is stepped
-        in its own MjData and measured by :meth:`_measure_row` (the same code for N = 1 and N > 1,
-        so a vector env's copy follows the single env's trajectory bit for bit).
+        in its own MjData by :meth:`_step_row` (the same code for N = 1 and N > 1, so a vector
+        env's copy follows the single env's trajectory bit for bit).
         """
         stepped = self.stepped
         np.logical_not(self.diverged, out=stepped)
         if skip is not None:
             stepped &= ~skip
-        within = self._within_limits
-        rows = actions.tolist()
-        for i, c in enumerate(self.copies):
+        for i, (action, state) in enumerate(zip(actions, self.float_state, strict=True)):
             if stepped[i]:
-                self._step_row(i, c, rows[i], rngs[i], within)
+                self._step_row(i, action, rngs[i])
             else:
-                c.reward = c.reward_forward = c.reward_survive = c.reward_ctrl = 0.0
+                state[wk.REWARD: wk.REWARD_CTRL + 1] = 0.0
 
     def step_one(self, action: Any, rng: np.random.Generator) -> bool:
         """:meth:`step` for a single copy (N = 1): ``action`` the four joint torques (N·m), any
         value :meth:`check_actions` accepts, checked here (a bad one raises ValueError and leaves
         the state alone). Returns whether the copy has fallen (results in ``copies[0]``)."""
-        within = False
-        if type(action) is np.ndarray and action.dtype is _FLOAT64 and action.shape == self._action_shape:
-            values = action.tolist()
-            u0, u1, u2, u3 = values
-            lim = self._min_limit
-            # Every torque within the smallest limit, hence finite (NaN fails every comparison):
-            # nothing to check further and nothing to clip.
-            within = -lim <= u0 <= lim and -lim <= u1 <= lim and -lim <= u2 <= lim and -lim <= u3 <= lim
-        if not within:
-            values = self.check_actions(action).tolist()
-            within = self._within_limits
-        c = self.copies[0]
+        if (type(action) is not np.ndarray or action.dtype is not _FLOAT64
+                or action.shape != self._action_shape):
+            action = self.check_actions(action)
         if self.n_diverged:
+            self.check_actions(action)  # a NaN or inf raises even after the fall
             self.stepped[0] = False
-            c.reward = c.reward_forward = c.reward_survive = c.reward_ctrl = 0.0
+            self.float_state[0, wk.REWARD: wk.REWARD_CTRL + 1] = 0.0
             return True
-        self._step_row(0, c, values, rng, within)
+        self._step_row(0, action, rng)
         return self.n_diverged != 0
 
-    def _step_row(self, i: int, c: _Copy, action: list[float], rng: np.random.Generator,
-                  within: bool) -> None:
-        d = self.datas[i]
-        clipped = False
-        if not within:  # a motor driver saturates
-            clipped_action = [max(-lim, min(lim, u)) for u, lim in zip(action, self._limits, strict=True)]
-            clipped = clipped_action != action
-            action = clipped_action
-        c.clipped = clipped
-        m0, m1, m2, m3 = self._motor_of[c.stance]
-        ctrl = c.ctrl
-        ctrl[m0] = -action[0]  # the stance leg's hinges run from the torso down: negated
-        ctrl[m1] = -action[1]
-        ctrl[m2] = action[2]
-        ctrl[m3] = action[3]
-        views = self._data_views[i]
-        self._pack_ctrl(views[3], 0, *ctrl)  # into MjData's ctrl (struct: no list → array conversion)
+    def _step_row(self, i: int, action: np.ndarray, rng: np.random.Generator) -> None:
+        """Copy i's step: the (clipped) action into MjData's ctrl (:func:`walk_kernels.walk_actuate`),
+        the disturbance, the physics, then :func:`walk_kernels.walk_measure` (measure, touchdown,
+        falls, reward). ``action``: (4,) float64, N·m; a NaN or inf raises ValueError before
+        anything changes."""
+        d, qpos, qvel, sensordata, ctrl, warnings, z_sensor, row, f, n = self._data_views[i]
+        if _actuate(action, self._consts, self._iconsts, f, n, ctrl):
+            self.check_actions(action)  # a NaN or an infinity: raises, nothing was written
         disturbance = self.disturbances[i]
         if disturbance is not None:
+            c = self.copies[i]
             disturbance.observe_phase(d.time, c.step_count, c.phase)
             self._apply_disturbance(i, c, disturbance, d)
         t0 = d.time
@@ -457,50 +486,23 @@ class WalkSim:
             mujoco.mj_step(self.model, d)
         else:
             mujoco.mj_step(self.model, d, nstep=self.frame_skip)
-        if views[4].tobytes() != self._clean_warnings:  # NaN/huge state: MuJoCo reset it
+        if self._ideal:  # the kernel checks MuJoCo's warnings first
+            fall = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
+                            self._consts, self._iconsts)
+        elif warnings.tobytes() != self._clean_warnings:  # before the sensor chain draws noise
+            fall = wk.MUJOCO_WARNING
+        else:
+            self._noisy_readings(i, rng, f, n, qpos, qvel, sensordata, z_sensor)
+            fall = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
+                            self._consts, self._iconsts)
+        if fall == wk.MUJOCO_WARNING:  # NaN/huge state: MuJoCo reset it
             self._diverge(i, "mujoco_warning")
             self.fault_time[i] = t0 + self.dt
             d.qfrc_applied[:] = 0.0
-            c.steady_until = -math.inf
-            c.reward = c.reward_forward = c.reward_survive = c.reward_ctrl = 0.0
-            return
-        c.time_in_step += self.dt
-        self._measure_row(i, rng, True)
-        if c.landed:
-            self._swap(i, c)
-        if c.hip < self._fall_height:  # falls: hip too low, torso too far over, a body on the floor
-            self._diverge(i, "hip_height")
-        elif abs(c.pitch) > self._fall_pitch:
-            self._diverge(i, "torso_pitch")
-        elif d.ncon > c.foot_contacts:
-            self._diverge(i, "body_contact")
-        velocity = (c.x - c.x_before) / self.dt  # m/s over the step (Walker2d's Δx/dt)
-        c.x_before = c.x
-        target = self.target_speed
-        forward = self._forward_weight * (velocity if velocity < target else target) / target
-        survive = 0.0 if self.n_diverged and self.diverged[i] else self._survive_reward
-        w0, w1, w2, w3 = self._inv_limit_sq
-        u0, u1, u2, u3 = action
-        effort = (u0 * u0 * w0 + u1 * u1 * w1 + u2 * u2 * w2 + u3 * u3 * w3) * self._effort_scale
-        c.reward_forward = forward
-        c.reward_survive = survive
-        c.reward_ctrl = effort
-        c.reward = forward + survive + effort
-
-    def _swap(self, i: int, c: _Copy) -> None:
-        """Touchdown of copy i: record the step, swap the stance leg and re-measure in the new
-        labels (this step's sensor readings, no new noise)."""
-        t = self._true_state(c.q, c.v, c.stance)[0]
-        l1, l2, _, l4, l5 = self._length_list
-        c.step_length = (l1 * math.sin(t[0]) + l2 * math.sin(t[1])
-                         - l4 * math.sin(t[3]) - l5 * math.sin(t[4]))
-        c.step_duration = c.time_in_step
-        c.step_count += 1
-        c.stance = 1 - c.stance
-        c.time_in_step = 0.0
-        c.steady_until = -math.inf  # the axis map changed: re-apply the disturbance
-        self._measure_row(i, None, False)
-        c.touchdown = True
+            f[wk.STEADY_UNTIL] = -math.inf
+            f[wk.REWARD: wk.REWARD_CTRL + 1] = 0.0
+        elif fall:
+            self._diverge(i, wk.FALL_REASONS[fall])
 
     def _diverge(self, i: int, reason: str) -> None:
         self.diverged[i] = True
@@ -533,71 +535,28 @@ class WalkSim:
             mujoco.mj_applyFT(self.model, d, force, self._zero3, d.xipos[body], body, qfrc)
 
     # ------------------------------------------------------------------ measurement
-    def _measure_row(self, i: int, rng: np.random.Generator | None, noise: bool) -> None:
-        """Fill copy i's measurement row from its MjData, relabelled by the stance flag: the
-        features into z, then row = maps[stance] · z (:mod:`biped_env.sim.walk_row`).
+    def _measure(self, i: int, rng: np.random.Generator | None, mode: int) -> None:
+        """Copy i's measurement row from its MjData, relabelled by the stance flag, in ``mode``
+        (:data:`walk_kernels.MODE_RESET` here; the step measures in :meth:`_step_row`)."""
+        d, qpos, qvel, sensordata, _, warnings, z_sensor, row, f, n = self._data_views[i]
+        if not self._ideal:
+            self._noisy_readings(i, rng, f, n, qpos, qvel, sensordata, z_sensor)
+        _measure(mode, d.ncon, qpos, qvel, sensordata, warnings, f, row, n, self._consts, self._iconsts)
 
-        ``noise=False`` (the re-measure after a stance swap in the same step) reuses this step's
-        processed readings (z's sensor part and the encoders), relabelled, and draws no new noise."""
-        c = self.copies[i]
-        qpos, qvel, sensordata, _, _, z, z_sensor, row = self._data_views[i]
-        st = c.stance
-        q = qpos.tolist()
-        v = qvel.tolist()
-        encoders = None
-        if noise:
-            z_sensor[:] = sensordata
-            if not self._ideal:
-                encoders = c.encoders = self._noisy_readings(i, rng, q, v, st, z_sensor)
-        elif c.encoders is not None:  # after a swap: the same readings, relabelled (θ⁺ = (θ5, …, θ1)⁻)
-            encoders = c.encoders = (c.encoders[0][::-1], c.encoders[1][::-1])
-        if encoders is None:  # ideal encoders: θ1, θ2 = A·q (see _true_state)
-            _, i1, i2, _, _ = self._qpos_of[st]
-            t2, r2 = q[2] + q[i1], v[2] + v[i1]
-            t1, r1 = t2 + q[i2], r2 + v[i2]
-        else:
-            (t1, t2, *_), (r1, r2, *_) = encoders
-        s, features = self.constraints.phase_features(t1, t2, r1, r2)
-        fa, fb = self._contact_adr
-        found_a, found_b = sensordata.item(fa), sensordata.item(fb)
-        if st == 0:
-            found_st, found_sw = found_a, found_b
-        else:
-            found_st, found_sw = found_b, found_a
-        tis = c.time_in_step
-        zl = self._z_layout
-        zl.pack(z, zl.offset, *q, *v, 1.0, tis, 1.0 if found_st > 0.0 else 0.0,
-                1.0 if found_sw > 0.0 else 0.0, *features)
-        self._map_of[st].dot(z, out=row)
-        if encoders is not None:  # the encoders' readings, and the torques from the true currents
-            row[0:5], row[5:10] = encoders
-            row[TORQUE_SLICE] = self._maps[st, TORQUE_SLICE, zl.sensor].dot(sensordata)
-        c.q, c.v = q, v
-        c.phase = s
-        c.hip, c.pitch, c.x = q[1], q[2], q[0]
-        c.foot_contacts = found_a + found_b
-        c.landed = False
-        if noise:
-            c.touchdown = False
-            if found_sw > 0.0 and s > 0.5 and tis >= self._min_step_time:
-                # Swing foot height rate relative to the stance foot (m/s), leg kinematics.
-                l1, l2, _, l4, l5 = self._length_list
-                t, w = self._true_state(q, v, st)
-                z_rate = (-l1 * math.sin(t[0]) * w[0] - l2 * math.sin(t[1]) * w[1]
-                          + l4 * math.sin(t[3]) * w[3] + l5 * math.sin(t[4]) * w[4])
-                c.landed = z_rate < 0.0
-
-    def _noisy_readings(self, i: int, rng: np.random.Generator | None, q: list[float], v: list[float],
-                        stance: int, z_sensor: np.ndarray) -> tuple[list[float], list[float]]:
+    def _noisy_readings(self, i: int, rng: np.random.Generator | None, f: np.ndarray, n: np.ndarray,
+                        qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
+                        z_sensor: np.ndarray) -> None:
         """The sensor chain on copy i's readings: the accelerometers and currents in place in
-        z's sensor part (physical order), the encoders on the true (θ, θ̇) (axis order), which
-        it returns as lists (rad, rad/s)."""
-        theta, rates = self._true_state(q, v, stance)
+        z's sensor part (physical order), the encoders on the true (θ, θ̇) (axis order) into
+        the copy's float state (``ENC``: rad, rad/s), for :func:`walk_kernels.walk_measure`."""
+        z_sensor[:] = sensordata
+        theta, rates = self._true_state(qpos.tolist(), qvel.tolist(), int(n[wk.STANCE]))
         enc, enc_rate = np.array([theta]), np.array([rates])
         self.sensors.encoder(enc, enc_rate, [rng])
         self.sensors.accelerometer(z_sensor[None, self._accel], [rng], slice(i, i + 1))
         self.sensors.current(z_sensor[None, self._current], [rng])
-        return enc[0].tolist(), enc_rate[0].tolist()
+        f[wk.ENC: wk.ENC + 5] = enc[0]
+        f[wk.ENC + 5: wk.ENC + 10] = enc_rate[0]
 
     # ------------------------------------------------------------------ ground truth
     def times(self) -> np.ndarray:

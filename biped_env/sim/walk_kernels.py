@@ -1,0 +1,429 @@
+"""Compiled step of the walking core: what follows ``mj_step`` in one call per copy and step.
+
+A control step of ``Biped5Walk-v0`` spends ~11 µs in ``mujoco.mj_step``; the Python around it
+(the measurement row of :mod:`biped_env.sim.walk_row` as a BLAS product, the phase features of
+:meth:`biped_env.gait.VirtualConstraints.phase_features` on Python floats, the touchdown test and
+the stance swap, the fall checks and the reward) took 3–5× that, in attribute reads, list
+conversions and calls of ~0.1–1 µs each. :func:`walk_measure` does all of it in one loop compiled
+by numba; :func:`walk_actuate` clips the action and writes MjData's controls before the physics.
+The single env and the vector env (``biped_env/walk_vector.py``) call the same kernels per copy,
+so a vector env's copy stays bit-identical to a single env.
+
+The copy's state lives in two small arrays the caller owns, a float64 one (columns below, the
+last measurement's qpos and qvel at the end) and an int64 one; :class:`biped_env.sim.walking.WalkSim`
+reads them back for ``info``. The row is ``M[stance] · z`` as before, summed over the nonzeros of
+M (:func:`sparse_maps`, in column order from 0.0): deterministic in any memory layout, no BLAS.
+The phase features are :meth:`~biped_env.gait.VirtualConstraints.phase_features`' operations in
+the same order (the table search is ``bisect_right``'s), so they are its bits;
+``tests/test_walk_kernels.py`` checks the row, the swap and the reward against a transcription
+of the former Python step.
+
+Units: s, m, rad, N·m (see the column comments). Shapes: nq, nv (7 each for the floor model),
+ROW_SIZE rows, z of ``ZLayout.size``.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import types
+
+__all__ = [
+    "ACTUATE_NONFINITE",
+    "ACTUATE_OK",
+    "FALL_BODY_CONTACT",
+    "FALL_HIP_HEIGHT",
+    "FALL_NONE",
+    "FALL_REASONS",
+    "FALL_TORSO_PITCH",
+    "MODE_RESET",
+    "MUJOCO_WARNING",
+    "MODE_STEP",
+    "float_state_size",
+    "pack_constants",
+    "sparse_maps",
+    "walk_actuate",
+    "walk_measure",
+]
+
+_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+# Signatures given up front: compiled (or loaded from numba's cache) at import, not in the middle
+# of an episode. Inputs typed read-only (writable arrays pass too). Contiguous arrays ("C"):
+# every argument but the action and the warning counts is a whole MjData array or a row of the
+# core's own buffers, and unit strides make the row's gather loop ~1.5× faster than "A" (a
+# strided array raises TypeError). The action (any float64 (4,) the env accepts) and
+# MjData.warning.number (a field of a record array) may be strided.
+_F1, _I1W = types.float64[::1], types.int64[::1]
+_R1 = types.Array(types.float64, 1, "C", readonly=True)
+_RA1 = types.Array(types.float64, 1, "A", readonly=True)
+_RI1 = types.Array(types.int64, 1, "C", readonly=True)
+_RW1 = types.Array(types.int32, 1, "A", readonly=True)  # MjData.warning.number: strided
+_I = types.int64
+
+# Float state columns (one row per copy).
+PHASE = 0  # s of the current step (unclipped), -
+TIME_IN_STEP = 1  # s since the last touchdown (or reset)
+STEP_LENGTH = 2  # m, of the last completed step (0 before the first)
+STEP_DURATION = 3  # s, of the last completed step
+PUSH = 4  # horizontal torso force of the last step, N (written by the Python disturbance path)
+X_BEFORE = 5  # hip x at the start of the step, m
+REWARD, REWARD_FORWARD, REWARD_SURVIVE, REWARD_CTRL = 6, 7, 8, 9  # the last step's reward terms
+HIP, PITCH, X = 10, 11, 12  # hip height (m), torso pitch (rad), hip x (m) of the last measurement
+FOOT_CONTACTS = 13  # sum of the feet's contact sensor readings (contacts)
+STEADY_UNTIL = 14  # s, the disturbance's forces hold until then (−inf: re-apply)
+U = 15  # (4) the applied (clipped) action, action order, N·m
+ENC = 19  # (10) the encoders' θ (rad) and θ̇ (rad/s) of the last noisy measurement, axis order
+Q = 29  # (nq) then (nv): qpos and qvel of the last measurement (m, rad; m/s, rad/s)
+
+# Int state columns.
+STANCE = 0  # the stance leg, 0 or 1
+STEP_COUNT = 1  # touchdowns since reset
+TOUCHDOWN = 2  # 1: a touchdown in the last step
+CLIPPED = 3  # 1: the last action was clipped
+INT_STATE_SIZE = 4
+
+# Float constants (the ``consts`` argument).
+C_DT = 0  # control period, s
+C_MIN_STEP_TIME = 1  # s
+C_FALL_HEIGHT, C_FALL_PITCH = 2, 3  # m, rad
+C_FORWARD_WEIGHT, C_SURVIVE_REWARD, C_EFFORT_SCALE = 4, 5, 6  # -, -, −ctrl_cost_weight/4
+C_TARGET_SPEED = 7  # the gait's speed, m/s
+C_THETA_PLUS, C_INV_SPAN = 8, 9  # θ⁺ (rad), 1/(θ⁻ − θ⁺) (1/rad)
+C_LIMIT = 10  # (4) torque limits, N·m
+C_INV_LIMIT_SQ = 14  # (4) 1/limit², 1/(N·m)²
+C_LENGTH = 18  # (5) link lengths, m
+N_CONSTS = 23
+
+# Int constants (the ``iconsts`` argument).
+I_CONTACT = 0  # (2) sensordata address of each foot's contact sensor (legs 0, 1)
+I_QPOS_OF = 2  # (2 × 5) QPOS_OF, stance-major
+I_MOTOR_OF = 12  # (2 × 4) MOTOR_OF, stance-major
+I_Z_QPOS = 20  # z's offset of qpos (qvel follows)
+I_Z_FEATURES = 21  # z's offset of (1, time_in_step, contact_st, contact_sw), then f
+I_TORQUE = 22  # (2) the row's torque slice (start, stop)
+I_NOISY = 24  # 1: sensor noise on (z's sensor part and ENC come from the Python sensor chain)
+I_STATE_SIZE = 25  # the float state's length (z follows it in a copy's work row)
+I_PTR, I_COL = 26, 27  # offsets of the maps' ``ptr`` (2 × (ROW_SIZE + 1)) and ``col`` in iconsts
+I_VAL, I_TABLE, I_TABLE_LEN = 28, 29, 30  # offsets of ``val`` and the phase table in consts, its K
+N_ICONSTS = 31
+
+# walk_measure's modes and verdicts, walk_actuate's verdicts.
+MODE_RESET = 0  # measure a reset copy (x_before = x, no time advance, no touchdown, no reward)
+MODE_STEP = 1  # after mj_step: advance, measure, swap at a touchdown, falls, reward
+FALL_NONE, FALL_HIP_HEIGHT, FALL_TORSO_PITCH, FALL_BODY_CONTACT = 0, 1, 2, 3
+MUJOCO_WARNING = 4  # a MuJoCo warning in the step (MuJoCo reset the state): nothing was written
+FALL_REASONS = (None, "hip_height", "torso_pitch", "body_contact", "mujoco_warning")
+ACTUATE_OK = 0
+ACTUATE_NONFINITE = 2  # a NaN or an infinity: nothing written
+
+
+def float_state_size(nq: int, nv: int) -> int:
+    """Length of a copy's float state row for a model with ``nq``, ``nv``."""
+    return Q + nq + nv
+
+
+def pack_constants(consts: np.ndarray, iconsts: np.ndarray, maps: np.ndarray,
+                   table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The kernels' two constant arrays: ``consts`` (N_CONSTS) then the maps' nonzeros and the
+    phase table (2, K: the orbit's s samples, θ̈_p*(s) in rad/s²), and ``iconsts`` (N_ICONSTS)
+    then the maps' ``ptr`` and ``col`` (:func:`sparse_maps`); the offsets go into iconsts (one
+    array of each type: every array argument costs the call ~0.1 µs)."""
+    ptr, col, val = sparse_maps(maps)
+    iconsts = iconsts.copy()
+    iconsts[I_PTR] = N_ICONSTS
+    iconsts[I_COL] = N_ICONSTS + ptr.size
+    iconsts[I_VAL] = N_CONSTS
+    iconsts[I_TABLE] = N_CONSTS + val.size
+    iconsts[I_TABLE_LEN] = table.shape[1]
+    return (np.concatenate([consts, val, np.ravel(table)]),
+            np.concatenate([iconsts, np.ravel(ptr), col]).astype(np.int64))
+
+
+def sparse_maps(maps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The row maps M (2, ROW_SIZE, z size) as compressed rows: ``ptr`` (2, ROW_SIZE + 1) int64
+    into ``col`` (int64) and ``val`` (float64), each row's nonzeros in column order."""
+    stances, rows, _ = maps.shape
+    ptr = np.zeros((stances, rows + 1), dtype=np.int64)
+    cols, vals = [], []
+    count = 0
+    for st in range(stances):
+        ptr[st, 0] = count
+        for r in range(rows):
+            nonzero = np.flatnonzero(maps[st, r])
+            cols.append(nonzero)
+            vals.append(maps[st, r, nonzero])
+            count += len(nonzero)
+            ptr[st, r + 1] = count
+    return ptr, np.concatenate(cols).astype(np.int64), np.concatenate(vals).astype(np.float64)
+
+
+@numba.njit(_I(_RA1, _R1, _RI1, _F1, _I1W, _F1), **_JIT)
+def walk_actuate(action: np.ndarray, consts: np.ndarray, iconsts: np.ndarray, state: np.ndarray,
+                 istate: np.ndarray, ctrl: np.ndarray) -> int:
+    """Clip the action (4,) N·m (a motor driver saturates: u = max(−limit, min(limit, a))) and
+    write the physical motors' controls: ``ctrl[MOTOR_OF[stance][j]] = sign_j · u_j`` (the stance
+    leg's two negated). Stores u (``U``) and ``CLIPPED``. Returns ``ACTUATE_NONFINITE`` without
+    writing anything when an entry is NaN or infinite, else ``ACTUATE_OK``."""
+    for j in range(4):
+        if not np.isfinite(action[j]):
+            return ACTUATE_NONFINITE
+    clipped = False
+    base = I_MOTOR_OF + 4 * istate[STANCE]
+    for j in range(4):
+        a = action[j]
+        lim = consts[C_LIMIT + j]
+        u = max(-lim, min(lim, a))
+        clipped = clipped or u != a
+        state[U + j] = u
+        ctrl[iconsts[base + j]] = -u if j < 2 else u
+    istate[CLIPPED] = 1 if clipped else 0
+    return ACTUATE_OK
+
+
+@numba.njit(inline="always")
+def _true_state(state, iconsts, stance, nq, k):
+    """Noise-free θ_k (rad) and θ̇_k (rad/s) of the stored measurement, relabelled by ``stance``:
+    θ = A·(pitch, hip_st, knee_st, hip_sw, knee_sw) (walking.WalkSim._true_state)."""
+    base = I_QPOS_OF + 5 * stance
+    v0 = Q + nq
+    pitch, rate = state[Q + 2], state[v0 + 2]
+    if k == 2:
+        return pitch, rate
+    if k < 2:
+        i1 = iconsts[base + 1]
+        t, r = pitch + state[Q + i1], rate + state[v0 + i1]
+        if k == 1:
+            return t, r
+        i2 = iconsts[base + 2]
+        return t + state[Q + i2], r + state[v0 + i2]
+    i3 = iconsts[base + 3]
+    t, r = pitch + state[Q + i3], rate + state[v0 + i3]
+    if k == 3:
+        return t, r
+    i4 = iconsts[base + 4]
+    return t + state[Q + i4], r + state[v0 + i4]
+
+
+@numba.njit(inline="always")
+def _phase_features(t1, t2, r1, r2, consts, iconsts, z, f0):
+    """s and the 23 phase features f into z[f0:] (VirtualConstraints.phase_features, same order
+    of operations; the phase table in consts: the orbit's s samples, then θ̈_p* (rad/s²))."""
+    inv_span = consts[C_INV_SPAN]
+    p = 0.5 * (t1 + t2)
+    p_dot = 0.5 * (r1 + r2)
+    s = (p - consts[C_THETA_PLUS]) * inv_span
+    s_dot = p_dot * inv_span
+    t0 = iconsts[I_TABLE]
+    size = iconsts[I_TABLE_LEN]
+    pdd = t0 + size
+    last = size - 1
+    if s <= consts[t0]:
+        p_ddot = consts[pdd]
+    elif s >= consts[t0 + last]:
+        p_ddot = consts[pdd + last]
+    else:
+        lo, hi = 0, size  # bisect_right(s samples, s) − 1
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if s < consts[t0 + mid]:
+                hi = mid
+            else:
+                lo = mid + 1
+        k = lo - 1
+        w = (s - consts[t0 + k]) / (consts[t0 + k + 1] - consts[t0 + k])
+        p_ddot = consts[pdd + k] + w * (consts[pdd + k + 1] - consts[pdd + k])
+    s_ddot = p_ddot * inv_span
+    if 0.0 <= s <= 1.0:
+        x = s
+        v = s_dot * s_dot  # B″ is zero outside [0, 1]
+    else:
+        x = 0.0 if s < 0.0 else 1.0
+        v = 0.0
+    x2 = x * x
+    x3 = x2 * x
+    x4 = x3 * x
+    z[f0] = p
+    z[f0 + 1] = p_dot
+    z[f0 + 2] = p_ddot
+    z[f0 + 3] = 1.0
+    z[f0 + 4] = x
+    z[f0 + 5] = x2
+    z[f0 + 6] = x3
+    z[f0 + 7] = x4
+    z[f0 + 8] = x4 * x
+    z[f0 + 9] = s_dot
+    z[f0 + 10] = s_dot * x
+    z[f0 + 11] = s_dot * x2
+    z[f0 + 12] = s_dot * x3
+    z[f0 + 13] = s_dot * x4
+    z[f0 + 14] = v
+    z[f0 + 15] = v * x
+    z[f0 + 16] = v * x2
+    z[f0 + 17] = v * x3
+    z[f0 + 18] = s_ddot
+    z[f0 + 19] = s_ddot * x
+    z[f0 + 20] = s_ddot * x2
+    z[f0 + 21] = s_ddot * x3
+    z[f0 + 22] = s_ddot * x4
+    return s
+
+
+@numba.njit(inline="always")
+def _measure(fresh, qpos, qvel, sensordata, work, row, istate, consts, iconsts):
+    """The measurement row of the stored stance (walking.WalkSim's former ``_measure_row``).
+
+    ``fresh``: this step's first measurement (stores qpos/qvel, clears the touchdown flag, tests
+    for a landing, which it returns); False: the re-measure after a swap (same readings, new
+    labels). z's sensor part holds the readings: copied from ``sensordata`` here with ideal
+    sensors, written by the Python sensor chain with noise (then θ1, θ2 and the row's θ, θ̇ come
+    from ``ENC`` and the torques from the true ``sensordata``)."""
+    nq, nv, n_sensor = qpos.shape[0], qvel.shape[0], sensordata.shape[0]
+    noisy = iconsts[I_NOISY] != 0
+    st = istate[STANCE]
+    z0 = iconsts[I_STATE_SIZE]  # z follows the state in the work row
+    if fresh:
+        for k in range(nq):
+            work[Q + k] = qpos[k]
+        for k in range(nv):
+            work[Q + nq + k] = qvel[k]
+        if not noisy:
+            for k in range(n_sensor):
+                work[z0 + k] = sensordata[k]
+    if noisy:
+        t1, t2, r1, r2 = work[ENC], work[ENC + 1], work[ENC + 5], work[ENC + 6]
+    else:
+        t1, r1 = _true_state(work, iconsts, st, nq, 0)
+        t2, r2 = _true_state(work, iconsts, st, nq, 1)
+    q0, f0 = z0 + iconsts[I_Z_QPOS], z0 + iconsts[I_Z_FEATURES]
+    s = _phase_features(t1, t2, r1, r2, consts, iconsts, work, f0 + 4)
+    found_a = sensordata[iconsts[I_CONTACT]]
+    found_b = sensordata[iconsts[I_CONTACT + 1]]
+    if st == 0:
+        found_st, found_sw = found_a, found_b
+    else:
+        found_st, found_sw = found_b, found_a
+    tis = work[TIME_IN_STEP]
+    for k in range(nq + nv):
+        work[q0 + k] = work[Q + k]
+    work[f0] = 1.0
+    work[f0 + 1] = tis
+    work[f0 + 2] = 1.0 if found_st > 0.0 else 0.0
+    work[f0 + 3] = 1.0 if found_sw > 0.0 else 0.0
+    # row = M[stance] · z over M's nonzeros (column order, from 0.0)
+    n_rows = row.shape[0]
+    ptr = iconsts[I_PTR] + st * (n_rows + 1)
+    col, val = iconsts[I_COL], iconsts[I_VAL]
+    for r in range(n_rows):
+        acc = 0.0
+        for k in range(iconsts[ptr + r], iconsts[ptr + r + 1]):
+            acc += consts[val + k] * work[z0 + iconsts[col + k]]
+        row[r] = acc
+    if noisy:  # the encoders' readings, and the torques from the true currents
+        for k in range(10):
+            row[k] = work[ENC + k]
+        for r in range(iconsts[I_TORQUE], iconsts[I_TORQUE + 1]):
+            acc = 0.0
+            for k in range(iconsts[ptr + r], iconsts[ptr + r + 1]):
+                c = iconsts[col + k]
+                acc += consts[val + k] * (sensordata[c] if c < n_sensor else work[z0 + c])
+            row[r] = acc
+    work[PHASE] = s
+    work[HIP] = work[Q + 1]
+    work[PITCH] = work[Q + 2]
+    work[X] = work[Q]
+    work[FOOT_CONTACTS] = found_a + found_b
+    landed = False
+    if fresh:
+        istate[TOUCHDOWN] = 0
+        if found_sw > 0.0 and s > 0.5 and tis >= consts[C_MIN_STEP_TIME]:
+            # Swing foot height rate relative to the stance foot (m/s), leg kinematics.
+            a0, w0 = _true_state(work, iconsts, st, nq, 0)
+            a1, w1 = _true_state(work, iconsts, st, nq, 1)
+            a3, w3 = _true_state(work, iconsts, st, nq, 3)
+            a4, w4 = _true_state(work, iconsts, st, nq, 4)
+            l1, l2 = consts[C_LENGTH], consts[C_LENGTH + 1]
+            l4, l5 = consts[C_LENGTH + 3], consts[C_LENGTH + 4]
+            z_rate = (-l1 * np.sin(a0) * w0 - l2 * np.sin(a1) * w1
+                      + l4 * np.sin(a3) * w3 + l5 * np.sin(a4) * w4)
+            landed = z_rate < 0.0
+    return landed
+
+
+@numba.njit(_I(_I, _I, _R1, _R1, _R1, _RW1, _F1, _F1, _I1W, _R1, _RI1), **_JIT)
+def walk_measure(mode: int, ncon: int, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
+                 warnings: np.ndarray, work: np.ndarray, row: np.ndarray, istate: np.ndarray,
+                 consts: np.ndarray, iconsts: np.ndarray) -> int:
+    """One copy's step after the physics (``MODE_STEP``), or its measurement after a reset
+    (``MODE_RESET``).
+
+    Args:
+      mode: MODE_STEP or MODE_RESET. ncon: MjData.ncon (contacts after the step).
+      qpos, qvel, sensordata: the copy's MjData arrays (m, rad; m/s, rad/s; the sensors' units).
+      warnings: MjData.warning.number (int32): any nonzero count in MODE_STEP returns
+        MUJOCO_WARNING at once (the state diverged; MuJoCo reset it).
+      work: the copy's float state (module columns, ``iconsts[I_STATE_SIZE]`` long), then z
+        (``ZLayout``; its sensor part the processed readings with sensor noise on).
+      row: (ROW_SIZE) the measurement row, written. istate: the copy's int state.
+      consts, iconsts: the core's constants (:func:`pack_constants`).
+
+    MODE_STEP: time_in_step += dt; measure; at a touchdown (swing foot in contact, moving down,
+    s > 0.5, time_in_step ≥ min_step_time) record the step (length from the legs' kinematics,
+    duration), swap the stance leg (θ⁺ = (θ5, …, θ1)⁻, encoders too), re-measure; then the falls
+    (hip height, torso pitch, ncon beyond the feet's contacts, in that order) and the reward
+    (Walker2d's form). Returns the fall (FALL_*; the survive term is 0 on a fall), or
+    MUJOCO_WARNING.
+    """
+    state = work
+    if mode == MODE_STEP:
+        for k in range(warnings.shape[0]):
+            if warnings[k] != 0:
+                return MUJOCO_WARNING
+    if mode == MODE_RESET:
+        state[X_BEFORE] = qpos[0]
+        _measure(True, qpos, qvel, sensordata, work, row, istate, consts, iconsts)
+        return FALL_NONE
+    dt = consts[C_DT]
+    state[TIME_IN_STEP] += dt
+    nq = qpos.shape[0]
+    if _measure(True, qpos, qvel, sensordata, work, row, istate, consts, iconsts):
+        st = istate[STANCE]
+        a0, _ = _true_state(state, iconsts, st, nq, 0)
+        a1, _ = _true_state(state, iconsts, st, nq, 1)
+        a3, _ = _true_state(state, iconsts, st, nq, 3)
+        a4, _ = _true_state(state, iconsts, st, nq, 4)
+        l1, l2 = consts[C_LENGTH], consts[C_LENGTH + 1]
+        l4, l5 = consts[C_LENGTH + 3], consts[C_LENGTH + 4]
+        state[STEP_LENGTH] = l1 * np.sin(a0) + l2 * np.sin(a1) - l4 * np.sin(a3) - l5 * np.sin(a4)
+        state[STEP_DURATION] = state[TIME_IN_STEP]
+        istate[STEP_COUNT] += 1
+        istate[STANCE] = 1 - st
+        state[TIME_IN_STEP] = 0.0
+        state[STEADY_UNTIL] = -np.inf  # the axis map changed: re-apply the disturbance
+        if iconsts[I_NOISY] != 0:  # the same readings, relabelled
+            for k in range(2):
+                for j in range(2):
+                    a, b = ENC + 5 * k + j, ENC + 5 * k + 4 - j
+                    state[a], state[b] = state[b], state[a]
+        _measure(False, qpos, qvel, sensordata, work, row, istate, consts, iconsts)
+        istate[TOUCHDOWN] = 1
+    fall = FALL_NONE
+    if state[HIP] < consts[C_FALL_HEIGHT]:  # hip too low, torso too far over, a body on the floor
+        fall = FALL_HIP_HEIGHT
+    elif abs(state[PITCH]) > consts[C_FALL_PITCH]:
+        fall = FALL_TORSO_PITCH
+    elif ncon > state[FOOT_CONTACTS]:
+        fall = FALL_BODY_CONTACT
+    velocity = (state[X] - state[X_BEFORE]) / dt  # m/s over the step (Walker2d's Δx/dt)
+    state[X_BEFORE] = state[X]
+    target = consts[C_TARGET_SPEED]
+    forward = consts[C_FORWARD_WEIGHT] * (velocity if velocity < target else target) / target
+    survive = 0.0 if fall != FALL_NONE else consts[C_SURVIVE_REWARD]
+    w = C_INV_LIMIT_SQ
+    u0, u1, u2, u3 = state[U], state[U + 1], state[U + 2], state[U + 3]
+    effort = (u0 * u0 * consts[w] + u1 * u1 * consts[w + 1] + u2 * u2 * consts[w + 2]
+              + u3 * u3 * consts[w + 3]) * consts[C_EFFORT_SCALE]
+    state[REWARD_FORWARD] = forward
+    state[REWARD_SURVIVE] = survive
+    state[REWARD_CTRL] = effort
+    state[REWARD] = forward + survive + effort
+    return fall
