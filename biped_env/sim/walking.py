@@ -4,9 +4,12 @@
 (:mod:`biped_env.floor_model`). It shares the checked settings (:mod:`biped_env.sim.config`),
 the action check, the motors (:func:`biped_env.actuators.apply_actuators`), the sensor chain and
 the disturbances. Each copy is stepped in its own MjData (like the pinned core's "loop"
-backend) and measured with one matrix product per copy (:mod:`biped_env.sim.walk_row`: the
-observation row is linear in MjData's readings and a few features computed on Python floats),
-the fastest way for one copy. What it adds is what a floor needs:
+backend); around ``mj_step`` two compiled kernels (:mod:`biped_env.sim.walk_kernels`) clip the
+action into MjData's controls and then do everything that follows the physics in one call: the
+observation row (:mod:`biped_env.sim.walk_row`: linear in MjData's readings and the phase
+features), the touchdown and the swap, the falls and the reward. The copy's gait state lives in
+small float and int state arrays (``float_state``, ``int_state``; columns in ``walk_kernels``).
+What it adds is what a floor needs:
 
 * **axes relative to the stance leg.** The paper's θ1 … θ5 (stance shank, stance thigh, torso,
   swing thigh, swing shank; absolute angles from the vertical, rad) are read from the physical
@@ -213,7 +216,11 @@ class WalkSim:
         the observation rows, with ``views[key]`` (N, …) views into them, and torques =
         rows[:, TORQUE_SLICE] (the torques the motors applied in the last step, action order, N·m),
         ``torque_rows[i]`` its row i.
-      copies: the per-copy state (:class:`_Copy`); the arrays below are fresh (N,) copies of it:
+      float_state (N, ·), int_state (N, 4): the per-copy gait state and last-step results
+        (columns in :mod:`biped_env.sim.walk_kernels`; float_state is the front of ``work``,
+        whose rest is each copy's z), ``state_rows[i]`` copy i's two rows;
+      copies: attribute views of that state (:class:`_Copy`); the arrays below are fresh (N,)
+        copies of it:
       true_theta: (N, 5) noise-free θ (rad). stance: (N,) the stance leg (0 or 1).
       phase: (N,) s of the current step (unclipped). time_in_step: (N,) s since the last
         touchdown (or reset). step_count: (N,) touchdowns since reset.
