@@ -21,7 +21,7 @@ from numba import types
 
 __all__ = ["ACTIONS_WITHIN", "ACTIONS_BEYOND", "ACTIONS_NONFINITE", "scan_actions", "clip_actions",
            "REWARD_CONSTANTS", "reward_constants", "step_rewards", "foot_reaction", "measure_rows",
-           "link_acceleration", "measured_step", "clocks_advanced", "sensor_chain"]
+           "link_acceleration", "measured_step", "gather_columns", "clocks_advanced", "sensor_chain"]
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # Signatures given up front: each kernel is compiled (or loaded from numba's cache) at import, so
@@ -34,6 +34,7 @@ _R1, _R2, _R3 = (types.Array(types.float64, d, "A", readonly=True) for d in (1, 
 _RB1 = types.Array(types.boolean, 1, "A", readonly=True)
 _I1W = types.int64[:]
 _RI1 = types.Array(types.int64, 1, "A", readonly=True)
+_RI2 = types.Array(types.int64, 2, "A", readonly=True)
 
 # scan_actions' verdicts.
 ACTIONS_WITHIN = 0  # every |a| within the smallest torque limit: nothing to clip
@@ -274,6 +275,20 @@ def measured_step(qv: np.ndarray, sensors: np.ndarray, km: np.ndarray, theta_pai
         newly += _reward_row(i, theta_ref, true_theta, u, inv_limit_sq, constants, stepped, diverged, err,
                              reward_tracking, reward_ctrl, reward_survive, reward, over)
     return newly
+
+
+@numba.njit(types.void(_R2, _RI2, _F1), **_JIT)
+def gather_columns(obs: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:
+    """The observation rows (N, W) regrouped key by key into one flat buffer: for each row
+    (start, offset, width) of ``table`` (K, 3), out[offset + i·width + j] = obs[i, start + j],
+    so that each key's (N, width) block is contiguous (the vector env's fresh observation)."""
+    n = obs.shape[0]
+    for k in range(table.shape[0]):
+        start, offset, width = table[k, 0], table[k, 1], table[k, 2]
+        for i in range(n):
+            base = offset + i * width
+            for j in range(width):
+                out[base + j] = obs[i, start + j]
 
 
 @numba.njit(_B(_R1, _R1, _F1), **_JIT)

@@ -37,6 +37,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
+from biped_env import kernels
 from biped_env.disturbances import Disturbance
 from biped_env.env import observation_space, publish_plant
 from biped_env.env_common import check_vector_args, vector_disturbances
@@ -197,9 +198,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self._false = np.zeros(self.num_envs, dtype=bool)
         self._true = np.ones(self.num_envs, dtype=bool)
         self._no_reasons = np.full(self.num_envs, None, dtype=object)
-        self._obs_keys = tuple(key for key, _, _ in items)
-        self._obs_index = tuple((slice(None), sl) for _, sl, _ in items)
-        self._obs_reshape = tuple((key, shape) for key, _, shape in items if shape is not None)
+        self._obs_plan(items)
         self._max_elapsed = 0  # ≥ max(_elapsed): no copy can be truncated before it reaches the limit
 
     @property
@@ -333,14 +332,36 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         info["final_info"], info["_final_info"] = final_info, ended.copy()
         return self._reset_info(info, ended)
 
+    def _obs_plan(self, items: list[tuple[str, slice, tuple[int, ...] | None]]) -> None:
+        """How :meth:`_observation` cuts one fresh buffer into the keys: keys of one flat width
+        form a group, a (K, N, width) block of the buffer; a key is a row of its block, a
+        contiguous (N, width) array (reshaped where its shape has more axes)."""
+        n = self.num_envs
+        widths: dict[int, list[tuple[str, slice, tuple[int, ...] | None]]] = {}
+        for item in items:
+            widths.setdefault(item[1].stop - item[1].start, []).append(item)
+        table, groups, plan, offset = [], [], [], 0
+        for width, members in widths.items():
+            groups.append((offset, offset + len(members) * n * width, (len(members), n, width)))
+            for k, (key, sl, shape) in enumerate(members):
+                table.append((sl.start, offset + k * n * width, width))
+                plan.append((key, len(groups) - 1, k, shape))
+            offset += len(members) * n * width
+        self._obs_table = np.array(table, dtype=np.int64).reshape(-1, 3)
+        self._obs_groups, self._obs_size = tuple(groups), offset
+        order = {key: i for i, (key, _, _) in enumerate(items)}
+        self._obs_keys_plan = tuple(sorted(plan, key=lambda entry: order[entry[0]]))  # the layout's key order
+
     def _observation(self) -> dict[str, np.ndarray]:
         # One fresh, contiguous array per key (as SyncVectorEnv's batches are): what a policy
-        # computes on them takes numpy's fast path, unlike strided views of one buffer.
-        flat = self.sim.obs
-        # (strict=False: the end check costs ~1 µs per step; the lengths match by construction)
-        obs = {key: flat[index].copy() for key, index in zip(self._obs_keys, self._obs_index, strict=False)}
-        for key, shape in self._obs_reshape:
-            obs[key] = obs[key].reshape(shape)
+        # computes on them takes numpy's fast path, unlike strided views of one buffer. One
+        # allocation and one compiled gather (not a copy per key); the keys share no memory.
+        flat = np.empty(self._obs_size)
+        kernels.gather_columns(self.sim.obs, self._obs_table, flat)
+        blocks = [flat[start:stop].reshape(shape) for start, stop, shape in self._obs_groups]
+        obs = {}
+        for key, group, row, shape in self._obs_keys_plan:
+            obs[key] = blocks[group][row] if shape is None else blocks[group][row].reshape(shape)
         return obs
 
     def _info(self, present: np.ndarray | None) -> dict[str, Any]:
