@@ -123,23 +123,16 @@ _ONE = np.ones(1)
 
 
 def reaction_rows(wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray,
-                  push_force: np.ndarray | None, foot: FootParams,
-                  scratch: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+                  push_force: np.ndarray | None, foot: FootParams) -> dict[str, np.ndarray]:
     """:func:`ground_reaction` with the ankle's applied moment as Σ_k ankle_row[k]·applied[:, k]
     (N·m; e.g. the axis torques d (N, 5) and the first column of A: (Aᵀ·d)_ankle), in one
     compiled loop (:func:`biped_env.kernels.foot_reaction`): site frame → world (rotation by θ1
     about +y), the push's (x, z) taken off, the moment about the ankle, x_p = −(M + h·Gx) / Gz
-    and the checks.
-
-    ``scratch``: caller-owned (N, 2) and (N,) arrays to write the force and the CoP into, when
-    only the flags are wanted: the result then holds ``foot_tipping`` and ``foot_slipping`` only
-    (two rows of one fresh allocation)."""
+    and the checks."""
     push = _NO_PUSH if push_force is None else np.asarray(push_force, dtype=np.float64)
     n = wrench.shape[0]
-    flags = np.empty((2, n), dtype=bool)
-    ground_force, cop = (np.empty((n, 2)), np.empty(n)) if scratch is None else scratch
+    ground_force, cop = np.empty((n, 2)), np.empty(n)
+    tipping, slipping = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
     kernels.foot_reaction(wrench, applied, ankle_row, push, foot.ankle_height, foot.friction, foot.heel,
-                          foot.toe, ground_force, cop, flags[0], flags[1])
-    if scratch is not None:
-        return {"foot_tipping": flags[0], "foot_slipping": flags[1]}
-    return {"ground_force": ground_force, "cop": cop, "foot_tipping": flags[0], "foot_slipping": flags[1]}
+                          foot.toe, ground_force, cop, tipping, slipping)
+    return {"ground_force": ground_force, "cop": cop, "foot_tipping": tipping, "foot_slipping": slipping}

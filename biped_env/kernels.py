@@ -15,6 +15,8 @@ Shapes: N copies, nu actuators, five axes.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
 import numpy as np
 from numba import types
@@ -30,6 +32,7 @@ _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # Inputs are typed read-only (writable arrays pass too), outputs writable.
 _F1, _F2, _F3 = types.float64[:], types.float64[:, :], types.float64[:, :, :]
 _B1, _F, _I, _B = types.boolean[:], types.float64, types.int64, types.boolean
+_B2 = types.boolean[:, :]
 _R1, _R2, _R3 = (types.Array(types.float64, d, "A", readonly=True) for d in (1, 2, 3))
 _RB1 = types.Array(types.boolean, 1, "A", readonly=True)
 _I1W = types.int64[:]
@@ -77,9 +80,13 @@ REWARD_CONSTANTS = ("ctrl_cost_weight", "theta_limit", "healthy_reward", "fall_p
 
 
 def reward_constants(ctrl_cost_weight: float, theta_limit: float, healthy_reward: float,
-                     fall_penalty: float, shaped: bool) -> np.ndarray:
-    """The env's reward constants as one read-only (5,) array (``shaped`` as 0/1)."""
-    constants = np.array([ctrl_cost_weight, theta_limit, healthy_reward, fall_penalty, float(shaped)])
+                     fall_penalty: float, shaped: bool, foot: Any = None) -> np.ndarray:
+    """The env's reward constants as one read-only (5,) array (``shaped`` as 0/1); with a
+    ``foot`` (FootParams), its ankle_height (m), friction (μ), heel and toe (m) follow (9,)."""
+    values = [ctrl_cost_weight, theta_limit, healthy_reward, fall_penalty, float(shaped)]
+    if foot is not None:
+        values += [foot.ankle_height, foot.friction, foot.heel, foot.toe]
+    constants = np.array(values)
     constants.flags.writeable = False
     return constants
 
@@ -153,6 +160,37 @@ def step_rewards(theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray, i
     return newly
 
 
+@numba.njit(inline="always")
+def _foot_row(i, wrench, applied, ankle_row, push, ankle_height, friction, heel, toe, force, cop, tipping,
+              slipping):
+    """Row i of :func:`foot_reaction`."""
+    c, minus_s = wrench[i, 6], wrench[i, 8]
+    fx = c * wrench[i, 0] - minus_s * wrench[i, 2]  # site frame → world: x_w = c·x + s·z
+    fz = c * wrench[i, 2] + minus_s * wrench[i, 0]  # z_w = −s·x + c·z
+    if push.shape[0] > 0:
+        fx -= push[i, 0]
+        fz -= push[i, 2]
+    force[i, 0] = fx
+    force[i, 1] = fz
+    # −(M + h·Gx) with M = torque_y − ankle_applied (exactly the negation: IEEE rounding is
+    # symmetric), and x_p = −(M + h·Gx) / Gz
+    last = ankle_row.shape[0] - 1
+    ankle = ankle_row[last] * applied[i, last]
+    for k in range(last - 1, -1, -1):
+        ankle = ankle + ankle_row[k] * applied[i, k]
+    minus_moment = ankle - wrench[i, 4]
+    minus_moment -= ankle_height * fx
+    if fz <= 0.0:  # the foot would lift: no centre of pressure
+        cop[i] = np.inf
+        tipping[i] = True
+        slipping[i] = True
+    else:
+        x = minus_moment / fz
+        cop[i] = x
+        tipping[i] = x < -heel or x > toe
+        slipping[i] = abs(fx) > friction * fz
+
+
 @numba.njit(types.void(_R2, _R2, _R1, _R2, _F, _F, _F, _F, _F2, _F1, _B1, _B1), **_JIT)
 def foot_reaction(wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray, push: np.ndarray,
                   ankle_height: float, friction: float, heel: float, toe: float, force: np.ndarray,
@@ -173,33 +211,9 @@ def foot_reaction(wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray
     Writes ``force`` (N, 2) = (Fx, Fz) N, ``cop`` (N,) m (inf where Fz ≤ 0), ``tipping`` and
     ``slipping`` (N,) bool (a lifting foot tips and slips).
     """
-    pushed = push.shape[0] > 0
     for i in range(wrench.shape[0]):
-        c, minus_s = wrench[i, 6], wrench[i, 8]
-        fx = c * wrench[i, 0] - minus_s * wrench[i, 2]  # site frame → world: x_w = c·x + s·z
-        fz = c * wrench[i, 2] + minus_s * wrench[i, 0]  # z_w = −s·x + c·z
-        if pushed:
-            fx -= push[i, 0]
-            fz -= push[i, 2]
-        force[i, 0] = fx
-        force[i, 1] = fz
-        # −(M + h·Gx) with M = torque_y − ankle_applied (exactly the negation: IEEE rounding is
-        # symmetric), and x_p = −(M + h·Gx) / Gz
-        last = ankle_row.shape[0] - 1
-        ankle = ankle_row[last] * applied[i, last]
-        for k in range(last - 1, -1, -1):
-            ankle = ankle + ankle_row[k] * applied[i, k]
-        minus_moment = ankle - wrench[i, 4]
-        minus_moment -= ankle_height * fx
-        if fz <= 0.0:  # the foot would lift: no centre of pressure
-            cop[i] = np.inf
-            tipping[i] = True
-            slipping[i] = True
-        else:
-            x = minus_moment / fz
-            cop[i] = x
-            tipping[i] = x < -heel or x > toe
-            slipping[i] = abs(fx) > friction * fz
+        _foot_row(i, wrench, applied, ankle_row, push, ankle_height, friction, heel, toe, force, cop, tipping,
+                  slipping)
 
 
 @numba.njit(inline="always")
@@ -256,24 +270,33 @@ def link_acceleration(rows: np.ndarray, accel: np.ndarray, inv_spacing: np.ndarr
 
 
 @numba.njit(_I(_R3, _R2, _R1, _F3, _F2, _F2, _R1, _F2, _R2, _R2, _R2, _R1, _R1, _RB1, _B1, _F2, _F1, _F1, _F1,
-               _F1, _B1), **_JIT)
+               _F1, _B1, _R2, _R2, _R1, _R2, _F2, _F1, _B2), **_JIT)
 def measured_step(qv: np.ndarray, sensors: np.ndarray, km: np.ndarray, theta_pair: np.ndarray,
                   readings: np.ndarray, joint_torque: np.ndarray, inv_spacing: np.ndarray,
                   theta_ddot: np.ndarray, theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray,
                   inv_limit_sq: np.ndarray, constants: np.ndarray, stepped: np.ndarray, diverged: np.ndarray,
                   err: np.ndarray, reward_tracking: np.ndarray, reward_ctrl: np.ndarray,
-                  reward_survive: np.ndarray, reward: np.ndarray, over: np.ndarray) -> int:
+                  reward_survive: np.ndarray, reward: np.ndarray, over: np.ndarray, wrench: np.ndarray,
+                  applied: np.ndarray, ankle_row: np.ndarray, push: np.ndarray, force: np.ndarray,
+                  cop: np.ndarray, foot_flags: np.ndarray) -> int:
     """The common batch step after the physics, every copy, in one call: :func:`measure_rows`,
-    :func:`link_acceleration` (from the accelerometer readings, the first 30 of ``sensors``)
-    and :func:`step_rewards`, row by row (each row reads only what the same row wrote: the same
-    values as the three passes). For exact sensors (no chain between the readings and θ̈) and a
-    reference written at reset only. Returns how many copies left the θ range."""
+    :func:`link_acceleration` (from the accelerometer readings, the first 30 of ``sensors``),
+    :func:`step_rewards` and, where ``wrench`` has rows, :func:`foot_reaction` (tipping and
+    slipping into ``foot_flags`` (2, N); the foot's constants ankle_height, friction, heel, toe
+    follow the reward constants in ``constants``), row by row (each row reads only what the same
+    row wrote: the same values as the separate passes). For exact sensors (no chain between the
+    readings and θ̈) and a reference written at reset only. Returns how many copies left the
+    θ range."""
     newly = 0
+    foot = wrench.shape[0] > 0
     for i in range(qv.shape[0]):
         _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque)
         _link_acceleration_row(i, sensors, inv_spacing, theta_ddot)
         newly += _reward_row(i, theta_ref, true_theta, u, inv_limit_sq, constants, stepped, diverged, err,
                              reward_tracking, reward_ctrl, reward_survive, reward, over)
+        if foot:
+            _foot_row(i, wrench, applied, ankle_row, push, constants[5], constants[6], constants[7],
+                      constants[8], force, cop, foot_flags[0], foot_flags[1])
     return newly
 
 

@@ -157,6 +157,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self._step_mask_keys = tuple(f"_{key}" for key in self._step_info_keys)
         self._all_masks = np.ones((len(self._step_info_keys), self.num_envs), dtype=bool)
         self._foot_info = foot and info_level != "none"
+        sim.track_reaction = self._foot_info  # the core computes the reaction in each step
 
     def _bind(self, sim: Any, plant: Any, single_observation_space: spaces.Dict,
               layout: Mapping[str, Any], slices: Mapping[str, slice], mode: AutoresetMode,
@@ -392,8 +393,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         else:
             info = {"joint_torque": sim.applied_torques(), "tracking_error": sim.err.copy(),
                     "termination_reason": reasons, "action_clipped": sim.clipped.copy()}
-        if self._foot_info:  # the stance foot's ground reaction (biped_env.foot)
-            info.update(sim.ground_reaction(sim.config.foot, flags_only=self.info_level != "full"))
+        if self._foot_info:  # the stance foot's ground reaction (biped_env.foot), from the step
+            info.update(sim.reaction_info(full=self.info_level == "full"))
         return self._with_masks(info, keys, present)
 
     def _with_masks(self, info: dict[str, Any], keys: Sequence[str], present: np.ndarray | None

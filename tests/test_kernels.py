@@ -90,10 +90,13 @@ def test_step_rewards_match_numpy(weights):
         assert not survive.any() and not total.any()
 
 
+@pytest.mark.parametrize("pushed", [False, True])
+@pytest.mark.parametrize("foot", [False, True])
 @pytest.mark.parametrize("weights", [(1e-3, 1.0, 10.0), (0.0, 0.0, 0.0)])
-def test_the_fused_step_is_the_three_passes(weights):
-    """measured_step = measure_rows, then link_acceleration on the readings, then step_rewards:
-    every output bit for bit, including copies that leave the θ range."""
+def test_the_fused_step_is_the_separate_passes(weights, foot, pushed):
+    """measured_step = measure_rows, then link_acceleration on the readings, then step_rewards,
+    then (with a wrench) foot_reaction: every output bit for bit, including copies that leave
+    the θ range and feet that lift, tip or slip."""
     rng = np.random.default_rng(6)
     n, nu = 16, 5
     qv, sensors = rng.normal(0.0, 0.5, (n, 2, 5)), rng.normal(0.0, 3.0, (n, 35))
@@ -101,27 +104,40 @@ def test_the_fused_step_is_the_three_passes(weights):
     km, inv_spacing = rng.uniform(0.1, 1.0, 5), rng.uniform(5.0, 20.0, 5)
     ref, u = rng.normal(0.0, 1.0, (n, 5)), rng.normal(0.0, 60.0, (n, nu))
     inv_sq = 1.0 / np.full(nu, 150.0) ** 2
-    constants = kernels.reward_constants(*weights[:1], 3.0, *weights[1:], bool(any(weights)))
+    constants = kernels.reward_constants(*weights[:1], 3.0, *weights[1:], bool(any(weights)), DEFAULT_FOOT)
     stepped, diverged = np.ones(n, dtype=bool), rng.random(n) < 0.1
     diverged[3] = False
+    wrench = np.column_stack([rng.normal(0.0, 40.0, (n, 2)), rng.normal(300.0, 300.0, n),
+                              rng.normal(0.0, 20.0, (n, 3)), np.cos(q := rng.normal(0, 0.3, n)),
+                              np.zeros(n), -np.sin(q)]) if foot else np.zeros((0, 9))
+    dist, ankle_row = rng.normal(0.0, 30.0, (n, 5)), np.ones(5)
+    push = rng.normal(0.0, 50.0, (n, 3)) if pushed else np.zeros((0, 3))
     outputs = []
     for fused in (True, False):
         pair, readings, torque = np.zeros((n, 2, 5)), np.zeros((n, 35)), np.zeros((n, 5))
         ddot, err, div, over = np.zeros((n, 5)), np.zeros((n, 5)), diverged.copy(), np.zeros(n, dtype=bool)
         rewards = [np.zeros(n) for _ in range(4)]
+        force, cop, flags = np.zeros((n, 2)), np.zeros(n), np.zeros((2, n), dtype=bool)
         if fused:
             newly = kernels.measured_step(qv, sensors, km, pair, readings, torque, inv_spacing, ddot, ref,
-                                          pair[:, 0], u, inv_sq, constants, stepped, div, err, *rewards, over)
+                                          pair[:, 0], u, inv_sq, constants, stepped, div, err, *rewards, over,
+                                          wrench, dist, ankle_row, push, force, cop, flags)
         else:
             rows = np.arange(n, dtype=np.int64)
             kernels.measure_rows(rows, qv, sensors, km, pair, readings, torque)
             kernels.link_acceleration(rows, readings[:, :30], inv_spacing, ddot)
-            newly = kernels.step_rewards(ref, pair[:, 0], u, inv_sq, constants, stepped, div, err, *rewards,
-                                         over)
-        outputs.append((newly, pair, readings, torque, ddot, err, div, over, *rewards))
+            newly = kernels.step_rewards(ref, pair[:, 0], u, inv_sq, constants[:5], stepped, div, err,
+                                         *rewards, over)
+            if foot:
+                f = DEFAULT_FOOT
+                kernels.foot_reaction(wrench, dist, ankle_row, push, f.ankle_height, f.friction, f.heel,
+                                      f.toe, force, cop, flags[0], flags[1])
+        outputs.append((newly, pair, readings, torque, ddot, err, div, over, *rewards, force, cop, flags))
     assert outputs[0][0] == outputs[1][0] > 0
     for got, want in zip(outputs[0][1:], outputs[1][1:], strict=True):
         assert got.tobytes() == want.tobytes()
+    if foot:  # (the draws reach both outcomes of each check)
+        assert 0 < outputs[0][-1].sum() < 2 * n
 
 
 def test_a_clean_batch_step_is_one_compiled_call(monkeypatch):

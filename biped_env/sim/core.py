@@ -33,9 +33,11 @@ from biped_env.sim.backends import BACKENDS, ROLLOUT_MIN_BATCH, LoopStepping, Ro
 from biped_env.sim.config import SimConfig, _torque_limit
 from biped_env.sim.forces import DisturbanceForces
 from biped_env.sim.layout import N_ACCEL, OBS_LAYOUT, OBS_SIZE, OBS_SLICES, DataViews, pair_view
-from biped_env.sim.measure import Measurement
+from biped_env.sim.measure import _NO_PUSH, Measurement
 
 __all__ = ["BipedSim"]
+
+_NO_WRENCH = np.zeros((0, 9))  # (kernels.measured_step: no ground reaction wanted)
 
 # Views (into MjData, the observation buffer or the rollout's arrays): not pickled, rebuilt.
 _VIEWS = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof", "_theta_ref",
@@ -140,7 +142,14 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         # With only the tracking term the reward is that term itself (one array).
         self.reward = np.zeros(n) if self._shaped else self.reward_tracking
         self._reward_constants = kernels.reward_constants(
-            self._ctrl_cost_weight, self._theta_limit, self._healthy_reward, self._fall_penalty, self._shaped)
+            self._ctrl_cost_weight, self._theta_limit, self._healthy_reward, self._fall_penalty, self._shaped,
+            config.foot)
+        # The stance foot's ground reaction of the last step (biped_env.foot), computed in each
+        # step while ``track_reaction`` (a vector env whose info reports it sets it): N, m, flags.
+        self.track_reaction = False
+        self.reaction_force = np.zeros((n, 2))
+        self.reaction_cop = np.zeros(n)
+        self.reaction_flags = np.zeros((2, n), dtype=bool)  # tipping, slipping
         self._over = np.zeros(n, dtype=bool)  # copies that left the θ range in the last step
         self._accel_adr = slice(idx.accel_adr, idx.accel_adr + N_ACCEL)
         self._current_adr = slice(idx.current_adr, idx.current_adr + nu)
@@ -344,7 +353,10 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
                 p.qv, p.sens_accel_current, self._km, p.theta_pair, p.accel_current, p.joint_torque,
                 self._inv_spacing, p.theta_ddot, self._theta_ref, self.true_theta, u, self._inv_limit_sq,
                 self._reward_constants, stepped, self.diverged, self.err, self.reward_tracking,
-                self.reward_ctrl, self.reward_survive, self.reward, self._over)
+                self.reward_ctrl, self.reward_survive, self.reward, self._over,
+                self._ankle_wrench() if self.track_reaction else _NO_WRENCH, self.dist, self._ankle_column,
+                self.push_force if self._any_push else _NO_PUSH, self.reaction_force, self.reaction_cop,
+                self.reaction_flags)
             if newly:
                 self._diverged_theta(newly)
             return
@@ -363,6 +375,8 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
             self.reward, self._over)
         if newly:
             self._diverged_theta(newly)
+        if self.track_reaction:
+            self._foot_reaction()
 
     def _diverged_theta(self, newly: int) -> None:
         """``newly`` copies' links left the sane range: they diverged (the kernel set ``diverged``)."""

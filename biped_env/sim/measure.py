@@ -13,8 +13,10 @@ import mujoco
 import numpy as np
 
 from biped_env import kernels
-from biped_env.foot import FootParams, reaction_rows
+from biped_env.foot import FootParams
 from biped_env.sim.layout import OBS_SLICES, ViewPack
+
+_NO_PUSH = np.zeros((0, 3))  # (kernels.foot_reaction: no torso push)
 
 __all__ = ["Measurement"]
 
@@ -170,19 +172,32 @@ class Measurement:
             return self._data_views[0].qact[None].copy()
         return self.joint_torque.copy()
 
-    def ground_reaction(self, foot: FootParams, flags_only: bool = False) -> dict[str, np.ndarray]:
-        """The stance foot's ground reaction of every copy in its last step (batched; see
-        :func:`biped_env.foot.ground_reaction`); ``flags_only``: ``foot_tipping`` and
-        ``foot_slipping`` only (the force and the CoP go to scratch arrays)."""
-        adr = self.index.ankle_load_adr
-        push = self.push_force if self._any_push else None
-        scratch = None
-        if flags_only:
-            scratch = self.__dict__.get("_reaction_scratch")
-            if scratch is None:
-                scratch = self._reaction_scratch = (np.empty((self.num, 2)), np.empty(self.num))
+    def _foot_reaction(self) -> None:
+        """The stance foot's ground reaction of every copy in its last step into
+        ``reaction_force``, ``reaction_cop`` and ``reaction_flags`` (see
+        :func:`biped_env.foot.ground_reaction`); the common step computes it inside
+        :func:`biped_env.kernels.measured_step` instead."""
+        foot = self.config.foot
         # the disturbance's moment on the ankle hinge, (Aᵀ·d)_ankle = Σ_k A[k, 0]·d_k (N·m)
-        return reaction_rows(self._sens[:, adr: adr + 9], self.dist, self._ankle_column, push, foot, scratch)
+        kernels.foot_reaction(self._ankle_wrench(), self.dist, self._ankle_column,
+                              self.push_force if self._any_push else _NO_PUSH, foot.ankle_height,
+                              foot.friction, foot.heel, foot.toe, self.reaction_force, self.reaction_cop,
+                              self.reaction_flags[0], self.reaction_flags[1])
+
+    def _ankle_wrench(self) -> np.ndarray:
+        """(N, 9) the ankle's force/torque and frame readings of the last step (sensordata)."""
+        adr = self.index.ankle_load_adr
+        return self._sens[:, adr: adr + 9]
+
+    def reaction_info(self, full: bool) -> dict[str, np.ndarray]:
+        """Fresh copies of the last step's ground reaction (``track_reaction`` on): ``foot_tipping``
+        and ``foot_slipping`` (N,) bool (two rows of one copy), with ``full`` also
+        ``ground_force`` (N, 2) N and ``cop`` (N,) m."""
+        tipping, slipping = self.reaction_flags.copy()
+        if not full:
+            return {"foot_tipping": tipping, "foot_slipping": slipping}
+        return {"ground_force": self.reaction_force.copy(), "cop": self.reaction_cop.copy(),
+                "foot_tipping": tipping, "foot_slipping": slipping}
 
     def ground_reaction_one(self, foot: FootParams) -> tuple[list[float], float, bool, bool]:
         """:meth:`ground_reaction` of copy 0 in Python floats (the single env's info, ≈ 1.5 µs):
