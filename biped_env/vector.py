@@ -256,25 +256,36 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         """Joint torques (N, nu), N·m, for every copy; see the module doc for autoreset."""
         sim = self.sim
         actions = sim.check_actions(actions, batched=True)
+        if not self._any_needs_reset:  # the common step: none to reset or hold (_needs_reset all False)
+            self._clock += 1
+            self._max_elapsed += 1
+            sim.step(actions, self._rngs)
+            limit = self.max_episode_steps
+            if not sim.n_diverged and (limit is None or self._max_elapsed < limit):  # and nobody ends
+                false = self._false
+                return self._observation(), sim.reward.copy(), false.copy(), false.copy(), self._info(None)
+            return self._step_outcome(False, self._needs_reset, False)
         resetting = self._needs_reset  # (held copies, with hold_ended)
-        any_reset = self._any_needs_reset
-        held = any_reset and self.autoreset_mode is AutoresetMode.DISABLED
+        held = self.autoreset_mode is AutoresetMode.DISABLED
         if held:
             if not self._hold_ended:
                 raise RuntimeError(
                     f"step: copies {np.flatnonzero(resetting).tolist()} have ended and "
                     "autoreset_mode is DISABLED; reset them with reset(options={'reset_mask': mask})")
             self._clock += 1
-        elif any_reset:
+        else:
             self._clock += 1
             for i in np.flatnonzero(resetting):
                 self._reset_copy(int(i))  # (0 steps elapsed after this one)
             self._max_elapsed = int(self._elapsed.max())
-        else:
-            self._clock += 1
-            self._max_elapsed += 1
-        sim.step(actions, self._rngs, skip=resetting if any_reset else None)
-        # (the common case, nobody ended, without a reduction over the batch)
+        sim.step(actions, self._rngs, skip=resetting)
+        return self._step_outcome(True, resetting, held)
+
+    def _step_outcome(self, any_reset: bool, resetting: np.ndarray, held: bool):
+        """The step's return once the core has stepped: flags, rewards, info and the autoreset
+        bookkeeping (``resetting``: the copies reset or held this step, if ``any_reset``)."""
+        sim = self.sim
+        # (nobody ended: without a reduction over the batch)
         limit = self.max_episode_steps
         truncating = limit is not None and self._max_elapsed >= limit
         terminated = sim.terminated.copy() if sim.n_diverged else self._false.copy()
@@ -352,8 +363,21 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self._obs_groups, self._obs_size = tuple(groups), offset
         order = {key: i for i, (key, _, _) in enumerate(items)}
         self._obs_keys_plan = tuple(sorted(plan, key=lambda entry: order[entry[0]]))  # the layout's key order
+        self._accel_shape = (n, *OBS_LAYOUT["accelerometer"][0])
 
     def _observation(self) -> dict[str, np.ndarray]:
+        """:meth:`_layout_observation` for the pinned env's OBS_LAYOUT, its plan written out (seven
+        keys of width 5, then the accelerometers; tests/test_vector.py checks it against the
+        plan): the literal dict is the fastest way in CPython."""
+        flat = np.empty(self._obs_size)
+        kernels.gather_columns(self.sim.obs, self._obs_table, flat)
+        five = flat[:self._obs_groups[0][1]].reshape(self._obs_groups[0][2])
+        return {"theta": five[0], "theta_dot": five[1], "theta_ddot_meas": five[2], "theta_ref": five[3],
+                "theta_dot_ref": five[4], "theta_ddot_ref": five[5],
+                "accelerometer": flat[self._obs_groups[0][1]:].reshape(self._accel_shape), "current": five[6]}
+
+    def _layout_observation(self) -> dict[str, np.ndarray]:
+        """The observation of any layout, by the plan of :meth:`_obs_plan`."""
         # One fresh, contiguous array per key (as SyncVectorEnv's batches are): what a policy
         # computes on them takes numpy's fast path, unlike strided views of one buffer. One
         # allocation and one compiled gather (not a copy per key); the keys share no memory.

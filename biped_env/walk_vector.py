@@ -59,6 +59,10 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
                    WALK_OBS_SLICES, mode, max_episode_steps, render_mode,
                    RenderSettings(width, height, camera, render_fast))
 
+    def _observation(self) -> dict[str, np.ndarray]:
+        """The walking layout's observation (:meth:`Biped5AFCVectorEnv._layout_observation`)."""
+        return self._layout_observation()
+
     def _reset_info(self, info: dict[str, Any], reset: np.ndarray) -> dict[str, Any]:
         """Put the reset info of copies ``reset`` into ``info`` (the single env's reset info)."""
         sim = self.sim

@@ -189,3 +189,24 @@ def test_hold_ended_needs_the_disabled_mode():
         Biped5AFCVectorEnv(2, hold_ended=True)
     with pytest.raises(TypeError, match="hold_ended"):
         Biped5AFCVectorEnv(2, autoreset_mode="Disabled", hold_ended=1)
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_the_written_out_observation_is_the_layouts(n):
+    """The pinned env's literal observation equals the generic one cut by the layout's plan:
+    keys in OBS_LAYOUT's order, shapes (n, *shape), values the core's observation rows; fresh
+    contiguous arrays that share no memory with each other or with the core."""
+    from biped_env.sim.layout import OBS_LAYOUT, OBS_SLICES
+
+    env = Biped5AFCVectorEnv(n)
+    obs, _ = env.reset(seed=2)
+    obs, *_ = env.step(np.zeros((n, 5)))
+    generic = env._layout_observation()
+    assert list(obs) == list(generic) == list(OBS_LAYOUT)
+    arrays = list(obs.values())
+    for key, value in obs.items():
+        assert value.shape == (n, *OBS_LAYOUT[key][0]) and value.flags.c_contiguous, key
+        np.testing.assert_array_equal(value, generic[key])
+        np.testing.assert_array_equal(value.reshape(n, -1), env.sim.obs[:, OBS_SLICES[key]])
+        assert not np.shares_memory(value, env.sim.obs)
+        assert sum(np.shares_memory(value, other) for other in arrays) == 1, key
