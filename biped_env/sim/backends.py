@@ -119,10 +119,14 @@ class RolloutStepping:
     def _rollout_output_views(self) -> None:
         """Bind ``_qpos``, ``_qvel``, ``_sens`` (and ``_qv``, where q and q̇ are adjacent in the
         state row) to the rollout's last output step, and the prepared call of every copy."""
+        # mujoco.rollout.Rollout.rollout with skip_checks=True passes its arguments straight to
+        # its C++ pool (``rollout_.rollout``: models, datas, nstep, control_spec, initial state,
+        # initial warmstart, control, state and sensordata outputs, chunk size); calling that
+        # directly saves the wrapper's frame on every step.
         self._rollout_all = functools.partial(
-            self._runner.rollout, self._models, self._thread_datas, self._state, self._control,
-            control_spec=self._control_spec, skip_checks=True, nstep=self.frame_skip, state=self._out_state,
-            sensordata=self._out_sens, chunk_size=self._chunk)
+            self._runner.rollout_.rollout, self._models, self._thread_datas, self.frame_skip,
+            int(self._control_spec), self._state, None, self._control, self._out_state, self._out_sens,
+            self._chunk)
         last_state = self._out_state[:, -1]
         self._out_last = last_state
         self._out_time = last_state[:, 0]

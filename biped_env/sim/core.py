@@ -41,7 +41,7 @@ _NO_WRENCH = np.zeros((0, 9))  # (kernels.measured_step: no ground reaction want
 
 # Views (into MjData, the observation buffer or the rollout's arrays): not pickled, rebuilt.
 _VIEWS = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof", "_theta_ref",
-          "_rollout_all", "_out_last", "_out_time", "_state_time")
+          "_rollout_all", "_out_last", "_out_time", "_state_time", "_fused_args")
 
 
 class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
@@ -200,6 +200,13 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         # the physics (measurement, θ̈, rewards) in one (kernels.measured_step)
         self._fused_step = (self._compiled_measure and self.sensors.ideal and self._ideal_encoders
                             and self._constant_reference)
+        p = self._pack_all
+        self._fused_args = (  # measured_step's arrays that stay bound (the others change per step)
+            (p.qv, p.sens_accel_current, self._km, p.theta_pair, p.accel_current, p.joint_torque,
+             self._inv_spacing, p.theta_ddot, self._theta_ref, self.true_theta),
+            (self._inv_limit_sq, self._reward_constants, self.stepped, self.diverged, self.err,
+             self.reward_tracking, self.reward_ctrl, self.reward_survive, self.reward, self._over),
+            (self.reaction_force, self.reaction_cop, self.reaction_flags))
 
     def _bind_views(self) -> None:
         """Per-copy views into MjData (views do not survive a deepcopy or pickle)."""
@@ -348,15 +355,10 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         else:
             warned = self._physics_loop(stepped, everyone)
         if everyone and not warned and self._fused_step:  # the common step: one compiled call
-            p = self._pack_all
+            measuring, rewarding, reacting = self._fused_args
             newly = kernels.measured_step(
-                p.qv, p.sens_accel_current, self._km, p.theta_pair, p.accel_current, p.joint_torque,
-                self._inv_spacing, p.theta_ddot, self._theta_ref, self.true_theta, u, self._inv_limit_sq,
-                self._reward_constants, stepped, self.diverged, self.err, self.reward_tracking,
-                self.reward_ctrl, self.reward_survive, self.reward, self._over,
-                self._ankle_wrench() if self.track_reaction else _NO_WRENCH, self.dist, self._ankle_column,
-                self.push_force if self._any_push else _NO_PUSH, self.reaction_force, self.reaction_cop,
-                self.reaction_flags)
+                *measuring, u, *rewarding, self._ankle_wrench() if self.track_reaction else _NO_WRENCH,
+                self.dist, self._ankle_column, self.push_force if self._any_push else _NO_PUSH, *reacting)
             if newly:
                 self._diverged_theta(newly)
             return
