@@ -186,18 +186,7 @@ class AFCCAController(Controller):
         self.command_torque = command
         return np.subtract(command, q_hat)  # T = IN·a − Q̂: I_t = I_c + I_a
 
-    def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
-        if self._compiled:
-            action = self._compiled_call(obs)
-            if action is not None:
-                return action
-        return self.action(self.axis_torque(obs))  # the numpy path (other shapes, axis maps)
-
-    @functools.cached_property
-    def _compiled(self) -> bool:
-        """Whether calls take :func:`controllers.kernels.afc_step` (a serial chain, and the law
-        of this class: a subclass that overrides :meth:`axis_torque` keeps its own)."""
-        return self._actuated is not None and type(self).axis_torque is AFCCAController.axis_torque
+    _compiled_axis_torque = axis_torque  # (the law of _compiled_call)
 
     def _compiled_call(self, obs: Mapping[str, Any]) -> np.ndarray | None:
         """:meth:`axis_torque` and the action in one compiled call: the same values and the same

@@ -142,7 +142,8 @@ class OuterLoopParams:
 
 
 class Controller:
-    """Base class: holds the plant constants and the outer loop; subclasses implement ``__call__``.
+    """Base class: holds the plant constants and the outer loop; subclasses implement ``axis_torque``
+    (the numpy law; PD and AFC-CA also a compiled ``_compiled_call``) or their own ``__call__``.
 
     Attributes:
       plant: the PlantConstants the controller was built from.
@@ -246,7 +247,32 @@ class Controller:
         """The env action (joint torques, N·m, shape (..., n_actions)) for axis torques T: u = Aᵀ·T."""
         return np.ascontiguousarray(self.plant.action_from_axis_torque(axis_torque), dtype=np.float64)
 
+    # The law a compiled call computes (set by PD and AFC-CA to their own axis_torque): a subclass
+    # that overrides axis_torque takes the numpy path with its own law.
+    _compiled_axis_torque: ClassVar[Any] = None
+
     def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """The action for ``obs``: one compiled call where the controller has one and it takes
+        these observations (:meth:`_compiled_call`), else u = Aᵀ·T of :meth:`axis_torque`."""
+        if self._compiled:
+            action = self._compiled_call(obs)
+            if action is not None:
+                return action
+        return self.action(self.axis_torque(obs))
+
+    @functools.cached_property
+    def _compiled(self) -> bool:
+        """Whether calls try :meth:`_compiled_call`: a serial chain and the law it computes."""
+        law = type(self)._compiled_axis_torque
+        return law is not None and self._actuated is not None and type(self).axis_torque is law
+
+    def _compiled_call(self, obs: Mapping[str, Any]) -> np.ndarray | None:
+        """The action in one compiled call, or None (nothing changed) for what the kernel does
+        not take: the numpy path then computes it or raises the error that names the key."""
+        return None
+
+    def axis_torque(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """T (N·m on the axes), shape (..., 5): the control law (subclasses)."""
         raise NotImplementedError
 
     def __repr__(self) -> str:

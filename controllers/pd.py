@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 import operator
 from collections.abc import Mapping
 from typing import Any
@@ -77,18 +76,7 @@ class PDController(Controller):
         """T (N·m on the axes), shape (..., 5)."""
         return self._inertia * self.auxiliary_acceleration(obs)
 
-    def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
-        if self._compiled:
-            action = self._compiled_call(obs)
-            if action is not None:
-                return action
-        return self.action(self.axis_torque(obs))  # the numpy path (other shapes, axis maps)
-
-    @functools.cached_property
-    def _compiled(self) -> bool:
-        """Whether calls take :func:`controllers.kernels.pd_step` (a serial chain and this
-        class's law)."""
-        return self._actuated is not None and type(self).axis_torque is PDController.axis_torque
+    _compiled_axis_torque = axis_torque  # (the law of _compiled_call)
 
     def _compiled_call(self, obs: Mapping[str, Any]) -> np.ndarray | None:
         """The action in one compiled call, eq. (2)–(4); None for what the kernel does not take."""
