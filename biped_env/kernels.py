@@ -23,7 +23,8 @@ from numba import types
 
 __all__ = ["ACTIONS_WITHIN", "ACTIONS_BEYOND", "ACTIONS_NONFINITE", "scan_actions", "clip_actions",
            "REWARD_CONSTANTS", "reward_constants", "step_rewards", "foot_reaction", "measure_rows",
-           "link_acceleration", "measured_step", "gather_columns", "clocks_advanced", "sensor_chain"]
+           "link_acceleration", "measure_split", "measured_step", "gather_columns", "clocks_advanced",
+           "sensor_chain"]
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # Signatures given up front: each kernel is compiled (or loaded from numba's cache) at import, so
@@ -256,6 +257,26 @@ def measure_rows(rows: np.ndarray, qv: np.ndarray, sensors: np.ndarray, km: np.n
     """
     for i in rows:
         _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque)
+
+
+@numba.njit(types.void(_R2, _R2, _R2, _F2, _F2, _F2), **_JIT)
+def measure_split(qpos: np.ndarray, qvel: np.ndarray, sensors: np.ndarray, theta: np.ndarray,
+                  theta_dot: np.ndarray, readings: np.ndarray) -> None:
+    """:func:`measure_rows` for joint angles and rates in separate arrays (the single env reads
+    them straight from MjData) and without τ: θ = A·q and θ̇ = A·q̇ (running sums over the chain,
+    as ``np.add.accumulate``) into ``theta``, ``theta_dot`` (N, 5), the accelerometer and current
+    readings ``sensors`` (N, 35) copied into ``readings``."""
+    for i in range(qpos.shape[0]):
+        acc, rate = qpos[i, 0], qvel[i, 0]
+        theta[i, 0] = acc
+        theta_dot[i, 0] = rate
+        for k in range(1, 5):
+            acc = acc + qpos[i, k]
+            rate = rate + qvel[i, k]
+            theta[i, k] = acc
+            theta_dot[i, k] = rate
+        for j in range(sensors.shape[1]):
+            readings[i, j] = sensors[i, j]
 
 
 @numba.njit(types.void(_RI1, _R2, _R1, _F2), **_JIT)

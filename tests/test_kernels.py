@@ -140,6 +140,27 @@ def test_the_fused_step_is_the_separate_passes(weights, foot, pushed):
         assert 0 < outputs[0][-1].sum() < 2 * n
 
 
+def test_the_single_envs_measurement_is_the_running_sums(monkeypatch):
+    """measure_split = np.add.accumulate of q and q̇ and a copy of the readings, bit for bit;
+    the single env (read from MjData) measures through it on every step."""
+    rng = np.random.default_rng(8)
+    q, v, sensors = rng.normal(0.0, 1.0, (3, 5)), rng.normal(0.0, 5.0, (3, 5)), rng.normal(0.0, 9.0, (3, 35))
+    theta, theta_dot, readings = np.empty((3, 5)), np.empty((3, 5)), np.empty((3, 35))
+    kernels.measure_split(q, v, sensors, theta, theta_dot, readings)
+    assert theta.tobytes() == np.add.accumulate(q, axis=1).tobytes()
+    assert theta_dot.tobytes() == np.add.accumulate(v, axis=1).tobytes()
+    assert readings.tobytes() == sensors.tobytes()
+    calls = []
+    split = kernels.measure_split
+    monkeypatch.setattr(kernels, "measure_split", lambda *a: calls.append(1) or split(*a))
+    env = Biped5AFCEnv()
+    obs, _ = env.reset(seed=0)
+    ctrl = AFCCAController.from_env(env)
+    for _ in range(10):
+        obs, *_ = env.step(ctrl(obs))
+    assert len(calls) == 11  # (the reset's measurement too)
+
+
 def test_a_clean_batch_step_is_one_compiled_call(monkeypatch):
     """Exact sensors and a constant reference: every all-copies step takes measured_step (the
     batch still follows its single envs bit for bit: tests/test_vector_parity.py)."""

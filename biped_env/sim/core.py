@@ -196,6 +196,8 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         # a serial chain, accelerometers and currents adjacent, copies not read straight from MjData
         self._compiled_measure = (self._pack_all.qv is not None and self._sensors_adjacent
                                   and not self._direct)
+        # … and the single env's, read from MjData (kernels.measure_split)
+        self._compiled_direct = self._direct and self.axes.chain and self._sensors_adjacent
         # … and with exact sensors and a reference written at reset only, the whole step after
         # the physics (measurement, θ̈, rewards) in one (kernels.measured_step)
         self._fused_step = (self._compiled_measure and self.sensors.ideal and self._ideal_encoders

@@ -71,6 +71,11 @@ class Measurement:
                                  p.joint_torque)
             if not self._ideal_encoders:
                 p.true_theta[idx] = p.theta[idx]
+        elif self._compiled_direct:  # one copy, read straight from MjData (the single env)
+            kernels.measure_split(p.qpos, p.qvel, p.sens_accel_current, p.true_theta, p.theta_dot,
+                                  p.accel_current)
+            if not self._ideal_encoders:
+                p.theta[:] = p.true_theta
         elif rows is None:
             self._read_sensors(p)
         else:
