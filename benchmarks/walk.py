@@ -42,7 +42,7 @@ import numpy as np
 
 from benchmarks.common import jsonable, versions
 
-__all__ = ["main", "run", "walk_once", "largest_survived", "poincare_eigenvalue"]
+__all__ = ["main", "run", "walk_once", "largest_survived", "scan_survived", "poincare_eigenvalue"]
 
 CONTROLLERS = ("pd", "afc", "ct", "smc", "dob", "adrc", "tdc")
 NAMES = {"pd": "PD", "afc": "AFC-CA", "ct": "computed torque", "smc": "sliding mode", "dob": "DOB",
@@ -53,6 +53,8 @@ PUSH_DURATION = 0.02  # s
 PUSH_MAX = 40.0  # N·s, the bisection's upper bracket
 PUSH_AFTER = 3.0  # s of walking after the push that count as "survived"
 PULSE_MAX = 50.0  # N·m, the paper's amplitude
+# Grid points scanned past the first failing pulse amplitude, for survivals above it.
+PULSE_LOOKAHEAD, PULSE_LOOKAHEAD_QUICK = 8, 1
 QVEL_SCALES = (0.9, 0.95, 1.05, 1.1)
 MASS_SCALES = (0.9, 1.1)
 
@@ -136,6 +138,32 @@ def largest_survived(survives, upper: float, iterations: int) -> dict[str, Any]:
     return {"value": low, "bracket": [low, high], "at_upper": False, "iterations": iterations + 1}
 
 
+def scan_survived(survives, upper: float, step: float, lookahead: int) -> dict[str, Any]:
+    """Survival on the grid step, 2·step, … ≤ upper, from below: ``value`` is the largest grid
+    amplitude with every smaller one surviving (0 if the first fails), ``first_failure`` the one
+    after it (None: all survived), and ``survived_above`` the amplitudes among the ``lookahead``
+    grid points past the first failure that survive anyway (survival need not be monotone in the
+    amplitude: a bisection can land on either side of such a gap)."""
+    grid = step * np.arange(1, int(round(upper / step)) + 1)
+    value, first_failure, above, left, evaluations = 0.0, None, [], lookahead, 0
+    for x in grid.tolist():
+        ok = survives(x)
+        evaluations += 1
+        if first_failure is None:
+            if ok:
+                value = x
+            else:
+                first_failure = x
+        else:
+            if ok:
+                above.append(x)
+            left -= 1
+        if first_failure is not None and left == 0:
+            break
+    return {"value": value, "first_failure": first_failure, "survived_above": above, "step": step,
+            "lookahead": lookahead, "at_upper": first_failure is None, "evaluations": evaluations}
+
+
 def poincare_eigenvalue(kind: str, seconds: float) -> dict[str, Any]:
     """Dominant eigenvalue of the return map from perturbed starts (see the module doc)."""
     nominal = walk_once(kind, seconds)["rates_plus"]
@@ -166,6 +194,7 @@ def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
     gait = load_gait()
     seconds = 3.0 if quick else 10.0
     iterations = 2 if quick else 6
+    pulse_step = PULSE_MAX / 2 ** iterations  # the pulse scan's grid: the bisection's resolution
     push_after = 1.0 if quick else PUSH_AFTER
     results: dict[str, Any] = {}
     for kind in CONTROLLERS:
@@ -192,7 +221,9 @@ def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
             return _survives(kind, {"disturbance": PulseTrain(amplitude=amplitude)}, seconds,
                              int(0.5 * seconds / gait.step_duration))
 
-        stress: dict[str, Any] = {"paper_pulses": largest_survived(pulses_survive, PULSE_MAX, iterations)}
+        lookahead = PULSE_LOOKAHEAD_QUICK if quick else PULSE_LOOKAHEAD
+        pulses = scan_survived(pulses_survive, PULSE_MAX, pulse_step, lookahead)
+        stress: dict[str, Any] = {"paper_pulses": pulses}
         stress["realistic_noise"] = _summary(walk_once(kind, seconds, seed=seed,
                                                        env_kwargs={"sensor_noise": REALISTIC_NOISE}))
         nominal_env = Biped5WalkEnv()
@@ -208,7 +239,9 @@ def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
         "seed": seed, "quick": quick, "seconds": seconds, "bisection_iterations": iterations,
         "push": {"duration_s": PUSH_DURATION, "step": PUSH_STEP, "max_Ns": PUSH_MAX,
                  "survive_after_s": push_after, "phases": list(PUSH_PHASES[1:2] if quick else PUSH_PHASES)},
-        "pulses": {"period_s": 0.5, "duty": 0.1, "max_Nm": PULSE_MAX, "axes": "all five"},
+        "pulses": {"period_s": 0.5, "duty": 0.1, "max_Nm": PULSE_MAX, "axes": "all five",
+                   "grid_Nm": PULSE_MAX / 2 ** iterations,
+                   "lookahead": PULSE_LOOKAHEAD_QUICK if quick else PULSE_LOOKAHEAD},
         "orbit": {"step_length_m": gait.step_length, "step_period_s": gait.step_duration,
                   "speed_mps": gait.speed, "poincare_slope": gait.poincare_slope,
                   "peak_torque_nm": gait.peak_torque.tolist(), "cost_of_transport_source": 0.246},

@@ -66,6 +66,8 @@ def stress_table(res: dict[str, Any]) -> str:
         st = row["stress"]
         p = st["paper_pulses"]
         pulse = f"≥ {p['value']:.1f}" if p["at_upper"] else f"{p['value']:.1f}"
+        if p.get("survived_above"):
+            pulse += " (also " + ", ".join(f"{x:.1f}" for x in p["survived_above"]) + ")"
         lines.append(f"| {row['name']} | {pulse} | {walked(st['realistic_noise'])} | "
                      f"{walked(st['mass_x0.9'])} | {walked(st['mass_x1.1'])} |")
     return "\n".join(lines)
@@ -118,8 +120,12 @@ def section(res: dict[str, Any]) -> str:
         f"of [0, {push['max_Ns']:g}]).",
         push_table(res),
         f"**Stress** (each {res['seconds']:g} s): the paper's pulses (period 0.5 s, 10 % duty, all "
-        "five axes) at the largest amplitude survived; realistic sensor noise; the robot's masses "
-        "and inertias scaled by 0.9 / 1.1 with the controllers built for the nominal robot.",
+        f"five axes): the largest amplitude A such that every amplitude on a "
+        f"{res['pulses']['grid_Nm']:.2f} N·m grid up to A was survived; in brackets, amplitudes among "
+        f"the next {res['pulses']['lookahead']} grid points past the first failure that were survived "
+        "too (survival is not monotone in the amplitude: a bisection would land on either side of "
+        "such a gap); realistic sensor noise; the robot's masses and inertias scaled by 0.9 / 1.1 "
+        "with the controllers built for the nominal robot.",
         stress_table(res),
         summary(res),
         "![walking](walk.png)",

@@ -82,10 +82,30 @@ def test_walk_benchmark_quick_writes_json_report_and_figure(tmp_path):
         for push in row["pushes"].values():
             low, high = push["bracket"]
             assert 0.0 <= low <= walk.PUSH_MAX and (high is None or high > low)
+        pulses = row["stress"]["paper_pulses"]
+        assert pulses["at_upper"] or abs(pulses["first_failure"] - pulses["value"] - pulses["step"]) < 1e-9
     report = (tmp_path / "REPORT.md").read_text()
     assert walk_report.BEGIN in report and "| controller |" in report
     assert (tmp_path / "walk.png").stat().st_size > 10_000
     assert res["quick"] is True
+
+
+def test_the_pulse_scan_reports_survivals_past_the_first_failure():
+    """A survival that is not monotone (fails at 3, survives at 4 and 6): the scan keeps the
+    last amplitude before the first failure and lists those survived past it."""
+    from benchmarks import walk
+
+    tried = []
+
+    def survives(x):
+        tried.append(x)
+        return x < 2.5 or x in (4.0, 6.0)
+
+    res = walk.scan_survived(survives, upper=10.0, step=1.0, lookahead=4)
+    assert (res["value"], res["first_failure"], res["survived_above"]) == (2.0, 3.0, [4.0, 6.0])
+    assert tried == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0] and not res["at_upper"]
+    everything = walk.scan_survived(lambda x: True, upper=3.0, step=1.0, lookahead=2)
+    assert everything["at_upper"] and everything["value"] == 3.0 and everything["first_failure"] is None
 
 
 def test_walk_video_side_by_side(tmp_path):
