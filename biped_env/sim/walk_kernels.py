@@ -186,22 +186,14 @@ def _true_state(state, iconsts, stance, nq, k):
     θ = A·(pitch, hip_st, knee_st, hip_sw, knee_sw) (walking.WalkSim._true_state)."""
     base = I_QPOS_OF + 5 * stance
     v0 = Q + nq
-    pitch, rate = state[Q + 2], state[v0 + 2]
-    if k == 2:
-        return pitch, rate
-    if k < 2:
-        i1 = iconsts[base + 1]
-        t, r = pitch + state[Q + i1], rate + state[v0 + i1]
-        if k == 1:
-            return t, r
-        i2 = iconsts[base + 2]
-        return t + state[Q + i2], r + state[v0 + i2]
-    i3 = iconsts[base + 3]
-    t, r = pitch + state[Q + i3], rate + state[v0 + i3]
-    if k == 3:
-        return t, r
-    i4 = iconsts[base + 4]
-    return t + state[Q + i4], r + state[v0 + i4]
+    t, r = state[Q + 2], state[v0 + 2]  # θ3 = pitch: the torso
+    # from the torso out along the leg of axis k: the stance leg's hip then knee (k = 1, 0), or
+    # the swing leg's (k = 3, 4), each joint's angle and rate added in turn
+    first, joints = (base + 1, 2 - k) if k < 2 else (base + 3, k - 2)
+    for m in range(joints):
+        i = iconsts[first + m]
+        t, r = t + state[Q + i], r + state[v0 + i]
+    return t, r
 
 
 @numba.njit(inline="always")
