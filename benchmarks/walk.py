@@ -52,6 +52,8 @@ PUSH_STEP = 2  # the push comes in step 2 (after two touchdowns: a settled gait)
 PUSH_DURATION = 0.02  # s
 PUSH_MAX = 40.0  # N·s, the bisection's upper bracket
 PUSH_AFTER = 3.0  # s of walking after the push that count as "survived"
+# Fractions of each push result at which survival is checked again (a bisection assumes monotone).
+PUSH_CHECKS, PUSH_CHECKS_QUICK = (0.25, 0.5, 0.75), (0.5,)
 PULSE_MAX = 50.0  # N·m, the paper's amplitude
 # Grid points scanned past the first failing pulse amplitude, for survivals above it.
 PULSE_LOOKAHEAD, PULSE_LOOKAHEAD_QUICK = 8, 1
@@ -214,7 +216,12 @@ def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
                     push = TorsoImpulse(impulse=sign * j, duration=PUSH_DURATION, phase=phase, step=PUSH_STEP)
                     return _survives(kind, {"disturbance": push}, horizon, min_steps)
 
-                pushes[f"{direction}@{phase:g}"] = largest_survived(survives, PUSH_MAX, iterations)
+                found = largest_survived(survives, PUSH_MAX, iterations)
+                # the bisection assumes survival is monotone in the impulse: check below its result
+                checks = PUSH_CHECKS_QUICK if quick else PUSH_CHECKS
+                found["below"] = [[f * found["value"], survives(f * found["value"])]
+                                  for f in checks if found["value"] > 0]
+                pushes[f"{direction}@{phase:g}"] = found
         row["pushes"] = pushes
 
         def pulses_survive(amplitude: float, kind=kind) -> bool:
@@ -238,6 +245,7 @@ def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
         "what": "Biped5Walk-v0 with each controller at its defaults (from_env), from reset(seed=0)",
         "seed": seed, "quick": quick, "seconds": seconds, "bisection_iterations": iterations,
         "push": {"duration_s": PUSH_DURATION, "step": PUSH_STEP, "max_Ns": PUSH_MAX,
+                 "checks": list(PUSH_CHECKS_QUICK if quick else PUSH_CHECKS),
                  "survive_after_s": push_after, "phases": list(PUSH_PHASES[1:2] if quick else PUSH_PHASES)},
         "pulses": {"period_s": 0.5, "duty": 0.1, "max_Nm": PULSE_MAX, "axes": "all five",
                    "grid_Nm": PULSE_MAX / 2 ** iterations,

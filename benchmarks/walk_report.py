@@ -48,7 +48,11 @@ def push_table(res: dict[str, Any]) -> str:
         cells = []
         for k in keys:
             p = row["pushes"][k]
-            cells.append(f"≥ {p['value']:.1f}" if p["at_upper"] else f"{p['value']:.1f}")
+            cell = f"≥ {p['value']:.1f}" if p["at_upper"] else f"{p['value']:.1f}"
+            failed = [x for x, ok in p.get("below", []) if not ok]
+            if failed:
+                cell += " (fell at " + ", ".join(f"{x:.1f}" for x in failed) + ")"
+            cells.append(cell)
         lines.append(f"| {row['name']} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -102,6 +106,12 @@ def summary(res: dict[str, Any]) -> str:
     return " ".join(parts)
 
 
+def push_checks(res: dict[str, Any]) -> str:
+    """The fractions at which the push results were re-checked, as text."""
+    fractions = res["push"].get("checks", [])
+    return ", ".join(f"{f:g}" for f in fractions) + " ×" if fractions else "no fraction"
+
+
 def section(res: dict[str, Any]) -> str:
     mode = " (quick mode: short runs, coarse bisections)" if res["quick"] else ""
     push = res["push"]
@@ -117,7 +127,9 @@ def section(res: dict[str, Any]) -> str:
         f"in step {push['step']}, at a phase of that step; survived = no fall in the "
         f"{push['survive_after_s']:g} s after it and still walking (at least half the orbit's steps in "
         f"that time); bisection, {res['bisection_iterations']} halvings "
-        f"of [0, {push['max_Ns']:g}]).",
+        f"of [0, {push['max_Ns']:g}]; a bisection assumes that every smaller impulse is survived too, "
+        f"so each result was checked again at {push_checks(res)} of itself: in brackets, the impulses "
+        "among those where the robot fell).",
         push_table(res),
         f"**Stress** (each {res['seconds']:g} s): the paper's pulses (period 0.5 s, 10 % duty, all "
         f"five axes): the largest amplitude A such that every amplitude on a "

@@ -82,6 +82,7 @@ def test_walk_benchmark_quick_writes_json_report_and_figure(tmp_path):
         for push in row["pushes"].values():
             low, high = push["bracket"]
             assert 0.0 <= low <= walk.PUSH_MAX and (high is None or high > low)
+            assert [x for x, _ in push["below"]] == [f * low for f in walk.PUSH_CHECKS_QUICK if low > 0]
         pulses = row["stress"]["paper_pulses"]
         assert pulses["at_upper"] or abs(pulses["first_failure"] - pulses["value"] - pulses["step"]) < 1e-9
     report = (tmp_path / "REPORT.md").read_text()
