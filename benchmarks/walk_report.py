@@ -100,6 +100,10 @@ def summary(res: dict[str, Any]) -> str:
         for key, p in r["pushes"].items():
             if key not in best or p["value"] > best[key][1]:
                 best[key] = (r["name"], p["value"])
+    checks = [ok for r in rows.values() for p in r["pushes"].values() for _, ok in p.get("below", [])]
+    if checks:
+        parts.append(f"Re-checks of the push results at smaller impulses: {sum(checks)} of {len(checks)} "
+                     "survived" + ("." if all(checks) else " (the others are marked in the push table)."))
     if best:
         parts.append("Largest push survived: " + "; ".join(
             f"{k.replace('@', ' at ')} phase: {v[0]} ({v[1]:.1f} N·s)" for k, v in best.items()) + ".")
@@ -108,8 +112,10 @@ def summary(res: dict[str, Any]) -> str:
 
 def push_checks(res: dict[str, Any]) -> str:
     """The fractions at which the push results were re-checked, as text."""
-    fractions = res["push"].get("checks", [])
-    return ", ".join(f"{f:g}" for f in fractions) + " ×" if fractions else "no fraction"
+    fractions = [f"{f:g}" for f in res["push"].get("checks", [])]
+    if len(fractions) > 1:
+        return ", ".join(fractions[:-1]) + " and " + fractions[-1] + " times its value"
+    return f"{fractions[0]} times its value" if fractions else "no fraction"
 
 
 def section(res: dict[str, Any]) -> str:
@@ -128,8 +134,8 @@ def section(res: dict[str, Any]) -> str:
         f"{push['survive_after_s']:g} s after it and still walking (at least half the orbit's steps in "
         f"that time); bisection, {res['bisection_iterations']} halvings "
         f"of [0, {push['max_Ns']:g}]; a bisection assumes that every smaller impulse is survived too, "
-        f"so each result was checked again at {push_checks(res)} of itself: in brackets, the impulses "
-        "among those where the robot fell).",
+        f"so each result was checked again at {push_checks(res)}: in brackets, the impulses among "
+        "those where the robot fell).",
         push_table(res),
         f"**Stress** (each {res['seconds']:g} s): the paper's pulses (period 0.5 s, 10 % duty, all "
         f"five axes): the largest amplitude A such that every amplitude on a "
