@@ -285,7 +285,6 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         """The step's return once the core has stepped: flags, rewards, info and the autoreset
         bookkeeping (``resetting``: the copies reset or held this step, if ``any_reset``)."""
         sim = self.sim
-        # (nobody ended: without a reduction over the batch)
         limit = self.max_episode_steps
         truncating = limit is not None and self._max_elapsed >= limit
         terminated = sim.terminated.copy() if sim.n_diverged else self._false.copy()
@@ -363,6 +362,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self._obs_groups, self._obs_size = tuple(groups), offset
         order = {key: i for i, (key, _, _) in enumerate(items)}
         self._obs_keys_plan = tuple(sorted(plan, key=lambda entry: order[entry[0]]))  # the layout's key order
+        # the pinned layout's two blocks for _observation: the width-5 keys, then the accelerometers
+        self._five_stop, self._five_shape = groups[0][1], groups[0][2]
         self._accel_shape = (n, *OBS_LAYOUT["accelerometer"][0])
 
     def _observation(self) -> dict[str, np.ndarray]:
@@ -371,10 +372,11 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         plan): the literal dict is the fastest way in CPython."""
         flat = np.empty(self._obs_size)
         kernels.gather_columns(self.sim.obs, self._obs_table, flat)
-        five = flat[:self._obs_groups[0][1]].reshape(self._obs_groups[0][2])
+        stop = self._five_stop
+        five = flat[:stop].reshape(self._five_shape)
         return {"theta": five[0], "theta_dot": five[1], "theta_ddot_meas": five[2], "theta_ref": five[3],
                 "theta_dot_ref": five[4], "theta_ddot_ref": five[5],
-                "accelerometer": flat[self._obs_groups[0][1]:].reshape(self._accel_shape), "current": five[6]}
+                "accelerometer": flat[stop:].reshape(self._accel_shape), "current": five[6]}
 
     def _layout_observation(self) -> dict[str, np.ndarray]:
         """The observation of any layout, by the plan of :meth:`_obs_plan`."""

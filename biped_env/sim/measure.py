@@ -205,7 +205,8 @@ class Measurement:
                 "foot_tipping": tipping, "foot_slipping": slipping}
 
     def ground_reaction_one(self, foot: FootParams) -> tuple[list[float], float, bool, bool]:
-        """:meth:`ground_reaction` of copy 0 in Python floats (the single env's info, ≈ 1.5 µs):
+        """The stance foot's ground reaction (:meth:`_foot_reaction`) of copy 0 in Python floats
+        (the single env's info, ≈ 1.5 µs):
         ([Fx, Fz] N, CoP m (inf if Fz ≤ 0), tipping, slipping)."""
         adr = self.index.ankle_load_adr
         fx_s, _, fz_s, _, moment, _, c, _, minus_s = self._sens[0, adr: adr + 9].tolist()
