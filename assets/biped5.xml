@@ -1,11 +1,11 @@
 <!--
   Planar 5-link biped of "Active Force Control of a 5-Link Biped Robot" (single-leg support).
-  Parameters: RABBIT (Chevallereau et al. 2003), see biped_env/params.py; the values written
-  here are the defaults and biped_env/model.py re-applies the chosen parameter set on load.
+  Parameters: RABBIT (Chevallereau et al. 2003), see biped_env/model/params.py; the values written
+  here are the defaults and biped_env/pinned/model.py re-applies the chosen parameter set on load.
   Units: m, kg, kg·m², rad, s. World axes: x forward, z up; every hinge turns about +y.
   Tree: world -> ankle -> stance_shank -> stance_knee -> stance_thigh -> stance_hip -> torso,
         torso -> swing_hip -> swing_thigh -> swing_knee -> swing_shank.
-  Motors: gear is the motor constant Km = 0.263 N·m/A; biped_env/model.py sets each motor's gain
+  Motors: gear is the motor constant Km = 0.263 N·m/A; biped_env/pinned/model.py sets each motor's gain
   to 1/Km, so ctrl is the torque command τ (N·m), the actuator force is the armature current
   I = τ/Km (A, read by the actuatorfrc sensors) and the joint torque is Km·I.
 -->

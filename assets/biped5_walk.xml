@@ -1,16 +1,16 @@
 <!--
   Planar 5-link biped on a floor (the walking mode, Biped5Walk-v0), RABBIT parameters
-  (biped_env/params.py; biped_env/floor_model.py re-applies the chosen parameter set on load).
+  (biped_env/model/params.py; biped_env/walking/model.py re-applies the chosen parameter set on load).
   Units: m, kg, kg·m², rad, s. World axes: x forward, z up; every hinge turns about +y.
   Floating base as in Gymnasium's Walker2d and dm_control's walker: slide x, slide z and a pitch
   hinge at the hip, on the torso. Both legs hang from the hip: thigh (hip hinge), shank (knee
   hinge), and a point foot (a sphere of radius 3 mm).
-  Joint angles (the gait data's convention, shared/data/rabbit_gait/README.md): pitch > 0 leans
+  Joint angles (the gait data's convention, assets/README.md, "Walking gait"): pitch > 0 leans
   the torso forward; hip = thigh relative to the torso, 0 = straight down, > 0 moves the knee
   backward; knee = shank relative to the thigh, 0 = straight, > 0 = flexion.
-  Motors on the hips and knees: biped_env/floor_model.py sets gear, gain, armature and limits
+  Motors on the hips and knees: biped_env/walking/model.py sets gear, gain, armature and limits
   (the geared "rabbit" motors).
-  Contact (documented in biped_env/floor_model.py): elliptic friction cone, impratio 10,
+  Contact (documented in biped_env/walking/model.py): elliptic friction cone, impratio 10,
   friction 0.9, solref 0.002 s (2 timesteps) critically damped, solimp 0.95 0.99 0.001 m.
 -->
 <mujoco model="biped5 walk">

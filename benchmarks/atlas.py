@@ -18,7 +18,7 @@ The sweep (every combination, each episode 2 s at 1 kHz):
 - the PD baseline (inertia reading, the same outer loop without the AFC loop) on the same grid.
 
 Every cell tracks the paper's target θ̄ along a minimum-jerk path over 1 s
-(``biped_env.references.MinimumJerk``), in both motor sets: under the RABBIT-class limit the
+(``biped_env.world.references.MinimumJerk``), in both motor sets: under the RABBIT-class limit the
 paper's step is infeasible (both controllers let the robot fall within 0.6 s), and one reference
 for both keeps the motor axis a single factor. Each job runs with an undisturbed twin (same
 controller, model, noise and seed, no disturbance), so the table holds the disturbance-induced
@@ -56,7 +56,7 @@ DISTURBANCES: dict[str, dict[str, Any]] = {
     "sinusoid": {"disturbance": "sinusoid", "amplitude": 50.0, "frequency": 2.0},  # N·m, Hz
     "noise": {"disturbance": "noise", "amplitude": 20.0, "bandwidth": 5.0},  # N·m rms, Hz
     # N on the torso for 0.1 s at 0.5 s (400 N, the paper run's push, felled every controller on
-    # the RABBIT-class motors; 200 N is biped_env.disturbances.TorsoPush's default)
+    # the RABBIT-class motors; 200 N is biped_env.world.disturbances.TorsoPush's default)
     "push": {"disturbance": "push", "push_force": 200.0},
 }
 # rad: the reset draws each axis within ± this of home (so the seeds differ in every cell).

@@ -35,12 +35,12 @@ from typing import Any
 import numpy as np
 
 from benchmarks.common import jsonable
-from biped_env.actuators import RABBIT_ACTUATORS
-from biped_env.foot import DEFAULT_FOOT, FootParams
-from biped_env.params import GRAVITY as RABBIT_GRAVITY
-from biped_env.params import RABBIT
-from biped_env.references import PAPER_TARGET, MinimumJerk
-from biped_env.sensors import SensorConfig
+from biped_env.model.actuators import RABBIT_ACTUATORS
+from biped_env.model.foot import DEFAULT_FOOT, FootParams
+from biped_env.model.params import GRAVITY as RABBIT_GRAVITY
+from biped_env.model.params import RABBIT
+from biped_env.sim.sensors import SensorConfig
+from biped_env.world.references import PAPER_TARGET, MinimumJerk
 
 __all__ = ["main", "build_parser", "HARDWARE_SENSORS", "HARDWARE_FOOT", "CONTROLLERS", "run_amplitudes",
            "bisect_amplitude", "SENSOR_SOURCES", "MOVE_TIME", "DURATION", "target_com", "target_com_x",
@@ -98,7 +98,7 @@ SENSOR_SOURCES = {
                "30 A / 4096 = 7.3 mA, noise 1 LSB rms",
 }
 
-# label → (controller kind, parameters). PD in both readings of eq. (2)–(4) (NOTES.md §2),
+# label → (controller kind, parameters). PD in both readings of eq. (2)–(4) (docs/model.md),
 # AFC-CA with IN = diag(H) (K_in = 1: the estimate equals the published inertia diagonal,
 # rotors included) and its default filter, computed torque with the exact model (rotors too).
 CONTROLLERS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -129,8 +129,8 @@ def run_amplitudes(kind: str, params: Mapping[str, Any], amplitudes: Sequence[fl
     ``current`` (T, N, 5) N·m and A, ``cop`` (T, N) m, ``ground_force`` (T, N, 2) N, ``clipped``
     (T, N) bool, ``ended`` (N,) the step a copy fell at (−1: it did not), ``time`` (T+1,) s.
     """
-    from biped_env.disturbances import PulseTrain
-    from biped_env.vector import Biped5AFCVectorEnv
+    from biped_env.pinned.vector import Biped5AFCVectorEnv
+    from biped_env.world.disturbances import PulseTrain
     from controllers import controller_class
 
     n = len(amplitudes)
@@ -215,7 +215,7 @@ def target_com_x() -> float:
 
 def target_com() -> tuple[float, float]:
     """(x, z) of the robot's CoM relative to the ankle at the paper's θ̄ (m), from the link table."""
-    from biped_env.dynamics import lever_arms
+    from biped_env.model.dynamics import lever_arms
 
     arms = lever_arms(RABBIT)  # p_k = Σ_j R[k, j]·(sin θ_j, cos θ_j)
     theta = np.array(PAPER_TARGET)

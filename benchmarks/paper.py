@@ -141,8 +141,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     t_start = time.perf_counter()
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    from biped_env.references import PAPER_TARGET
-    from biped_env.sensors import REALISTIC_NOISE
+    from biped_env.sim.sensors import REALISTIC_NOISE
+    from biped_env.world.references import PAPER_TARGET
 
     seed, tau = args.seed, args.filter_tau
     runner_kw = {"workers": max(1, args.workers), "progress": not args.no_progress}

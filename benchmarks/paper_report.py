@@ -69,7 +69,7 @@ def _robustness_note(rows: Sequence[dict[str, Any]], runs: dict[str, Any]) -> st
 
 def _foot_note() -> str:
     from benchmarks.hardware import target_com_x
-    from biped_env.foot import DEFAULT_FOOT as f
+    from biped_env.model.foot import DEFAULT_FOOT as f
 
     return ("Foot tipping/slipping: time during which a real stance foot (the env's default `FootParams`: "
             f"heel {f.heel:g} m, toe {f.toe:g} m, μ = {f.friction:g}) would tip (CoP outside the sole) or "
@@ -290,7 +290,7 @@ def write_report(res: dict[str, Any], path: Path) -> None:
         ("optimum K_in", f"{p['k_in_optimum']} (swept 0.2…4.0)",
          f"{_fmt(res['sweep']['optimum']['k_in'], 3)} (swept {res['sweep']['k_in'][0]:.3g}…"
          f"{res['sweep']['k_in'][-1]:.3g}, {len(res['sweep']['k_in'])} points)",
-         "Our optimum depends on the sensor chain (NOTES.md §2): with exact sensors, one sample of delay "
+         "Our optimum depends on the sensor chain (docs/model.md): with exact sensors, one sample of delay "
          f"and no filter the loop is stable only up to K_in ≈ {interval(res['unfiltered_stability_limit'])} "
          f"(it diverges from {interval(res['unfiltered_divergence_limit'], upper=True)}); the "
          f"{res['config']['filter_tau_label']} filter on Q' moves the edge to "

@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import biped_env  # noqa: E402  (sets MUJOCO_GL=egl on a machine without display)
-from biped_env.env import Biped5AFCEnv  # noqa: E402
+from biped_env.pinned.env import Biped5AFCEnv  # noqa: E402
 from biped_env.rendering import PoseGhost  # noqa: E402
 
 # Gains of the PD law that moves the robot between frames (1/s², 1/s), as in tests/test_video.py.

@@ -1,7 +1,7 @@
 """Soak test: 10⁶ control steps of ``Biped5AFC-v0`` with memory measured along the way.
 
 The env runs the paper's experiment (step reference, pulsed disturbance) with realistic sensor
-noise (``biped_env.sensors.REALISTIC_NOISE``) under a PD law on the axes (NOTES.md §2, eq. 2–4:
+noise (``biped_env.sim.sensors.REALISTIC_NOISE``) under a PD law on the axes (docs/model.md, eq. 2–4:
 a = θ̈̄ + Kd(θ̇̄ − θ̇) + Kp(θ̄ − θ), T = diag(H)·a, Kp = 900 /s², Kd = 60 /s), and is reset every
 ``episode_steps`` steps (2000 = the paper's 2.0 s), so 10⁶ steps are 500 episodes. The controller is
 written out here so that the soak does not depend on the ``controllers`` package.
@@ -60,7 +60,7 @@ def make_env(seed: int):
     import gymnasium as gym
 
     import biped_env  # noqa: F401  (registers the env, picks MUJOCO_GL)
-    from biped_env.sensors import REALISTIC_NOISE
+    from biped_env.sim.sensors import REALISTIC_NOISE
 
     env = gym.make("biped_env:Biped5AFC-v0", sensor_noise=REALISTIC_NOISE,
                    max_episode_steps=None, disable_env_checker=True)

@@ -161,7 +161,7 @@ def _walk_case(steps: int, seed: int, repeats: int) -> dict[str, Any]:
     replayed through env.step, and the recorded ctrl/qfrc_applied through ``mj_step``."""
     import mujoco
 
-    from biped_env.walk_env import Biped5WalkEnv
+    from biped_env.walking.env import Biped5WalkEnv
     from controllers import AFCCAController
 
     env = Biped5WalkEnv()
@@ -264,7 +264,7 @@ def _walker_case(steps: int, seed: int, repeats: int) -> dict[str, Any]:
 # ----------------------------------------------------------------------------- batch
 def _batch_loop(n: int, seed: int, k_in: float, info_level: str = GOAL_INFO_LEVEL, **env_kwargs: Any):
     """The batched vector env + one batched AFC-CA (K_in spread over the batch), reset."""
-    from biped_env.vector import Biped5AFCVectorEnv
+    from biped_env.pinned.vector import Biped5AFCVectorEnv
     from controllers import AFCCAController
 
     envs = Biped5AFCVectorEnv(n, info_level=info_level, **env_kwargs)

@@ -209,9 +209,9 @@ def dob_vs_afc(seed: int = 0) -> dict[str, Any]:
 def _run_env(kind: str, params: dict[str, Any], env_kw: dict[str, Any], disturbed: bool, seed: int,
              ) -> dict[str, Any]:
     """One 2 s run of the paper scenario with extra env settings: status, θ, error, torque, actions."""
-    from biped_env import disturbances
-    from biped_env.env import Biped5AFCEnv
-    from biped_env.sensors import REALISTIC_NOISE
+    from biped_env.pinned.env import Biped5AFCEnv
+    from biped_env.sim.sensors import REALISTIC_NOISE
+    from biped_env.world import disturbances
     from controllers import controller_class
 
     kw = dict(env_kw)

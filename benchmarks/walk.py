@@ -19,7 +19,7 @@ For each controller, built with ``from_env`` at its defaults and reset with seed
   and still walking: at least half the orbit's number of steps in that time);
 * **stress**: the largest amplitude of the paper's pulses (period 0.5 s, 10 % duty, all five
   axes) survived for 10 s (no fall, at least half the orbit's steps), by bisection; 10 s with
-  the realistic sensor noise (``biped_env.sensors.REALISTIC_NOISE``); 10 s with the robot's
+  the realistic sensor noise (``biped_env.sim.sensors.REALISTIC_NOISE``); 10 s with the robot's
   masses and inertias ±10 % off the controllers' model (controllers built from the nominal env).
 
 Writes ``walk.json`` (every number, seed, versions, machine), ``walk.png``, the "Walking" section
@@ -70,7 +70,7 @@ def _controller(kind: str, env: Any) -> Any:
 def walk_once(kind: str, seconds: float, *, env_kwargs: dict | None = None, plant_env: Any = None,
               seed: int = 0, qvel_scale: float = 1.0, record: bool = False) -> dict[str, Any]:
     """One walk of ``seconds`` s; the controller is built from ``plant_env`` (default: the env)."""
-    from biped_env.walk_env import Biped5WalkEnv
+    from biped_env.walking.env import Biped5WalkEnv
 
     env = Biped5WalkEnv(**(env_kwargs or {}))
     ctrl = _controller(kind, plant_env if plant_env is not None else env)
@@ -186,11 +186,11 @@ def poincare_eigenvalue(kind: str, seconds: float) -> dict[str, Any]:
 
 
 def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
-    from biped_env.disturbances import PulseTrain, TorsoImpulse
-    from biped_env.gait import load_gait
-    from biped_env.params import RABBIT
-    from biped_env.sensors import REALISTIC_NOISE
-    from biped_env.walk_env import Biped5WalkEnv
+    from biped_env.model.params import RABBIT
+    from biped_env.sim.sensors import REALISTIC_NOISE
+    from biped_env.walking.env import Biped5WalkEnv
+    from biped_env.world.disturbances import PulseTrain, TorsoImpulse
+    from biped_env.world.gait import load_gait
 
     t0 = time.perf_counter()
     gait = load_gait()
@@ -287,7 +287,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     plot(res, traces, args.out / "walk.png")
     update_report(res, args.out / "REPORT.md")
     if not args.no_video:
-        from biped_env.walk_video import write_walk_comparison
+        from biped_env.walking.video import write_walk_comparison
 
         seconds = 2.0 if args.quick else 6.0
         write_walk_comparison(args.out / "walk.mp4", args.out / "walk_still.png", seconds=seconds,

@@ -20,10 +20,10 @@ if sys.platform.startswith("linux") and not os.environ.get("DISPLAY") and "MUJOC
 
 import gymnasium  # noqa: E402
 
-from biped_env.env import Biped5AFCEnv  # noqa: E402
-from biped_env.params import RABBIT, BipedParams, LinkParams  # noqa: E402
-from biped_env.plant import PlantConstants, plant_constants  # noqa: E402
-from biped_env.walk_env import Biped5WalkEnv  # noqa: E402
+from biped_env.model.params import RABBIT, BipedParams, LinkParams  # noqa: E402
+from biped_env.model.plant import PlantConstants, plant_constants  # noqa: E402
+from biped_env.pinned.env import Biped5AFCEnv  # noqa: E402
+from biped_env.walking.env import Biped5WalkEnv  # noqa: E402
 
 __all__ = ["Biped5AFCEnv", "Biped5WalkEnv", "BipedParams", "LinkParams", "PlantConstants", "RABBIT",
            "plant_constants"]
@@ -35,8 +35,8 @@ EPISODE_STEPS = 2000
 if "Biped5AFC-v0" not in gymnasium.registry:
     gymnasium.register(
         id="Biped5AFC-v0",
-        entry_point="biped_env.env:Biped5AFCEnv",
-        vector_entry_point="biped_env.vector:Biped5AFCVectorEnv",
+        entry_point="biped_env.pinned.env:Biped5AFCEnv",
+        vector_entry_point="biped_env.pinned.vector:Biped5AFCVectorEnv",
         max_episode_steps=EPISODE_STEPS,
     )
 
@@ -46,7 +46,7 @@ WALK_EPISODE_STEPS = 10_000
 if "Biped5Walk-v0" not in gymnasium.registry:
     gymnasium.register(
         id="Biped5Walk-v0",
-        entry_point="biped_env.walk_env:Biped5WalkEnv",
-        vector_entry_point="biped_env.walk_vector:Biped5WalkVectorEnv",
+        entry_point="biped_env.walking.env:Biped5WalkEnv",
+        vector_entry_point="biped_env.walking.vector:Biped5WalkVectorEnv",
         max_episode_steps=WALK_EPISODE_STEPS,
     )

@@ -18,9 +18,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from biped_env.disturbances import Disturbance
 from biped_env.rendering import OffscreenRenderer, require_display
 from biped_env.sim.config import as_disturbance, copies
+from biped_env.world.disturbances import Disturbance
 
 __all__ = ["SimEnvMixin", "check_render_mode", "check_vector_args", "vector_disturbances"]
 

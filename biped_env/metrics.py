@@ -4,7 +4,7 @@ Conventions: ``error`` is the tracking error e = θ̄ − θ (rad) with **time o
 axes last**: shape (T, 5) for one run or (T, N, 5) for N runs; ``time`` is (T,) in s. The
 samples are those of the episode, t = 0 (the reset, where e = the whole step), Δt, …, 2.0 s.
 
-* ATE (the paper's "average tracking error", footnote 1; NOTES.md §2 decision):
+* ATE (the paper's "average tracking error", footnote 1; docs/model.md):
   ATE = (1 / (5·T)) Σ_t Σ_i |θ̄_i(t) − θ_i(t)|, the mean over time and over the five axes, rad.
 * per-axis ATE: the same mean over time only, rad, shape (..., 5).
 * RMSE: sqrt of the mean over time (and axes) of e², rad.
@@ -220,7 +220,7 @@ def ate_after(time: Any, error: Any, t0: float) -> float | np.ndarray:
 
 def pulse_windows(start: float, period: float, duty: float, until: float) -> list[tuple[float, float]]:
     """The on-intervals [start + k·period, start + k·period + duty·period) that begin before
-    ``until`` (s): the windows of a :class:`biped_env.disturbances.PulseTrain`."""
+    ``until`` (s): the windows of a :class:`biped_env.world.disturbances.PulseTrain`."""
     for name, value in (("start", start), ("period", period), ("duty", duty), ("until", until)):
         if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value)):
             raise ValueError(f"{name} must be a finite number, got {value!r}")

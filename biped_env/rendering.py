@@ -13,17 +13,16 @@ from __future__ import annotations
 
 import os
 import sys
+from typing import Any
 
 import mujoco
 import numpy as np
-
-from biped_env.model import ModelIndex
 
 __all__ = ["RenderSettings", "OffscreenRenderer", "PoseGhost", "FAST_SCENE_FLAGS", "GHOST_RGBA",
            "require_display"]
 
 # Scene flags switched off by the "fast" preset: under software rendering shadows and
-# reflections dominate the frame time (NOTES.md §5).
+# reflections dominate the frame time (docs/video.md).
 FAST_SCENE_FLAGS = (
     mujoco.mjtRndFlag.mjRND_SHADOW,
     mujoco.mjtRndFlag.mjRND_REFLECTION,
@@ -54,15 +53,16 @@ class PoseGhost:
     """A second copy of the robot's pose, drawn translucent by :meth:`OffscreenRenderer.render`.
 
     Holds its own ``MjData`` (only its kinematics are ever computed). :meth:`set_theta` poses it
-    at link angles θ (rad, the paper's axes) through q = A⁻¹·θ (NOTES.md §1).
+    at link angles θ (rad, the paper's axes) through q = A⁻¹·θ (docs/model.md).
 
     Args:
       model: the env's MjModel.
-      index: the env's :class:`biped_env.model.ModelIndex` (joint addresses, axis map A).
+      index: the env's model index (:class:`biped_env.pinned.model.ModelIndex` or the walking
+        model's): ``qpos_adr`` (joint addresses) and ``axis_from_joint`` (the axis map A).
       rgba: colour and opacity of the ghost, each in [0, 1].
     """
 
-    def __init__(self, model: mujoco.MjModel, index: ModelIndex,
+    def __init__(self, model: mujoco.MjModel, index: Any,
                  rgba: tuple[float, float, float, float] = GHOST_RGBA) -> None:
         rgba_arr = np.asarray(rgba, dtype=np.float32)
         if rgba_arr.shape != (4,) or not np.all((rgba_arr >= 0) & (rgba_arr <= 1)):

@@ -5,7 +5,7 @@ reference θ̄, 50 N·m pulses, 2 s at 1 kHz) on realistic motors:
 
 * ``actuators="rabbit"``: RABBIT-class geared motors (N = 50, reflected rotor inertia 0.83 kg·m²,
   gearbox friction, a 0.5 ms current loop) whose peak current gives **150 N·m** per joint
-  (``biped_env.actuators``). The paper's direct drives accept 1e4 N·m, where 1 % of the action
+  (``biped_env.model.actuators``). The paper's direct drives accept 1e4 N·m, where 1 % of the action
   range is already 100 N·m and a random policy slams the robot over at once.
 * the default reward (``reward_survive`` + ``reward_tracking``): 1 per step up, minus the
   tracking error in rad, so holding the pose beats falling.

@@ -1,7 +1,7 @@
 """Offscreen video: any run as an MP4, and controllers side by side.
 
 Written with imageio's FFMPEG plugin (the ffmpeg binary of imageio-ffmpeg; no moviepy, which
-Gymnasium's ``RecordVideo`` needs). Rendering is offscreen (EGL, NOTES.md §5) through
+Gymnasium's ``RecordVideo`` needs). Rendering is offscreen (EGL, docs/video.md) through
 :class:`biped_env.rendering.OffscreenRenderer`; it reads the env's ``MjData`` only to draw it.
 
 * :func:`write_video`: frames → MP4.
@@ -191,7 +191,7 @@ def write_video(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: floa
 
 # ---------------------------------------------------------------------------- one episode
 def _base_env(env: Any) -> Any:
-    from biped_env.env import Biped5AFCEnv
+    from biped_env.pinned.env import Biped5AFCEnv
 
     base = getattr(env, "unwrapped", env)
     if not isinstance(base, Biped5AFCEnv):
@@ -472,7 +472,7 @@ def record(env: Any, policy: Policy, path: str | os.PathLike, *, fps: float = DE
 
 
 def _make_envs(n: int, env_kwargs: Mapping[str, Any] | None) -> list[Any]:
-    from biped_env.env import Biped5AFCEnv
+    from biped_env.pinned.env import Biped5AFCEnv
 
     if env_kwargs is not None and not isinstance(env_kwargs, Mapping):
         raise TypeError(f"env_kwargs must be a mapping of Biped5AFCEnv keyword arguments, got {env_kwargs!r}")
@@ -519,7 +519,8 @@ def write_comparison_video(path: str | os.PathLike, policies: Mapping[str, Polic
     Args:
       path: the MP4 to write.
       policies: label → policy (callable obs → action, optional ``reset()``); at least one.
-      env_kwargs: keyword arguments of :class:`biped_env.env.Biped5AFCEnv` (``render_mode`` is ignored).
+      env_kwargs: keyword arguments of :class:`biped_env.pinned.env.Biped5AFCEnv` (``render_mode`` is
+        ignored).
       Others: as :func:`record`.
     """
     _check_policies(policies)
@@ -649,7 +650,7 @@ def _still(envs: Sequence[Any], policies: Sequence[Policy], labels: Sequence[str
 
 # ---------------------------------------------------------------------------- command line
 def _disturbance(name: str, amplitude: float | None) -> Any:
-    from biped_env import disturbances as d
+    from biped_env.world import disturbances as d
 
     kw = {} if amplitude is None else {"amplitude": amplitude}
     if name == "paper":

@@ -36,7 +36,7 @@ __all__ = ["AFCCAController", "AFCCAParams", "DEFAULT_K_IN", "DEFAULT_FILTER_TAU
 # of a ≈ 15 % larger error peak after each pulse than 10 ms.
 DEFAULT_FILTER_TAU = 0.020  # s
 DEFAULT_K_IN = 1.0  # the paper's starting value (section 3.2.1, step 3); the benchmark tunes it
-# Walking (NOTES.md §7): the impact's accelerations corrupt Q' for a few ms after each touchdown;
+# Walking (docs/walking.md): the impact's accelerations corrupt Q' for a few ms after each touchdown;
 # holding the estimate this long (s) avoids torque spikes of 150–450 N·m and foot slips.
 DEFAULT_IMPACT_HOLD = 0.020
 _ESTIMATE_KEYS = ("theta_ddot_meas", "current")
@@ -52,7 +52,7 @@ class AFCCAParams(OuterLoopParams):
       k_in: K_in, the "coefficient of the estimated inertia matrix" (eq. 10), > 0; a number or
         an array (N,) for a batch of configurations.
       filter_tau: time constant (s) of the first-order low-pass on the disturbance estimate Q'
-        (what any real sensor chain has; NOTES.md §2); None = no filter (the bare loop). A number,
+        (what any real sensor chain has; docs/model.md); None = no filter (the bare loop). A number,
         None, or an array (N,).
       impact_hold: walking env only: for this long (s) after a touchdown the estimate Q̂ is held
         at its value before the touchdown (relabelled to the new stance leg,
@@ -93,7 +93,7 @@ class AFCCAController(Controller):
     u' = Km · I_t'   (per joint, measured)        eq. (9), Fig. 2 current sensor → T_q (joint side)
     T' = A⁻ᵀ · u'                                 eq. (9) on the axes: T_q = measured axis torque
     Q' = IN · θ̈' − T'                             eq. (7)–(8), Fig. 2 accelerometer × IN − T_q
-    Q̂ ← Q̂ + β (Q' − Q̂),  β = 1 − e^(−Δt/τ)     optional first-order filter (NOTES.md §2), τ=filter_tau
+    Q̂ ← Q̂ + β (Q' − Q̂),  β = 1 − e^(−Δt/τ)     optional first-order filter (docs/model.md), τ=filter_tau
     T_c = IN · a                                  Fig. 2: θ̈_ref through IN → command torque (I_c = T_c/Km)
     T = T_c − Q̂                                   Fig. 2 summing junction: I_t = I_c + I_a, I_a = −Q̂/Km
     u = Aᵀ · T                                    joint torques = the env action (N·m)

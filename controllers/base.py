@@ -3,7 +3,7 @@
 Every controller is a policy:
 
 * ``ctrl = XController.from_env(env_or_plant, **params)`` builds it from what the environment
-  publishes (:class:`biped_env.plant.PlantConstants`), never from ``MjData``;
+  publishes (:class:`biped_env.model.plant.PlantConstants`), never from ``MjData``;
 * ``ctrl.reset()`` clears its internal state (call it at every ``env.reset``);
 * ``action = ctrl(obs)`` maps an observation dict to the env action (joint torques, N·m).
 
@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from biped_env.plant import PlantConstants, plant_constants
+from biped_env.model.plant import PlantConstants, plant_constants
 
 __all__ = ["Controller", "Gain", "ImpactHold", "OuterLoopParams", "RELABEL", "as_gain", "column", "get_obs",
            "get_obs_many"]

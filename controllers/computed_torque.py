@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from biped_env.dynamics import LinkDynamics
+from biped_env.model.dynamics import LinkDynamics
 from controllers.base import DEFAULT_BANDWIDTH, Controller, Gain, OuterLoopParams, as_gain, get_obs
 
 __all__ = ["ComputedTorqueController", "ComputedTorqueParams"]
@@ -51,7 +51,7 @@ class ComputedTorqueController(Controller):
     the actuated joints follow a exactly: input–output linearisation, the standard controller of
     the hybrid-zero-dynamics walking literature.
 
-    D̂, ĥ, Ĝ come from :class:`biped_env.dynamics.LinkDynamics` built on
+    D̂, ĥ, Ĝ come from :class:`biped_env.model.dynamics.LinkDynamics` built on
     ``plant.params.scaled(mass_scale)``: the controller's own copy of the model, never MuJoCo's.
     Hₘ = ``plant.armature_inertia`` is the geared motors' reflected rotor inertia on the axes
     (0 for the paper's direct drives; not scaled by ``mass_scale``: it is a motor datasheet value).

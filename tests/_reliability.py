@@ -1,6 +1,6 @@
 """Helpers shared by the reliability tests (test_reliability, test_determinism, test_copy, test_fuzz).
 
-``pd_action`` is the paper's PD law through diag(H) (NOTES.md §2, eq. 2–4) from
+``pd_action`` is the paper's PD law through diag(H) (docs/model.md, eq. 2–4) from
 ``tests/helpers.py``, so that these tests do not depend on the ``controllers`` package.
 ``assert_same_step`` compares two step results bit for bit; ``digest`` hashes them.
 """

@@ -1,4 +1,4 @@
-"""Geared motors (biped_env.actuators): inertia, current and limit relations against MuJoCo."""
+"""Geared motors (biped_env.model.actuators): inertia, current and limit relations against MuJoCo."""
 
 from __future__ import annotations
 
@@ -9,16 +9,18 @@ import mujoco
 import numpy as np
 import pytest
 
-from biped_env.actuators import (
+from biped_env.model.actuators import (
     ACTUATOR_PRESETS,
     RABBIT_ACTUATORS,
     ActuatorParams,
     apply_actuators,
     resolve_actuators,
 )
-from biped_env.env import Biped5AFCEnv
-from biped_env.model import JOINT_NAMES, ModelConfig, asset_path, load_model
-from biped_env.references import PAPER_TARGET
+from biped_env.model.axes import JOINT_NAMES
+from biped_env.model.mjcf import ModelConfig, asset_path
+from biped_env.pinned.env import Biped5AFCEnv
+from biped_env.pinned.model import load_model
+from biped_env.world.references import PAPER_TARGET
 from controllers import AFCCAController, ComputedTorqueController, PDController
 
 GEARED = ActuatorParams(gear=50.0, rotor_inertia=3.32e-4, name="geared, ideal")

@@ -112,7 +112,7 @@ def test_the_pulse_scan_reports_survivals_past_the_first_failure():
 def test_walk_video_side_by_side(tmp_path):
     import imageio.v2 as iio
 
-    from biped_env.walk_video import write_walk_comparison
+    from biped_env.walking.video import write_walk_comparison
 
     out = write_walk_comparison(tmp_path / "walk.mp4", tmp_path / "still.png", seconds=0.2, fps=20,
                                 width=160, height=120, still_at=0.1)

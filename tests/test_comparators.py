@@ -12,10 +12,10 @@ import pytest
 
 from benchmarks import tuning
 from biped_env import metrics
-from biped_env.env import Biped5AFCEnv
 from biped_env.experiments import Scenario, job, run_jobs
-from biped_env.plant import PlantConstants
-from biped_env.references import PAPER_TARGET
+from biped_env.model.plant import PlantConstants
+from biped_env.pinned.env import Biped5AFCEnv
+from biped_env.world.references import PAPER_TARGET
 from controllers import (
     REGISTRY,
     ADRCController,
@@ -396,7 +396,7 @@ def test_comparators_walk_ten_seconds(kind) -> None:
     import gymnasium as gym
 
     import biped_env  # noqa: F401  (registers Biped5Walk-v0)
-    from biped_env.gait import load_gait
+    from biped_env.world.gait import load_gait
 
     env = gym.make("Biped5Walk-v0")
     ctrl = NEW[kind].from_env(env)

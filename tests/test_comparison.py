@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from benchmarks import comparison
-from biped_env.env import Biped5AFCEnv
 from biped_env.experiments import Scenario, run_jobs
+from biped_env.pinned.env import Biped5AFCEnv
 from controllers import controller_class
 
 REFERENCES = ("theta_ref", "theta_dot_ref", "theta_ddot_ref")

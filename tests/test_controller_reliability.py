@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import controllers
-from biped_env.env import Biped5AFCEnv
-from biped_env.sensors import REALISTIC_NOISE
+from biped_env.pinned.env import Biped5AFCEnv
+from biped_env.sim.sensors import REALISTIC_NOISE
 from tests._reliability import assert_same_step
 
 ALL = ("PDController", "AFCCAController", "ComputedTorqueController")
@@ -153,7 +153,7 @@ def test_controller_reset_forgets_the_previous_episode(cls_name):
 def _afcca(env, k_in: float, bare: bool):
     cls = controller_class("AFCCAController")
     params = {K_IN: k_in}
-    if bare:  # no low-pass on the estimate: the bare loop of NOTES.md §2 (stable for K_in < ~0.2)
+    if bare:  # no low-pass on the estimate: the bare loop of docs/model.md (stable for K_in < ~0.2)
         params["filter_tau"] = None
     ctrl = cls.from_env(env, **params)
     ctrl.reset()
@@ -185,7 +185,7 @@ def _clean_episode_after(env, cls) -> None:
 
 @pytest.mark.parametrize("k_in", [3.0, 50.0, 1e4])
 def test_bare_afcca_far_outside_the_stable_range_ends_as_unstable(k_in):
-    """NOTES.md §2: the unfiltered loop is stable only for small K_in; far beyond it the robot is
+    """docs/model.md: the unfiltered loop is stable only for small K_in; far beyond it the robot is
     thrown out of the sane range: terminated=True, info['unstable'], never an exception."""
     env = make_env()
     cls, ctrl = _afcca(env, k_in, bare=True)

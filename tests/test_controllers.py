@@ -8,11 +8,11 @@ import pickle
 import numpy as np
 import pytest
 
-from biped_env.dynamics import LinkDynamics
-from biped_env.env import Biped5AFCEnv
-from biped_env.params import RABBIT
-from biped_env.plant import PlantConstants
-from biped_env.references import PAPER_TARGET
+from biped_env.model.dynamics import LinkDynamics
+from biped_env.model.params import RABBIT
+from biped_env.model.plant import PlantConstants
+from biped_env.pinned.env import Biped5AFCEnv
+from biped_env.world.references import PAPER_TARGET
 from controllers import (
     AFCCAController,
     AFCCAParams,

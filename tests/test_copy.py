@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import biped_env  # noqa: F401  (registers Biped5AFC-v0)
-from biped_env.disturbances import BandLimitedNoise, Combined, PulseTrain, TorsoPush
-from biped_env.env import Biped5AFCEnv
-from biped_env.sensors import REALISTIC_NOISE
+from biped_env.pinned.env import Biped5AFCEnv
+from biped_env.sim.sensors import REALISTIC_NOISE
+from biped_env.world.disturbances import BandLimitedNoise, Combined, PulseTrain, TorsoPush
 from biped_env.wrappers import FlattenObservation
 from tests._reliability import assert_same_step, pd_action, run_pd
 
@@ -234,7 +234,7 @@ def test_async_vector_env_matches_sync(context):
 def test_batched_vector_env_copy_and_bad_actions(backend, copier):
     """The batched Biped5AFCVectorEnv (both backends) copies mid-run and rejects a NaN action
     without touching any copy."""
-    vector = pytest.importorskip("biped_env.vector")
+    vector = pytest.importorskip("biped_env.pinned.vector")
 
     def make():
         envs = vector.Biped5AFCVectorEnv(3, backend=backend, sensor_noise=REALISTIC_NOISE,

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 import biped_env  # noqa: F401  (registers Biped5AFC-v0)
-from biped_env.disturbances import BandLimitedNoise, Combined, PulseTrain, TorsoPush
-from biped_env.env import Biped5AFCEnv
-from biped_env.references import SinusoidReference
-from biped_env.sensors import REALISTIC_NOISE
+from biped_env.pinned.env import Biped5AFCEnv
+from biped_env.sim.sensors import REALISTIC_NOISE
+from biped_env.world.disturbances import BandLimitedNoise, Combined, PulseTrain, TorsoPush
+from biped_env.world.references import SinusoidReference
 from tests._reliability import assert_same_step, digest, pd_action, run_pd
 
 REPO = Path(__file__).resolve().parent.parent
@@ -134,9 +134,9 @@ SCRIPT = textwrap.dedent("""
     import gymnasium as gym
     from tests._reliability import digest, run_pd
     import biped_env
-    from biped_env.disturbances import BandLimitedNoise, Combined, PulseTrain
-    from biped_env.env import Biped5AFCEnv
-    from biped_env.sensors import REALISTIC_NOISE
+    from biped_env.world.disturbances import BandLimitedNoise, Combined, PulseTrain
+    from biped_env.pinned.env import Biped5AFCEnv
+    from biped_env.sim.sensors import REALISTIC_NOISE
     assert biped_env.__file__.startswith({repo!r}), biped_env.__file__
 
     def kwargs():

@@ -1,7 +1,7 @@
 """The rollout backend's batched disturbances against the per-copy path and the single env.
 
-Sinusoids and band-limited noise (:class:`~biped_env.disturbances.SinusoidBatch`,
-:class:`~biped_env.disturbances.NoiseBatch`) are evaluated for all their copies at once, and a
+Sinusoids and band-limited noise (:class:`~biped_env.world.disturbances.SinusoidBatch`,
+:class:`~biped_env.world.disturbances.NoiseBatch`) are evaluated for all their copies at once, and a
 batch of pulse trains skips evaluating between edges. These tests step the batched vector env
 next to the same vector env on the loop backend (every disturbance evaluated copy by copy) and
 Gymnasium's SyncVectorEnv of single envs, and ask for exactly equal observations, rewards, flags
@@ -28,8 +28,11 @@ import pytest
 from gymnasium.vector import SyncVectorEnv
 
 import biped_env  # noqa: F401  (registers the env)
-import biped_env.disturbances as disturbances
-from biped_env.disturbances import (
+import biped_env.world.disturbances as disturbances
+from biped_env.experiments import Scenario
+from biped_env.pinned.vector import Biped5AFCVectorEnv
+from biped_env.sim.sensors import REALISTIC_NOISE
+from biped_env.world.disturbances import (
     BandLimitedNoise,
     Combined,
     NoiseBatch,
@@ -39,9 +42,6 @@ from biped_env.disturbances import (
     StepDisturbance,
     TorsoPush,
 )
-from biped_env.experiments import Scenario
-from biped_env.sensors import REALISTIC_NOISE
-from biped_env.vector import Biped5AFCVectorEnv
 from tests.helpers import inline_pd
 
 EPISODE = 90  # steps: truncation too

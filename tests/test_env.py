@@ -10,7 +10,9 @@ from gymnasium.utils.env_checker import check_env
 
 import biped_env
 from biped_env import Biped5AFCEnv
-from biped_env.disturbances import (
+from biped_env.model.dynamics import LinkDynamics
+from biped_env.sim.sensors import REALISTIC_NOISE
+from biped_env.world.disturbances import (
     BandLimitedNoise,
     Combined,
     PulseTrain,
@@ -18,9 +20,7 @@ from biped_env.disturbances import (
     StepDisturbance,
     TorsoPush,
 )
-from biped_env.dynamics import LinkDynamics
-from biped_env.references import PAPER_TARGET, SinusoidReference
-from biped_env.sensors import REALISTIC_NOISE
+from biped_env.world.references import PAPER_TARGET, SinusoidReference
 from biped_env.wrappers import FlattenObservation, flat_layout
 from tests.helpers import inline_pd
 
@@ -312,7 +312,7 @@ def test_installed_package_loads_from_any_working_directory(tmp_path):
     import os
     from pathlib import Path
 
-    code = ("import gymnasium as gym; from biped_env.model import asset_path; "
+    code = ("import gymnasium as gym; from biped_env.model.mjcf import asset_path; "
             "e = gym.make('biped_env:Biped5AFC-v0'); e.reset(seed=0); print(asset_path())")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True,

@@ -207,7 +207,7 @@ def test_torque_noise_leaves_the_sensor_noise_of_its_twin_alone() -> None:
 
 
 def test_scenario_builds_its_env_and_refuses_what_it_cannot_name() -> None:
-    from biped_env.references import MinimumJerk
+    from biped_env.world.references import MinimumJerk
 
     smooth = Scenario(reference="minimum_jerk", reference_duration=1.0, actuators="rabbit", noise=3.0)
     kwargs = smooth.env_kwargs()

@@ -8,13 +8,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from biped_env.disturbances import PulseTrain, TorsoPush
-from biped_env.dynamics import LinkDynamics
-from biped_env.env import Biped5AFCEnv
-from biped_env.foot import DEFAULT_FOOT, FootParams
-from biped_env.params import RABBIT
-from biped_env.references import PAPER_TARGET
-from biped_env.vector import Biped5AFCVectorEnv
+from biped_env.model.dynamics import LinkDynamics
+from biped_env.model.foot import DEFAULT_FOOT, FootParams
+from biped_env.model.params import RABBIT
+from biped_env.pinned.env import Biped5AFCEnv
+from biped_env.pinned.vector import Biped5AFCVectorEnv
+from biped_env.world.disturbances import PulseTrain, TorsoPush
+from biped_env.world.references import PAPER_TARGET
 from controllers import AFCCAController, PDController
 
 

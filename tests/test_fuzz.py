@@ -21,7 +21,10 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import biped_env  # noqa: F401  (registers Biped5AFC-v0)
-from biped_env.disturbances import (
+from biped_env.model.params import RABBIT
+from biped_env.pinned.env import Biped5AFCEnv
+from biped_env.sim.sensors import REALISTIC_NOISE, SensorConfig
+from biped_env.world.disturbances import (
     BandLimitedNoise,
     Combined,
     PulseTrain,
@@ -29,10 +32,7 @@ from biped_env.disturbances import (
     StepDisturbance,
     TorsoPush,
 )
-from biped_env.env import Biped5AFCEnv
-from biped_env.params import RABBIT
-from biped_env.references import SinusoidReference
-from biped_env.sensors import REALISTIC_NOISE, SensorConfig
+from biped_env.world.references import SinusoidReference
 
 # Examples per property: modest by default so the suite stays fast; BIPED_FUZZ_EXAMPLES=2000 for a hunt.
 EXAMPLES = int(os.environ.get("BIPED_FUZZ_EXAMPLES", "40"))
@@ -300,7 +300,7 @@ _RENDER_KWARGS = ("width", "height", "camera", "render_fast", "render_mode")
 def test_batched_vector_env_keeps_the_contract(kwargs, n, backend, data):
     """The same properties for Biped5AFCVectorEnv: random valid kwargs, random extreme actions,
     every copy either finite or flagged unstable, rewards finite, never an exception."""
-    vector = pytest.importorskip("biped_env.vector")
+    vector = pytest.importorskip("biped_env.pinned.vector")
     kwargs = {k: v for k, v in kwargs.items() if k not in _RENDER_KWARGS}
     envs = vector.Biped5AFCVectorEnv(n, backend=backend, **kwargs)
     envs.reset(seed=data.draw(st.integers(0, 2**32 - 1)))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from benchmarks import hardware, hardware_report, readme
-from biped_env.actuators import RABBIT_ACTUATORS
+from biped_env.model.actuators import RABBIT_ACTUATORS
 
 
 def test_short_run_respects_the_motor_limits_and_reports_the_foot() -> None:

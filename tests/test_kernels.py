@@ -1,4 +1,4 @@
-"""The compiled loops (biped_env.kernels, controllers.kernels) against numpy transcriptions of the
+"""The compiled loops (biped_env.sim.kernels, controllers.kernels) against numpy transcriptions of the
 same formulas: bit-identical results, on random inputs that reach every branch."""
 
 from __future__ import annotations
@@ -8,9 +8,10 @@ import copy
 import numpy as np
 import pytest
 
-from biped_env import kernels
-from biped_env.env import Biped5AFCEnv
-from biped_env.foot import DEFAULT_FOOT, ground_reaction
+from biped_env.model.foot import DEFAULT_FOOT
+from biped_env.pinned.env import Biped5AFCEnv
+from biped_env.sim import kernels
+from biped_env.sim.foot_reaction import ground_reaction
 from controllers import AFCCAController, PDController, TimeDelayController
 
 OBS_KEYS = ("theta", "theta_dot", "theta_ddot_meas", "current", "theta_ref", "theta_dot_ref",
@@ -164,7 +165,7 @@ def test_the_single_envs_measurement_is_the_running_sums(monkeypatch):
 def test_a_clean_batch_step_is_one_compiled_call(monkeypatch):
     """Exact sensors and a constant reference: every all-copies step takes measured_step (the
     batch still follows its single envs bit for bit: tests/test_vector_parity.py)."""
-    from biped_env.vector import Biped5AFCVectorEnv
+    from biped_env.pinned.vector import Biped5AFCVectorEnv
 
     calls = []
     fused = kernels.measured_step
@@ -215,8 +216,8 @@ def test_foot_reaction_matches_numpy(pushed):
 def test_the_ankle_moment_of_axis_torques_is_the_applied_hinge_force():
     """reaction_rows' Σ_k A[k, 0]·d_k (from the last axis) is (Aᵀ·d)_ankle as the chain's running
     sum gives it (what qfrc_applied holds and the single env reads), to the bit."""
-    from biped_env.axes import AxisMap
-    from biped_env.foot import reaction_rows
+    from biped_env.model.axes import AxisMap
+    from biped_env.sim.foot_reaction import reaction_rows
 
     rng = np.random.default_rng(5)
     n = 64
@@ -294,7 +295,7 @@ def test_a_batch_of_gains_on_one_observation_broadcasts(plant):
 def test_walking_laws_match_the_numpy_path_across_touchdowns(kind):
     """On Biped5Walk-v0 the compiled law relabels and holds the estimate at each touchdown exactly
     as the numpy path does (actions, Q̂ and T_c bit-identical over several steps)."""
-    from biped_env.walk_env import Biped5WalkEnv
+    from biped_env.walking.env import Biped5WalkEnv
 
     env = Biped5WalkEnv()
     fast = {"afc": lambda: AFCCAController.from_env(env),
@@ -320,7 +321,7 @@ def test_the_compiled_and_numpy_calls_share_one_state_across_touchdowns(monkeypa
     """Observations the kernel does not take (lists, float32) go the numpy path; alternating the
     two paths on one walking AFC-CA controller gives the numpy path's actions throughout (both
     read and write the same filter and touchdown state), and the kernel ran on the others."""
-    from biped_env.walk_env import Biped5WalkEnv
+    from biped_env.walking.env import Biped5WalkEnv
     from controllers import kernels as laws
 
     calls = []
@@ -376,9 +377,9 @@ def test_observations_the_kernel_cannot_take_raise_the_numpy_paths_errors(plant)
 def test_a_noisy_batch_takes_the_compiled_sensor_chain(monkeypatch):
     """Every all-copies step of a noisy batch goes through kernels.sensor_chain (test_sensor_noise
     checks its readings bit for bit against drawing reading by reading)."""
-    from biped_env import sensors
-    from biped_env.sensors import REALISTIC_NOISE
-    from biped_env.vector import Biped5AFCVectorEnv
+    from biped_env.pinned.vector import Biped5AFCVectorEnv
+    from biped_env.sim import sensors
+    from biped_env.sim.sensors import REALISTIC_NOISE
 
     calls = []
     chain = kernels.sensor_chain

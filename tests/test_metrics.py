@@ -107,7 +107,7 @@ def test_time_shape_must_match() -> None:
 # ---------------------------------------------------------------- disturbance-rejection metrics
 def test_disturbance_induced_error_is_zero_without_a_disturbance() -> None:
     """Two runs of the same controller, seed and settings, neither disturbed: exactly 0."""
-    from biped_env.env import Biped5AFCEnv
+    from biped_env.pinned.env import Biped5AFCEnv
     from controllers import AFCCAController
 
     thetas = []

@@ -4,9 +4,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from biped_env.dynamics import LinkDynamics
-from biped_env.model import AXIS_NAMES, ModelConfig, asset_path, load_model
-from biped_env.params import RABBIT, LinkParams
+from biped_env.model.axes import AXIS_NAMES
+from biped_env.model.dynamics import LinkDynamics
+from biped_env.model.mjcf import ModelConfig, asset_path
+from biped_env.model.params import RABBIT, LinkParams
+from biped_env.pinned.model import load_model
 
 RNG = np.random.default_rng(20261213)
 
@@ -83,7 +85,7 @@ def test_inertia_diagonal_is_constant_and_closed_form(compiled):
         mujoco.mj_forward(model, data)
         diagonals.append(np.diag(_link_inertia(model, data, index)))
     np.testing.assert_allclose(np.ptp(diagonals, axis=0), 0.0, atol=1e-12)
-    # Hand derivation (NOTES.md §1): D_ii = I_i + m_i c_i² + (mass beyond link i)·l_i²
+    # Hand derivation (docs/model.md): D_ii = I_i + m_i c_i² + (mass beyond link i)·l_i²
     m1, m2, m3, m4, m5 = RABBIT.masses
     (l1, l2, _, l4, _), links = (lk.length for lk in RABBIT.links), RABBIT.links
     hand = [

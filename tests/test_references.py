@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from biped_env.env import Biped5AFCEnv
-from biped_env.references import PAPER_TARGET, MinimumJerk
+from biped_env.pinned.env import Biped5AFCEnv
+from biped_env.world.references import PAPER_TARGET, MinimumJerk
 
 
 def _sample(ref, times):
@@ -100,7 +100,7 @@ def test_at_times_gives_the_calls_bits() -> None:
 
 def test_a_batch_with_staggered_clocks_reads_the_single_envs_reference() -> None:
     """Vector copies reset at different times see θ̄ at their own clocks (the at_times path)."""
-    from biped_env.vector import Biped5AFCVectorEnv
+    from biped_env.pinned.vector import Biped5AFCVectorEnv
 
     ref = MinimumJerk(duration=0.2)
     env = Biped5AFCVectorEnv(3, reference=ref, autoreset_mode="Disabled")
@@ -119,7 +119,7 @@ def test_a_batch_with_staggered_clocks_reads_the_single_envs_reference() -> None
 
 
 def test_a_subclass_that_overrides_call_is_evaluated_clock_by_clock() -> None:
-    from biped_env.references import times_evaluator
+    from biped_env.world.references import times_evaluator
 
     class Shifted(MinimumJerk):
         def __call__(self, t):

@@ -15,7 +15,10 @@ import numpy as np
 import pytest
 
 import biped_env  # noqa: F401  (registers Biped5AFC-v0)
-from biped_env.disturbances import (
+from biped_env.model.params import RABBIT, BipedParams, LinkParams
+from biped_env.pinned.env import Biped5AFCEnv
+from biped_env.sim.sensors import REALISTIC_NOISE
+from biped_env.world.disturbances import (
     BandLimitedNoise,
     Combined,
     Disturbance,
@@ -24,9 +27,6 @@ from biped_env.disturbances import (
     StepDisturbance,
     TorsoPush,
 )
-from biped_env.env import Biped5AFCEnv
-from biped_env.params import RABBIT, BipedParams, LinkParams
-from biped_env.sensors import REALISTIC_NOISE
 from tests._reliability import assert_same_step, pd_action, run_pd
 
 REPO = Path(__file__).resolve().parent.parent

@@ -13,7 +13,7 @@ from gymnasium.wrappers import RenderCollection
 
 import biped_env  # noqa: F401  (registers the env, selects EGL)
 from biped_env import overlay
-from biped_env.env import Biped5AFCEnv
+from biped_env.pinned.env import Biped5AFCEnv
 from biped_env.rendering import FAST_SCENE_FLAGS, OffscreenRenderer, PoseGhost, RenderSettings
 
 W, H = 160, 120

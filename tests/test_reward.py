@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import biped_env  # noqa: F401  (registers the env)
-from biped_env.disturbances import PulseTrain
-from biped_env.vector import Biped5AFCVectorEnv
+from biped_env.pinned.vector import Biped5AFCVectorEnv
+from biped_env.world.disturbances import PulseTrain
 from controllers import AFCCAController, PDController
 
 

@@ -1,6 +1,6 @@
 """The sensor chain's pre-drawn noise is the stream of drawing per reading, number for number.
 
-:class:`biped_env.sensors.SensorChain` draws each copy's Gaussian noise in blocks. These tests hold
+:class:`biped_env.sim.sensors.SensorChain` draws each copy's Gaussian noise in blocks. These tests hold
 it against :class:`ReferenceChain`, the chain as it was before (one ``standard_normal`` per copy,
 per sensor, per reading), bit for bit: directly under random call patterns (batch sizes, rows
 measured alone, copies skipping steps, resets with reset draws between episodes, generators
@@ -19,13 +19,13 @@ import numpy as np
 import pytest
 from gymnasium.utils import seeding
 
-import biped_env.sensors as sensors
-import biped_env.sim.core as core
-import biped_env.sim.walking as walking
-from biped_env.disturbances import BandLimitedNoise, Combined, PulseTrain
-from biped_env.env import Biped5AFCEnv
-from biped_env.sensors import REALISTIC_NOISE, SensorChain, SensorConfig
-from biped_env.vector import Biped5AFCVectorEnv
+import biped_env.pinned.core as core
+import biped_env.sim.sensors as sensors
+import biped_env.walking.core as walking
+from biped_env.pinned.env import Biped5AFCEnv
+from biped_env.pinned.vector import Biped5AFCVectorEnv
+from biped_env.sim.sensors import REALISTIC_NOISE, SensorChain, SensorConfig
+from biped_env.world.disturbances import BandLimitedNoise, Combined, PulseTrain
 from tests._reliability import assert_same_step, pd_action
 
 DT = 0.001  # s, control period
@@ -329,8 +329,8 @@ def test_single_env_matches_the_per_reading_chain(reference_chain, copier):
 
 
 def _walk_run(n: int) -> list:
-    from biped_env.walk_env import Biped5WalkEnv
-    from biped_env.walk_vector import Biped5WalkVectorEnv
+    from biped_env.walking.env import Biped5WalkEnv
+    from biped_env.walking.vector import Biped5WalkVectorEnv
     from controllers import AFCCAController
 
     if n == 1:

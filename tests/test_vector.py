@@ -6,9 +6,9 @@ import pytest
 
 import biped_env  # noqa: F401  (registers the env)
 from biped_env import Biped5AFCEnv
-from biped_env.disturbances import BandLimitedNoise, PulseTrain, TorsoPush
-from biped_env.sensors import REALISTIC_NOISE
-from biped_env.vector import Biped5AFCVectorEnv
+from biped_env.pinned.vector import Biped5AFCVectorEnv
+from biped_env.sim.sensors import REALISTIC_NOISE
+from biped_env.world.disturbances import BandLimitedNoise, PulseTrain, TorsoPush
 from tests.helpers import inline_pd
 
 

@@ -7,7 +7,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import biped_env  # noqa: F401  (registers the env)
-from biped_env.vector import Biped5AFCVectorEnv
+from biped_env.pinned.vector import Biped5AFCVectorEnv
 from tests.helpers import inline_pd
 
 N = 4

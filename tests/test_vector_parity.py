@@ -8,7 +8,9 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import biped_env  # noqa: F401  (registers the env)
-from biped_env.disturbances import (
+from biped_env.pinned.vector import Biped5AFCVectorEnv
+from biped_env.sim.sensors import REALISTIC_NOISE
+from biped_env.world.disturbances import (
     BandLimitedNoise,
     Combined,
     PulseTrain,
@@ -16,9 +18,7 @@ from biped_env.disturbances import (
     StepDisturbance,
     TorsoPush,
 )
-from biped_env.references import MinimumJerk
-from biped_env.sensors import REALISTIC_NOISE
-from biped_env.vector import Biped5AFCVectorEnv
+from biped_env.world.references import MinimumJerk
 from tests.helpers import inline_pd
 
 N = 3

@@ -9,8 +9,8 @@ import pytest
 
 import biped_env  # noqa: F401  (registers the env, selects EGL)
 from biped_env import video
-from biped_env.env import Biped5AFCEnv
-from biped_env.plant import plant_constants
+from biped_env.model.plant import plant_constants
+from biped_env.pinned.env import Biped5AFCEnv
 
 W, H = 160, 120
 
@@ -158,7 +158,7 @@ def test_comparison_halves_differ_under_the_disturbance(tmp_path):
     # also under a random disturbance (same seed, same draws).
     same = video.write_comparison_video(
         tmp_path / "same.mp4", {"a": LocalPD(probe), "b": LocalPD(probe)},
-        env_kwargs={"disturbance": biped_env.disturbances.BandLimitedNoise(amplitude=40.0)}, seed=3,
+        env_kwargs={"disturbance": biped_env.world.disturbances.BandLimitedNoise(amplitude=40.0)}, seed=3,
         fps=20, width=W, height=H, duration=0.5, overlay=False)
     _, frames = _read(same.path)
     assert max(_diff(*_halves(f)) for f in frames) < 1.0

@@ -11,10 +11,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import biped_env  # noqa: F401  (registers the envs)
-from biped_env.disturbances import TorsoImpulse, paper_disturbance
-from biped_env.gait import VirtualConstraints, load_gait, theta_from_joint
-from biped_env.sensors import REALISTIC_NOISE
-from biped_env.walk_env import Biped5WalkEnv
+from biped_env.sim.sensors import REALISTIC_NOISE
+from biped_env.walking.env import Biped5WalkEnv
+from biped_env.world.disturbances import TorsoImpulse, paper_disturbance
+from biped_env.world.gait import VirtualConstraints, load_gait, theta_from_joint
 from controllers import AFCCAController, ComputedTorqueController, PDController
 
 CONTROLLERS = {"pd": PDController, "afc": AFCCAController, "ct": ComputedTorqueController}
@@ -47,7 +47,7 @@ def ten_seconds(request):
 def test_registered_with_ten_second_limit():
     spec = gym.spec("Biped5Walk-v0")
     assert spec.max_episode_steps == 10_000
-    assert spec.vector_entry_point == "biped_env.walk_vector:Biped5WalkVectorEnv"
+    assert spec.vector_entry_point == "biped_env.walking.vector:Biped5WalkVectorEnv"
 
 
 def test_check_env_passes():
@@ -292,7 +292,7 @@ def test_render_rgb_from_the_tracking_camera():
 
 
 def test_observation_keys_are_the_layout():
-    from biped_env.sim.walking import WALK_OBS_SLICES
+    from biped_env.walking.core import WALK_OBS_SLICES
 
     env = Biped5WalkEnv()
     obs, _ = env.reset(seed=0)

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from biped_env.sim import walk_kernels as wk
-from biped_env.sim.walk_row import MOTOR_OF, MOTOR_SIGN, QPOS_OF, ROW_SIZE
-from biped_env.walk_env import Biped5WalkEnv
+from biped_env.walking import kernels as wk
+from biped_env.walking.env import Biped5WalkEnv
+from biped_env.walking.row import MOTOR_OF, MOTOR_SIGN, QPOS_OF, ROW_SIZE
 from controllers import AFCCAController
 
 

@@ -8,10 +8,10 @@ import copy
 import numpy as np
 import pytest
 
-from biped_env.gait import VirtualConstraints, _phi, theta_from_joint
-from biped_env.sensors import REALISTIC_NOISE
-from biped_env.sim.walk_row import MOTOR_OF, MOTOR_SIGN, QPOS_OF, WALK_OBS_SIZE
-from biped_env.walk_env import Biped5WalkEnv
+from biped_env.sim.sensors import REALISTIC_NOISE
+from biped_env.walking.env import Biped5WalkEnv
+from biped_env.walking.row import MOTOR_OF, MOTOR_SIGN, QPOS_OF, WALK_OBS_SIZE
+from biped_env.world.gait import VirtualConstraints, _phi, theta_from_joint
 from controllers import AFCCAController
 
 

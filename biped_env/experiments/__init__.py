@@ -9,7 +9,7 @@
 or from the command line, ``python -m biped_env.experiments SWEEP.toml --backend ray --out
 sweep.parquet``. Jobs that share a model (same scenario model, controller kind and non-numeric
 parameters; disturbances and seeds may differ) run together in one batched vector env
-(:class:`biped_env.vector.Biped5AFCVectorEnv`) with one batched controller whose numeric gains
+(:class:`biped_env.pinned.vector.Biped5AFCVectorEnv`) with one batched controller whose numeric gains
 are (N,) arrays. Controller kinds are the keys of ``controllers.REGISTRY``. Backends: "serial",
 "processes" (``concurrent.futures``) and "ray" (``pip install "biped5afc[ray]"``); they give the
 same records bit for bit. An interrupted sweep resumes from its output file.

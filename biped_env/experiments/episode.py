@@ -41,7 +41,7 @@ class Trajectories:
       saturated_late: (N,) the torque limit was hit in the last quarter of the run.
       dt: s, the control period.
       tipping_steps, slipping_steps: (N,) control steps during which a real stance foot (the
-        env's ``foot``, :mod:`biped_env.foot`) would tip or slip; None when the env reports no foot.
+        env's ``foot``, :mod:`biped_env.model.foot`) would tip or slip; None when the env reports no foot.
     """
 
     time: np.ndarray

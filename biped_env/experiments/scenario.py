@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from biped_env.disturbances import BandLimitedNoise
+from biped_env.world.disturbances import BandLimitedNoise
 
 __all__ = ["Scenario", "SeededNoise", "DISTURBANCES", "DISTURBANCE_FIELDS", "REFERENCES", "noise_config"]
 
@@ -36,9 +36,9 @@ PULSE_PERIOD, PULSE_DUTY = 0.5, 0.1
 
 
 def noise_config(scale: float):
-    """``biped_env.sensors.REALISTIC_NOISE`` with every noise standard deviation and quantization
+    """``biped_env.sim.sensors.REALISTIC_NOISE`` with every noise standard deviation and quantization
     step × ``scale`` (0 → ideal sensors, None); the accelerometer's anti-alias filter is kept."""
-    from biped_env.sensors import REALISTIC_NOISE
+    from biped_env.sim.sensors import REALISTIC_NOISE
 
     if scale == 0:
         return None
@@ -107,11 +107,11 @@ class Scenario:
       duration: s.
       plant_mass_scale: the simulated robot's link masses and inertias × this factor, while the
         controllers are built from the nominal robot's constants (plant/model mismatch).
-      actuators: an actuator preset of ``biped_env.actuators`` ("paper", "rabbit") or None
+      actuators: an actuator preset of ``biped_env.model.actuators`` ("paper", "rabbit") or None
         (the env's default).
       torque_limit: joint torque limit, N·m, or None (the env's / the actuators' default).
       reference: "step" (the paper's step to θ̄ at t = 0) or "minimum_jerk" (the same target
-        reached along ``biped_env.references.MinimumJerk`` over ``reference_duration`` s).
+        reached along ``biped_env.world.references.MinimumJerk`` over ``reference_duration`` s).
       reference_duration: s (minimum_jerk only).
       env: other ``Biped5AFCEnv`` keyword arguments as sorted (name, value) pairs of plain values
         (numbers, strings, None), e.g. (("reset_noise_scale", 0.01),).
@@ -185,7 +185,7 @@ class Scenario:
     def make_disturbance(self, seed: int = 0):
         """A fresh Disturbance object of this scenario (None for "none"); ``seed`` seeds the
         torque noise of "noise" (its own generator, independent of the env's)."""
-        from biped_env import disturbances
+        from biped_env.world import disturbances
 
         kind = self.disturbance
         if kind == "paper":
@@ -211,7 +211,7 @@ class Scenario:
     def env_kwargs(self, nominal: bool = False) -> dict[str, Any]:
         """Keyword arguments of ``Biped5AFCEnv`` (without the disturbance) for this scenario;
         ``nominal``: the robot the controllers are designed for."""
-        from biped_env.params import RABBIT
+        from biped_env.model.params import RABBIT
 
         params = RABBIT if nominal or self.plant_mass_scale == 1.0 else RABBIT.scaled(self.plant_mass_scale)
         kwargs: dict[str, Any] = {"params": params, "sensor_noise": noise_config(self.sensor_noise_scale)}
@@ -220,7 +220,7 @@ class Scenario:
         if self.torque_limit is not None:
             kwargs["torque_limit"] = self.torque_limit
         if self.reference == "minimum_jerk":
-            from biped_env.references import PAPER_TARGET, MinimumJerk
+            from biped_env.world.references import PAPER_TARGET, MinimumJerk
 
             kwargs["reference"] = MinimumJerk(PAPER_TARGET, duration=self.reference_duration)
         kwargs.update(self.env)
@@ -228,7 +228,7 @@ class Scenario:
 
     def make_env(self, nominal: bool = False):
         """One env of this scenario (``nominal``: the robot the controllers are designed for)."""
-        from biped_env.env import Biped5AFCEnv
+        from biped_env.pinned.env import Biped5AFCEnv
 
         return Biped5AFCEnv(disturbance=self.make_disturbance(), **self.env_kwargs(nominal))
 
@@ -237,8 +237,8 @@ class Scenario:
         """``num_envs`` copies of this scenario in one batched vector env (no time limit);
         ``disturbances``: one Disturbance (or None) per copy instead of this scenario's;
         ``info_level`` and ``vector_kwargs`` (``autoreset_mode``, ``hold_ended``, ``backend``,
-        …): see :class:`biped_env.vector.Biped5AFCVectorEnv` ("metrics" for sweeps)."""
-        from biped_env.vector import Biped5AFCVectorEnv
+        …): see :class:`biped_env.pinned.vector.Biped5AFCVectorEnv` ("metrics" for sweeps)."""
+        from biped_env.pinned.vector import Biped5AFCVectorEnv
 
         if disturbances is None:
             disturbances = [self.make_disturbance() for _ in range(num_envs)]
@@ -247,7 +247,7 @@ class Scenario:
 
     def nominal_plant(self):
         """The PlantConstants the controllers are built from (the nominal robot)."""
-        from biped_env.vector import Biped5AFCVectorEnv
+        from biped_env.pinned.vector import Biped5AFCVectorEnv
 
         return Biped5AFCVectorEnv(1, disturbance=None, **self.env_kwargs(nominal=True)).plant
 

@@ -1,4 +1,5 @@
-"""The simulation core: N independent bipeds stepped together (one job per module).
+"""What both worlds' simulation cores share (one job per module); the cores themselves live in
+their worlds (:class:`biped_env.pinned.core.BipedSim`, :class:`biped_env.walking.core.WalkSim`).
 
 * :mod:`~biped_env.sim.config`: checked settings (:func:`make_sim_config`, :class:`SimConfig`);
 * :mod:`~biped_env.sim.layout`: the observation buffer's layout and the prepared views;
@@ -6,11 +7,10 @@
   "rollout": one ``mujoco.rollout`` call);
 * :mod:`~biped_env.sim.measure`: encoders, accelerometer pairs → θ̈, currents, ground truth;
 * :mod:`~biped_env.sim.forces`: disturbance application (axis torques, torso pushes);
-* :mod:`~biped_env.sim.core`: :class:`BipedSim`, state, reset and step, built from the above;
-* :mod:`~biped_env.sim.walking`: :class:`~biped_env.sim.walking.WalkSim`, the floor base's peer
-  of the core (``Biped5Walk-v0``): stance-relative axes, touchdowns, falls, Walker2d-style reward.
-
-Every name this package exported as the single module ``biped_env/sim.py`` is re-exported here.
+* :mod:`~biped_env.sim.base`: :class:`~biped_env.sim.base.SimCore`, the contract both cores
+  implement (times, clock, reset, step, check_actions, divergence, pickling);
+* :mod:`~biped_env.sim.sensors`: the sensor chain (noise, quantisation, filters);
+* :mod:`~biped_env.sim.kernels`: the compiled per-copy loops.
 """
 
 from biped_env.sim.backends import BACKENDS, ROLLOUT_MIN_BATCH, ROLLOUT_THREADED_BATCH
@@ -25,13 +25,11 @@ from biped_env.sim.config import (
     copies,
     make_sim_config,
 )
-from biped_env.sim.core import BipedSim
 from biped_env.sim.layout import ALIGNMENT, N_ACCEL, OBS_LAYOUT, OBS_SIZE, OBS_SLICES, aligned
 
 __all__ = [
     "ALIGNMENT",
     "BACKENDS",
-    "BipedSim",
     "DEFAULT_FALL_PENALTY",
     "DEFAULT_HEALTHY_REWARD",
     "DEFAULT_THETA_LIMIT",

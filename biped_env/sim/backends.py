@@ -3,7 +3,7 @@
 * "loop": ``mj_step`` on each copy's own MjData in turn, from Python (:class:`LoopStepping`);
 * "rollout": all copies in one ``mujoco.rollout`` call, in C (:class:`RolloutStepping`).
 
-Both give the same trajectories. They are mixins of :class:`biped_env.sim.core.BipedSim`: they
+Both give the same trajectories. They are mixins of :class:`biped_env.pinned.core.BipedSim`: they
 read and write its buffers (``_ctrl``, ``_qpos``, ``_qvel``, ``_sens``, ``_state``) and report a
 copy that blew up through ``_fail``.
 """
@@ -17,7 +17,7 @@ import os
 import mujoco
 import numpy as np
 
-from biped_env import kernels
+from biped_env.sim import kernels
 from biped_env.sim.layout import pair_view
 
 __all__ = ["BACKENDS", "ROLLOUT_MIN_BATCH", "ROLLOUT_THREADED_BATCH", "LoopStepping", "RolloutStepping"]

@@ -14,13 +14,13 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from biped_env.actuators import ActuatorParams
-from biped_env.disturbances import Disturbance, paper_disturbance
-from biped_env.foot import DEFAULT_FOOT, FootParams, as_foot
-from biped_env.model import ModelConfig
-from biped_env.params import RABBIT, BipedParams
-from biped_env.references import Reference, as_reference
-from biped_env.sensors import SensorConfig
+from biped_env.model.actuators import ActuatorParams
+from biped_env.model.foot import DEFAULT_FOOT, FootParams, as_foot
+from biped_env.model.mjcf import ModelConfig
+from biped_env.model.params import RABBIT, BipedParams
+from biped_env.sim.sensors import SensorConfig
+from biped_env.world.disturbances import Disturbance, paper_disturbance
+from biped_env.world.references import Reference, as_reference
 
 __all__ = [
     "DEFAULT_FALL_PENALTY",
@@ -50,7 +50,7 @@ PAPER_DISTURBANCE = "paper"
 _MAX_FRAME_SKIP = 2**31 - 1  # physics steps per control step: MuJoCo's nstep is a C int
 
 
-def _number(name: str, value: object, *, minimum: float = 0.0, strict: bool = False) -> float:
+def checked_number(name: str, value: object, *, minimum: float = 0.0, strict: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise TypeError(f"{name} must be a number, got {type(value).__name__}")
     value = float(value)
@@ -60,10 +60,10 @@ def _number(name: str, value: object, *, minimum: float = 0.0, strict: bool = Fa
     return value
 
 
-def _frame_skip(timestep: float, control_period: float | None) -> int:
+def frame_skip(timestep: float, control_period: float | None) -> int:
     if control_period is None:
         return 1
-    period = _number("control_period", control_period, strict=True)
+    period = checked_number("control_period", control_period, strict=True)
     ratio = period / timestep
     skip = int(round(ratio))
     if skip < 1 or abs(ratio - skip) > 1e-9 * max(1.0, ratio) or skip > _MAX_FRAME_SKIP:
@@ -74,7 +74,7 @@ def _frame_skip(timestep: float, control_period: float | None) -> int:
     return skip
 
 
-def _torque_limit(value: float | Sequence[float], n: int) -> np.ndarray:
+def torque_limits(value: float | Sequence[float], n: int) -> np.ndarray:
     kind_error = TypeError(f"torque_limit must be a number or {n} numbers (N·m), got {value!r}")
     try:
         raw = None if isinstance(value, (str, bytes)) else np.asarray(value)
@@ -100,7 +100,7 @@ def as_disturbance(value: Disturbance | str | None) -> Disturbance | None:
         return paper_disturbance()
     if value is not None and not isinstance(value, Disturbance):
         raise TypeError(
-            f"disturbance must be a biped_env.disturbances.Disturbance or None, got {value!r}"
+            f"disturbance must be a biped_env.world.disturbances.Disturbance or None, got {value!r}"
         )
     return value
 
@@ -149,15 +149,15 @@ def make_sim_config(
                         actuators=actuators, foot=DEFAULT_FOOT if foot is None else foot)
     return SimConfig(
         model=model,
-        frame_skip=_frame_skip(timestep, control_period),
+        frame_skip=frame_skip(timestep, control_period),
         torque_limit=torque_limit,
         reference=as_reference(reference),
         sensor=SensorConfig.from_any(sensor_noise),
-        ctrl_cost_weight=_number("ctrl_cost_weight", ctrl_cost_weight),
-        healthy_reward=_number("healthy_reward", healthy_reward),
-        fall_penalty=_number("fall_penalty", fall_penalty),
-        theta_limit=_number("theta_limit", theta_limit, strict=True),
-        reset_noise_scale=_number("reset_noise_scale", reset_noise_scale),
+        ctrl_cost_weight=checked_number("ctrl_cost_weight", ctrl_cost_weight),
+        healthy_reward=checked_number("healthy_reward", healthy_reward),
+        fall_penalty=checked_number("fall_penalty", fall_penalty),
+        theta_limit=checked_number("theta_limit", theta_limit, strict=True),
+        reset_noise_scale=checked_number("reset_noise_scale", reset_noise_scale),
         foot=foot,
     )
 

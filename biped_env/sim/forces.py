@@ -1,11 +1,11 @@
 """Disturbance application: the axis torques and torso pushes of each copy's Disturbance.
 
-A mixin of :class:`biped_env.sim.core.BipedSim`: it turns a copy's disturbance at the current
+A mixin of :class:`biped_env.pinned.core.BipedSim`: it turns a copy's disturbance at the current
 time into its ``qfrc_applied`` rows (u = Aᵀ·d; a torso push as Jᵀ·F) and records the axis
 torques in ``dist``. Batched paths give the same values: pulse trains when every copy has one
-(:class:`~biped_env.disturbances.PulseBatch`, both backends), and on the rollout backend the
-copies with a :class:`~biped_env.disturbances.Sinusoid` or a
-:class:`~biped_env.disturbances.BandLimitedNoise` (:meth:`DisturbanceForces._setup_batches`).
+(:class:`~biped_env.world.disturbances.PulseBatch`, both backends), and on the rollout backend the
+copies with a :class:`~biped_env.world.disturbances.Sinusoid` or a
+:class:`~biped_env.world.disturbances.BandLimitedNoise` (:meth:`DisturbanceForces._setup_batches`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 import mujoco
 import numpy as np
 
-from biped_env.disturbances import BandLimitedNoise, Disturbance, NoiseBatch, Sinusoid, SinusoidBatch
+from biped_env.world.disturbances import BandLimitedNoise, Disturbance, NoiseBatch, Sinusoid, SinusoidBatch
 
 __all__ = ["DisturbanceForces"]
 

@@ -1,6 +1,6 @@
 """Measurement: encoders (θ = A·q), accelerometer pairs → θ̈, motor currents; ground truth.
 
-A mixin of :class:`biped_env.sim.core.BipedSim`: after a step it fills the observation rows from
+A mixin of :class:`biped_env.pinned.core.BipedSim`: after a step it fills the observation rows from
 the copied MuJoCo state and sensors (with the sensor chain's imperfections) and the reference.
 """
 
@@ -12,11 +12,10 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from biped_env import kernels
-from biped_env.foot import FootParams
+from biped_env.model.foot import FootParams
+from biped_env.sim import kernels
+from biped_env.sim.foot_reaction import NO_PUSH
 from biped_env.sim.layout import OBS_SLICES, ViewPack
-
-_NO_PUSH = np.zeros((0, 3))  # (kernels.foot_reaction: no torso push)
 
 __all__ = ["Measurement"]
 
@@ -82,7 +81,7 @@ class Measurement:
             raise RuntimeError("_measure: rows need the batch's compiled path")  # (see step)
         if not self.sensors.ideal:
             self._sense(p, rngs, idx, rows is not None)
-        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (NOTES.md §3)
+        # α_k = (a_x,distal − a_x,proximal) / spacing_k  (docs/model.md)
         kernels.link_acceleration(idx, p.accel, self._inv_spacing, p.theta_ddot)
         if reference or not self._constant_reference:
             self._write_reference(p.rows if rows is None else rows, p.indices if rows is None else rows)
@@ -129,7 +128,8 @@ class Measurement:
         """θ̄, θ̇̄, θ̈̄ of copies ``indices`` (the observation rows ``rows``: a slice or the same
         indices) at their clocks. A batch is evaluated once per distinct clock (copies started
         together share one; copies reset since differ), or for every clock at once where the
-        reference can (:func:`~biped_env.references.times_evaluator`): the values of one call per copy."""
+        reference can (:func:`~biped_env.world.references.times_evaluator`): the values of one call per
+        copy."""
         if len(indices) == 1:
             i = int(indices[0])
             v = self.views
@@ -180,12 +180,12 @@ class Measurement:
     def _foot_reaction(self) -> None:
         """The stance foot's ground reaction of every copy in its last step into
         ``reaction_force``, ``reaction_cop`` and ``reaction_flags`` (see
-        :func:`biped_env.foot.ground_reaction`); the common step computes it inside
-        :func:`biped_env.kernels.measured_step` instead."""
+        :func:`biped_env.sim.foot_reaction.ground_reaction`); the common step computes it inside
+        :func:`biped_env.sim.kernels.measured_step` instead."""
         foot = self.config.foot
         # the disturbance's moment on the ankle hinge, (Aᵀ·d)_ankle = Σ_k A[k, 0]·d_k (N·m)
         kernels.foot_reaction(self._ankle_wrench(), self.dist, self._ankle_column,
-                              self.push_force if self._any_push else _NO_PUSH, foot.ankle_height,
+                              self.push_force if self._any_push else NO_PUSH, foot.ankle_height,
                               foot.friction, foot.heel, foot.toe, self.reaction_force, self.reaction_cop,
                               self.reaction_flags[0], self.reaction_flags[1])
 

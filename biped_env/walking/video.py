@@ -19,10 +19,10 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from biped_env.gait import joint_from_theta
 from biped_env.overlay import draw_text
 from biped_env.rendering import GHOST_RGBA, OffscreenRenderer, PoseGhost, RenderSettings
 from biped_env.video import write_video
+from biped_env.world.gait import joint_from_theta
 
 __all__ = ["WalkGhost", "write_walk_comparison"]
 
@@ -80,7 +80,7 @@ def write_walk_comparison(path: str | os.PathLike, still_path: str | os.PathLike
 
     Returns ``{"path", "frames", "still"}``.
     """
-    from biped_env.walk_env import Biped5WalkEnv
+    from biped_env.walking.env import Biped5WalkEnv
     from controllers import controller_class
 
     names = {"afc": "AFC-CA", "pd": "PD", "ct": "computed torque"}

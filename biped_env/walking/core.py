@@ -1,14 +1,15 @@
 """The floor base's simulation core: N walking bipeds stepped together (``Biped5Walk-v0``).
 
-:class:`WalkSim` is the peer of :class:`biped_env.sim.core.BipedSim` for the floor model
-(:mod:`biped_env.floor_model`). It shares the checked settings (:mod:`biped_env.sim.config`),
-the action check, the motors (:func:`biped_env.actuators.apply_actuators`), the sensor chain and
+:class:`WalkSim` is the peer of :class:`biped_env.pinned.core.BipedSim` for the floor model
+(:mod:`biped_env.walking.model`). It shares the checked settings (:mod:`biped_env.sim.config`),
+the action check, the motors (:func:`biped_env.model.actuators.apply_actuators`), the sensor chain and
 the disturbances. Each copy is stepped in its own MjData (like the pinned core's "loop"
-backend); around ``mj_step`` two compiled kernels (:mod:`biped_env.sim.walk_kernels`) clip the
+backend); around ``mj_step`` two compiled kernels (:mod:`biped_env.walking.kernels`) clip the
 action into MjData's controls and then do everything that follows the physics in one call: the
-observation row (:mod:`biped_env.sim.walk_row`: linear in MjData's readings and the phase
+observation row (:mod:`biped_env.walking.row`: linear in MjData's readings and the phase
 features), the touchdown and the swap, the falls and the reward. The copy's gait state lives in
-small float and int state arrays (``float_state``, ``int_state``; columns in ``walk_kernels``).
+small float and int state arrays (``float_state``, ``int_state``; columns in
+:mod:`biped_env.walking.kernels`).
 What it adds is what a floor needs:
 
 * **axes relative to the stance leg.** The paper's θ1 … θ5 (stance shank, stance thigh, torso,
@@ -19,7 +20,7 @@ What it adds is what a floor needs:
   hip = torso on thigh for the stance leg; hip = thigh on torso, knee = shank on thigh for the
   swing leg), N·m. The stance leg's physical motors get the negated torques (its hinges are
   defined from the torso down, the chain's from the foot up);
-* **the reference from the virtual constraints** at the current phase (:mod:`biped_env.gait`);
+* **the reference from the virtual constraints** at the current phase (:mod:`biped_env.world.gait`);
 * **touchdown**: the swing foot in contact, moving down, past mid-step (s > 0.5) and at least
   ``min_step_time`` after the last touchdown swaps the stance flag, i.e. the roles and the axes
   (θ⁺ = (θ5, θ4, θ3, θ2, θ1)⁻), and records the step's length and duration;
@@ -38,17 +39,15 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from biped_env.actuators import ActuatorParams
-from biped_env.disturbances import Disturbance
-from biped_env.floor_model import load_floor_model
-from biped_env.gait import VirtualConstraints, theta_from_joint
-from biped_env.model import ModelConfig
-from biped_env.params import GRAVITY, RABBIT, BipedParams
-from biped_env.sensors import SensorChain, SensorConfig
-from biped_env.sim import walk_kernels as wk
-from biped_env.sim.config import _frame_skip, _number, _torque_limit
-from biped_env.sim.core import BipedSim
-from biped_env.sim.walk_row import (
+from biped_env.model.actuators import ActuatorParams
+from biped_env.model.mjcf import ModelConfig
+from biped_env.model.params import RABBIT, BipedParams
+from biped_env.sim.base import SimCore
+from biped_env.sim.config import checked_number, frame_skip, torque_limits
+from biped_env.sim.sensors import SensorChain, SensorConfig
+from biped_env.walking import kernels as wk
+from biped_env.walking.model import load_floor_model
+from biped_env.walking.row import (
     MOTOR_OF,
     QPOS_OF,
     ROW_SIZE,
@@ -59,6 +58,8 @@ from biped_env.sim.walk_row import (
     ZLayout,
     row_maps,
 )
+from biped_env.world.disturbances import Disturbance
+from biped_env.world.gait import VirtualConstraints, theta_from_joint
 
 __all__ = [
     "DEFAULT_WALK_TORQUE_LIMIT",
@@ -122,16 +123,16 @@ def make_walk_config(
                         current_lag=current_lag, xml_file=xml_file, base="floor", actuators=actuators)
     return WalkConfig(
         model=model,
-        frame_skip=_frame_skip(timestep, control_period),
+        frame_skip=frame_skip(timestep, control_period),
         torque_limit=torque_limit,
         sensor=SensorConfig.from_any(sensor_noise),
-        forward_reward_weight=_number("forward_reward_weight", forward_reward_weight),
-        healthy_reward=_number("healthy_reward", healthy_reward),
-        ctrl_cost_weight=_number("ctrl_cost_weight", ctrl_cost_weight),
-        reset_noise_scale=_number("reset_noise_scale", reset_noise_scale),
-        min_step_time=_number("min_step_time", min_step_time),
-        fall_height=_number("fall_height", fall_height),
-        fall_pitch=_number("fall_pitch", fall_pitch, strict=True),
+        forward_reward_weight=checked_number("forward_reward_weight", forward_reward_weight),
+        healthy_reward=checked_number("healthy_reward", healthy_reward),
+        ctrl_cost_weight=checked_number("ctrl_cost_weight", ctrl_cost_weight),
+        reset_noise_scale=checked_number("reset_noise_scale", reset_noise_scale),
+        min_step_time=checked_number("min_step_time", min_step_time),
+        fall_height=checked_number("fall_height", fall_height),
+        fall_pitch=checked_number("fall_pitch", fall_pitch, strict=True),
     )
 
 
@@ -145,7 +146,7 @@ def _int_column(k: int, kind: type = int) -> property:
 
 class _Copy:
     """One copy's gait state and last-step results as attributes: views of its rows ``f`` and
-    ``n`` of :class:`WalkSim`'s float and int state (columns in :mod:`biped_env.sim.walk_kernels`,
+    ``n`` of :class:`WalkSim`'s float and int state (columns in :mod:`biped_env.walking.kernels`,
     which reads and writes them); the Python disturbance path and ``info`` go through these."""
 
     __slots__ = ("f", "n", "_nq", "_nv", "_noisy")
@@ -206,18 +207,18 @@ def _published(column: int, kind: str = "float", doc: str = "") -> property:
     return property(get, doc=doc)
 
 
-class WalkSim:
+class WalkSim(SimCore):
     """N walking bipeds.
 
     Attributes:
       model, index: the compiled floor model and its addresses (:class:`FloorIndex`).
       datas: the N MjData. dt: control period, s.
-      rows: (N, ROW_SIZE) measurement rows (:mod:`biped_env.sim.walk_row`): obs = rows[:, :WALK_OBS_SIZE],
+      rows: (N, ROW_SIZE) measurement rows (:mod:`biped_env.walking.row`): obs = rows[:, :WALK_OBS_SIZE],
         the observation rows, with ``views[key]`` (N, …) views into them, and torques =
         rows[:, TORQUE_SLICE] (the torques the motors applied in the last step, action order, N·m),
         ``torque_rows[i]`` its row i.
       float_state (N, ·), int_state (N, 4): the per-copy gait state and last-step results
-        (columns in :mod:`biped_env.sim.walk_kernels`; float_state is the front of ``work``,
+        (columns in :mod:`biped_env.walking.kernels`; float_state is the front of ``work``,
         whose rest is each copy's z), ``state_rows[i]`` copy i's two rows;
       copies: attribute views of that state (:class:`_Copy`); the arrays below are fresh (N,)
         copies of it:
@@ -233,7 +234,8 @@ class WalkSim:
       diverged (= terminated): (N,) bool; reasons: per copy, why (or None).
     """
 
-    check_actions = BipedSim.check_actions  # the same action contract as the pinned core
+    _VIEWS = ("views", "_data_views", "obs", "torques", "torque_rows", "obs_rows", "state_rows", "copies",
+              "float_state", "_z")
 
     stance = _published(wk.STANCE, "int")
     phase = _published(wk.PHASE)
@@ -265,7 +267,7 @@ class WalkSim:
         self.disturbances = list(disturbances)
         self.params = config.model.params
         nu = self.model.nu
-        self.torque_limit = _torque_limit(config.torque_limit, nu)
+        self.torque_limit = torque_limits(config.torque_limit, nu)
         self._min_limit = float(self.torque_limit.min())
         self._within_limits = False
         with np.errstate(over="ignore"):
@@ -278,12 +280,12 @@ class WalkSim:
         self.target_speed = self.gait.speed
         idx = self.index
         self._lengths = np.array([link.length for link in self.params.links])
-        # The measurement: row i = maps[stance] · z_i (biped_env/sim/walk_row.py), summed by the
-        # kernel over the nonzeros of the maps (biped_env/sim/walk_kernels.py).
+        # The measurement: row i = maps[stance] · z_i (biped_env/walking/row.py), summed by the
+        # kernel over the nonzeros of the maps (biped_env/walking/kernels.py).
         zl = self._z_layout = ZLayout(self.model.nq, self.model.nv, self.model.nsensordata)
         self._maps = row_maps(idx, zl, self.constraints)
         self.rows = np.zeros((n, ROW_SIZE))
-        # Per copy, the gait state and the last step's results (columns: walk_kernels), then z:
+        # Per copy, the gait state and the last step's results (columns: biped_env.walking.kernels), then z:
         # ``work`` rows; float_state and _z are views of them.
         self._state_size = wk.float_state_size(self.model.nq, self.model.nv)
         self.work = np.zeros((n, self._state_size + zl.size))
@@ -308,7 +310,7 @@ class WalkSim:
         self._bind_views()
 
     def _kernel_constants(self, inv_limit_sq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The constants of the kernels (float and int columns of biped_env/sim/walk_kernels.py)."""
+        """The constants of the kernels (float and int columns of biped_env/walking/kernels.py)."""
         cfg, zl = self.config, self._z_layout
         consts = np.zeros(wk.N_CONSTS)
         consts[wk.C_DT] = self.dt
@@ -354,17 +356,6 @@ class WalkSim:
             (d, d.qpos, d.qvel, d.sensordata, d.ctrl, d.warning.number, z[zl.sensor], row, work, n)
             for d, z, row, work, n in zip(self.datas, self._z, self.rows, self.work, self.int_state,
                                           strict=True)]
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        for name in ("views", "_data_views", "obs", "torques", "torque_rows", "obs_rows", "state_rows",
-                     "copies", "float_state", "_z"):
-            state.pop(name, None)
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._bind_views()
 
     @property
     def true_theta(self) -> np.ndarray:
@@ -511,11 +502,6 @@ class WalkSim:
         elif fall:
             self._diverge(i, wk.FALL_REASONS[fall])
 
-    def _diverge(self, i: int, reason: str) -> None:
-        self.diverged[i] = True
-        self.reasons[i] = reason
-        self.n_diverged += 1
-
     # ------------------------------------------------------------------ disturbances
     def _apply_disturbance(self, i: int, c: _Copy, disturbance: Disturbance, d: mujoco.MjData) -> None:
         """Copy i's applied forces for the coming step: axis torques d on θ (stance-relative) as
@@ -566,14 +552,8 @@ class WalkSim:
         f[wk.ENC + 5: wk.ENC + 10] = enc_rate[0]
 
     # ------------------------------------------------------------------ ground truth
-    def times(self) -> np.ndarray:
-        """Simulation time of each copy, s (at a MuJoCo-warning fault: the fault's time)."""
-        return np.array([self.time_of(i) for i in range(self.num)])
-
-    def time_of(self, i: int) -> float:
-        return float(self.fault_time[i]) if self.reasons[i] == "mujoco_warning" else self.datas[i].time
-
     def clock(self, i: int) -> float:
+        """Copy i's physics time, s."""
         return self.datas[i].time
 
     def sync(self, i: int) -> mujoco.MjData:
@@ -608,7 +588,3 @@ class WalkSim:
         swing knee), kg·m²: the floor model's motors (the ankle has none)."""
         arm = self.model.dof_armature
         return np.array([0.0, arm[4], arm[3], arm[5], arm[6]])
-
-    def gravity(self) -> float:
-        return float(-self.model.opt.gravity[2]) or GRAVITY
-

@@ -1,15 +1,15 @@
 """The floor model of the walking mode: the only module that knows its MuJoCo names and indices.
 
 :func:`load_floor_model` reads ``assets/biped5_walk.xml``, writes a parameter set from
-:mod:`biped_env.params` into it (the same table as the pinned model: torso = link 3; both legs are
+:mod:`biped_env.model.params` into it (the same table as the pinned model: torso = link 3; both legs are
 built from the hanging-leg entries, thigh = link 4 and shank = link 5, whose CoM distances are
 measured from the hip and the knee), configures the geared motors and compiles.
 
 Floating base (Gymnasium Walker2d, dm_control walker): ``qpos = [x, z, pitch, hip_0, knee_0,
 hip_1, knee_1]``, x and z of the hip (m), pitch of the torso and the four relative hinge angles
-(rad) in the gait data's convention (``shared/data/rabbit_gait/README.md``).
+(rad) in the gait data's convention (``assets/README.md`` ("Walking gait")).
 
-Contact settings (NOTES.md §7; chosen and checked in ``tests/test_walk.py``):
+Contact settings (docs/walking.md; chosen and checked in ``tests/test_walk.py``):
 
 * feet: spheres of radius :data:`FOOT_RADIUS` (3 mm). The sphere rolls like a small ankle
   torque; r ≤ 5 mm keeps the step period within 1 % of the gait's;
@@ -29,9 +29,9 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from biped_env.actuators import apply_actuators
-from biped_env.dynamics import LINK_POINTS_UP
-from biped_env.model import ModelConfig, _find, _resolve_floor_xml, _spec_from_file
+from biped_env.model.actuators import apply_actuators
+from biped_env.model.dynamics import LINK_POINTS_UP
+from biped_env.model.mjcf import ModelConfig, find_element, resolve_floor_xml, spec_from_file
 
 __all__ = [
     "FLOOR_JOINTS",
@@ -47,7 +47,7 @@ FLOOR_JOINTS = ("rootx", "rootz", "pitch", "hip_0", "knee_0", "hip_1", "knee_1")
 LINK_BODIES = ("torso", "thigh_0", "shank_0", "thigh_1", "shank_1")
 LEG_BODIES = (("thigh_0", "shank_0"), ("thigh_1", "shank_1"))
 MOTORS = ("hip_0", "knee_0", "hip_1", "knee_1")
-# Sphere radius of the point feet, m (NOTES.md §7: r ≤ 5 mm).
+# Sphere radius of the point feet, m (docs/walking.md: r ≤ 5 mm).
 FOOT_RADIUS = 0.003
 _ACCEL_FRACTIONS = (0.1, 0.9)
 _AXIAL_INERTIA_RATIO = 0.05
@@ -92,30 +92,31 @@ def _apply_params(spec: mujoco.MjSpec, config: ModelConfig, path) -> None:
     torso, thigh, shank = params.links[2], params.links[3], params.links[4]
     for name, link, up in (("torso", torso, 1.0), ("thigh_0", thigh, -1.0), ("shank_0", shank, -1.0),
                            ("thigh_1", thigh, -1.0), ("shank_1", shank, -1.0)):
-        body = _find(spec.body, "body", name, path)
+        body = find_element(spec.body, "body", name, path)
         body.mass = link.mass
         body.ipos = [0.0, 0.0, up * link.com]
         body.inertia = [link.inertia, link.inertia, _AXIAL_INERTIA_RATIO * link.inertia]
-        _find(spec.geom, "geom", f"{name}_visual", path).fromto = [0.0, 0.0, 0.0, 0.0, 0.0, up * link.length]
+        visual = find_element(spec.geom, "geom", f"{name}_visual", path)
+        visual.fromto = [0.0, 0.0, 0.0, 0.0, 0.0, up * link.length]
         for end, fraction in zip(("proximal", "distal"), _ACCEL_FRACTIONS, strict=True):
-            site = _find(spec.site, "site", f"{name}_accel_{end}", path)
+            site = find_element(spec.site, "site", f"{name}_accel_{end}", path)
             site.pos = [0.0, 0.0, up * fraction * link.length]
     assert LINK_POINTS_UP[3] < 0 and LINK_POINTS_UP[4] < 0  # legs hang from the hip
     for leg in (0, 1):
-        _find(spec.body, "body", f"shank_{leg}", path).pos = [0.0, 0.0, -thigh.length]
+        find_element(spec.body, "body", f"shank_{leg}", path).pos = [0.0, 0.0, -thigh.length]
         for getter, name in ((spec.geom, f"foot_{leg}"), (spec.site, f"foot_{leg}")):
-            _find(getter, "foot element", name, path).pos = [0.0, 0.0, -shank.length]
-        _find(spec.geom, "geom", f"foot_{leg}", path).size = [FOOT_RADIUS, 0.0, 0.0]
+            find_element(getter, "foot element", name, path).pos = [0.0, 0.0, -shank.length]
+        find_element(spec.geom, "geom", f"foot_{leg}", path).size = [FOOT_RADIUS, 0.0, 0.0]
 
 
 def _configure_motors(spec: mujoco.MjSpec, config: ModelConfig, path) -> None:
     """The geared motors, configured exactly as the pinned model's
-    (:func:`biped_env.actuators.apply_actuators`): ctrl = joint torque τ (N·m), actuator force =
+    (:func:`biped_env.model.actuators.apply_actuators`): ctrl = joint torque τ (N·m), actuator force =
     current I = τ/(N·Km) (A), joint torque N·Km·I, armature N²·J_m, gearbox friction, limits and
     current-loop lag. Per-motor values in MOTORS order (hip_0, knee_0, hip_1, knee_1)."""
     for name in MOTORS:
-        _find(spec.joint, "joint", name, path)
-        _find(spec.actuator, "actuator", name, path)
+        find_element(spec.joint, "joint", name, path)
+        find_element(spec.actuator, "actuator", name, path)
     apply_actuators(spec, config.actuators, MOTORS, MOTORS, current_limit=config.current_limit,
                     current_lag=config.current_lag)
 
@@ -156,8 +157,8 @@ def _index(model: mujoco.MjModel) -> FloorIndex:
 def load_floor_model(config: ModelConfig) -> tuple[mujoco.MjModel, FloorIndex]:
     """Compile the walking biped for ``config`` (``config.xml_file`` None = the shipped
     ``biped5_walk.xml``) and index it."""
-    path = _resolve_floor_xml(config.xml_file)
-    spec = _spec_from_file(path)
+    path = resolve_floor_xml(config.xml_file)
+    spec = spec_from_file(path)
     spec.option.timestep = config.timestep
     _apply_params(spec, config, path)
     _configure_motors(spec, config, path)

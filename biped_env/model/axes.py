@@ -1,4 +1,4 @@
-"""The maps between joint coordinates q and the paper's axes θ (NOTES.md §1), bit-reproducible.
+"""The maps between joint coordinates q and the paper's axes θ (docs/model.md), bit-reproducible.
 
 θ = A·q, joint torques u = Aᵀ·T for axis torques T, and T = A⁻ᵀ·u. For a serial chain (every
 link's angle is the sum of the hinge angles below it, the pinned biped's case) A is the
@@ -15,7 +15,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["AxisMap"]
+__all__ = ["AXIS_NAMES", "JOINT_NAMES", "AxisMap"]
+
+# The paper's axes θ1…θ5 are the absolute angles of these links (link 1 … link 5; the pinned
+# model's body names).
+AXIS_NAMES = ("stance_shank", "stance_thigh", "torso", "swing_thigh", "swing_shank")
+# The five hinges of the chain, each driven by the motor of the same name, in tree order.
+JOINT_NAMES = ("ankle", "stance_knee", "stance_hip", "swing_hip", "swing_knee")
 
 
 class AxisMap:

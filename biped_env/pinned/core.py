@@ -2,15 +2,15 @@
 
 :class:`BipedSim` owns one MjModel and N MjData, the motors, sensors, disturbances and the
 reference. Every array it holds has a leading batch dimension N. The single environment
-(:class:`biped_env.env.Biped5AFCEnv`) is this core with N = 1, and the vector environment
-(:class:`biped_env.vector.Biped5AFCVectorEnv`) is the same core with N > 1, so the two give
+(:class:`biped_env.pinned.env.Biped5AFCEnv`) is this core with N = 1, and the vector environment
+(:class:`biped_env.pinned.vector.Biped5AFCVectorEnv`) is the same core with N > 1, so the two give
 bit-identical trajectories by construction.
 
 Per control step, for each copy: current command I = τ/Km (eq. 9) with τ clipped to the torque
 limit, the disturbance's axis torques d applied to the joints as Aᵀ·d (and a torso push as a
 body force; :mod:`biped_env.sim.forces`), ``mj_step`` × frame_skip (:mod:`biped_env.sim.backends`),
 then the sensors are read (:mod:`biped_env.sim.measure`): encoders (θ = A·q), the accelerometer
-pairs (α = Δa_x / spacing, NOTES.md §3) and the motor-current sensors.
+pairs (α = Δa_x / spacing, docs/model.md) and the motor-current sensors.
 """
 
 from __future__ import annotations
@@ -22,29 +22,30 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from biped_env import kernels
-from biped_env.axes import AxisMap
-from biped_env.disturbances import Disturbance, PulseBatch, PulseTrain
-from biped_env.model import ModelIndex, load_model
-from biped_env.params import GRAVITY
-from biped_env.references import times_evaluator
-from biped_env.sensors import SensorChain
+from biped_env.model.axes import AxisMap
+from biped_env.pinned.model import ModelIndex, load_model
+from biped_env.sim import kernels
 from biped_env.sim.backends import BACKENDS, ROLLOUT_MIN_BATCH, LoopStepping, RolloutStepping
-from biped_env.sim.config import SimConfig, _torque_limit
+from biped_env.sim.base import SimCore
+from biped_env.sim.config import SimConfig, torque_limits
+from biped_env.sim.foot_reaction import NO_PUSH
 from biped_env.sim.forces import DisturbanceForces
 from biped_env.sim.layout import N_ACCEL, OBS_LAYOUT, OBS_SIZE, OBS_SLICES, DataViews, pair_view
-from biped_env.sim.measure import _NO_PUSH, Measurement
+from biped_env.sim.measure import Measurement
+from biped_env.sim.sensors import SensorChain
+from biped_env.world.disturbances import Disturbance, PulseBatch, PulseTrain
+from biped_env.world.references import times_evaluator
 
 __all__ = ["BipedSim"]
 
 _NO_WRENCH = np.zeros((0, 9))  # (kernels.measured_step: no ground reaction wanted)
 
 # Views (into MjData, the observation buffer or the rollout's arrays): not pickled, rebuilt.
-_VIEWS = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof", "_theta_ref",
+_VIEW_NAMES = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof", "_theta_ref",
           "_rollout_all", "_out_last", "_out_time", "_state_time", "_fused_args")
 
 
-class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
+class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
     """N copies of the biped. All public arrays are (N, …) and are overwritten in place.
 
     Args:
@@ -84,7 +85,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self.reference = config.reference
         # The action bounds: the given limit, or the motors' (N·Km·peak current) where smaller.
         motors = config.model.actuators.take(self.index.actuated_joints, 5)
-        self.torque_limit = np.minimum(_torque_limit(config.torque_limit, self.model.nu),
+        self.torque_limit = np.minimum(torque_limits(config.torque_limit, self.model.nu),
                                        motors.joint_torque_limit(self.model.nu))
         n, nu = self.num, self.model.nu
         self.sensors = SensorChain(config.sensor, self.dt, shape=(n, N_ACCEL))
@@ -144,7 +145,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         self._reward_constants = kernels.reward_constants(
             self._ctrl_cost_weight, self._theta_limit, self._healthy_reward, self._fall_penalty, self._shaped,
             config.foot)
-        # The stance foot's ground reaction of the last step (biped_env.foot), computed in each
+        # The stance foot's ground reaction of the last step (biped_env.model.foot), computed in each
         # step while ``track_reaction`` (a vector env whose info reports it sets it): N, m, flags.
         self.track_reaction = False
         self.reaction_force = np.zeros((n, 2))
@@ -229,10 +230,10 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         elif self.backend == "loop":
             self._qpos, self._qvel = self._qv[:, 0], self._qv[:, 1]
 
+    _VIEWS = _VIEW_NAMES
+
     def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        for attr in _VIEWS:
-            state.pop(attr, None)
+        state = super().__getstate__()
         if self._ideal_encoders:
             state.pop("true_theta", None)  # a view of the observation buffer
         state["_runner"] = None  # a C thread pool: re-created on unpickling
@@ -284,38 +285,6 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
         np.subtract(self.views["theta_ref"][i], self.true_theta[i], out=self.err[i])
 
     # ------------------------------------------------------------------ step
-    def check_actions(self, actions: Any, batched: bool = False) -> np.ndarray:
-        """Float64 actions of shape (N, nu) (``batched``, or N > 1) or (nu,) (N = 1), else a
-        ValueError naming ``action``. Never touches the simulation state."""
-        if type(actions) is np.ndarray and actions.dtype == np.float64:
-            a = actions
-        else:
-            try:
-                raw = np.asarray(actions)
-                # Real numbers only: complex, strings, dates etc. would cast lossily or by accident.
-                if raw.dtype.kind not in "biufO":
-                    raise TypeError(f"dtype {raw.dtype}")
-                a = raw.astype(np.float64)
-            except (TypeError, ValueError) as err:
-                raise ValueError(f"action must be real numbers, got {actions!r}") from err
-        expected = self._batch_shape if batched else self._action_shape
-        if a.shape != expected:
-            raise ValueError(f"Action dimension mismatch: action must have shape {expected}, got {a.shape}")
-        if a.ndim == 1:  # one copy: Python floats beat numpy's reductions on 5 numbers
-            values = a.tolist()
-            # Python floats overflow to inf without a warning: the sum is finite iff every value
-            # is, unless it overflows; then check them one by one.
-            if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
-                raise ValueError(f"action must be finite (no NaN or inf), got {a}")
-            # Every value within the smallest limit: nothing to clip.
-            self._within_limits = max(values) <= self._min_limit and min(values) >= -self._min_limit
-        else:
-            verdict = kernels.scan_actions(a, self._min_limit)
-            if verdict == kernels.ACTIONS_NONFINITE:
-                raise ValueError(f"action must be finite (no NaN or inf), got {a}")
-            self._within_limits = verdict == kernels.ACTIONS_WITHIN
-        return a
-
     def step(self, actions: np.ndarray, rngs: Sequence[np.random.Generator],
              skip: np.ndarray | None = None) -> None:
         """Advance every copy that has not diverged (and is not in ``skip``) by one control period.
@@ -360,7 +329,7 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
             measuring, rewarding, reacting = self._fused_args
             newly = kernels.measured_step(
                 *measuring, u, *rewarding, self._ankle_wrench() if self.track_reaction else _NO_WRENCH,
-                self.dist, self._ankle_column, self.push_force if self._any_push else _NO_PUSH, *reacting)
+                self.dist, self._ankle_column, self.push_force if self._any_push else NO_PUSH, *reacting)
             if newly:
                 self._diverged_theta(newly)
             return
@@ -438,27 +407,14 @@ class BipedSim(LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
             r_survive = self._healthy_reward
         return r_track + r_ctrl + r_survive, r_track, r_ctrl, r_survive, terminated, clipped
 
-    def _diverge(self, i: int, reason: str) -> None:
-        self.diverged[i] = True
-        self.reasons[i] = reason
-        self.n_diverged += 1
-
     # ------------------------------------------------------------------ ground truth
     def times(self) -> np.ndarray:
         """Simulation time of each copy, s, shape (N,) (at a MuJoCo-warning fault: the fault's
         time, not MuJoCo's reset clock)."""
         if self._runner is not None and not self.n_diverged:
             return self._state[:, 0].copy()
-        return np.array([self.time_of(i) for i in range(self.num)])
-
-    def time_of(self, i: int) -> float:
-        """Simulation time of copy i, s (see :meth:`times`)."""
-        return float(self.fault_time[i]) if self.reasons[i] == "mujoco_warning" else self.clock(i)
+        return super().times()
 
     def clock(self, i: int) -> float:
         """Copy i's physics time, s."""
         return float(self._state[i, 0]) if self._runner is not None else self.datas[i].time
-
-    def gravity(self) -> float:
-        """m/s² (MuJoCo's option, along −z)."""
-        return float(-self.model.opt.gravity[2]) or GRAVITY

@@ -1,11 +1,11 @@
-"""Loading the MJCF model: the only module that knows MuJoCo element names and indices.
+"""The pinned biped's MJCF build: the only module that knows its MuJoCo element names and indices.
 
 Everything else asks :class:`ModelIndex` for addresses and maps. :func:`load_model` reads
 ``assets/scene.xml`` (which includes ``assets/biped5.xml``), re-applies a parameter set from
-:mod:`biped_env.params` to the bodies, geoms and sensor sites through ``mujoco.MjSpec``, configures
+:mod:`biped_env.model.params` to the bodies, geoms and sensor sites through ``mujoco.MjSpec``, configures
 the motors (current limit, current-loop lag, unactuated ankle) and compiles.
 
-The axes map ``θ = A·q`` (absolute link angles from joint angles, NOTES.md §1) is derived from the
+The axes map ``θ = A·q`` (absolute link angles from joint angles, docs/model.md) is derived from the
 compiled kinematic tree rather than written down: θ_k is the sum of the hinge angles on the path
 from the world to link k's body. For the pinned biped it is the lower-triangular matrix of ones.
 """
@@ -13,31 +13,25 @@ from the world to link k's body. For the pinned biped it is the lower-triangular
 from __future__ import annotations
 
 import dataclasses
-import math
-import os
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from biped_env.actuators import PAPER_ACTUATORS, ActuatorParams, apply_actuators, resolve_actuators
-from biped_env.dynamics import LINK_POINTS_UP
-from biped_env.foot import DEFAULT_FOOT, FootParams
-from biped_env.params import RABBIT, BipedParams
+from biped_env.model.actuators import apply_actuators
+from biped_env.model.axes import AXIS_NAMES, JOINT_NAMES
+from biped_env.model.dynamics import LINK_POINTS_UP
+from biped_env.model.foot import FootParams
+from biped_env.model.mjcf import ModelConfig, find_element, resolve_xml, spec_from_file
+from biped_env.model.params import BipedParams
 
 __all__ = [
     "AXIS_NAMES",
     "JOINT_NAMES",
-    "ModelConfig",
     "ModelIndex",
-    "asset_path",
     "load_model",
 ]
 
-# The paper's axes θ1…θ5 are the absolute angles of these bodies (link 1 … link 5).
-AXIS_NAMES = ("stance_shank", "stance_thigh", "torso", "swing_thigh", "swing_shank")
-# The five hinges, each driven by the motor of the same name, in tree order.
-JOINT_NAMES = ("ankle", "stance_knee", "stance_hip", "swing_hip", "swing_knee")
 # Bodies whose position is the proximal end of each link's child (body, parent link index).
 _CHILD_AT_TIP = {"stance_thigh": 0, "torso": 1, "swing_shank": 3}
 # Accelerometer sites sit on each link's axis at these fractions of its length.
@@ -45,79 +39,9 @@ _ACCEL_FRACTIONS = (0.1, 0.9)
 # Ratio of the (irrelevant, out-of-plane) axial inertia to the hinge-axis inertia.
 _AXIAL_INERTIA_RATIO = 0.05
 
-BASE_MODES = ("pinned", "floor")
 # The ankle's load sensors (added on load if the MJCF lacks them), at this site on the shank.
 _ANKLE_LOAD_SITE = "stance_ankle_load"
 _ANKLE_LOAD_SENSORS = ("stance_ankle_force", "stance_ankle_torque", "stance_ankle_xaxis")
-
-
-def asset_path(name: str = "scene.xml") -> Path:
-    """Path of a shipped MJCF file: ``assets/`` of a source checkout, else the package data."""
-    checkout = Path(__file__).resolve().parent.parent
-    if (checkout / "pyproject.toml").is_file() and (checkout / "assets" / name).is_file():
-        return checkout / "assets" / name
-    from importlib.resources import files
-
-    return Path(str(files("biped_env.assets") / name))
-
-
-@dataclasses.dataclass(frozen=True)
-class ModelConfig:
-    """What is compiled into the MjModel.
-
-    Attributes:
-      params: link parameters (default RABBIT).
-      timestep: physics timestep, s.
-      actuated_ankle: if False, the ankle motor is removed (a passive, frictionless ankle).
-      current_limit: motor current limit, A (MuJoCo ``forcerange``: the actuator force is the
-        current); None = unlimited.
-      current_lag: time constant of a first-order current loop, s (MuJoCo ``filterexact``
-        actuator dynamics); None = ideal current source, as in the paper.
-      xml_file: scene file to load; None = the shipped ``scene.xml``.
-      base: how the robot is held: "pinned" (stance foot fixed, NOTES.md §1; :func:`load_model`) or
-        "floor" (a floating base on a floor, the walking mode; :mod:`biped_env.floor_model`).
-      actuators: the motors and gearboxes (:mod:`biped_env.actuators`), an ActuatorParams or a
-        preset name ("paper", the default, or "rabbit"); per-joint values in JOINT_NAMES order.
-        ``current_limit`` and ``current_lag`` above, when given, apply on top of it (the smaller
-        current limit; the given lag).
-      foot: the stance foot's sole (:mod:`biped_env.foot`); sizes the drawn foot. The reaction
-        is reported by the env whatever the foot.
-    """
-
-    params: BipedParams = RABBIT
-    timestep: float = 0.001
-    actuated_ankle: bool = True
-    current_limit: float | None = None
-    current_lag: float | None = None
-    xml_file: str | os.PathLike | None = None
-    base: str = "pinned"
-    actuators: ActuatorParams | str = PAPER_ACTUATORS
-    foot: FootParams = DEFAULT_FOOT
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "actuators", resolve_actuators(self.actuators))
-        if not isinstance(self.foot, FootParams):
-            raise TypeError(f"foot must be a FootParams, got {type(self.foot).__name__}")
-        if not isinstance(self.params, BipedParams):
-            raise TypeError(f"params must be a BipedParams, got {type(self.params).__name__}")
-        _check_positive("timestep", self.timestep)
-        if not isinstance(self.actuated_ankle, bool):
-            raise TypeError(f"actuated_ankle must be a bool, got {self.actuated_ankle!r}")
-        if self.current_limit is not None:
-            _check_positive("current_limit", self.current_limit)
-        if self.current_lag is not None:
-            _check_positive("current_lag", self.current_lag)
-        if self.xml_file is not None and not isinstance(self.xml_file, (str, os.PathLike)):
-            raise TypeError(f"xml_file must be a path, got {type(self.xml_file).__name__}")
-        if self.base not in BASE_MODES:
-            raise ValueError(f"base must be one of {BASE_MODES}, got {self.base!r}")
-
-
-def _check_positive(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,49 +81,23 @@ class ModelIndex:
     ankle_load_adr: int
 
 
-def _resolve_xml(xml_file: str | os.PathLike | None, default: str = "scene.xml") -> Path:
-    path = asset_path(default) if xml_file is None else Path(xml_file)
-    if not path.is_file():
-        raise FileNotFoundError(f"xml_file: MJCF model file not found: '{path}'")
-    return path
-
-
-def _resolve_floor_xml(xml_file: str | os.PathLike | None) -> Path:
-    """The walking scene: ``xml_file`` or the shipped ``biped5_walk.xml``."""
-    return _resolve_xml(xml_file, "biped5_walk.xml")
-
-
-def _spec_from_file(path: Path) -> mujoco.MjSpec:
-    try:
-        return mujoco.MjSpec.from_file(str(path))
-    except ValueError as err:
-        raise ValueError(f"xml_file: could not parse MJCF model '{path}': {err}") from err
-
-
-def _find(getter, kind: str, name: str, path: Path):
-    element = getter(name)
-    if element is None:
-        raise ValueError(f"xml_file: model '{path}' has no {kind} named '{name}'")
-    return element
-
-
 def _apply_params(spec: mujoco.MjSpec, params: BipedParams, path: Path) -> None:
     """Write masses, inertias, CoMs and lengths into the bodies, geoms and sites."""
     for k, link in enumerate(params.links):
-        body = _find(spec.body, "body", AXIS_NAMES[k], path)
+        body = find_element(spec.body, "body", AXIS_NAMES[k], path)
         up = LINK_POINTS_UP[k]
         body.mass = link.mass
         body.ipos = [0.0, 0.0, up * link.com]
         body.inertia = [link.inertia, link.inertia, _AXIAL_INERTIA_RATIO * link.inertia]
-        _find(spec.geom, "geom", f"{AXIS_NAMES[k]}_visual", path).fromto = [
+        find_element(spec.geom, "geom", f"{AXIS_NAMES[k]}_visual", path).fromto = [
             0.0, 0.0, 0.0, 0.0, 0.0, up * link.length
         ]
         for end, fraction in zip(("proximal", "distal"), _ACCEL_FRACTIONS, strict=True):
-            site = _find(spec.site, "site", f"{AXIS_NAMES[k]}_accel_{end}", path)
+            site = find_element(spec.site, "site", f"{AXIS_NAMES[k]}_accel_{end}", path)
             site.pos = [0.0, 0.0, up * fraction * link.length]
     for body_name, parent in _CHILD_AT_TIP.items():
         parent_link = params.links[parent]
-        _find(spec.body, "body", body_name, path).pos = [
+        find_element(spec.body, "body", body_name, path).pos = [
             0.0, 0.0, LINK_POINTS_UP[parent] * parent_link.length
         ]
     foot = -params.links[4].length
@@ -210,15 +108,15 @@ def _apply_params(spec: mujoco.MjSpec, params: BipedParams, path: Path) -> None:
 
 
 def _configure_motors(spec: mujoco.MjSpec, config: ModelConfig, path: Path) -> None:
-    """Motors through :func:`biped_env.actuators.apply_actuators`: ctrl = torque command τ
+    """Motors through :func:`biped_env.model.actuators.apply_actuators`: ctrl = torque command τ
     (N·m), actuator force = motor current I = τ/(N·Km) (A, what the actuatorfrc sensor reads),
     joint torque N·Km·I; reflected rotor inertia, gearbox friction, limits, current-loop lag."""
     driven = list(range(len(JOINT_NAMES)))
     for name in JOINT_NAMES:
-        actuator = _find(spec.actuator, "actuator", name, path)
-        _find(spec.joint, "joint", name, path)
+        actuator = find_element(spec.actuator, "actuator", name, path)
+        find_element(spec.joint, "joint", name, path)
         if name == "ankle" and not config.actuated_ankle:
-            spec.delete(_find(spec.sensor, "sensor", "ankle_current", path))
+            spec.delete(find_element(spec.sensor, "sensor", "ankle_current", path))
             spec.delete(actuator)
             driven.remove(0)
     names = [JOINT_NAMES[j] for j in driven]
@@ -236,7 +134,7 @@ def _add_foot(spec: mujoco.MjSpec, foot: FootParams, path: Path) -> None:
         visual.pos = [foot.centre, 0.0, -half_height]
     if spec.sensor(_ANKLE_LOAD_SENSORS[0]) is not None:
         return
-    shank = _find(spec.body, "body", AXIS_NAMES[0], path)
+    shank = find_element(spec.body, "body", AXIS_NAMES[0], path)
     if spec.site(_ANKLE_LOAD_SITE) is None:
         shank.add_site(name=_ANKLE_LOAD_SITE, pos=[0.0, 0.0, 0.0], group=4)
     sensor = mujoco.mjtSensor
@@ -302,8 +200,8 @@ def load_model(config: ModelConfig | None = None) -> tuple[mujoco.MjModel, Model
       ValueError: the file does not parse, or lacks a named element the env needs.
     """
     config = ModelConfig() if config is None else config
-    path = _resolve_xml(config.xml_file)
-    spec = _spec_from_file(path)
+    path = resolve_xml(config.xml_file)
+    spec = spec_from_file(path)
     spec.option.timestep = config.timestep
     _apply_params(spec, config.params, path)
     _configure_motors(spec, config, path)

@@ -196,7 +196,7 @@ def _foot_row(i, wrench, applied, ankle_row, push, ankle_height, friction, heel,
 def foot_reaction(wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray, push: np.ndarray,
                   ankle_height: float, friction: float, heel: float, toe: float, force: np.ndarray,
                   cop: np.ndarray, tipping: np.ndarray, slipping: np.ndarray) -> None:
-    """The stance foot's ground reaction of every copy (:func:`biped_env.foot.ground_reaction`).
+    """The stance foot's ground reaction of every copy (:func:`biped_env.sim.foot_reaction.ground_reaction`).
 
     Args:
       wrench: (N, 9) ankle readings: force (N) and torque (N·m) in the site frame, then the site's
@@ -282,7 +282,7 @@ def measure_split(qpos: np.ndarray, qvel: np.ndarray, sensors: np.ndarray, theta
 @numba.njit(types.void(_RI1, _R2, _R1, _F2), **_JIT)
 def link_acceleration(rows: np.ndarray, accel: np.ndarray, inv_spacing: np.ndarray,
                       theta_ddot: np.ndarray) -> None:
-    """α_k = (a_x,distal − a_x,proximal) / spacing_k (rad/s², NOTES.md §3) of copies ``rows``.
+    """α_k = (a_x,distal − a_x,proximal) / spacing_k (rad/s², docs/model.md) of copies ``rows``.
 
     ``accel``: (N, 30) readings, link-major, proximal then distal site, xyz (m/s²);
     ``inv_spacing``: (5,) 1/m; writes ``theta_ddot`` (N, 5)."""
@@ -368,7 +368,7 @@ def _noisy_row(x, i, normals, p, std, resolution):
 def sensor_chain(rows: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray,
                  current: np.ndarray, normals: np.ndarray, pos: np.ndarray, config: np.ndarray,
                  accel_beta: float, has_filter: bool, accel_state: np.ndarray, primed: np.ndarray) -> None:
-    """The readings of copies ``rows`` through :class:`biped_env.sensors.SensorChain`, in its order.
+    """The readings of copies ``rows`` through :class:`biped_env.sim.sensors.SensorChain`, in its order.
 
     Args:
       rows: the copies (row indices, int64).

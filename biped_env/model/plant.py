@@ -11,8 +11,8 @@ import functools
 
 import numpy as np
 
-from biped_env.axes import AxisMap
-from biped_env.params import BipedParams
+from biped_env.model.axes import AxisMap
+from biped_env.model.params import BipedParams
 
 __all__ = ["PlantConstants", "plant_constants"]
 
@@ -25,7 +25,7 @@ class PlantConstants:
       dt: control period, s.
       axis_names: the paper's axes θ1…θ5 (link names).
       joint_names: the five hinges, in the order of ``axis_from_joint``'s columns.
-      axis_from_joint: A (5×5): θ = A·q (rad), NOTES.md §1.
+      axis_from_joint: A (5×5): θ = A·q (rad), docs/model.md.
       joint_from_axis_torque: Aᵀ (5×5): joint torques u = Aᵀ·T for generalized torques T on θ.
       actuated_joints: indices of the joints that have a motor, in action order.
       inertia_diag: diag(H) = the constant diagonal of D(θ) in link coordinates, kg·m²,

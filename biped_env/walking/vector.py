@@ -1,9 +1,9 @@
 """A batched vector env of ``Biped5Walk-v0``: N walking bipeds on the shared walking core.
 
 ``gymnasium.make_vec("Biped5Walk-v0", num_envs=N)`` builds :class:`Biped5WalkVectorEnv`. It runs
-the same :class:`biped_env.sim.walking.WalkSim` as the single env, so copy i with seed s + i
+the same :class:`biped_env.walking.core.WalkSim` as the single env, so copy i with seed s + i
 follows exactly the trajectory of ``Biped5Walk-v0`` reset with seed s + i. Autoreset and seeding
-as :class:`biped_env.vector.Biped5AFCVectorEnv` (Gymnasium's ``NEXT_STEP`` mode).
+as :class:`biped_env.pinned.vector.Biped5AFCVectorEnv` (Gymnasium's ``NEXT_STEP`` mode).
 """
 
 from __future__ import annotations
@@ -14,12 +14,12 @@ from typing import Any
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from biped_env.disturbances import Disturbance
 from biped_env.env_common import check_vector_args, vector_disturbances
+from biped_env.pinned.vector import Biped5AFCVectorEnv
 from biped_env.rendering import RenderSettings
-from biped_env.sim.walking import WALK_OBS_LAYOUT, WALK_OBS_SLICES, WalkSim, make_walk_config
-from biped_env.vector import Biped5AFCVectorEnv
-from biped_env.walk_env import publish_walk_plant, walk_observation_space
+from biped_env.walking.core import WALK_OBS_LAYOUT, WALK_OBS_SLICES, WalkSim, make_walk_config
+from biped_env.walking.env import publish_walk_plant, walk_observation_space
+from biped_env.world.disturbances import Disturbance
 
 __all__ = ["Biped5WalkVectorEnv"]
 
@@ -37,9 +37,9 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
       disturbance: one Disturbance (or None) copied into every env, or a sequence of N.
       max_episode_steps: truncation (10,000 when made by ``make_vec``); None = never.
       autoreset_mode, render_mode, width, height, camera, render_fast: as
-        :class:`biped_env.vector.Biped5AFCVectorEnv` (camera default "track").
+        :class:`biped_env.pinned.vector.Biped5AFCVectorEnv` (camera default "track").
       backend: "loop" or "auto" (the walking core steps each copy's MjData in turn).
-      sim_kwargs: the other keyword arguments of :class:`biped_env.walk_env.Biped5WalkEnv`.
+      sim_kwargs: the other keyword arguments of :class:`biped_env.walking.env.Biped5WalkEnv`.
     """
 
     def __init__(self, num_envs: int = 1, *,

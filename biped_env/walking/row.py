@@ -4,7 +4,7 @@ Every entry of a ``Biped5Walk-v0`` observation row (:data:`WALK_OBS_LAYOUT`) is 
 
     z = [sensordata, qpos, qvel, 1, time_in_step, contact (stance, swing), f]
 
-where f are the phase features of :class:`biped_env.gait.VirtualConstraints` (the reference is
+where f are the phase features of :class:`biped_env.world.gait.VirtualConstraints` (the reference is
 R·f) and the contact flags are 0 or 1. What depends on the stance leg (the axis labels θ1 … θ5,
 which accelerometers, motors and foot sensors belong to which axis, the signs of the stance
 leg's motors) is a choice of columns, so each stance leg has one matrix M (:func:`row_maps`,
@@ -24,9 +24,9 @@ import struct
 
 import numpy as np
 
-from biped_env.floor_model import FloorIndex
-from biped_env.gait import VirtualConstraints, theta_from_joint
 from biped_env.sim.layout import OBS_LAYOUT, layout_slices
+from biped_env.walking.model import FloorIndex
+from biped_env.world.gait import VirtualConstraints, theta_from_joint
 
 __all__ = [
     "BODY_OF",
@@ -108,7 +108,7 @@ def row_maps(index: FloorIndex, layout: ZLayout, constraints: VirtualConstraints
         m[sl["theta"], q0 + np.array(joints)] = axes
         m[sl["theta_dot"], v0 + np.array(joints)] = axes
         for k, body in enumerate(BODY_OF[st]):
-            # α_k = (a_x,far − a_x,near) / spacing_k of the axis' physical link (NOTES.md §3)
+            # α_k = (a_x,far − a_x,near) / spacing_k of the axis' physical link (docs/model.md)
             near = accel + 6 * body
             m[sl["theta_ddot_meas"].start + k, near + 3] = inv_spacing[body]
             m[sl["theta_ddot_meas"].start + k, near] = -inv_spacing[body]

@@ -1,19 +1,19 @@
 """Compiled step of the walking core: what follows ``mj_step`` in one call per copy and step.
 
 A control step of ``Biped5Walk-v0`` spends ~11 µs in ``mujoco.mj_step``; the Python around it
-(the measurement row of :mod:`biped_env.sim.walk_row` as a BLAS product, the phase features of
-:meth:`biped_env.gait.VirtualConstraints.phase_features` on Python floats, the touchdown test and
+(the measurement row of :mod:`biped_env.walking.row` as a BLAS product, the phase features of
+:meth:`biped_env.world.gait.VirtualConstraints.phase_features` on Python floats, the touchdown test and
 the stance swap, the fall checks and the reward) took 3–5× that, in attribute reads, list
 conversions and calls of ~0.1–1 µs each. :func:`walk_measure` does all of it in one loop compiled
 by numba; :func:`walk_actuate` clips the action and writes MjData's controls before the physics.
-The single env and the vector env (``biped_env/walk_vector.py``) call the same kernels per copy,
+The single env and the vector env (``biped_env/walking/vector.py``) call the same kernels per copy,
 so a vector env's copy stays bit-identical to a single env.
 
 The copy's state lives in two small arrays the caller owns, a float64 one (columns below, the
-last measurement's qpos and qvel at the end) and an int64 one; :class:`biped_env.sim.walking.WalkSim`
+last measurement's qpos and qvel at the end) and an int64 one; :class:`biped_env.walking.core.WalkSim`
 reads them back for ``info``. The row is ``M[stance] · z`` as before, summed over the nonzeros of
 M (:func:`sparse_maps`, in column order from 0.0): deterministic in any memory layout, no BLAS.
-The phase features are :meth:`~biped_env.gait.VirtualConstraints.phase_features`' operations in
+The phase features are :meth:`~biped_env.world.gait.VirtualConstraints.phase_features`' operations in
 the same order (the table search is ``bisect_right``'s), so they are its bits;
 ``tests/test_walk_kernels.py`` checks the row, the swap and the reward against a transcription
 of the former Python step.

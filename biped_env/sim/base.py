@@ -1,0 +1,138 @@
+"""The contract of a simulation core, declared once: what both worlds' cores implement.
+
+A core holds N copies of one MuJoCo model and steps them together. The envs (single and vector)
+talk to a core only through this contract; :class:`biped_env.pinned.core.BipedSim` and
+:class:`biped_env.walking.core.WalkSim` implement it.
+
+Shared here, written once:
+
+* the action contract (:meth:`SimCore.check_actions`): real, finite numbers of the right shape,
+  or a ValueError naming ``action`` before anything is touched;
+* divergence bookkeeping (:meth:`SimCore._diverge`; ``diverged``, ``reasons``, ``n_diverged``);
+* the clocks (:meth:`SimCore.times`, :meth:`SimCore.time_of`; a MuJoCo-warning fault reports the
+  fault's time, not MuJoCo's reset clock);
+* gravity and pickling (views into MjData or buffers are dropped and rebuilt on unpickling).
+
+Each core supplies: ``reset(i, rng)``, ``step(actions, rngs, …)``, ``clock(i)`` (copy i's
+physics time, s) and ``_bind_views()`` (re-create the views after unpickling).
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from typing import Any, ClassVar
+
+import mujoco
+import numpy as np
+
+from biped_env.model.params import GRAVITY
+from biped_env.sim import kernels
+
+__all__ = ["SimCore"]
+
+
+class SimCore(abc.ABC):
+    """N copies of one model, stepped together.
+
+    Attributes every core sets in its ``__init__``:
+      num: the number of copies N. dt: control period, s. model: the compiled MjModel.
+      diverged: (N,) bool; reasons: per copy, why it ended (or None); n_diverged: how many.
+      fault_time: (N,) s, the time of a MuJoCo-warning fault.
+      _action_shape, _batch_shape: the shapes ``check_actions`` accepts (one copy, a batch).
+      _min_limit: the smallest torque limit, N·m (below it nothing is clipped).
+    """
+
+    #: attributes that are views (of MjData, the observation buffer, a rollout's outputs):
+    #: dropped on pickling and rebuilt by :meth:`_bind_views`.
+    _VIEWS: ClassVar[tuple[str, ...]] = ()
+
+    num: int
+    dt: float
+    model: mujoco.MjModel
+    diverged: np.ndarray
+    reasons: list[str | None]
+    n_diverged: int
+    fault_time: np.ndarray
+
+    # ------------------------------------------------------------------ what a core supplies
+    @abc.abstractmethod
+    def reset(self, i: int, rng: np.random.Generator) -> None:
+        """Start copy i's episode (its state drawn from ``rng``)."""
+
+    @abc.abstractmethod
+    def step(self, actions: np.ndarray, rngs: Any, *args: Any, **kwargs: Any) -> Any:
+        """Advance every copy by one control period with ``actions`` from :meth:`check_actions`."""
+
+    @abc.abstractmethod
+    def clock(self, i: int) -> float:
+        """Copy i's physics time, s."""
+
+    @abc.abstractmethod
+    def _bind_views(self) -> None:
+        """(Re-)create the views listed in ``_VIEWS``."""
+
+    # ------------------------------------------------------------------ actions
+    def check_actions(self, actions: Any, batched: bool = False) -> np.ndarray:
+        """Float64 actions of shape (N, nu) (``batched``, or N > 1) or (nu,) (N = 1), else a
+        ValueError naming ``action``. Never touches the simulation state."""
+        if type(actions) is np.ndarray and actions.dtype == np.float64:
+            a = actions
+        else:
+            try:
+                raw = np.asarray(actions)
+                # Real numbers only: complex, strings, dates etc. would cast lossily or by accident.
+                if raw.dtype.kind not in "biufO":
+                    raise TypeError(f"dtype {raw.dtype}")
+                a = raw.astype(np.float64)
+            except (TypeError, ValueError) as err:
+                raise ValueError(f"action must be real numbers, got {actions!r}") from err
+        expected = self._batch_shape if batched else self._action_shape
+        if a.shape != expected:
+            raise ValueError(f"Action dimension mismatch: action must have shape {expected}, got {a.shape}")
+        if a.ndim == 1:  # one copy: Python floats beat numpy's reductions on 5 numbers
+            values = a.tolist()
+            # Python floats overflow to inf without a warning: the sum is finite iff every value
+            # is, unless it overflows; then check them one by one.
+            if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
+                raise ValueError(f"action must be finite (no NaN or inf), got {a}")
+            # Every value within the smallest limit: nothing to clip.
+            self._within_limits = max(values) <= self._min_limit and min(values) >= -self._min_limit
+        else:
+            verdict = kernels.scan_actions(a, self._min_limit)
+            if verdict == kernels.ACTIONS_NONFINITE:
+                raise ValueError(f"action must be finite (no NaN or inf), got {a}")
+            self._within_limits = verdict == kernels.ACTIONS_WITHIN
+        return a
+
+    # ------------------------------------------------------------------ divergence
+    def _diverge(self, i: int, reason: str) -> None:
+        """Copy i's episode ended (``reason``: a fall, a limit, a MuJoCo warning)."""
+        self.diverged[i] = True
+        self.reasons[i] = reason
+        self.n_diverged += 1
+
+    # ------------------------------------------------------------------ clocks
+    def times(self) -> np.ndarray:
+        """Simulation time of each copy, s, shape (N,) (see :meth:`time_of`)."""
+        return np.array([self.time_of(i) for i in range(self.num)])
+
+    def time_of(self, i: int) -> float:
+        """Simulation time of copy i, s: its clock, or at a MuJoCo-warning fault the fault's
+        time (MuJoCo resets its clock there)."""
+        return float(self.fault_time[i]) if self.reasons[i] == "mujoco_warning" else self.clock(i)
+
+    def gravity(self) -> float:
+        """m/s² (MuJoCo's option, along −z)."""
+        return float(-self.model.opt.gravity[2]) or GRAVITY
+
+    # ------------------------------------------------------------------ pickling
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        for attr in self._VIEWS:
+            state.pop(attr, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind_views()

@@ -1,0 +1,348 @@
+"""The Gymnasium environment ``Biped5Walk-v0``: the biped walking on a floor (the walking core
+with N = 1)."""
+
+from __future__ import annotations
+
+import copy
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from biped_env.env_common import SimEnvMixin, check_render_mode
+from biped_env.model.actuators import ActuatorParams
+from biped_env.model.axes import AXIS_NAMES, JOINT_NAMES
+from biped_env.model.params import RABBIT, BipedParams
+from biped_env.model.plant import PlantConstants
+from biped_env.rendering import OffscreenRenderer, RenderSettings
+from biped_env.sim.config import as_disturbance
+from biped_env.sim.sensors import SensorConfig
+from biped_env.walking import kernels as wk
+from biped_env.walking.core import (
+    DEFAULT_FALL_HEIGHT,
+    DEFAULT_FALL_PITCH,
+    DEFAULT_MIN_STEP_TIME,
+    DEFAULT_WALK_TORQUE_LIMIT,
+    WALK_OBS_LAYOUT,
+    WalkSim,
+    make_walk_config,
+)
+from biped_env.world.disturbances import Disturbance
+
+__all__ = ["Biped5WalkEnv", "WALK_ACTION_NAMES", "walk_observation_space", "publish_walk_plant"]
+
+# The actions, in order: the four motors of the pinned chain without its ankle (Biped5AFC-v0
+# with actuated_ankle=False), relabelled to the current stance leg.
+WALK_ACTION_NAMES = JOINT_NAMES[1:]
+
+
+def walk_observation_space() -> spaces.Dict:
+    """The Dict observation space of one walking biped (float64 Boxes)."""
+    bounds = {"stance": (0.0, 1.0), "phase": (0.0, 1.0), "foot_contact": (0.0, 1.0)}
+    return spaces.Dict({
+        key: spaces.Box(*bounds.get(key, (-np.inf, np.inf)), shape=shape, dtype=np.float64)
+        for key, (shape, _) in WALK_OBS_LAYOUT.items()
+    })
+
+
+def publish_walk_plant(sim: WalkSim) -> PlantConstants:
+    """What a controller may know of the walking biped: in single support it is the pinned chain
+    with a passive ankle (the stance foot is an unactuated pin), so A is that chain's, and the
+    four actions are its knee/hip motors; diag(H) includes the motors' armature."""
+    a = np.tril(np.ones((5, 5)))
+    return PlantConstants(
+        dt=sim.dt,
+        axis_names=AXIS_NAMES,
+        joint_names=JOINT_NAMES,
+        axis_from_joint=a,
+        joint_from_axis_torque=a.T.copy(),
+        actuated_joints=(1, 2, 3, 4),
+        inertia_diag=sim.link_inertia_diag(),
+        motor_constant=sim.index.torque_constant.copy(),
+        torque_limit=sim.torque_limit.copy(),
+        params=sim.params,
+        gravity=sim.gravity(),
+        armature=sim.joint_armature(),
+    )
+
+
+class Biped5WalkEnv(SimEnvMixin, gym.Env):
+    r"""
+    ## Description
+    The planar 5-link biped of ``Biped5AFC-v0`` (RABBIT's parameters, ``biped_env/model/params.py``)
+    walking on a flat floor. The robot has a floating base (slide x, slide z and a pitch hinge at
+    the hip on the torso, as Gymnasium's ``Walker2d`` and dm_control's ``walker``), two legs of a
+    thigh and a shank, point feet (spheres of 3 mm) and four geared motors (hips and knees:
+    the ``"rabbit"`` preset of :mod:`biped_env.model.actuators`: gear 50, armature 0.83 kg·m²,
+    N·Km = 13.15 N·m/A, 150 N·m peak, gearbox friction, 0.5 ms current loop). The task: walk the RABBIT gait
+    (``biped_env/world/gait.py``: a FROST-optimised step and the exact periodic orbit of its virtual
+    constraints under full dynamics: 0.482 s, 0.373 m, 0.774 m/s).
+
+    Everything is expressed **relative to the current stance leg**, so the paper's controllers
+    see the single-support biped of ``Biped5AFC-v0`` with a passive ankle at every step: θ1 stance
+    shank, θ2 stance thigh, θ3 torso, θ4 swing thigh, θ5 swing shank (absolute angles from the
+    vertical, rad, positive about +y; the stance links point up, the swing links hang down). At
+    every touchdown the roles swap and so do the axes: θ⁺ = (θ5, θ4, θ3, θ2, θ1)⁻.
+
+    The reference θ̄, θ̇̄, θ̈̄ comes from the gait's **virtual constraints**: the four relative joint
+    angles held on Bezier polynomials of the phase s = ((θ1 + θ2)/2 − θ⁺)/(θ⁻ − θ⁺), at the
+    current phase (``biped_env/world/gait.py``). θ̄ − θ is zero along the unactuated phase direction.
+
+    ## Action Space
+    ``Box(-torque_limit, torque_limit, (4,), float32)``: joint torques in N·m, relabelled by
+    stance, with the sign conventions of ``Biped5AFC-v0``'s joints (the pinned chain from the
+    stance foot up; the stance foot is the passive ankle). Out-of-bounds values are clipped
+    (``info["action_clipped"]``); NaN or inf raises ValueError.
+
+    | Num | Action                                  | Physical motor           | Unit |
+    |-----|-----------------------------------------|--------------------------|------|
+    | 0   | stance knee (stance thigh on its shank) | −(knee of stance leg)    | N·m  |
+    | 1   | stance hip (torso on stance thigh)      | −(hip of stance leg)     | N·m  |
+    | 2   | swing hip (swing thigh on torso)        | +(hip of swing leg)      | N·m  |
+    | 3   | swing knee (swing shank on its thigh)   | +(knee of swing leg)     | N·m  |
+
+    The physical motors ``hip_0, knee_0, hip_1, knee_1`` act on the floor model's joints (thigh
+    relative to torso, shank relative to thigh, gait-data convention): the stance leg's two get
+    the negated actions, the swing leg's two the actions as they are.
+
+    ## Observation Space
+    A ``Dict`` of float64 arrays; every (5,) array is on the paper's axes (stance-relative).
+
+    | Key              | Shape     | Meaning                                                  | Unit   |
+    |------------------|-----------|----------------------------------------------------------|--------|
+    | theta            | (5,)      | link angles θ from the encoders                          | rad    |
+    | theta_dot        | (5,)      | link rates θ̇                                             | rad/s  |
+    | theta_ddot_meas  | (5,)      | link angular accelerations from the accelerometer pairs  | rad/s² |
+    | theta_ref        | (5,)      | θ̄ from the virtual constraints at the current phase      | rad    |
+    | theta_dot_ref    | (5,)      | θ̇̄ = Φ(θ̇_p, B′(s)·ṡ)                                     | rad/s  |
+    | theta_ddot_ref   | (5,)      | θ̈̄ = Φ(θ̈_p*, B″(s)·ṡ² + B′(s)·s̈*)                       | rad/s² |
+    | accelerometer    | (5, 2, 3) | raw readings [axis, site nearer the link's hinge / far, xyz] | m/s² |
+    | current          | (5,)      | motor currents, in action order after a 0 for the ankle  | A      |
+    | stance           | (1,)      | the stance leg: 0 or 1                                   | -      |
+    | phase            | (1,)      | s, clipped to [0, 1]                                     | -      |
+    | time_in_step     | (1,)      | time since the last touchdown (or reset)                 | s      |
+    | base_velocity    | (2,)      | hip velocity (ẋ, ż)                                      | m/s    |
+    | hip_height       | (1,)      | hip height above the floor                               | m      |
+    | foot_contact     | (2,)      | floor contact of the (stance, swing) foot: 0 or 1        | -      |
+    | ground_force     | (2,)      | force of the floor on the stance foot (Fx, Fz)           | N      |
+
+    ``current`` has the action's sign convention (the stance leg's currents negated), so
+    Km·current is the action torque the motors applied: the AFC loop's measured torque.
+    ``foot_contact`` and ``ground_force`` come from MuJoCo ``contact`` sensors on the feet
+    (``touch`` sensors are there too). ``theta_ddot_meas``/``current`` pair with the step just
+    taken, as in v0.
+
+    ## Rewards
+    Walker2d's form: ``reward = reward_forward + reward_survive + reward_ctrl`` with
+
+    * ``reward_forward = forward_reward_weight · min(ẋ, v*) / v*``: the hip's forward progress
+      over the step (ẋ = Δx/dt, m/s) up to the gait's speed v* = 0.774 m/s;
+    * ``reward_survive = healthy_reward`` every step the robot has not fallen (0 on the fall);
+    * ``reward_ctrl = −ctrl_cost_weight · (1/4) Σⱼ (τⱼ/torque_limitⱼ)²``.
+
+    The terms are in ``info`` and sum to the reward. Walking at the gait's speed earns
+    ≈ 2 per step, standing still ≈ 1, a fall ends the income.
+
+    ## Starting State
+    The gait's fixed point (the orbit's state just after a touchdown), leg 0 in stance, its foot
+    on the floor at x = 0, plus uniform noise of ``reset_noise_scale`` (rad on the joint
+    angles, rad/s on the joint rates).
+
+    ## Episode End
+    ``terminated`` on a fall: hip lower than ``fall_height`` (m), torso pitch beyond
+    ``fall_pitch`` (rad), or a body other than a foot touching the floor; or a MuJoCo warning.
+    ``info["termination_reason"]``: "hip_height", "torso_pitch", "body_contact",
+    "mujoco_warning". ``truncated`` comes from ``TimeLimit``: 10,000 steps (10 s) when made with
+    ``gymnasium.make``.
+
+    ## Impacts and Info
+    A touchdown is the swing foot in floor contact while moving down, past mid-step (s > 0.5)
+    and at least ``min_step_time`` s after the previous one. It swaps the stance leg (and the
+    axes, the actions and the reference with it). ``info``: ``time`` (s), ``step_count``
+    (touchdowns since reset), ``step_length`` (m) and ``step_duration`` (s) of the last step (0
+    before the first), ``touchdown`` (bool, in this step), ``stance``, ``phase``, ``joint_torque``
+    (torques applied, action order, N·m), ``disturbance`` (axis torques, N·m), ``torso_force``
+    (horizontal push, N), ``action_clipped``, ``unstable``, ``termination_reason``,
+    ``reward_forward``, ``reward_survive``, ``reward_ctrl``.
+
+    ## Disturbances
+    Any :class:`biped_env.world.disturbances.Disturbance`: the paper's axis pulses
+    (``paper_disturbance(amplitude)``, on the stance-relative axes),
+    :class:`~biped_env.world.disturbances.TorsoImpulse` (a push of a given impulse, N·s, at a time or at
+    a phase of a chosen step), or ``Combined`` ones. Sensor imperfections: ``sensor_noise``.
+
+    ## Arguments
+    | Parameter | Type | Default | Description |
+    |---|---|---|---|
+    | ``render_mode`` | str or None | None | "rgb_array", "depth_array" (offscreen, EGL), "human" |
+    | ``params`` | BipedParams | RABBIT | link masses, lengths, inertias, CoMs |
+    | ``timestep`` | float | 0.001 | physics timestep, s |
+    | ``control_period`` | float or None | None (= timestep) | s; a whole number of timesteps |
+    | ``torque_limit`` | float or 4 floats | 150 | joint torque limit = action bounds, N·m |
+    | ``current_limit`` | float or None | None | motor current limit, A |
+    | ``current_lag`` | float or None | None | first-order current-loop time constant, s (None: the motors') |
+    | ``actuators`` | ActuatorParams or str | "rabbit" | motors and gearboxes, ``biped_env.model.actuators`` |
+    | ``disturbance`` | Disturbance or None | None | the env keeps a copy |
+    | ``sensor_noise`` | SensorConfig, dict or None | None | see ``biped_env.sim.sensors`` |
+    | ``forward_reward_weight`` | float | 1.0 | weight of reward_forward |
+    | ``healthy_reward`` | float | 1.0 | reward per step alive |
+    | ``ctrl_cost_weight`` | float | 0.1 | weight of reward_ctrl |
+    | ``reset_noise_scale`` | float | 0.0 | rad, rad/s |
+    | ``min_step_time`` | float | 0.15 | s between accepted touchdowns |
+    | ``fall_height`` | float | 0.55 | m |
+    | ``fall_pitch`` | float | 1.0 | rad |
+    | ``xml_file`` | path or None | None | a walking scene MJCF with the same named elements |
+    | ``width``, ``height`` | int | 640, 480 | render size, px |
+    | ``camera`` | str or int | "track" | "track" follows the hip; "side" is fixed |
+    | ``render_fast`` | bool | False | shadows, reflections, skybox off |
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 1000}
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        *,
+        params: BipedParams = RABBIT,
+        timestep: float = 0.001,
+        control_period: float | None = None,
+        torque_limit: float | Sequence[float] = DEFAULT_WALK_TORQUE_LIMIT,
+        current_limit: float | None = None,
+        current_lag: float | None = None,
+        actuators: ActuatorParams | str = "rabbit",
+        disturbance: Disturbance | None = None,
+        sensor_noise: SensorConfig | Mapping[str, float] | None = None,
+        forward_reward_weight: float = 1.0,
+        healthy_reward: float = 1.0,
+        ctrl_cost_weight: float = 0.1,
+        reset_noise_scale: float = 0.0,
+        min_step_time: float = DEFAULT_MIN_STEP_TIME,
+        fall_height: float = DEFAULT_FALL_HEIGHT,
+        fall_pitch: float = DEFAULT_FALL_PITCH,
+        xml_file: str | os.PathLike | None = None,
+        width: int = 640,
+        height: int = 480,
+        camera: str | int = "track",
+        render_fast: bool = False,
+    ) -> None:
+        check_render_mode(render_mode, self.metadata["render_modes"])
+        self.render_mode = render_mode
+        config = make_walk_config(
+            params=params, timestep=timestep, control_period=control_period, torque_limit=torque_limit,
+            current_limit=current_limit, current_lag=current_lag, actuators=actuators,
+            sensor_noise=sensor_noise,
+            forward_reward_weight=forward_reward_weight, healthy_reward=healthy_reward,
+            ctrl_cost_weight=ctrl_cost_weight, reset_noise_scale=reset_noise_scale,
+            min_step_time=min_step_time, fall_height=fall_height, fall_pitch=fall_pitch, xml_file=xml_file,
+        )
+        if isinstance(disturbance, str):
+            raise ValueError("disturbance: the walking env has no default disturbance; pass a "
+                             "Disturbance (e.g. biped_env.disturbances.paper_disturbance(10.0)) or None")
+        self._render_settings = RenderSettings(width, height, camera, render_fast)
+        self.sim = WalkSim(config, [copy.deepcopy(as_disturbance(disturbance))])
+        self.model, self.index, self.data = self.sim.model, self.sim.index, self.sim.datas[0]
+        self.frame_skip, self.dt = self.sim.frame_skip, self.sim.dt
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+        self._renderer: OffscreenRenderer | None = None
+        self._viewer = None
+        if render_mode is not None:
+            OffscreenRenderer(self.model, self._render_settings)
+        with np.errstate(over="ignore"):
+            limit32 = self.sim.torque_limit.astype(np.float32)
+        self.action_space = spaces.Box(-limit32, limit32, shape=limit32.shape, dtype=np.float32)
+        self.observation_space = walk_observation_space()
+        self.plant = publish_walk_plant(self.sim)
+        self.gait = self.sim.gait
+
+    @property
+    def disturbance(self) -> Disturbance | None:
+        """The disturbance this env applies (None = off)."""
+        return self.sim.disturbances[0]
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start at the gait's fixed point (plus ``reset_noise_scale`` noise), t = 0.
+
+        ``options={"qvel_scale": f}`` starts with the fixed point's velocity times f (a
+        perturbed start, as the Poincaré-map measurement uses)."""
+        super().reset(seed=seed)
+        scale = 1.0
+        if options and "qvel_scale" in options:
+            scale = options["qvel_scale"]
+            if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale < 10.0:
+                raise ValueError(f"options['qvel_scale'] must be a number in (0, 10), got {scale!r}")
+        self.sim.reset(0, self.np_random, qvel_scale=float(scale))
+        return self._observation(), {"time": self.data.time, "stance": 0,
+                                     "phase": self.sim.copies[0].phase, "step_count": 0}
+
+    def step(self, action):
+        """Apply the four joint torques ``action`` (N·m, stance-relative) for one control period."""
+        sim = self.sim
+        fallen = sim.step_one(action, self.np_random)
+        if self.render_mode == "human":
+            self.render()
+        f, n = sim.state_rows[0]
+        state, flags = f.tolist(), n.tolist()  # the copy's state as Python numbers, read once
+        return self._observation(), state[wk.REWARD], fallen, False, self._info(state, flags)
+
+    def _info(self, state: list[float] | None = None, flags: list[int] | None = None) -> dict[str, Any]:
+        """The step info from the copy's float and int state (``sim.state_rows[0]`` as lists; read
+        here when not given)."""
+        sim = self.sim
+        if state is None or flags is None:
+            state, flags = sim.state_rows[0][0].tolist(), sim.state_rows[0][1].tolist()
+        return {
+            "time": self.data.time if not sim.n_diverged else sim.time_of(0),
+            "step_count": flags[wk.STEP_COUNT],
+            "step_length": state[wk.STEP_LENGTH],
+            "step_duration": state[wk.STEP_DURATION],
+            "touchdown": flags[wk.TOUCHDOWN] != 0,
+            "stance": flags[wk.STANCE],
+            "phase": state[wk.PHASE],
+            "joint_torque": sim.torque_rows[0].copy(),
+            "disturbance": sim.dist[0].copy(),
+            "torso_force": state[wk.PUSH],
+            "action_clipped": flags[wk.CLIPPED] != 0,
+            "unstable": sim.n_diverged != 0,  # N = 1: the one copy has diverged
+            "termination_reason": sim.reasons[0],
+            "reward_forward": state[wk.REWARD_FORWARD],
+            "reward_survive": state[wk.REWARD_SURVIVE],
+            "reward_ctrl": state[wk.REWARD_CTRL],
+        }
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        """A fresh array each call, cut into the keys (literal slices of WALK_OBS_LAYOUT, the
+        fastest way in CPython; tests/test_walk.py checks them against WALK_OBS_SLICES)."""
+        flat = self.sim.obs_rows[0].copy()
+        return {
+            "theta": flat[0:5],
+            "theta_dot": flat[5:10],
+            "theta_ddot_meas": flat[10:15],
+            "theta_ref": flat[15:20],
+            "theta_dot_ref": flat[20:25],
+            "theta_ddot_ref": flat[25:30],
+            "accelerometer": flat[30:60].reshape((5, 2, 3)),
+            "current": flat[60:65],
+            "stance": flat[65:66],
+            "phase": flat[66:67],
+            "time_in_step": flat[67:68],
+            "base_velocity": flat[68:70],
+            "hip_height": flat[70:71],
+            "foot_contact": flat[71:73],
+            "ground_force": flat[73:75],
+        }
+
+    # ------------------------------------------------------------------ ground truth helpers
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def foot_positions(self) -> np.ndarray:
+        """World (x, z) of the two foot spheres' centres (legs 0, 1), m."""
+        return self.sim.foot_positions(0)
