@@ -52,7 +52,7 @@ def disturbance_metrics(run: dict[str, Any], twin: dict[str, Any], windows: Sequ
     out: dict[str, Any] = {
         "disturbance_induced_error": metrics.disturbance_induced_error(a["theta"], b["theta"]),
         "ate_after_t0": metrics.ate_after(time, a["error"], t0),
-        "ate_undisturbed": metrics.ate(b["error"]),
+        "ate_undisturbed": metrics.ate(np.asarray(b["error"])[1:]),  # the control steps (no t = 0)
         "t0": t0, "band": band,
     }
     if windows:

@@ -4,9 +4,12 @@ Conventions: ``error`` is the tracking error e = θ̄ − θ (rad) with **time o
 axes last**: shape (T, 5) for one run or (T, N, 5) for N runs; ``time`` is (T,) in s. The
 samples are those of the episode, t = 0 (the reset, where e = the whole step), Δt, …, 2.0 s.
 
-* ATE (the paper's "average tracking error", footnote 1; docs/model.md):
-  ATE = (1 / (5·T)) Σ_t Σ_i |θ̄_i(t) − θ_i(t)|, the mean over time and over the five axes, rad.
-* per-axis ATE: the same mean over time only, rad, shape (..., 5).
+* ATE (the paper's "average tracking error", footnote 1; docs/model.md): the project's one ATE,
+  ATE = (1 / (5·T)) Σ_{t=1..T} Σ_i |θ̄_i(t) − θ_i(t)|, the mean over the episode's T control steps
+  of (1/5)·Σ|e| from ``info["tracking_error"]`` after each step, rad. The reset's sample (t = 0,
+  where e is the whole step) is not a control step and is not counted; :func:`ate` takes the
+  steps' errors, and :func:`summarize` (which gets the whole series) drops the t = 0 sample.
+* per-axis ATE: the same mean over the control steps only, rad, shape (..., 5).
 * RMSE: sqrt of the mean over time (and axes) of e², rad.
 * max error after t0: max over t > t0 (and over the axes) of |e|, rad (paper: t0 = 0.54 s).
 * settling time: the time after which |e_i| stays within ``band`` × |step_i| (a fraction of the
@@ -73,12 +76,14 @@ def _time(time: Any, e: np.ndarray) -> np.ndarray:
 
 
 def ate_per_axis(error: Any) -> np.ndarray:
-    """Mean over time of |e_i| (rad), shape (..., n_axes)."""
+    """Mean over the samples given (the control steps) of |e_i| (rad), shape (..., n_axes)."""
     return np.abs(_error(error)).mean(axis=0)
 
 
 def ate(error: Any) -> float | np.ndarray:
-    """ATE = mean over time and axes of |θ̄ − θ| (rad); a float for one run, (N,) for N."""
+    """ATE = mean over the control steps and the axes of |θ̄ − θ| (rad); ``error`` is
+    ``info["tracking_error"]`` after each step, (T, 5) or (T, N, 5); a float for one run, (N,)
+    for N."""
     value = ate_per_axis(error).mean(axis=-1)
     return float(value) if np.ndim(value) == 0 else value
 
@@ -165,7 +170,8 @@ def _nan_to_none(value: Any) -> Any:
 
 def summarize(time: Any, error: Any, step: Any, torque: Any | None = None,
               t0: float = 0.54, settle_until: float = 0.5) -> dict[str, Any]:
-    """All the metrics of one run as a JSON-ready dict (rad, s, N·m); ``error`` (T, n_axes).
+    """All the metrics of one run as a JSON-ready dict (rad, s, N·m); ``time`` (T + 1,) and
+    ``error`` (T + 1, n_axes): the reset's sample at t = 0, then one per control step.
 
     Settling times are given in two bands (2 % and the paper's 0.16 % of the step), over the whole
     run and up to ``settle_until`` s (the end of the first disturbance-free window: the paper's
@@ -173,9 +179,10 @@ def summarize(time: Any, error: Any, step: Any, torque: Any | None = None,
     """
     e = _error(error)
     t = _time(time, e)
+    steps = e[1:]  # the control steps: the ATE leaves out the reset's sample at t = 0
     out: dict[str, Any] = {
-        "ate": ate(e),
-        "ate_per_axis": ate_per_axis(e).tolist(),
+        "ate": ate(steps),
+        "ate_per_axis": ate_per_axis(steps).tolist(),
         "rmse": rmse(e),
         "rmse_per_axis": rmse_per_axis(e).tolist(),
         # None when the run ends before t0

@@ -19,7 +19,7 @@ RL" section), so normalise it: ``gymnasium.wrappers.NormalizeObservation`` or SB
 
 :func:`evaluate` runs any actor (a controller of ``controllers/`` or a trained policy through an
 adapter) on the same configuration, with and without the disturbance, and reports the ATE
-(−mean ``reward_tracking``, rad), the disturbance-induced error (``biped_env.metrics``), the
+(:func:`biped_env.metrics.ate`, rad), the disturbance-induced error (``biped_env.metrics``), the
 return, and whether and when it fell.
 """
 
@@ -75,18 +75,18 @@ def _episode(actor: Callable, seed: int, env_kwargs: Mapping[str, Any]) -> dict[
     obs, _ = env.reset(seed=seed)
     if hasattr(actor, "reset"):
         actor.reset()
-    total, track, theta, reason = 0.0, [], [], None
+    total, errors, theta, reason = 0.0, [], [], None
     while True:
         obs, reward, terminated, truncated, info = env.step(actor(obs))
         total += reward
-        track.append(info["reward_tracking"])
+        errors.append(info["tracking_error"])
         theta.append(env.unwrapped.true_state()[0])
         if terminated or truncated:
             reason = info["termination_reason"]
             break
     env.close()
-    return {"return": float(total), "steps": len(track), "fell": bool(terminated),
-            "termination_reason": reason, "ate": float(-np.mean(track)), "theta": np.array(theta),
+    return {"return": float(total), "steps": len(errors), "fell": bool(terminated),
+            "termination_reason": reason, "ate": metrics.ate(errors), "theta": np.array(theta),
             "dt": env.unwrapped.dt}
 
 

@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from biped_env import metrics
 from biped_env.overlay import draw_box, draw_lamp, draw_text, draw_trace, text_size
 from biped_env.rendering import OffscreenRenderer, PoseGhost, RenderSettings
 
@@ -98,8 +99,8 @@ class VideoResult:
       width, height: frame size, px (after padding to even numbers for H.264).
       duration: video length, s (= n_frames / fps = simulated time shown).
       labels: the panels' labels, left to right.
-      mean_tracking_error: per label, the mean over the control steps run of mean|θ̄ − θ| (rad),
-        i.e. the paper's average tracking error ATE of that run.
+      mean_tracking_error: per label, the ATE of the run (:func:`biped_env.metrics.ate`: the mean
+        over the episode's control steps of mean|θ̄ − θ|, rad), up to ``duration`` or the end.
       terminated: per label, whether the episode ended early (diverged).
       wall_time: seconds it took.
     """
@@ -229,7 +230,7 @@ class _Episode:
         self.terminated = False
         self.reason: str | None = None
         self.steps = 0
-        self._error_sum = 0.0
+        self._errors: list[np.ndarray] = []  # info["tracking_error"] after each control step
 
     def advance(self, target_step: int) -> None:
         """Step until ``target_step`` control steps have run (or the episode ends)."""
@@ -238,8 +239,8 @@ class _Episode:
             self.obs, _, terminated, truncated, info = self.env.step(action)
             self.steps += 1
             self.error = np.asarray(info["tracking_error"], dtype=np.float64)
+            self._errors.append(self.error)
             err = float(np.abs(self.error).mean())
-            self._error_sum += err
             if self.steps < self.history.size:
                 self.history[self.steps] = err
             self.disturbance_on = bool(np.any(np.asarray(info.get("disturbance", 0.0)) != 0.0))
@@ -260,8 +261,9 @@ class _Episode:
 
     @property
     def mean_error(self) -> float:
-        """ATE so far: mean over the steps of mean|θ̄ − θ| (rad); the current error before a step."""
-        return self._error_sum / self.steps if self.steps else float(np.abs(self.error).mean())
+        """ATE of the steps run so far (:func:`biped_env.metrics.ate`, rad); before the first
+        step, the current mean|θ̄ − θ|."""
+        return metrics.ate(self._errors) if self.steps else float(np.abs(self.error).mean())
 
 
 def _frame_steps(fps: float, dt: float, duration: float | None, max_steps: int | None) -> Iterable[int]:
@@ -409,6 +411,8 @@ def _frames(runs: Sequence[_Episode], settings: RenderSettings, steps: Iterable[
                 half = _SEPARATOR_PX // 2
                 frame[:, k * w - half: k * w + half] = 255
             yield frame
+        for run in runs:  # the rest of each episode after the last frame: the ATE is the whole run's
+            run.advance(horizon)
     finally:
         for renderer in {id(r): r for r in renderers}.values():
             renderer.close()
@@ -733,7 +737,7 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"{result.width}x{result.height} px, {result.duration:.2f} s, in {result.wall_time:.1f} s")
     for label in result.labels:
         ended = " (terminated early: diverged)" if result.terminated[label] else ""
-        print(f"  {label}: mean tracking error {result.mean_tracking_error[label]:.5f} rad{ended}")
+        print(f"  {label}: ATE {result.mean_tracking_error[label]:.6f} rad{ended}")
     return 0
 
 

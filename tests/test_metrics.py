@@ -88,7 +88,7 @@ def test_summarize_is_json_ready() -> None:
     error = step * np.exp(-30 * t)[:, None]
     out = metrics.summarize(t, error, step, np.ones((2000, 5)))
     json.dumps(out)  # no NaN objects, no arrays
-    assert out["ate"] == pytest.approx(metrics.ate(error))
+    assert out["ate"] == metrics.ate(error[1:])  # the control steps: the t = 0 sample is not one
     assert out["settling_time_2pct"][0] == pytest.approx(math.log(50) / 30, abs=1e-3)
     assert out["final_error_percent_of_step"][0] == pytest.approx(100 * math.exp(-60), abs=1e-12)
 

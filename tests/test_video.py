@@ -85,9 +85,10 @@ def test_record_is_real_time_and_frames_change(tmp_path):
     policy = LocalPD(env)
     result = video.record(env, policy, tmp_path / "pd.mp4", fps=25, width=W, height=H, duration=0.4, seed=0,
                           label="PD")
-    # 0.4 s at 25 fps = 10 frames, the last at t = 0.36 s = 360 control steps of 1 ms.
+    # 0.4 s at 25 fps = 10 frames, the last at t = 0.36 s = 360 control steps of 1 ms; the
+    # episode then runs on to 0.4 s, so the reported ATE is the whole 0.4 s run's.
     assert result.n_frames == 10 and result.duration == pytest.approx(0.4)
-    assert env.unwrapped.data.time == pytest.approx(0.36)
+    assert env.unwrapped.data.time == pytest.approx(0.4)
     assert policy.resets == 1
     meta, frames = _read(result.path)
     assert len(frames) == 10 and meta["fps"] == pytest.approx(25.0)

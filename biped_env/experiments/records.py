@@ -64,7 +64,7 @@ def _tracking(out: Trajectories, idx: np.ndarray) -> dict[str, np.ndarray]:
     from biped_env import metrics
 
     e = out.error[:, idx]  # (T+1, J, 5)
-    per_axis = metrics.ate_per_axis(e)  # (J, 5)
+    per_axis = metrics.ate_per_axis(e[1:])  # (J, 5): the ATE over the control steps (no t = 0)
     cols: dict[str, np.ndarray] = {"ate": per_axis.mean(axis=-1), "rmse": metrics.rmse(e)}
     cols.update({f"ate_axis{k + 1}": per_axis[:, k] for k in range(5)})
     cols["max_error_after_t0"] = (metrics.max_error_after(out.time, e, T0_LATE) if out.time[-1] > T0_LATE
@@ -97,7 +97,7 @@ def _disturbance(out: Trajectories, idx: np.ndarray, twins: np.ndarray) -> dict[
     e, e_twin = out.error[:, idx], out.error[:, twins]
     # θ_d − θ_u = (θ̄ − e_d) − (θ̄ − e_u): the two runs share the reference.
     cols = {"disturbance_induced_error": metrics.disturbance_induced_error(-e, -e_twin),
-            "ate_undisturbed": metrics.ate(e_twin)}
+            "ate_undisturbed": metrics.ate(e_twin[1:])}  # the control steps, as "ate"
     cols["ate_after_t0"] = (metrics.ate_after(out.time, e, T0_LATE) if out.time[-1] >= T0_LATE
                             else np.full(len(idx), np.nan))
     return cols
