@@ -1,19 +1,15 @@
-"""Biped5Walk-v0: the floor model, the gait, impacts, the three controllers walking, reliability."""
+"""Biped5Walk-v0: the floor model, the gait, impacts, the three controllers walking. The reliability,
+determinism, copy and fuzz checks it shares with Biped5AFC-v0 are in ``test_suite.py``."""
 
 from __future__ import annotations
-
-import copy
-import pickle
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import biped_env  # noqa: F401  (registers the envs)
-from biped_env.sim.sensors import REALISTIC_NOISE
 from biped_env.walking.env import Biped5WalkEnv
-from biped_env.world.disturbances import TorsoImpulse, paper_disturbance
+from biped_env.world.disturbances import TorsoImpulse
 from biped_env.world.gait import VirtualConstraints, load_gait, theta_from_joint
 from controllers import AFCCAController, ComputedTorqueController, PDController
 
@@ -48,10 +44,6 @@ def test_registered_with_ten_second_limit():
     spec = gym.spec("Biped5Walk-v0")
     assert spec.max_episode_steps == 10_000
     assert spec.vector_entry_point == "biped_env.walking.vector:Biped5WalkVectorEnv"
-
-
-def test_check_env_passes():
-    check_env(gym.make("Biped5Walk-v0").unwrapped, skip_render_check=True)
 
 
 def test_each_controller_walks_ten_seconds(ten_seconds):
@@ -183,18 +175,6 @@ def test_reward_terms_sum_and_walking_beats_falling():
     assert walked > 1.5 * fallen > 0
 
 
-def test_bad_actions_raise_and_leave_the_state_alone():
-    env = Biped5WalkEnv()
-    env.reset(seed=0)
-    before = env.data.qpos.copy()
-    for bad in (np.array([np.nan, 0, 0, 0]), np.zeros(5), "x", np.array([1j, 0, 0, 0])):
-        with pytest.raises(ValueError, match="action"):
-            env.step(bad)
-    np.testing.assert_array_equal(env.data.qpos, before)
-    _, _, _, _, info = env.step(np.array([1e6, 0, 0, 0]))
-    assert info["action_clipped"]
-
-
 @pytest.mark.parametrize("kwargs, name", [
     ({"torque_limit": -1.0}, "torque_limit"), ({"fall_height": -1.0}, "fall_height"),
     ({"ctrl_cost_weight": "a"}, "ctrl_cost_weight"), ({"timestep": 0.0}, "timestep"),
@@ -203,67 +183,6 @@ def test_bad_actions_raise_and_leave_the_state_alone():
 def test_bad_settings_name_the_parameter(kwargs, name):
     with pytest.raises((TypeError, ValueError), match=name):
         Biped5WalkEnv(**kwargs)
-
-
-def _noisy_env():
-    return Biped5WalkEnv(reset_noise_scale=0.01, sensor_noise=REALISTIC_NOISE,
-                         disturbance=paper_disturbance(5.0))
-
-
-def test_same_seed_same_trajectory():
-    runs = []
-    for _ in range(2):
-        env = _noisy_env()
-        ctrl = AFCCAController.from_env(env)
-        obs, _, rows = walk(env, ctrl, 600, seed=3, record=True)
-        runs.append(np.array([row[0]["theta"] for row in rows]))
-    np.testing.assert_array_equal(runs[0], runs[1])
-    env = _noisy_env()
-    _, _, rows = walk(env, AFCCAController.from_env(env), 600, seed=4, record=True)
-    assert not np.array_equal(runs[0], np.array([row[0]["theta"] for row in rows]))
-
-
-def test_pickle_and_deepcopy_mid_step_continue_identically():
-    env = _noisy_env()
-    ctrl = AFCCAController.from_env(env)
-    obs, _ = env.reset(seed=1)
-    ctrl.reset()
-    for _ in range(300):
-        obs, *_ = env.step(ctrl(obs))
-    clones = [(pickle.loads(pickle.dumps(env)), pickle.loads(pickle.dumps(ctrl))),
-              (copy.deepcopy(env), copy.deepcopy(ctrl))]
-    trajectories = []
-    for e, c in [(env, ctrl), *clones]:
-        o = copy.deepcopy(obs)
-        thetas, swaps = [], 0
-        for _ in range(400):  # through the first touchdown
-            o, _, _, _, info = e.step(c(o))
-            thetas.append(o["theta"])
-            swaps += info["touchdown"]
-        assert swaps == 1
-        trajectories.append(np.array(thetas))
-    for other in trajectories[1:]:
-        np.testing.assert_array_equal(trajectories[0], other)
-
-
-def test_vector_env_matches_single_envs():
-    n = 2
-    envs = gym.make_vec("Biped5Walk-v0", num_envs=n, vectorization_mode="vector_entry_point",
-                        reset_noise_scale=0.01)
-    ctrl = AFCCAController.from_env(envs.unwrapped)
-    obs, _ = envs.reset(seed=5)
-    ctrl.reset()
-    batch = []
-    for _ in range(600):
-        obs, _, terminated, _, info = envs.step(ctrl(obs))
-        batch.append(obs["theta"])
-        assert not terminated.any()
-    assert info["step_count"].min() >= 1
-    for i in range(n):
-        env = Biped5WalkEnv(reset_noise_scale=0.01)
-        single = AFCCAController.from_env(env)
-        _, _, rows = walk(env, single, 600, seed=5 + i, record=True)
-        np.testing.assert_array_equal(np.array([row[0]["theta"] for row in rows]), np.array(batch)[:, i])
 
 
 def test_torso_impulse_delivers_its_impulse_at_the_phase():
