@@ -26,7 +26,8 @@ def surface(model, data, x):
     """Height of the first static geom under (x, 0) from above, m (the robot excluded)."""
     geom = np.zeros(1, np.int32)
     group = np.array([1, 0, 0, 0, 0, 0], np.uint8)  # group 0: floor and terrain; the robot is 2–4
-    return 5.0 - mujoco.mj_ray(model, data, np.array([x, 0.0, 5.0]), np.array([0.0, 0.0, -1.0]), group, 1, -1, geom)
+    down = np.array([0.0, 0.0, -1.0])
+    return 5.0 - mujoco.mj_ray(model, data, np.array([x, 0.0, 5.0]), down, group, 1, -1, geom)
 
 
 TERRAINS = [Flat(), Slope(4.0), Slope(-2.5), Steps([0.04, -0.07], [1.5, 2.7]), Rough(0.03, 0.4),

@@ -115,7 +115,8 @@ class Slope(Terrain):
         return math.radians(self.degrees)
 
     def height(self, x: Any) -> Any:
-        return np.asarray(x, dtype=np.float64) * math.tan(self.angle) if np.ndim(x) else x * math.tan(self.angle)
+        slope = math.tan(self.angle)
+        return np.asarray(x, dtype=np.float64) * slope if np.ndim(x) else x * slope
 
     def build(self, spec: mujoco.MjSpec, floor: Any) -> None:
         # Rotate the plane's normal (0, 0, 1) about +y by −slope: n = (−sin a, 0, cos a), h = x·tan a.
@@ -140,7 +141,7 @@ class Steps(Terrain):
             raise TypeError(f"heights and at must be sequences of numbers, got {heights!r}, {at!r}") from None
         if not h or len(h) != len(a):
             raise ValueError(f"heights and at must have the same, non-zero length, got {len(h)} and {len(a)}")
-        if a[0] <= 0 or any(b <= c for c, b in zip(a, a[1:])):
+        if a[0] <= 0 or any(b <= c for c, b in zip(a, a[1:], strict=False)):
             raise ValueError(f"at must be positive and strictly increasing, got {list(a)}")
         if a[-1] >= X_AHEAD:
             raise ValueError(f"at must lie within the terrain's {X_AHEAD} m, got {a[-1]}")
