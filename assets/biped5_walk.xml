@@ -30,6 +30,13 @@
   <default>
     <default class="biped">
       <joint type="hinge" axis="0 1 0" damping="0" armature="0" frictionloss="0"/>
+      <!-- Knee stops (MuJoCo joint limits; the range is this model's choice, RABBIT's own figures
+           are not in its published data): a straight leg (0 rad, no hyperextension) to 2.0 rad of
+           flexion, stiff as the contacts (solref 2 ms). The gait keeps its knees within
+           0.50-1.04 rad, so the stops act only in a stumble or a fall. -->
+      <default class="knee">
+        <joint range="0 2.0" solreflimit="0.002 1" solimplimit="0.95 0.99 0.001"/>
+      </default>
       <motor gear="1"/>
       <site type="sphere" size="0.012" group="4" rgba="0.9 0.6 0.1 1"/>
       <default class="visual">
@@ -98,7 +105,7 @@
         <site name="thigh_0_accel_proximal" class="accel" pos="0 0 -0.04"/>
         <site name="thigh_0_accel_distal" class="accel" pos="0 0 -0.36"/>
         <body name="shank_0" pos="0 0 -0.4">
-          <joint name="knee_0"/>
+          <joint name="knee_0" class="knee"/>
           <inertial pos="0 0 -0.24" mass="3.2" diaginertia="0.2 0.2 0.01"/>
           <geom name="shank_0_visual" class="visual" fromto="0 0 0 0 0 -0.4"/>
           <geom name="knee_0_visual" class="visual_joint"/>
@@ -117,7 +124,7 @@
         <site name="thigh_1_accel_proximal" class="accel" pos="0 0 -0.04"/>
         <site name="thigh_1_accel_distal" class="accel" pos="0 0 -0.36"/>
         <body name="shank_1" pos="0 0 -0.4">
-          <joint name="knee_1"/>
+          <joint name="knee_1" class="knee"/>
           <inertial pos="0 0 -0.24" mass="3.2" diaginertia="0.2 0.2 0.01"/>
           <geom name="shank_1_visual" class="visual" fromto="0 0 0 0 0 -0.4" material="link_far"/>
           <geom name="knee_1_visual" class="visual_joint"/>

@@ -234,3 +234,22 @@ def test_torso_impulse_at_a_time():
         TorsoImpulse(impulse=1.0)
     with pytest.raises(ValueError, match="phase"):
         TorsoImpulse(impulse=1.0, phase=1.5)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_knee_stops_hold_the_knees_within_their_range(sign):
+    """The knees' joint limits (0 rad = straight, 2.0 rad of flexion) hold against the full motor
+    torque, where the gait itself never reaches them (0.50-1.04 rad)."""
+    env = Biped5WalkEnv()
+    env.reset(seed=0)
+    lo, hi = env.model.jnt_range[env.model.joint("knee_0").id]
+    assert (lo, hi) == (0.0, 2.0)
+    knees = []
+    for _ in range(300):
+        _, _, terminated, _, _ = env.step(sign * np.array([150.0, 0.0, 0.0, 150.0]))
+        knees.append(env.data.qpos[[4, 6]].copy())
+        if terminated:
+            break
+    knees = np.array(knees)
+    assert knees.min() > lo - 0.02 and knees.max() < hi + 0.02
+    assert knees.min() < lo + 0.05 or knees.max() > hi - 0.05  # a stop was reached and held
