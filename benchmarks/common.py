@@ -1,7 +1,9 @@
-"""What every benchmark script shares: plain JSON from results, and its own block of a report."""
+"""What every benchmark script shares: plain JSON from results, its own block of a report, and a
+command line whose help shows every default."""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import math
 import re
@@ -13,7 +15,25 @@ import numpy as np
 
 from biped_env.experiments.provenance import machine, versions
 
-__all__ = ["jsonable", "machine", "versions", "write_block"]
+__all__ = ["HelpFormatter", "cli_parser", "jsonable", "machine", "versions", "write_block"]
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Help that shows each flag's default: "(default: off)" for a switch, "(default: X)" otherwise,
+    unless the help text states its default itself. The description keeps its line breaks."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text or action.default is argparse.SUPPRESS or not action.option_strings:
+            return text
+        if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
+            return f"{text} (default: {'on' if action.default else 'off'})"
+        return f"{text} (default: %(default)s)"
+
+
+def cli_parser(prog: str, description: str) -> argparse.ArgumentParser:
+    """An argument parser for ``python -m PROG`` with :class:`HelpFormatter`."""
+    return argparse.ArgumentParser(prog=prog, description=description, formatter_class=HelpFormatter)
 
 
 def jsonable(obj: Any, drop: Collection[str] = ()) -> Any:

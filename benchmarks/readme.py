@@ -1,4 +1,5 @@
-"""Regenerate the README's measured sections from the benchmark outputs in ``docs/results/``.
+"""Regenerate the measured blocks of README.md and docs/*.md from the benchmark outputs in
+docs/results/.
 
     python -m benchmarks.paper --out docs/results --no-video
     python -m benchmarks.hardware --out docs/results
@@ -6,28 +7,33 @@
     python -m benchmarks.scaling --out docs/results
     python -m benchmarks.speed --out docs/results
     python -m benchmarks.walk --out docs/results
-    python benchmarks/render_speed.py --out docs/results/render_speed.json
-    PYTHONPATH=. python benchmarks/soak.py --out docs/results/soak.json
-    python -m benchmarks.obs_scales; python -m benchmarks.recording; python -m benchmarks.rl
+    python -m benchmarks.tuning --out docs/results
+    python -m benchmarks.render_speed --out docs/results/render_speed.json
+    python -m benchmarks.soak --out docs/results/soak.json
+    python -m benchmarks.rl.obs_scales; python -m benchmarks.rl.recording; python -m benchmarks.rl
     python -m benchmarks.readme
 
-Each block of README.md between ``<!-- BEGIN name -->`` and ``<!-- END name -->`` is replaced by
-text built from those files only (and the Guarantees section from ``docs/guarantees.md``);
-nothing in these blocks is typed by hand.
+Each block between ``<!-- BEGIN name -->`` and ``<!-- END name -->`` in README.md,
+benchmarks/README.md or a page of docs/ is replaced by text built from those files only; nothing
+in these blocks is typed by hand. Every run-time figure the documents give is such a block, read
+from the wall time the benchmark recorded in its JSON. Links into docs/ are written relative to
+the file that holds the block.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 from pathlib import Path
 from typing import Any
 
-from benchmarks.atlas_report import machine_share
+from benchmarks.atlas.report import machine_share
+from benchmarks.common import cli_parser
 
-__all__ = ["main", "blocks"]
+__all__ = ["main", "blocks", "fill", "fill_all", "targets"]
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -50,7 +56,7 @@ def _paper_block(results: dict[str, Any], report: str) -> str:
 
 
 def _hardware_block(res: dict[str, Any]) -> str:
-    from benchmarks.hardware_report import summary, table
+    from benchmarks.hardware.report import summary, table
 
     return (f"Generated from `docs/results/hardware.json` (seed {res['seed']}; `python -m "
             f"benchmarks.hardware --out docs/results`; setup and sources in REPORT.md).\n\n"
@@ -59,7 +65,7 @@ def _hardware_block(res: dict[str, Any]) -> str:
 
 def _comparison_block(results: dict[str, Any]) -> str | None:
     """Every controller side by side (benchmarks/comparison.py), from results.json."""
-    from benchmarks.comparison import markdown
+    from benchmarks.paper.comparison import markdown
 
     rows = results.get("comparison")
     if not rows:
@@ -244,7 +250,7 @@ def blocks(results_dir: Path) -> dict[str, str]:
         out["hardware"] = _hardware_block(json.loads(hardware_file.read_text()))
     walk_file = results_dir / "walk.json"
     if walk_file.exists():
-        from benchmarks.walk_report import readme_block
+        from benchmarks.walk.report import readme_block
 
         out["walking"] = readme_block(json.loads(walk_file.read_text()))
     speed_file = results_dir / "speed.json"
@@ -275,32 +281,133 @@ def blocks(results_dir: Path) -> dict[str, str]:
     scaling_file = results_dir / "scaling.json"
     if scaling_file.exists():
         out["scaling"] = _scaling_block(json.loads(scaling_file.read_text()))
-    guarantees = ROOT / "docs" / "guarantees.md"
-    if guarantees.exists():  # one source for the README section and the doc page
-        text = guarantees.read_text().strip()
-        out["guarantees"] = text.split("\n", 1)[1].strip() if text.startswith("## ") else text
+    runtimes = _runtime_rows(results_dir)
+    if runtimes:
+        out["runtimes"] = _runtimes_block(runtimes)
+    if results_file.exists():
+        out["paper_runtime"] = _paper_runtime(json.loads(results_file.read_text()))
     return out
 
 
-def fill(readme: str, generated: dict[str, str]) -> str:
-    for name, text in generated.items():
+def _runtime_rows(results_dir: Path) -> list[dict[str, Any]]:
+    """One row per benchmark whose JSON records its wall time: the command, what ran, the seconds."""
+    specs = [  # (file, command, what the recorded time covers, wall time, quick?)
+        ("results.json", "python -m benchmarks.paper",
+         lambda d: "the whole run" + (", video included" if d.get("video") else ", without the video"),
+         lambda d: d["wall_time_s"], lambda d: d["config"]["quick"]),
+        ("hardware.json", "python -m benchmarks.hardware", lambda d: "the whole run",
+         lambda d: d["wall_time_s"], lambda d: d["config"]["quick"]),
+        ("walk.json", "python -m benchmarks.walk",
+         lambda d: "the simulations (figure and video not included)",
+         lambda d: d["wall_time_s"], lambda d: d["quick"]),
+        ("tuning.json", "python -m benchmarks.tuning", lambda d: "the whole run",
+         lambda d: d["wall_time_s"], lambda d: d["quick"]),
+        ("atlas.json", "python -m benchmarks.atlas",
+         lambda d: f"the sweep, {d['run']['backend']} × {d['run']['workers']}",
+         lambda d: d["run"]["wall_s"], lambda d: d["run"]["quick"]),
+        ("speed.json", "python -m benchmarks.speed", lambda d: "the whole run",
+         lambda d: d["wall_time_s"], lambda d: d["quick"]),
+        ("soak.json", "python -m benchmarks.soak", lambda d: f"{d['steps']:,} steps",
+         lambda d: d["wall_s"], lambda d: False),
+        ("rl.json", "python -m benchmarks.rl", lambda d: "the training (its wall-time budget)",
+         lambda d: d["training"]["wall_s"], lambda d: False),
+    ]
+    rows = []
+    for name, command, what, wall, quick in specs:
+        path = results_dir / name
+        if not path.exists():
+            continue
+        data = json.loads(path.read_text())
+        cpus = data.get("machine", {}).get("cpu_count") if isinstance(data.get("machine"), dict) else None
+        rows.append({"file": name, "command": command + (" --quick" if quick(data) else ""),
+                     "what": what(data), "wall_s": float(wall(data)), "cpus": cpus})
+    return rows
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.1f} s" if seconds < 120 else f"{seconds:.0f} s ({seconds / 60:.1f} min)"
+
+
+def _runtimes_block(rows: list[dict[str, Any]]) -> str:
+    lines = ["| command | recorded in | wall time | what it covers | CPUs |", "|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| `{r['command']}` | `docs/results/{r['file']}` | {_duration(r['wall_s'])} | "
+                     f"{r['what']} | {r['cpus'] if r['cpus'] is not None else '—'} |")
+    return ("Generated from the wall time each benchmark records in its JSON (one run each, on a "
+            "machine shared with other work; the first run in a fresh environment also compiles the "
+            "package's numba kernels, which these times do not include when the cache was warm).\n\n"
+            + "\n".join(lines))
+
+
+def _paper_runtime(results: dict[str, Any]) -> str:
+    m = results["machine"]
+    video = "with the video" if results.get("video") else "without the video"
+    return (f"The committed run (`docs/results/results.json`) took {_duration(results['wall_time_s'])} "
+            f"on {m['cpu_count']} CPUs with {m.get('workers', 1)} worker processes, {video}.")
+
+
+def targets(root: Path = ROOT) -> list[Path]:
+    """The documents that hold generated blocks: README.md, benchmarks/README.md, docs/*.md."""
+    return [root / "README.md", root / "benchmarks" / "README.md", *sorted((root / "docs").glob("*.md"))]
+
+
+_LINK = re.compile(r"\]\((docs/[^)\s]+)\)")
+
+
+def _relink(text: str, where: Path, root: Path) -> str:
+    """Markdown link targets under docs/ made relative to the folder of the file ``where``."""
+    base = where.parent
+
+    def repl(match: re.Match[str]) -> str:
+        return "](" + os.path.relpath(root / match.group(1), base).replace(os.sep, "/") + ")"
+
+    return _LINK.sub(repl, text)
+
+
+def fill(text: str, generated: dict[str, str], where: Path | None = None, root: Path = ROOT) -> str:
+    """``text`` with each of its generated blocks replaced by the current one (links relative to
+    ``where``). A block of ``text`` with no generated counterpart raises ``ValueError``."""
+    for name in re.findall(r"<!-- BEGIN (\S+) -->", text):
+        if name not in generated:
+            raise ValueError(f"{where or 'the text'} has a block '{name}' that nothing generates")
+    for name, body in generated.items():
         begin, end = f"<!-- BEGIN {name} -->", f"<!-- END {name} -->"
         pattern = re.compile(rf"{re.escape(begin)}.*?{re.escape(end)}", flags=re.S)
-        if not pattern.search(readme):
-            raise ValueError(f"README.md has no block '{name}'")
-        block = f"{begin}\n{text}\n{end}"
-        readme = pattern.sub(lambda _match, block=block: block, readme)
-    return readme
+        if where is not None:
+            body = _relink(body, where, root)
+        block = f"{begin}\n{body}\n{end}"
+        text = pattern.sub(lambda _match, block=block: block, text)
+    return text
+
+
+def fill_all(generated: dict[str, str], root: Path = ROOT) -> dict[Path, str]:
+    """Every target document as it must read; each generated block must land in one at least."""
+    out = {path: fill(path.read_text(), generated, path, root) for path in targets(root) if path.exists()}
+    placed = {name for text in out.values() for name in re.findall(r"<!-- BEGIN (\S+) -->", text)}
+    missing = sorted(set(generated) - placed)
+    if missing:
+        raise ValueError(f"no document holds the generated blocks {missing}")
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = cli_parser("python -m benchmarks.readme",
+                    "Regenerate the measured blocks of README.md, benchmarks/README.md and docs/*.md from\n"
+                    "the benchmark outputs in --results.")
+    ap.add_argument("--results", type=Path, default=Path("docs/results"),
+                    help="folder of the benchmark outputs (relative: to the repository root)")
+    return ap
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--results", type=Path, default=ROOT / "docs" / "results")
-    ap.add_argument("--readme", type=Path, default=ROOT / "README.md")
-    args = ap.parse_args(argv)
-    generated = blocks(args.results)
-    args.readme.write_text(fill(args.readme.read_text(), generated))
-    print(f"updated blocks {sorted(generated)} in {args.readme}", file=sys.stderr)
+    args = build_parser().parse_args(argv)
+    results = args.results if args.results.is_absolute() else ROOT / args.results
+    generated = blocks(results)
+    for path, text in fill_all(generated).items():
+        if path.read_text() != text:
+            path.write_text(text)
+            print(f"updated {path.relative_to(ROOT)}", file=sys.stderr)
+    print(f"blocks: {', '.join(sorted(generated))}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -19,21 +19,26 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import biped_env  # noqa: E402, F401  (sets MUJOCO_GL=egl on a machine without display)
+from benchmarks.common import cli_parser  # noqa: E402
 from biped_env.video import COMPARISON_PANEL, paper_comparison_still  # noqa: E402
 
 # Time of the still (s): 20 ms into the second pulse (0.50–0.55 s), the lamp lit.
 STILL_TIME = 0.52
 
 
+def build_parser() -> argparse.ArgumentParser:
+    ap = cli_parser("python -m benchmarks.readme_frame",
+                    "The README's still: one frame of the PD vs AFC-CA comparison video, written as a PNG.")
+    ap.add_argument("--at", type=float, default=STILL_TIME, help="time of the frame, s")
+    ap.add_argument("--width", type=int, default=COMPARISON_PANEL[0], help="panel width, px")
+    ap.add_argument("--height", type=int, default=COMPARISON_PANEL[1], help="panel height, px")
+    ap.add_argument("--full-quality", action="store_true", help="shadows, reflections and skybox on")
+    ap.add_argument("--out", default="docs/comparison_frame.png", help="PNG path")
+    return ap
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--at", type=float, default=STILL_TIME,
-                        help=f"time of the frame, s (default {STILL_TIME})")
-    parser.add_argument("--width", type=int, default=COMPARISON_PANEL[0], help="panel width, px")
-    parser.add_argument("--height", type=int, default=COMPARISON_PANEL[1], help="panel height, px")
-    parser.add_argument("--full-quality", action="store_true", help="shadows, reflections and skybox on")
-    parser.add_argument("--out", default=str(ROOT / "docs" / "comparison_frame.png"))
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
 
     import imageio.v3 as iio
 

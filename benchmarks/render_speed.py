@@ -26,6 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import biped_env  # noqa: E402  (sets MUJOCO_GL=egl on a machine without display)
+from benchmarks.common import cli_parser  # noqa: E402
 from biped_env.pinned.env import Biped5AFCEnv  # noqa: E402
 from biped_env.rendering import PoseGhost  # noqa: E402
 
@@ -73,14 +74,21 @@ def measure(fast: bool, ghost: bool, width: int, height: int, frames: int, block
             "fps_blocks": rates, "frames": per_block * blocks}
 
 
+def build_parser() -> argparse.ArgumentParser:
+    ap = cli_parser("python -m benchmarks.render_speed",
+                    "Offscreen rendering speed: frames per second with the default scene and with the fast\n"
+                    "preset (shadows, reflections and skybox off), with and without the reference ghost.")
+    ap.add_argument("--width", type=int, default=640, help="image width, px")
+    ap.add_argument("--height", type=int, default=480, help="image height, px")
+    ap.add_argument("--frames", type=int, default=60, help="frames per preset")
+    ap.add_argument("--blocks", type=int, default=3, help="timing blocks per preset (the median counts)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the episode")
+    ap.add_argument("--out", default="results/render_speed.json", help="JSON output path")
+    return ap
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--width", type=int, default=640)
-    parser.add_argument("--height", type=int, default=480)
-    parser.add_argument("--frames", type=int, default=60, help="frames per preset (default 60)")
-    parser.add_argument("--blocks", type=int, default=3, help="timing blocks per preset (default 3)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="results/render_speed.json", help="JSON output path")
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.frames < args.blocks or args.blocks < 1:
         parser.error("--frames must be at least --blocks, and --blocks at least 1")

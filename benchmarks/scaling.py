@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.common import cli_parser
 from biped_env.experiments import DEFAULT_CHUNK_SIZE, Scenario, grid, plan_chunks, run
 from biped_env.experiments.provenance import machine, versions
 
@@ -42,7 +43,7 @@ CLUSTER_EPISODES = 1_000_000
 
 def scaling_jobs(chunks: int, chunk_size: int = DEFAULT_CHUNK_SIZE) -> list:
     """``chunks`` × ``chunk_size`` AFC-CA jobs of the atlas kind (2 s, four disturbances)."""
-    from benchmarks.atlas import DISTURBANCES, REFERENCE_DURATION, RESET_NOISE
+    from benchmarks.atlas.experiment import DISTURBANCES, REFERENCE_DURATION, RESET_NOISE
 
     per_disturbance = math.ceil(chunks * chunk_size / len(DISTURBANCES))
     n_k = math.ceil(per_disturbance / 2)
@@ -110,11 +111,14 @@ def project(per_core_episodes_per_s: float, chunk_size: int, episodes_per_job: f
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.scaling", description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("results"))
-    ap.add_argument("--quick", action="store_true", help="a few chunks, processes only (CI)")
-    ap.add_argument("--chunks", type=int, default=8, help="chunks in the job set (default 8)")
-    ap.add_argument("--repeats", type=int, default=2)
+    ap = cli_parser("python -m benchmarks.scaling",
+                "Episodes per second of a slice of the atlas on 1 and 2 local workers, for the process\n"
+                "pool and for Ray; Ray's per-task overhead; a projection to a large cluster (arithmetic,\n"
+                "labelled as such). Writes scaling.json into --out.")
+    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    ap.add_argument("--quick", action="store_true", help="a few chunks, processes only (for CI)")
+    ap.add_argument("--chunks", type=int, default=8, help="chunks in the job set")
+    ap.add_argument("--repeats", type=int, default=2, help="interleaved runs each (the fastest counts)")
     ap.add_argument("--no-ray", action="store_true", help="skip the Ray measurements")
     return ap
 

@@ -133,15 +133,24 @@ def run(steps: int = DEFAULT_STEPS, episode_steps: int = 2000, seed: int = 0,
     }
 
 
+def build_parser() -> argparse.ArgumentParser:
+    from benchmarks.common import cli_parser
+
+    ap = cli_parser("python -m benchmarks.soak",
+                    "Soak test: 10^6 control steps of Biped5AFC-v0 (PD law, realistic sensor noise, reset\n"
+                    "every episode) with the resident memory sampled along the way.")
+    ap.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="control steps in all")
+    ap.add_argument("--episode-steps", type=int, default=2000, help="steps per episode (2000 = 2 s)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    ap.add_argument("--sample-every", type=int, default=10_000, help="steps between RSS samples")
+    ap.add_argument("--tolerance-mib", type=float, default=DEFAULT_TOLERANCE_MIB,
+                    help="growth below which memory counts as flat, MiB")
+    ap.add_argument("--out", type=Path, default=Path("results/soak.json"), help="JSON output path")
+    return ap
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--steps", type=int, default=DEFAULT_STEPS)
-    parser.add_argument("--episode-steps", type=int, default=2000)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--sample-every", type=int, default=10_000)
-    parser.add_argument("--tolerance-mib", type=float, default=DEFAULT_TOLERANCE_MIB)
-    parser.add_argument("--out", type=Path, default=Path("results/soak.json"))
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
     result = run(args.steps, args.episode_steps, args.seed, args.sample_every, progress=True)
     result["tolerance_mib"] = args.tolerance_mib
     result["flat"] = bool(result["peak_rss_growth_mib"] < args.tolerance_mib

@@ -684,14 +684,17 @@ def markdown(res: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
-    ap.add_argument("--steps", type=int, default=20_000, help="steps per timed loop")
-    ap.add_argument("--repeats", type=int, default=7, help="repeats per timing (median reported)")
-    ap.add_argument("--sweep-points", type=int, default=31, help="K_in points of the timed sweep")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--quick", action="store_true", help="a short run (CI): fewer steps and repeats")
+    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
+    ap.add_argument("--steps", type=int, default=20_000, help="steps per timed loop (default: 20000)")
+    ap.add_argument("--repeats", type=int, default=7, help="repeats per timing, median reported (default: 7)")
+    ap.add_argument("--sweep-points", type=int, default=31,
+                    help="K_in points of the timed sweep (default: 31)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the recorded actions (default: 0)")
+    ap.add_argument("--quick", action="store_true",
+                    help="a short run (CI): fewer steps and repeats (default: off)")
     ap.add_argument("--refit", action="store_true",
-                    help="recompute the batch fit and the goals from --out's speed.json (no timing)")
+                    help="recompute the batch fit and the goals from --out's speed.json (no timing; "
+                         "default: off)")
     args = ap.parse_args(argv)
     steps, repeats, points = (2000, 2, 4) if args.quick else (args.steps, args.repeats, args.sweep_points)
     if args.refit:

@@ -15,7 +15,7 @@ reference θ̄, 50 N·m pulses, 2 s at 1 kHz) on realistic motors:
 :data:`biped_env.wrappers.RL_KEYS` (35 floats: θ, θ̇, θ̈ measured, θ̄, θ̇̄, θ̈̄, currents; no raw
 accelerometers). The observation's scales differ by orders of magnitude (see the README's "For
 RL" section), so normalise it: ``gymnasium.wrappers.NormalizeObservation`` or SB3's
-``VecNormalize`` (what ``benchmarks/rl.py`` uses).
+``VecNormalize`` (what ``benchmarks/rl/baseline.py`` uses).
 
 :func:`evaluate` runs any actor (a controller of ``controllers/`` or a trained policy through an
 adapter) on the same configuration, with and without the disturbance, and reports the ATE

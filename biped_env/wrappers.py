@@ -140,7 +140,7 @@ class SubsampledRecordVideo(gym.wrappers.RecordVideo):
 
     Plain ``RecordVideo`` renders every step and writes at ``metadata["render_fps"]``, which is the
     control rate (1000 fps at 1 ms): a 2 s episode costs 2000 renders. Here a 2 s episode at
-    ``fps=25`` is 50 frames (``benchmarks/recording.py`` measures both). The env needs
+    ``fps=25`` is 50 frames (``benchmarks/rl/recording.py`` measures both). The env needs
     ``render_mode="rgb_array"``; ``render_fast=True`` (no shadows, reflections, skybox) renders
     about 4× faster under software GL. Writing the MP4 needs moviepy (as ``RecordVideo`` does:
     ``pip install ".[video]"``).

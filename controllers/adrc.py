@@ -35,7 +35,7 @@ from controllers.base import (
 
 __all__ = ["ADRCController", "ADRCParams", "DEFAULT_OBSERVER_BANDWIDTH", "eso_gains"]
 
-# Observer bandwidth ω_o (rad/s) picked by benchmarks/tuning.py (docs/results/tuning.json,
+# Observer bandwidth ω_o (rad/s) picked by benchmarks/tuning/experiment.py (docs/results/tuning.json,
 # "adrc"): the lowest ATE on the nominal robot in the paper's scenario among the ω_o of a grid
 # that stay stable, without a torque-limit cycle, on the nominal robot and on robots 20 % lighter
 # and heavier. tests/test_comparators.py checks that this constant equals the file's choice.

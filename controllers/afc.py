@@ -27,7 +27,7 @@ from controllers.base import (
 
 __all__ = ["AFCCAController", "AFCCAParams", "DEFAULT_K_IN", "DEFAULT_FILTER_TAU", "DEFAULT_IMPACT_HOLD"]
 
-# Filter constant (s) chosen from our own measurements (benchmarks/paper.py, "filter study" in
+# Filter constant (s) chosen from our own measurements (benchmarks/paper/experiment.py, "filter study" in
 # results/REPORT.md; benchmarks/README.md): every τ from 0 to 20 ms reaches the same best ATE at its
 # own optimum K_in, which always sits just below the loop's stability edge; the filter moves that
 # edge. Without a filter the loop (exact sensors, one sample of delay) falls into a torque-limit

@@ -32,7 +32,7 @@ from controllers.base import (
 
 __all__ = ["DOBController", "DOBParams", "DEFAULT_CUTOFF"]
 
-# Q-filter bandwidth g (rad/s) picked by benchmarks/tuning.py (docs/results/tuning.json, "dob"):
+# Q-filter bandwidth g (rad/s) picked by benchmarks/tuning/experiment.py (docs/results/tuning.json, "dob"):
 # the lowest ATE on the nominal robot in the paper's scenario among the g of a grid that stay
 # stable, without a torque-limit cycle, on the nominal robot and on robots 20 % lighter and
 # heavier. tests/test_comparators.py checks that this constant equals the file's choice.
@@ -95,7 +95,7 @@ class DOBController(Controller):
     differentiates the encoder rates and trusts its own command. With ideal sensors and no
     current dynamics the two give the same torques to rounding; with a current-loop lag, a
     current limit or sensor noise they differ (tests/test_comparators.py and
-    benchmarks/tuning.py measure by how much).
+    benchmarks/tuning/experiment.py measure by how much).
 
     State: θ̇_{k−1}, T_{k−1} and Q̂ (shape (..., 5)). The first call after ``reset()`` primes them
     as at rest under zero torque (θ̇_{k−1} = θ̇_k, T_{k−1} = 0, Q̂ = Q'_k), the way AFC-CA primes its

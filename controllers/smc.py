@@ -20,7 +20,7 @@ from controllers.base import DEFAULT_BANDWIDTH, Controller, Gain, OuterLoopParam
 
 __all__ = ["SlidingModeController", "SlidingModeParams", "DEFAULT_SWITCHING_GAIN", "DEFAULT_BOUNDARY_LAYER"]
 
-# Defaults from benchmarks/tuning.py (docs/results/tuning.json, "smc"; tests/test_comparators.py
+# Defaults from benchmarks/tuning/experiment.py (docs/results/tuning.json, "smc"; tests/test_comparators.py
 # checks they agree). K by the gain condition: 1.2 × the largest lumped disturbance |Q_i| measured
 # in the paper's scenario after the step transient (t ≥ 0.3 s: 106.5 N·m on axis 2), rounded up
 # to 10 N·m. Φ by search: the Φ of a log grid with the lowest ATE on the nominal robot among those
@@ -102,7 +102,7 @@ class SlidingModeController(Controller):
     η_i = (K − sup|Q_i|)/H_ii > 0 **iff the switching gain exceeds the disturbance bound**,
     K > sup_t |Q_i(t)| (N·m). The trajectory then enters the layer |s| ≤ Φ and stays there, where
     |e| ≤ Φ/λ_s after the transient (Slotine & Li §7.2, tracking precision ε = Φ/λ^(n−1)).
-    benchmarks/tuning.py measures sup|Q| in the paper's scenario beside the chosen K.
+    benchmarks/tuning/experiment.py measures sup|Q| in the paper's scenario beside the chosen K.
 
     **No chattering.** Inside the layer the switching term is the linear gain K/Φ on s, so with
     Φ wide enough for the 1 kHz loop the torque is continuous; a too thin layer (Φ → 0, the pure

@@ -18,7 +18,7 @@ from controllers.base import DEFAULT_BANDWIDTH, Gain
 
 __all__ = ["TimeDelayController", "TimeDelayParams", "DEFAULT_TDC_K_IN"]
 
-# K_in (= M̄ / diag(H)) picked by benchmarks/tuning.py (docs/results/tuning.json, "tdc"): the lowest
+# K_in (= M̄ / diag(H)) picked by benchmarks/tuning/experiment.py (docs/results/tuning.json, "tdc"): the lowest
 # ATE on the nominal robot in the paper's scenario among the K_in of a grid that stay stable,
 # without a torque-limit cycle, on the nominal robot and on robots 20 % lighter and heavier.
 # Without a filter the loop is stable only for small K_in (REPORT.md, filter study).

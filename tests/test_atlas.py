@@ -8,8 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks import atlas, paper_report
-from benchmarks.atlas_analysis import summarize_atlas
+from benchmarks.atlas import experiment as atlas
+from benchmarks.atlas.analysis import summarize_atlas
+from benchmarks.paper import report as paper_report
 
 
 @pytest.fixture(scope="module")

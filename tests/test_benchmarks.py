@@ -70,7 +70,8 @@ def test_readme_blocks_are_the_generated_ones():
 
 
 def test_walk_benchmark_quick_writes_json_report_and_figure(tmp_path):
-    from benchmarks import walk, walk_report
+    from benchmarks.walk import experiment as walk
+    from benchmarks.walk import report as walk_report
 
     res = walk.main(["--quick", "--no-video", "--out", str(tmp_path)])
     saved = json.loads((tmp_path / "walk.json").read_text())
@@ -94,7 +95,7 @@ def test_walk_benchmark_quick_writes_json_report_and_figure(tmp_path):
 def test_the_pulse_scan_reports_survivals_past_the_first_failure():
     """A survival that is not monotone (fails at 3, survives at 4 and 6): the scan keeps the
     last amplitude before the first failure and lists those survived past it."""
-    from benchmarks import walk
+    from benchmarks.walk import experiment as walk
 
     tried = []
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks import tuning
+from benchmarks.tuning import experiment as tuning
 from biped_env import metrics
 from biped_env.experiments import Scenario, job, run_jobs
 from biped_env.model.plant import PlantConstants
@@ -258,7 +258,7 @@ def test_dob_differs_from_afc_where_its_inputs_do() -> None:
     assert np.abs(dob_actions - afc_actions).max() > 100.0  # N·m
     target = np.asarray(PAPER_TARGET)
     ate_afc, ate_dob = metrics.ate(target - theta_afc[1:]), metrics.ate(target - theta_dob[1:])
-    assert ate_dob > 1.03 * ate_afc  # benchmarks/tuning.py: 0.0113 against 0.0106 rad
+    assert ate_dob > 1.03 * ate_afc  # benchmarks/tuning/experiment.py: 0.0113 against 0.0106 rad
 
 
 def test_dob_reads_encoders_only(plant) -> None:

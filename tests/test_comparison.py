@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks import comparison
+from benchmarks.paper import comparison
 from biped_env.experiments import Scenario, run_jobs
 from biped_env.pinned.env import Biped5AFCEnv
 from controllers import controller_class

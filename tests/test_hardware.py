@@ -1,4 +1,4 @@
-"""The hardware scenario (benchmarks/hardware.py): limits, bisection, generated report."""
+"""The hardware scenario (benchmarks/hardware/experiment.py): limits, bisection, generated report."""
 
 from __future__ import annotations
 
@@ -7,7 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks import hardware, hardware_report, readme
+from benchmarks import readme
+from benchmarks.hardware import experiment as hardware
+from benchmarks.hardware import report as hardware_report
 from biped_env.model.actuators import RABBIT_ACTUATORS
 
 

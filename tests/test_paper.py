@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks import paper
+from benchmarks.paper import experiment as paper
 
 
 @pytest.fixture(scope="module")
@@ -111,7 +111,7 @@ def test_batched_sweep_equals_one_env_per_point():
     """The K_in sweep runs in one batched vector env; each point equals its own single-env run."""
     import numpy as np
 
-    from benchmarks.paper import Scenario, job, run_batch
+    from benchmarks.paper.experiment import Scenario, job, run_batch
     from biped_env import Biped5AFCEnv
     from controllers import AFCCAController
 

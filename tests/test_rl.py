@@ -64,7 +64,7 @@ def test_flat_policy_actor_scales_and_clips():
 
 def test_ppo_baseline_with_a_tiny_budget(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from benchmarks import rl
+    from benchmarks.rl import baseline as rl
 
     out = rl.main(["--steps", "1024", "--wall", "120", "--n-envs", "1",
                    "--out", str(tmp_path / "rl.json"), "--model", str(tmp_path / "ppo")])

@@ -14,7 +14,7 @@ are (N,) arrays. Controller kinds are the keys of ``controllers.REGISTRY``. Back
 "processes" (``concurrent.futures``) and "ray" (``pip install "biped5afc[ray]"``); they give the
 same records bit for bit. An interrupted sweep resumes from its output file.
 
-The paper run (``benchmarks/paper.py``) uses the lower-level :func:`run_jobs`, which returns
+The paper run (``benchmarks/paper/experiment.py``) uses the lower-level :func:`run_jobs`, which returns
 nested result dicts with the trajectories for its figures.
 """
 

@@ -49,7 +49,7 @@ class ModelConfig:
       current_lag: time constant of a first-order current loop, s (MuJoCo ``filterexact``
         actuator dynamics); None = ideal current source, as in the paper.
       xml_file: scene file to load; None = the shipped ``scene.xml``.
-      base: how the robot is held: "pinned" (stance foot fixed, NOTES.md §1; :func:`load_model`) or
+      base: how the robot is held: "pinned" (stance foot fixed, docs/model.md; :func:`load_model`) or
         "floor" (a floating base on a floor, the walking mode; :mod:`biped_env.walking.model`).
       actuators: the motors and gearboxes (:mod:`biped_env.model.actuators`), an ActuatorParams or a
         preset name ("paper", the default, or "rabbit"); per-joint values in JOINT_NAMES order.

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.common import jsonable
+from benchmarks.common import cli_parser, jsonable
 from biped_env.model.actuators import RABBIT_ACTUATORS
 from biped_env.model.foot import DEFAULT_FOOT, FootParams
 from biped_env.model.params import GRAVITY as RABBIT_GRAVITY
@@ -335,7 +335,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     plot(traces, out / "hardware.png")
     res["wall_time_s"] = time.perf_counter() - t_start
     (out / "hardware.json").write_text(json.dumps(jsonable(res), indent=1))
-    from benchmarks.hardware_report import update_report
+    from benchmarks.hardware.report import update_report
 
     update_report(res, out / "REPORT.md")
     return res
@@ -376,11 +376,15 @@ def plot(traces: dict[str, dict[str, np.ndarray]], path: Path) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.hardware", description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
-    ap.add_argument("--seed", type=int, default=SEED)
-    ap.add_argument("--quick", action="store_true", help="a coarse bisection (CI)")
-    ap.add_argument("--no-progress", action="store_true")
+    ap = cli_parser("python -m benchmarks.hardware",
+                "The paper's experiment on hardware a robot could have: RABBIT-class geared motors with\n"
+                "their limits, a minimum-jerk move, realistic sensors and a foot that can tip; the largest\n"
+                "pulse amplitude each controller survives, by bisection. Writes hardware.json,\n"
+                "hardware.png and the hardware section of REPORT.md into --out.")
+    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    ap.add_argument("--seed", type=int, default=SEED, help="seed of every run")
+    ap.add_argument("--quick", action="store_true", help="a coarse bisection (for CI)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     return ap
 
 

@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.common import jsonable
+from benchmarks.common import cli_parser, jsonable
 from biped_env.experiments import Scenario, job, run_jobs
 from biped_env.experiments.provenance import machine, versions
 
@@ -240,12 +240,16 @@ def _run_env(kind: str, params: dict[str, Any], env_kw: dict[str, Any], disturbe
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.tuning", description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
-    ap.add_argument("--quick", action="store_true", help=f"{QUICK_POINTS} grid points per controller (CI)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--no-progress", action="store_true")
+    ap = cli_parser("python -m benchmarks.tuning",
+                "Tune the comparators' defaults (sliding mode, DOB, ADRC, TDC) by one stated procedure,\n"
+                "and measure where the disturbance observer differs from AFC-CA. Writes tuning.json\n"
+                "(every grid point and the choices) into --out.")
+    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    ap.add_argument("--quick", action="store_true", help=f"{QUICK_POINTS} grid points each (for CI)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of every run")
+    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                    help="processes for the runs (min(2, CPU count) here)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     return ap
 
 

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.common import jsonable, versions
+from benchmarks.common import cli_parser, jsonable, versions
 
 __all__ = ["main", "run", "walk_once", "largest_survived", "scan_survived", "poincare_eigenvalue"]
 
@@ -271,14 +271,23 @@ def _summary(res: dict[str, Any]) -> dict[str, Any]:
 
 
 
+def build_parser() -> argparse.ArgumentParser:
+    ap = cli_parser("python -m benchmarks.walk",
+                "The walking benchmark: Biped5Walk-v0 under PD, AFC-CA, computed torque, sliding mode,\n"
+                "DOB, ADRC and TDC: 10 s of walking, the Poincaré map's eigenvalue, the largest push\n"
+                "survived by phase, the paper's pulses, sensor noise and mass mismatch. Writes walk.json,\n"
+                "walk.png, the walking section of REPORT.md, walk.mp4 and walk_still.png into --out.")
+    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    ap.add_argument("--quick", action="store_true", help="3 s runs and coarse bisections (for CI)")
+    ap.add_argument("--no-video", action="store_true", help="do not write walk.mp4 and walk_still.png")
+    ap.add_argument("--seed", type=int, default=0, help="seed of every run (reset noise, sensor noise)")
+    return ap
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("results"))
-    ap.add_argument("--quick", action="store_true", help="short runs and coarse bisections (CI)")
-    ap.add_argument("--no-video", action="store_true")
-    ap.add_argument("--seed", type=int, default=0)
+    ap = build_parser()
     args = ap.parse_args(argv)
-    from benchmarks.walk_report import plot, update_report
+    from benchmarks.walk.report import plot, update_report
 
     res = jsonable(run(args.quick, args.seed))
     args.out.mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,7 @@ AFC-CA (K_in = 1), and the RL-ready configuration (``biped_env.rl``: RABBIT-clas
 seed 0. The numbers say why a learner wants the observation normalised (keys differ by 1e4 or
 more) and which keys saturate. Writes JSON (default ``docs/results/obs_scales.json``).
 
-    python -m benchmarks.obs_scales
+    python -m benchmarks.rl.obs_scales
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 import biped_env  # noqa: F401  (registers the env)
+from benchmarks.common import cli_parser
 from biped_env.experiments.provenance import machine, versions
 from biped_env.rl import RL_ENV_KWARGS
 from biped_env.sim import OBS_LAYOUT
@@ -56,10 +57,16 @@ def scales(env_kwargs: dict[str, Any], cls: type, params: dict[str, Any], seed: 
     return out
 
 
+def build_parser() -> argparse.ArgumentParser:
+    ap = cli_parser("python -m benchmarks.rl.obs_scales",
+                    "Typical observation scales: per key, the largest |value| and the rms over one 2 s\n"
+                    "episode, for the paper configuration (PD, AFC-CA) and the RL-ready one (AFC-CA).")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON result file")
+    return ap
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
     results = {name: scales(*case) for name, case in CASES.items()}
     out = {"benchmark": "obs_scales", "results": results, "seed": 0, "versions": versions(),
            "machine": machine()}

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.common import cli_parser
 from biped_env.experiments.provenance import machine, versions
 from biped_env.rl import RL_ENV_KWARGS, FlatPolicyActor, evaluate, make_rl_env
 
@@ -131,14 +132,22 @@ def train(steps: int, wall_s: float, n_envs: int, seed: int, model_path: Path) -
     return {"record": record, "actor": FlatPolicyActor(predict, scale)}
 
 
+def build_parser() -> argparse.ArgumentParser:
+    ap = cli_parser("python -m benchmarks.rl",
+                    "RL baseline: PPO (stable-baselines3, needs pip install \".[rl]\") on the RL-ready\n"
+                    "configuration within a fixed budget of steps and wall time, then one deterministic 2 s\n"
+                    "episode each of PPO, PD and AFC-CA. Writes the JSON and the policy.")
+    ap.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="environment steps budget")
+    ap.add_argument("--wall", type=float, default=DEFAULT_WALL_S, help="training wall-time budget, s")
+    ap.add_argument("--n-envs", type=int, default=4, help="environment copies (DummyVecEnv)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of training and evaluation")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON result file")
+    ap.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="policy path (no suffix)")
+    return ap
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="environment steps budget")
-    parser.add_argument("--wall", type=float, default=DEFAULT_WALL_S, help="training wall-time budget, s")
-    parser.add_argument("--n-envs", type=int, default=4, help="environment copies (DummyVecEnv)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON result file")
-    parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="policy path (no suffix)")
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.steps < 1 or args.wall <= 0 or args.n_envs < 1:
         parser.error("--steps, --wall and --n-envs must be positive")

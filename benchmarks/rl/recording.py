@@ -14,8 +14,8 @@ container; it may say 0 for a 1000-fps file); the clip's duration is frames / wr
 Writes JSON (default ``docs/results/recording.json``) with versions and machine. The machine may
 be loaded by other work: the times are one run's wall-clock.
 
-    python -m benchmarks.recording                 # all cases (the plain one takes minutes)
-    python -m benchmarks.recording --quick --out /tmp/recording.json   # subsampled cases only
+    python -m benchmarks.rl.recording                 # all cases (the plain one takes minutes)
+    python -m benchmarks.rl.recording --quick --out /tmp/recording.json   # subsampled cases only
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import biped_env  # noqa: F401  (registers the env; EGL on a machine without display)
+from benchmarks.common import cli_parser
 from biped_env.experiments.provenance import machine, versions
 
 DEFAULT_OUT = Path("docs/results/recording.json")
@@ -73,11 +74,18 @@ def record_episode(subsampled: bool, fast: bool, folder: Path, seed: int = 0) ->
     }
 
 
+def build_parser() -> argparse.ArgumentParser:
+    ap = cli_parser("python -m benchmarks.rl.recording",
+                    "Wall time to record one 2 s episode through Gymnasium's RecordVideo (every step) and\n"
+                    "through biped_env.wrappers.SubsampledRecordVideo (25 fps), default and fast scene.\n"
+                    "Needs moviepy (pip install \".[video]\").")
+    ap.add_argument("--quick", action="store_true", help="skip plain RecordVideo (its two slow cases)")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON result file")
+    return ap
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="skip plain RecordVideo (minutes)")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
     import moviepy
 
     cases = [(True, False), (True, True)] + ([] if args.quick else [(False, True), (False, False)])

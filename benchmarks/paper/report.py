@@ -7,8 +7,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from benchmarks import comparison
-from benchmarks.paper_analysis import DURATION, MARGIN_K_IN, PAPER, interval
+from benchmarks.paper import comparison
+from benchmarks.paper.analysis import DURATION, MARGIN_K_IN, PAPER, interval
 
 __all__ = ["write_report", "print_summary", "kept_blocks"]
 
@@ -68,7 +68,7 @@ def _robustness_note(rows: Sequence[dict[str, Any]], runs: dict[str, Any]) -> st
 
 
 def _foot_note() -> str:
-    from benchmarks.hardware import target_com_x
+    from benchmarks.hardware.experiment import target_com_x
     from biped_env.model.foot import DEFAULT_FOOT as f
 
     return ("Foot tipping/slipping: time during which a real stance foot (the env's default `FootParams`: "
@@ -79,7 +79,7 @@ def _foot_note() -> str:
 
 
 def _band(res: dict[str, Any]) -> float:
-    from benchmarks.paper_robust import RECOVERY_BAND
+    from benchmarks.paper.robust import RECOVERY_BAND
 
     for run in res["runs"].values():
         if (run.get("disturbance") or {}).get("band") is not None:
@@ -404,17 +404,17 @@ def write_report(res: dict[str, Any], path: Path) -> None:
               "without the disturbance), rad. " + res["variety_note"], ""]
     path.write_text("\n".join(lines) + "\n" + kept_blocks(path))
     hardware = path.parent / "hardware.json"
-    if hardware.exists():  # refresh the hardware scenario's section (benchmarks/hardware.py)
+    if hardware.exists():  # refresh the hardware scenario's section (benchmarks/hardware/experiment.py)
         import json
 
-        from benchmarks.hardware_report import update_report
+        from benchmarks.hardware.report import update_report
 
         update_report(json.loads(hardware.read_text()), path)
     walk = path.parent / "walk.json"
-    if walk.exists():  # keep the walking benchmark's section (benchmarks/walk.py)
+    if walk.exists():  # keep the walking benchmark's section (benchmarks/walk/experiment.py)
         import json
 
-        from benchmarks.walk_report import update_report as update_walk_report
+        from benchmarks.walk.report import update_report as update_walk_report
 
         update_walk_report(json.loads(walk.read_text()), path)
 

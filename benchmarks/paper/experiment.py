@@ -13,8 +13,8 @@ ATE everywhere = mean over time (t = 0, Δt, …, 2 s) and over the five axes of
 This module is the *definition* of the experiment: which jobs (a controller kind + parameters +
 a :class:`~biped_env.experiments.Scenario` + a seed) run, on the sweep library
 :mod:`biped_env.experiments` (batching, process pool). The analysis of the K_in curve is in
-:mod:`benchmarks.paper_analysis`, the figures in :mod:`benchmarks.paper_figures`, the report in
-:mod:`benchmarks.paper_report`.
+:mod:`benchmarks.paper.analysis`, the figures in :mod:`benchmarks.paper.figures`, the report in
+:mod:`benchmarks.paper.report`.
 """
 
 from __future__ import annotations
@@ -29,10 +29,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from benchmarks import comparison
-from benchmarks.common import jsonable
-from benchmarks.comparison import COMPARATORS
-from benchmarks.paper_analysis import (
+from benchmarks.common import cli_parser, jsonable
+from benchmarks.paper import comparison
+from benchmarks.paper.analysis import (
     DURATION,
     FILTER_STUDY,
     KIN_RANGE,
@@ -49,9 +48,10 @@ from benchmarks.paper_analysis import (
     stability_limit,
     tau_label,
 )
-from benchmarks.paper_figures import plot_angles, plot_errors, plot_overlay, plot_sweep
-from benchmarks.paper_report import print_summary, write_report
-from benchmarks.paper_robust import (
+from benchmarks.paper.comparison import COMPARATORS
+from benchmarks.paper.figures import plot_angles, plot_errors, plot_overlay, plot_sweep
+from benchmarks.paper.report import print_summary, write_report
+from benchmarks.paper.robust import (
     critically_damped_settling,
     disturbance_metrics,
     disturbance_metrics_of_jobs,
@@ -59,7 +59,7 @@ from benchmarks.paper_robust import (
     mismatch_sweep,
     robust_choice,
 )
-from benchmarks.tuning import dob_vs_afc
+from benchmarks.tuning.experiment import dob_vs_afc
 from biped_env.experiments import Job, Scenario, job, run_batch, run_episode, run_jobs
 from biped_env.experiments.provenance import machine, versions
 
@@ -90,24 +90,27 @@ def _positive(text: str) -> float:
 def build_parser() -> argparse.ArgumentParser:
     from controllers import DEFAULT_FILTER_TAU
 
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.paper", description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
+    ap = cli_parser("python -m benchmarks.paper",
+                "Reproduce the paper's experiment (sections 3.2.1, 4 and 5: PD, AFC-CA and its K_in sweep,\n"
+                "computed torque) and go past it (robustness, disturbance variety, every controller side\n"
+                "by side). Writes results.json, the figures, REPORT.md and pd_vs_afc.mp4 into --out.")
+    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     ap.add_argument("--amplitude", type=float, default=50.0,
-                    help="disturbance pulse amplitude, N·m (paper 50)")
+                    help="disturbance pulse amplitude, N·m (the paper's is 50)")
     ap.add_argument("--noise", action=argparse.BooleanOptionalAction, default=False,
-                    help="realistic sensor noise in the paper scenario (default off: ideal sensors)")
+                    help="realistic sensor noise in the paper scenario (off: ideal sensors)")
     ap.add_argument("--kin", type=_positive, default=None,
-                    help="AFC-CA K_in for the main runs (default: the optimum our sweep finds)")
+                    help="AFC-CA K_in for the main runs (default: the optimum the sweep finds)")
     ap.add_argument("--filter-tau", type=_parse_tau, default=DEFAULT_FILTER_TAU,
-                    help=f"AFC-CA filter time constant on Q', s, or 'none' (default {DEFAULT_FILTER_TAU})")
-    ap.add_argument("--quick", action="store_true", help="fewer sweep points, no filter study (CI)")
-    ap.add_argument("--seed", type=int, default=0)
+                    help="AFC-CA's low-pass time constant on the estimate Q', s, or 'none'")
+    ap.add_argument("--quick", action="store_true", help="fewer sweep points, no filter study (for CI)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of every run")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
-                    help="processes for the runs (default min(2, cpu count))")
-    ap.add_argument("--no-video", action="store_true", help="do not write the video (issue 4's hook)")
+                    help="processes for the runs (min(2, CPU count) here)")
+    ap.add_argument("--no-video", action="store_true", help="do not write pd_vs_afc.mp4")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ap.add_argument("--hardware", action="store_true",
-                    help="run the hardware scenario instead (= python -m benchmarks.hardware)")
+                    help="run the hardware scenario instead (the same as python -m benchmarks.hardware)")
     return ap
 
 
@@ -134,7 +137,7 @@ def _dist_fields(d: dict[str, Any] | None) -> dict[str, Any]:
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     args = build_parser().parse_args(argv)
     if args.hardware:
-        from benchmarks import hardware
+        from benchmarks.hardware import experiment as hardware
 
         return hardware.main(["--out", str(args.out), "--seed", str(args.seed)]
                              + ["--quick"] * args.quick + ["--no-progress"] * args.no_progress)
@@ -313,7 +316,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "variety": var_table,
         "variety_controllers": list(variety_ctrl),
         "variety_note": "AFC-CA keeps its tuned K_in and filter; computed torque has the exact model; "
-                        "sliding mode, DOB, ADRC and TDC keep their defaults (benchmarks/tuning.py).",
+                        "sliding mode, DOB, ADRC and TDC keep their defaults (python -m benchmarks.tuning).",
         "config": {"target": list(PAPER_TARGET), "scenario": paper.describe(), "amplitude": args.amplitude,
                    "noise": args.noise, "filter_tau": tau, "filter_tau_label": tau_label(tau),
                    "k_in_source": "--kin" if args.kin is not None else "sweep optimum", "quick": args.quick,

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.paper_analysis import PAPER
+from benchmarks.paper.analysis import PAPER
 
 __all__ = ["plot_angles", "plot_errors", "plot_overlay", "plot_sweep"]
 

@@ -42,9 +42,10 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.atlas_analysis import summarize_atlas
-from benchmarks.atlas_figures import plot_atlas, plot_wins
-from benchmarks.atlas_report import write_atlas_section
+from benchmarks.atlas.analysis import summarize_atlas
+from benchmarks.atlas.figures import plot_atlas, plot_wins
+from benchmarks.atlas.report import write_atlas_section
+from benchmarks.common import cli_parser
 from biped_env.experiments import Job, Scenario, grid, load_records, run
 from biped_env.experiments.provenance import machine, versions
 
@@ -110,19 +111,25 @@ def _fields(scenario: Scenario) -> dict[str, Any]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.atlas", description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
-    ap.add_argument("--quick", action="store_true", help="the small CI grid")
-    ap.add_argument("--backend", choices=("serial", "processes", "ray"), default="processes")
+    ap = cli_parser("python -m benchmarks.atlas",
+                "The robustness atlas: AFC-CA over K_in and its filter against PD, on robots up to 30 %\n"
+                "off their model, noisy sensors, two motor sets and four disturbances. Writes\n"
+                "atlas.parquet (resumable), atlas.json, the heatmaps and the atlas section of REPORT.md.")
+    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    ap.add_argument("--quick", action="store_true", help="the small grid (for CI), the same outputs")
+    ap.add_argument("--backend", choices=("serial", "processes", "ray"), default="processes",
+                    help="where the batches run")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
-                    help="processes / local Ray CPUs (default min(2, cpu count))")
-    ap.add_argument("--address", default=None, help="ray: an existing cluster's address")
-    ap.add_argument("--chunk-size", type=int, default=None, help="jobs per batch (default the library's)")
+                    help="worker processes or Ray CPUs (min(2, CPU count) here)")
+    ap.add_argument("--address", default=None,
+                    help="ray: an existing cluster's address (default: start a local instance)")
+    ap.add_argument("--chunk-size", type=int, default=None,
+                    help="jobs per batch (default: the sweep library's)")
     ap.add_argument("--fresh", action="store_true",
                     help="discard an existing atlas table instead of resuming from it")
     ap.add_argument("--analyse-only", action="store_true",
                     help="re-analyse the table in --out (keep atlas.json's run record) without running jobs")
-    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     return ap
 
 

@@ -1,0 +1,6 @@
+"""Walking: Biped5Walk-v0 under every controller: the walk, the Poincaré map, pushes, stress.
+
+    python -m benchmarks.walk --help
+
+Modules: experiment (the runs and bisections, the CLI), report (figure, REPORT.md section, the docs block).
+"""
