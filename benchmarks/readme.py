@@ -55,6 +55,35 @@ def _paper_block(results: dict[str, Any], report: str) -> str:
     return "\n\n".join([head, _section(report, "Paper vs ours (section 5)")])
 
 
+def _headline_block(results: dict[str, Any]) -> str:
+    """The README's one table: the paper's headline numbers beside ours, and what the pulses add."""
+    paper, ours, cfg = results["paper"], results["ours"], results["config"]
+    rows = {r["controller"]: r for r in results.get("comparison") or []}
+
+    def die(label: str) -> str:
+        row = rows.get(label)
+        return "—" if row is None or row.get("disturbance_induced_error") is None else \
+            f"{row['disturbance_induced_error']:.4f}"
+
+    lo, hi = paper["k_in_swept"]
+    lines = [
+        "| quantity | paper | ours |", "|---|---|---|",
+        f"| ATE, PD [rad] | {paper['ate_pd']:.4f} | {ours['ate_pd_inertia']:.4f} (gains through diag(H)), "
+        f"{ours['ate_pd_direct']:.4f} (gains as N·m/rad) |",
+        f"| ATE, AFC-CA [rad] | {paper['ate_afc']:.4f} | {ours['ate_afc']:.4f} (K_in = {ours['k_in']:.3f}) |",
+        f"| ATE ratio AFC-CA / PD | {100 * paper['afc_over_pd']:.0f} % | "
+        f"{100 * ours['afc_over_pd_inertia']:.0f} % (diag(H)), {100 * ours['afc_over_pd_direct']:.0f} % "
+        "(N·m/rad) |",
+        f"| optimum K_in | {paper['k_in_optimum']:g} (swept {lo:.1f}…{hi:.1f}) | {ours['k_in_optimum']:.3f} "
+        f"(at the stability edge; robust choice {ours['k_in_robust']:.3f}) |",
+        f"| error the pulses cause, PD (diag(H)) / AFC-CA [rad] | — | {die('PD (inertia)')} / "
+        f"{die('AFC-CA')} |",
+    ]
+    return (f"Generated from `docs/results/results.json` (seed {results['seed']}; {cfg['scenario']}; "
+            "ATE = mean over the episode's control steps and the five axes of |θ̄ᵢ − θᵢ|; the error the "
+            "pulses cause = mean |θ_pulses − θ_no pulses| of the same controller).\n\n" + "\n".join(lines))
+
+
 def _hardware_block(res: dict[str, Any]) -> str:
     from benchmarks.hardware.report import summary, table
 
@@ -240,6 +269,7 @@ def blocks(results_dir: Path) -> dict[str, str]:
     out: dict[str, str] = {}
     results_file = results_dir / "results.json"
     if results_file.exists():
+        out["headline"] = _headline_block(json.loads(results_file.read_text()))
         out["paper"] = _paper_block(json.loads(results_file.read_text()),
                                     (results_dir / "REPORT.md").read_text())
         comparison = _comparison_block(json.loads(results_file.read_text()))
@@ -334,8 +364,7 @@ def _runtimes_block(rows: list[dict[str, Any]]) -> str:
         lines.append(f"| `{r['command']}` | `docs/results/{r['file']}` | {_duration(r['wall_s'])} | "
                      f"{r['what']} | {r['cpus'] if r['cpus'] is not None else '—'} |")
     return ("Generated from the wall time each benchmark records in its JSON (one run each, on a "
-            "machine shared with other work; the first run in a fresh environment also compiles the "
-            "package's numba kernels, which these times do not include when the cache was warm).\n\n"
+            "machine shared with other work).\n\n"
             + "\n".join(lines))
 
 

@@ -61,12 +61,14 @@ def test_batch_fit_in_raw_steps_ignores_a_drifting_machine():
     assert abs(drifted["a_fixed_us"] - 64.0) > 10.0
 
 
-def test_readme_blocks_are_the_generated_ones():
-    """README.md's measured blocks equal what benchmarks/readme.py builds from docs/results."""
-    text = (readme.ROOT / "README.md").read_text()
+def test_document_blocks_are_the_generated_ones():
+    """Every measured block of README.md, benchmarks/README.md and docs/*.md equals what
+    benchmarks/readme.py builds from docs/results, and every generated block has a home."""
     generated = readme.blocks(readme.ROOT / "docs" / "results")
-    assert {"paper", "hardware", "speed", "render", "soak", "guarantees"} <= set(generated)
-    assert readme.fill(text, generated) == text
+    assert {"headline", "paper", "paper_runtime", "runtimes", "hardware", "speed", "render", "soak",
+            "walking"} <= set(generated)
+    for path, text in readme.fill_all(generated).items():
+        assert path.read_text() == text, f"{path} is not regenerated: python -m benchmarks.readme"
 
 
 def test_walk_benchmark_quick_writes_json_report_and_figure(tmp_path):
