@@ -13,8 +13,8 @@ reference θ̄, 50 N·m pulses, 2 s at 1 kHz) on realistic motors:
 :func:`make_rl_env` wraps it for a learner: :class:`biped_env.wrappers.NormalizedAction`
 (a ∈ [−1, 1]⁵ → τ = 150·a N·m) and :class:`biped_env.wrappers.FlattenObservation` with
 :data:`biped_env.wrappers.RL_KEYS` (35 floats: θ, θ̇, θ̈ measured, θ̄, θ̇̄, θ̈̄, currents; no raw
-accelerometers). The observation's scales differ by orders of magnitude (see the README's "For
-RL" section), so normalise it: ``gymnasium.wrappers.NormalizeObservation`` or SB3's
+accelerometers). The observation's scales differ by orders of magnitude (docs/rl.md), so
+normalise it: ``gymnasium.wrappers.NormalizeObservation`` or SB3's
 ``VecNormalize`` (what ``benchmarks/rl/baseline.py`` uses).
 
 :func:`evaluate` runs any actor (a controller of ``controllers/`` or a trained policy through an

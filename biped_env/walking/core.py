@@ -369,7 +369,7 @@ class WalkSim(SimCore):
 
     def _true_state(self, q: list[float], v: list[float], stance: int) -> tuple[list[float], list[float]]:
         """Noise-free θ (rad) and θ̇ (rad/s) from qpos/qvel lists, relabelled by ``stance``:
-        θ = A·(pitch, hip_st, knee_st, hip_sw, knee_sw) (gait README; theta_from_joint)."""
+        θ = A·(pitch, hip_st, knee_st, hip_sw, knee_sw) (docs/walking.md; theta_from_joint)."""
         _, i1, i2, i3, i4 = self._qpos_of[stance]
         p, t2, t4 = q[2], q[2] + q[i1], q[2] + q[i3]
         r2, r4 = v[2] + v[i1], v[2] + v[i3]

@@ -8,7 +8,7 @@ where f are the phase features of :class:`biped_env.world.gait.VirtualConstraint
 R·f) and the contact flags are 0 or 1. What depends on the stance leg (the axis labels θ1 … θ5,
 which accelerometers, motors and foot sensors belong to which axis, the signs of the stance
 leg's motors) is a choice of columns, so each stance leg has one matrix M (:func:`row_maps`,
-``ROW_SIZE`` × ``z_size``) and a row is ``M[stance] · z``: θ = A·q (gait README), θ̈ from the
+``ROW_SIZE`` × ``z_size``) and a row is ``M[stance] · z``: θ = A·q (docs/walking.md), θ̈ from the
 accelerometer pairs, the raw accelerometers relabelled, the currents with the action's signs,
 and past the observation the joint torques the motors applied (τ = N·Km·I, eq. 9, action order).
 

@@ -263,7 +263,7 @@ def _phi(p: float, y: list[float]) -> list[float]:
 
 
 def joint_from_theta(theta: np.ndarray) -> np.ndarray:
-    """(pitch, hip_st, knee_st, hip_sw, knee_sw) from θ (rad), (..., 5) (README's inverse map)."""
+    """(pitch, hip_st, knee_st, hip_sw, knee_sw) from θ (rad), (..., 5) (docs/walking.md's inverse map)."""
     theta = np.asarray(theta, dtype=np.float64)
     return np.stack([theta[..., 2], theta[..., 1] - theta[..., 2], theta[..., 0] - theta[..., 1],
                      theta[..., 3] - theta[..., 2], theta[..., 4] - theta[..., 3]], axis=-1)
