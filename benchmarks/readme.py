@@ -80,8 +80,8 @@ def _headline_block(results: dict[str, Any]) -> str:
         f"{die('AFC-CA')} |",
     ]
     return (f"Generated from `docs/results/results.json` (seed {results['seed']}; {cfg['scenario']}; "
-            "ATE = mean over the episode's control steps and the five axes of |θ̄ᵢ − θᵢ|; the error the "
-            "pulses cause = mean |θ_pulses − θ_no pulses| of the same controller).\n\n" + "\n".join(lines))
+            f"the file's ATE: \"{results['ate_definition']}\"; the error the pulses cause = mean "
+            "|θ_pulses − θ_no pulses| of the same controller).\n\n" + "\n".join(lines))
 
 
 def _hardware_block(res: dict[str, Any]) -> str:
