@@ -24,7 +24,8 @@ import numpy as np
 from biped_env.experiments.episode import T0_LATE, Trajectories, simulate
 from biped_env.experiments.jobs import Job, job_id, model_key
 
-__all__ = ["record_batch", "base_record", "RECOVERY_BAND", "TIMING_COLUMNS"]
+__all__ = ["record_batch", "base_record", "error_records", "metric_columns", "RECOVERY_BAND",
+           "TIMING_COLUMNS"]
 
 # rad: a disturbance event counts as rejected once the deviation from the undisturbed twin stays
 # within 1 mrad on every axis (≈ 0.16 % of the paper's 0.385 rad step, section 5.2's band).
@@ -33,6 +34,10 @@ RECOVERY_BAND = 1e-3
 # batch's wall and CPU time in its worker) and its batch (jobs in it, episodes simulated with the
 # twins). Left out of comparisons.
 TIMING_COLUMNS = ("wall_s", "batch_wall_s", "batch_cpu_s", "batch_size", "batch_episodes")
+# What the columns every record may have hold (the metric columns hold numbers: metric_columns).
+RECORD_KINDS = {**dict.fromkeys(("job_id", "label", "kind", "metrics", "status", "reason", "error",
+                                 "twin_status"), "str"),
+                **dict.fromkeys(("seed", "t_end", *TIMING_COLUMNS), "number")}
 
 
 def base_record(spec: Job) -> dict[str, Any]:
@@ -143,21 +148,14 @@ def _copies(specs: Sequence[Job]) -> tuple[list[tuple], list[int], list[int | No
 
 def record_batch(specs: Sequence[Job]) -> list[dict[str, Any]]:
     """One record per job of ``specs`` (jobs of one :func:`~biped_env.experiments.jobs.model_key`)
-    run in one vector env with their twins. If the batch raises, each job is retried alone so
-    that only the failing jobs become error records."""
+    run in one vector env with their twins. If the batch raises, it is cut in halves and each half
+    retried (recursively), so that only the failing jobs become error records: one failing job
+    among N costs about 2·log2(N) smaller batches, not N single runs."""
     specs = list(specs)
     if len({model_key(spec) for spec in specs}) != 1:
         raise ValueError("record_batch: the jobs differ in kind, model or non-numeric parameters")
     start, cpu_start = time.perf_counter(), time.process_time()
-    try:
-        rows = _record_batch(specs)
-    except Exception:  # noqa: BLE001 — a failing job becomes a record, not a failed sweep
-        if len(specs) == 1:
-            row = base_record(specs[0])
-            row.update(status="error", reason="exception", error=traceback.format_exc(limit=4))
-            rows = [row]
-        else:
-            rows = [r for spec in specs for r in record_batch([spec])]
+    rows = _bisected(specs)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     for row in rows:
         row.setdefault("batch_size", len(specs))
@@ -165,6 +163,58 @@ def record_batch(specs: Sequence[Job]) -> list[dict[str, Any]]:
         row.setdefault("batch_cpu_s", cpu)
         row.setdefault("wall_s", wall / len(specs))
     return rows
+
+
+def _bisected(specs: list[Job]) -> list[dict[str, Any]]:
+    """:func:`_record_batch` of ``specs``; if it raises, of each half in turn, down to single jobs
+    (a single job that raises is an error record)."""
+    try:
+        return _record_batch(specs)
+    except Exception:  # noqa: BLE001 — a failing job becomes a record, not a failed sweep
+        if len(specs) == 1:
+            return error_records(specs, traceback.format_exc(limit=4), reason="exception")
+        half = len(specs) // 2
+        return _bisected(specs[:half]) + _bisected(specs[half:])
+
+
+def error_records(specs: Sequence[Job], error: str, reason: str = "exception") -> list[dict[str, Any]]:
+    """The records of jobs that produced no result (``status = "error"``, the message in ``error``,
+    every metric column they asked for NaN)."""
+    rows = []
+    for spec in specs:
+        row = base_record(spec)
+        row.update(status="error", reason=reason, error=error)
+        row.update(dict.fromkeys(metric_columns(spec), np.nan))
+        rows.append(row)
+    return rows
+
+
+TRACKING_COLUMNS = ("ate", "rmse", *(f"ate_axis{k + 1}" for k in range(5)), "max_error_after_t0",
+                    "settling_time_2pct", "final_error")
+EFFORT_COLUMNS = ("rms_torque", "peak_torque", "integral_torque_sq", "saturation_time")
+FOOT_COLUMNS = ("foot_tipping_time", "foot_slipping_time")
+DISTURBANCE_COLUMNS = ("disturbance_induced_error", "ate_undisturbed", "ate_after_t0")
+
+
+def metric_columns(spec: Job, foot: bool = False) -> list[str]:
+    """The metric columns of ``spec``'s record, in order (``foot``: the env models the stance
+    foot). A run without a result (diverged, error) has each of them NaN, so a table of runs
+    that all diverged still has its metric columns."""
+    columns: list[str] = []
+    if "tracking" in spec.metrics:
+        columns += TRACKING_COLUMNS
+    if "effort" in spec.metrics:
+        columns += EFFORT_COLUMNS + (FOOT_COLUMNS if foot else ())
+    if "disturbance" in spec.metrics:
+        columns += DISTURBANCE_COLUMNS
+    if "pulses" in spec.metrics:
+        n_events = len(spec.scenario.disturbance_windows())
+        columns.append("n_events")
+        if n_events:
+            for k in range(n_events):
+                columns += [f"event{k + 1}_peak_error", f"event{k + 1}_recovery_time"]
+            columns += ["event_peak_error_max", "event_recovery_time_max"]
+    return columns
 
 
 def _record_batch(specs: list[Job]) -> list[dict[str, Any]]:
@@ -182,6 +232,7 @@ def _record_batch(specs: list[Job]) -> list[dict[str, Any]]:
         row.update(status=status, reason=reason, error=None, t_end=t_end)
         if twin is not None:
             row["twin_status"] = out.status(twin)[0]
+        row.update(dict.fromkeys(metric_columns(spec, foot=out.tipping_steps is not None), np.nan))
         rows.append(row)
     # Metrics: each group computed over every job that asks for it at once (arrays over jobs);
     # a diverged run (or twin) has none: its data after the divergence is the autoreset's.
