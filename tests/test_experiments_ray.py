@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import signal
+
 import pandas as pd
 import pytest
 
@@ -41,3 +44,19 @@ def test_ray_backend_reports_the_cluster_size(local_ray) -> None:
     assert sorted(backend.map(negate, [1, 2, 3])) == [(0, -1), (1, -2), (2, -3)]
     backend.close()  # it did not start Ray, so it leaves it running
     assert ray.is_initialized()
+
+
+def die_on_negative(x: int) -> int:
+    if x < 0:
+        os.kill(os.getpid(), signal.SIGKILL)  # as a segfault or the OOM killer would
+    return x
+
+
+def test_ray_backend_turns_a_batch_that_kills_every_worker_into_a_failure(local_ray) -> None:
+    """Ray retries the task (MAX_RETRIES); then the batch is a ChunkFailed, not an aborted sweep."""
+    from biped_env.experiments.backends import ChunkFailed, RayBackend
+
+    backend = RayBackend()
+    results = dict(backend.map(die_on_negative, [1, -1, 2]))
+    assert results[0] == 1 and results[2] == 2
+    assert isinstance(results[1], ChunkFailed) and "died" in results[1].message

@@ -16,16 +16,70 @@ Ray (``pip install "biped5afc[ray]"``), as its documentation recommends:
 from __future__ import annotations
 
 import os
+import signal
+import sys
+import threading
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-__all__ = ["BACKENDS", "make_backend", "SerialBackend", "ProcessBackend", "RayBackend"]
+__all__ = ["BACKENDS", "MAX_RETRIES", "ChunkFailed", "make_backend", "SerialBackend", "ProcessBackend",
+           "RayBackend"]
 
 BACKENDS = ("serial", "processes", "ray")
+# How many times a chunk whose worker died (killed, out of memory, a crash in native code) is
+# retried on a fresh worker before its jobs become error records: Ray's default for tasks.
+MAX_RETRIES = 3
+# s: how often a worker checks that the process that started it is still there.
+WATCHDOG_PERIOD = 1.0
+_PR_SET_PDEATHSIG = 1
 
 
-def _worker_init() -> None:
+class ChunkFailed:
+    """What a backend yields for a chunk that produced no result (its worker died each time it
+    ran it): the caller turns it into error records."""
+
+    def __init__(self, message: str) -> None:
+        self.message = message
+
+    def __repr__(self) -> str:
+        return f"ChunkFailed({self.message!r})"
+
+
+def _die_with_parent(parent: int) -> None:
+    """Make this worker exit when ``parent`` does, however it ends (kill -9 included): the kernel's
+    parent-death signal on Linux, and a thread that polls the parent's pid everywhere."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no prctl: the watchdog alone
+            pass
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            threading.Event().wait(WATCHDOG_PERIOD)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
+def _worker_init(parent: int | None = None) -> None:
+    """A pool worker: one thread of BLAS, Ctrl-C left to the parent (which stops the pool and
+    reports), no file descriptors of the parent's sweep (its out-file lock and journal), and an
+    exit when the parent dies."""
+    from biped_env.experiments.table import close_inherited_files
+
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    close_inherited_files()
+    if parent is not None:
+        _die_with_parent(parent)
 
 
 class SerialBackend:
@@ -43,29 +97,92 @@ class SerialBackend:
 
 
 class ProcessBackend:
-    """A ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` processes (fork on Linux)."""
+    """A ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` processes (fork on Linux).
+
+    Workers exit within seconds when this process dies, whatever kills it. A worker that dies
+    (a crash, kill -9, out of memory) breaks the pool: the chunks that were running are then
+    retried one at a time on a fresh pool, so that a crash is charged to the chunk that caused it,
+    up to ``retries`` times each; a chunk that kills its worker every time yields
+    :class:`ChunkFailed`.
+    """
 
     name = "processes"
 
-    def __init__(self, workers: int | None = None) -> None:
+    def __init__(self, workers: int | None = None, retries: int = MAX_RETRIES) -> None:
         self.workers = _workers(workers)
+        self.retries = retries
 
-    def map(self, fn: Callable[[Any], Any], chunks: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+    def _pool(self):
         import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import ProcessPoolExecutor
 
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-        with ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker_init) as pool:
-            futures = {pool.submit(fn, chunk): index for index, chunk in enumerate(chunks)}
-            try:
-                for future in as_completed(futures):
-                    yield futures[future], future.result()
-            finally:
-                for future in futures:
-                    future.cancel()
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker_init,
+                                   initargs=(os.getpid(),))
+
+    def map(self, fn: Callable[[Any], Any], chunks: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        queue = deque(range(len(chunks)))  # not started yet
+        suspects: deque[int] = deque()  # running when a worker died: retried one at a time
+        deaths = dict.fromkeys(range(len(chunks)), 0)
+        limit = 2 * self.workers  # in flight: every worker busy, one queued behind each
+        pool = None
+        try:
+            while queue or suspects:
+                if pool is None:
+                    pool = self._pool()
+                alone = bool(suspects)
+                source = suspects if alone else queue
+                futures = {}
+                while source and len(futures) < (1 if alone else limit):
+                    index = source.popleft()
+                    futures[pool.submit(fn, chunks[index])] = index
+                broken = False
+                while futures:
+                    done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        index = futures.pop(future)
+                        try:
+                            result = future.result()
+                        except BrokenProcessPool:
+                            broken = True
+                            deaths[index] += 1
+                            if deaths[index] <= self.retries:
+                                suspects.append(index)
+                                continue
+                            result = ChunkFailed(f"the worker process died each of the {deaths[index]} "
+                                                 f"times it ran this batch")
+                        yield index, result
+                    if broken:
+                        continue  # the pool is gone: collect the other futures' failures
+                    while source and not alone and len(futures) < limit:
+                        index = source.popleft()
+                        futures[pool.submit(fn, chunks[index])] = index
+                if broken:
+                    _stop(pool)
+                    pool = None
+        finally:
+            if pool is not None:
+                _stop(pool)
 
     def close(self) -> None:
         pass
+
+
+def _stop(pool) -> None:
+    """Shut a process pool down now: queued work cancelled, its workers terminated and reaped."""
+    processes = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=5)
+        if process.is_alive():  # pragma: no cover - a worker that ignores SIGTERM
+            process.kill()
+            process.join(timeout=5)
 
 
 class RayBackend:
@@ -95,7 +212,8 @@ class RayBackend:
 
     def map(self, fn: Callable[[Any], Any], chunks: Sequence[Any]) -> Iterator[tuple[int, Any]]:
         ray = self._ray
-        task = ray.remote(num_cpus=1)(fn)
+        # A task whose worker dies is retried up to MAX_RETRIES times (Ray's default, explicit here).
+        task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(fn)
         limit = 2 * self.workers  # tasks in flight: every CPU busy, one queued behind it
         pending: dict[Any, int] = {}
         queue = iter(enumerate(chunks))
@@ -108,7 +226,13 @@ class RayBackend:
                 done, _ = ray.wait(list(pending), num_returns=1)
                 for ref in done:
                     index = pending.pop(ref)
-                    yield index, ray.get(ref)
+                    try:
+                        result = ray.get(ref)
+                    except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError,
+                            ray.exceptions.ObjectLostError) as err:
+                        result = ChunkFailed(f"the Ray worker died each time it ran this batch "
+                                             f"({MAX_RETRIES} retries): {type(err).__name__}")
+                    yield index, result
                 for index, chunk in queue:
                     pending[task.remote(chunk)] = index
                     if len(pending) >= limit:
