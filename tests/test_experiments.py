@@ -101,12 +101,15 @@ def test_records_hold_every_metric_and_the_disturbance_twin() -> None:
 
 
 def test_a_failing_job_becomes_a_record_and_a_diverging_one_is_flagged() -> None:
+    """A job that raises at run time (here: an env keyword the env refuses) is an error record;
+    a controller parameter out of range never gets that far (tests/test_sweep_faults.py)."""
     scen = Scenario(duration=0.6, disturbance="none")
-    jobs = [job("afc", scen, 0, k_in=1.0, filter_tau=0.02), job("afc", scen, 0, k_in=-1.0, filter_tau=0.02),
+    broken = Scenario(duration=0.6, disturbance="none", env=(("reset_noise_scale", -1.0),))
+    jobs = [job("afc", scen, 0, k_in=1.0, filter_tau=0.02), job("afc", broken, 0, k_in=1.0, filter_tau=0.02),
             job("afc", scen, 0, k_in=4.0, filter_tau=None)]
     frame = run(jobs, progress=False)
     assert list(frame["status"][:2]) == ["stable", "error"]
-    assert "k_in" in frame["error"][1] and np.isnan(frame["ate"][1])
+    assert "reset_noise_scale" in frame["error"][1] and np.isnan(frame["ate"][1])
     assert frame["status"][2] in ("unstable", "limit_cycle")
 
 
@@ -172,13 +175,14 @@ def test_killed_sweep_resumes_without_recomputing_finished_jobs(tmp_path) -> Non
                              "--no-progress"], env=env, cwd=tmp_path, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
-        if journal.exists() and journal.read_text().count("\n") >= 3:
+        if journal.exists() and journal.read_text().count("\n") >= 4:  # the header and 3 records
             break
         time.sleep(0.005)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not out.exists(), "the sweep finished before it could be killed"
-    kept = {row["job_id"]: row for row in map(json.loads, journal.read_text().splitlines()[:-1] or [])}
+    lines = map(json.loads, journal.read_text().splitlines()[:-1] or [])
+    kept = {row["job_id"]: row for row in lines if "job_id" in row}  # (not the header line)
     kept.update({r["job_id"]: r for r in load_records(out)})
     assert 3 <= len(kept) < 12
     jobs = jobs_from_spec({"seeds": list(range(6)), "metrics": ["tracking", "effort", "disturbance"],

@@ -12,7 +12,9 @@ parameters; disturbances and seeds may differ) run together in one batched vecto
 (:class:`biped_env.pinned.vector.Biped5AFCVectorEnv`) with one batched controller whose numeric gains
 are (N,) arrays. Controller kinds are the keys of ``controllers.REGISTRY``. Backends: "serial",
 "processes" (``concurrent.futures``) and "ray" (``pip install "biped5afc[ray]"``); they give the
-same records bit for bit. An interrupted sweep resumes from its output file.
+same records bit for bit. An interrupted sweep resumes from its output file; the promises a
+sweep keeps (a lock on the out file, validation before compute, retries, clean interrupts) are
+listed in :mod:`biped_env.experiments.sweep` and docs/guarantees.md.
 
 The paper run (``benchmarks/paper.py``) uses the lower-level :func:`run_jobs`, which returns
 nested result dicts with the trajectories for its figures.
@@ -25,40 +27,81 @@ from biped_env.experiments.jobs import (
     DEFAULT_METRICS,
     METRICS,
     Job,
+    JobError,
     batch_key,
     job,
     job_id,
     model_key,
     stacked_params,
+    sweep_fingerprint,
+    validate_job,
 )
-from biped_env.experiments.records import RECOVERY_BAND, TIMING_COLUMNS, record_batch
+from biped_env.experiments.records import (
+    RECOVERY_BAND,
+    TIMING_COLUMNS,
+    error_records,
+    metric_columns,
+    record_batch,
+)
 from biped_env.experiments.runner import chunk_jobs, run_jobs
 from biped_env.experiments.scenario import DISTURBANCES, Scenario, noise_config
-from biped_env.experiments.sweep import DEFAULT_CHUNK_SIZE, grid, plan_chunks, run
-from biped_env.experiments.table import load_records, to_frame, write_table
+from biped_env.experiments.sweep import (
+    DEFAULT_CHUNK_SIZE,
+    DEFAULT_MAX_JOBS,
+    JobListChanged,
+    SweepInterrupted,
+    TooManyJobs,
+    grid,
+    iter_grid,
+    plan_chunks,
+    plan_jobs,
+    run,
+)
+from biped_env.experiments.table import (
+    JournalError,
+    JournalWarning,
+    OutFileBusy,
+    RecordTypeError,
+    load_records,
+    to_frame,
+    write_table,
+)
 
 __all__ = [
     "BACKENDS",
     "BATCHED_PARAMS",
     "DEFAULT_CHUNK_SIZE",
+    "DEFAULT_MAX_JOBS",
     "DEFAULT_METRICS",
     "DISTURBANCES",
     "METRICS",
     "RECOVERY_BAND",
     "TIMING_COLUMNS",
     "Job",
+    "JobError",
+    "JobListChanged",
+    "JournalError",
+    "JournalWarning",
+    "OutFileBusy",
+    "RecordTypeError",
     "Scenario",
+    "SweepInterrupted",
+    "TooManyJobs",
     "Trajectories",
     "batch_key",
     "chunk_jobs",
+    "error_records",
     "grid",
+    "iter_grid",
     "job",
     "job_id",
     "load_records",
     "make_backend",
+    "metric_columns",
     "model_key",
     "noise_config",
     "plan_chunks",
+    "plan_jobs",
     "record_batch",
     "run",
     "run_batch",
@@ -66,6 +109,8 @@ __all__ = [
     "run_jobs",
     "simulate",
     "stacked_params",
+    "sweep_fingerprint",
     "to_frame",
+    "validate_job",
     "write_table",
 ]

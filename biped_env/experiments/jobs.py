@@ -7,18 +7,20 @@ share a :func:`batch_key` and run together in one batched vector env with one ba
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
-from collections.abc import Sequence
+import typing
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
 
 from biped_env.experiments.scenario import Scenario
 
-__all__ = ["Job", "job", "job_id", "batch_key", "model_key", "stacked_params", "BATCHED_PARAMS", "METRICS",
-           "DEFAULT_METRICS"]
+__all__ = ["Job", "JobError", "job", "job_id", "batch_key", "model_key", "stacked_params", "validate_job",
+           "sweep_fingerprint", "BATCHED_PARAMS", "METRICS", "DEFAULT_METRICS"]
 
 # Controller parameters that may differ across the copies of one batch ((N,) arrays); others,
 # such as computed torque's model scale or PD's mode, need a controller of their own.
@@ -134,3 +136,104 @@ def stacked_params(specs: Sequence[Job]) -> dict[str, Any]:
         same = all(v == values[0] for v in values)
         out[name] = values[0] if same or not is_number(values[0]) else np.array(values, dtype=np.float64)
     return out
+
+
+# ---------------------------------------------------------------------------------------- validation
+class JobError(ValueError):
+    """A job that cannot run: the message names the job, the parameter and the value."""
+
+
+def describe_job(spec: Job, index: int | None = None) -> str:
+    """"job 3 (afc, label 'afc', seed 0)": how errors name a job."""
+    where = f"job {index}" if index is not None else "job"
+    return f"{where} ({spec.kind}, label {spec.label!r}, seed {spec.seed})"
+
+
+@functools.cache
+def _field_kinds(kind: str) -> dict[str, frozenset[str]]:
+    """The parameter names of controller ``kind`` and what each accepts in a sweep: "number"
+    (a float or gain field), "str" and/or "none" (from the params dataclass's annotations)."""
+    from controllers import controller_class
+
+    params_type = controller_class(kind).params_type
+    hints = typing.get_type_hints(params_type)
+    kinds = {}
+    for field in dataclasses.fields(params_type):
+        args = typing.get_args(hints[field.name]) or (hints[field.name],)
+        accepted = set()
+        if any(a in (float, int, np.ndarray) for a in args):
+            accepted.add("number")
+        if str in args:
+            accepted.add("str")
+        if type(None) in args:
+            accepted.add("none")
+        kinds[field.name] = frozenset(accepted)
+    return kinds
+
+
+def _value_kind(value: Any) -> str | None:
+    if value is None:
+        return "none"
+    if is_number(value):
+        return "number"
+    if isinstance(value, str):
+        return "str"
+    return None
+
+
+_KIND_WORDS = {"number": "a number", "str": "a string", "none": "None (\"none\" in TOML)"}
+
+
+def _check_param_types(kind: str, params: Sequence[tuple[str, Any]]) -> None:
+    """Unknown names and wrong-typed values (a string where a number belongs, a list, a bool)."""
+    kinds = _field_kinds(kind)
+    unknown = sorted(name for name, _ in params if name not in kinds)
+    if unknown:
+        raise JobError(f"unknown parameter {unknown[0]!r} = {dict(params)[unknown[0]]!r} for controller "
+                       f"{kind!r} (its parameters: {', '.join(sorted(kinds))})")
+    for name, value in params:
+        accepted = kinds[name]
+        if _value_kind(value) not in accepted:
+            words = " or ".join(_KIND_WORDS[k] for k in ("number", "str", "none") if k in accepted)
+            raise JobError(f"parameter {name!r} must be {words}, got {value!r} ({type(value).__name__})")
+
+
+@functools.lru_cache(maxsize=65536)
+def _check_param_values(kind: str, params: tuple[tuple[str, Any], ...]) -> None:
+    """Finiteness and ranges: the controller's own params dataclass checks them (one source)."""
+    from controllers import controller_class
+
+    try:
+        controller_class(kind).params_type(**dict(params))
+    except (TypeError, ValueError) as err:
+        raise JobError(str(err)) from None
+
+
+def validate_job(spec: Job, index: int | None = None) -> None:
+    """Check ``spec`` before anything runs: a Job, a known controller kind, and parameters that its
+    params dataclass knows, of the right type (a number, a string or None, as its fields say) and
+    accepted by the dataclass's own checks (finite, in range). Raises :class:`JobError` naming the
+    job (``index``: its place in the sweep), the parameter and the value."""
+    from controllers import controller_class
+
+    if not isinstance(spec, Job):
+        raise TypeError(f"{'job ' + str(index) if index is not None else 'a job'} must be a Job, "
+                        f"got {type(spec).__name__}")
+    try:
+        controller_class(spec.kind)
+        if not isinstance(spec.scenario, Scenario):
+            raise JobError(f"scenario must be a Scenario, got {type(spec.scenario).__name__}")
+        if not isinstance(spec.label, str):
+            raise JobError(f"label must be a string, got {spec.label!r}")
+        _check_param_types(spec.kind, spec.params)
+        _check_param_values(spec.kind, spec.params)
+    except ValueError as err:
+        raise JobError(f"{describe_job(spec, index)}: {err}") from None
+
+
+def sweep_fingerprint(ids: Iterable[str]) -> str:
+    """A hash of a set of job ids (order and repeats do not matter). 16 hex digits."""
+    digest = hashlib.sha256()
+    for key in sorted(set(ids)):
+        digest.update(key.encode() + b"\n")
+    return digest.hexdigest()[:16]

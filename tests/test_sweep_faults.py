@@ -1,0 +1,485 @@
+"""Fault injection on the sweep library (biped_env.experiments): the reproductions of the defects
+an audit of 100-job CLI sweeps found, each checked to be fixed. Bad specs, corrupted journals,
+concurrent runs on one out file, changed job lists, failing batches, Ctrl-C / SIGTERM, kill -9 of
+the CLI parent and of a worker. The CLI runs as a subprocess (PYTHONPATH = this checkout)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import psutil
+import pytest
+
+from biped_env.experiments import (
+    JobError,
+    JobListChanged,
+    JournalError,
+    JournalWarning,
+    OutFileBusy,
+    RecordTypeError,
+    Scenario,
+    TooManyJobs,
+    grid,
+    job,
+    job_id,
+    load_records,
+    run,
+)
+from biped_env.experiments import records as records_module
+from biped_env.experiments import sweep as sweep_module
+from biped_env.experiments.backends import ChunkFailed, ProcessBackend
+from biped_env.experiments.spec import jobs_from_spec
+from biped_env.experiments.table import Journal, OutLock, journal_path, lock_path, read_journal
+from tests.test_experiments import comparable
+
+ROOT = Path(__file__).resolve().parent.parent
+ENV = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"}
+
+
+def tiny_jobs(n_seeds: int = 3, duration: float = 0.05, **params) -> list:
+    params = {"filter_tau": 0.02, **params}
+    return grid("afc", Scenario(duration=duration, disturbance="none"), seeds=range(n_seeds), params=params)
+
+
+def out_files(out: Path) -> list[Path]:
+    """The out file and every file of its sweep (journal, lock, temporary table)."""
+    paths = (out, journal_path(out), lock_path(out), out.with_name(out.name + ".tmp"))
+    return [p for p in paths if p.exists()]
+
+
+@pytest.fixture
+def no_compute(monkeypatch):
+    """Fail the test if any batch is computed (run()'s serial backend calls record_batch here)."""
+    def refuse(specs):
+        raise AssertionError("a batch was computed")
+
+    monkeypatch.setattr(sweep_module, "record_batch", refuse)
+
+
+def spec_of(**controller) -> dict:
+    return {"seeds": [0, 1], "scenario": {"duration": 0.05, "disturbance": "none"},
+            "controller": [{"kind": "afc", "params": {"filter_tau": 0.02}, **controller}]}
+
+
+# ---------------------------------------------------------------- 1. a sweep that can never be written
+def test_mixed_type_grid_values_are_refused_at_planning_naming_the_key(tmp_path, no_compute) -> None:
+    with pytest.raises(ValueError, match=r"controller\[0\]\.grid\.k_in\[2\].*'2\.0'"):
+        jobs_from_spec(spec_of(grid={"k_in": [1.0, 1.5, "2.0"]}))
+    jobs = [job("afc", Scenario(duration=0.05), 0, k_in=k) for k in (1.0, 1.5, "2.0")]
+    out = tmp_path / "m.parquet"
+    with pytest.raises(JobError, match=r"job 2 .*'k_in'.*'2\.0'"):
+        run(jobs, out=out, progress=False)
+    assert out_files(out) == []  # nothing written
+
+
+def test_a_wrong_typed_journal_value_is_refused_before_any_compute(tmp_path, monkeypatch) -> None:
+    jobs = tiny_jobs(3)
+    out = tmp_path / "m.parquet"
+    run(jobs[:2], out=out, progress=False)  # two records, then a journal line with a string for a number
+    journal = journal_path(out)
+    header = {"sweep": {"fingerprint": sweep_module.sweep_fingerprint(map(job_id, jobs)), "jobs": 3}}
+    bad = {**load_records(out)[0], "ate": "abc"}
+    out.unlink()
+    journal.write_text(json.dumps(header) + "\n" + json.dumps(bad) + "\n")
+    monkeypatch.setattr(sweep_module, "record_batch", lambda specs: pytest.fail("computed"))
+    with pytest.raises(RecordTypeError, match=r"journal\.jsonl, line 2: column 'ate' holds 'abc'"):
+        run(jobs, out=out, progress=False)
+    assert not out.exists() and journal.exists()
+
+
+# -------------------------------------------------------------- 2. two runs on one out file
+def test_a_second_run_on_a_locked_out_file_is_refused_naming_the_holder(tmp_path, no_compute) -> None:
+    out = tmp_path / "m.parquet"
+    with OutLock(out):
+        holder = json.loads(lock_path(out).read_text())
+        with pytest.raises(OutFileBusy, match=rf"in use by another sweep \(pid {os.getpid()} on host"):
+            run(tiny_jobs(), out=out, progress=False)
+        assert holder["pid"] == os.getpid() and holder["started"]
+    assert not lock_path(out).exists()  # released and removed
+
+
+def test_concurrent_runs_never_lose_records(tmp_path, monkeypatch) -> None:
+    """While one run is busy, a second run on the same file is refused; the first keeps all."""
+    jobs = tiny_jobs(4)
+    out = tmp_path / "m.parquet"
+    started, release = threading.Event(), threading.Event()
+    real = sweep_module.record_batch
+
+    def slow(specs):
+        started.set()
+        release.wait(30)
+        return real(specs)
+
+    monkeypatch.setattr(sweep_module, "record_batch", slow)
+    result = {}
+    first = threading.Thread(target=lambda: result.update(frame=run(jobs, out=out, progress=False)))
+    first.start()
+    assert started.wait(30)
+    try:
+        with pytest.raises(OutFileBusy):
+            run(tiny_jobs(4, duration=0.1), out=out, progress=False)
+    finally:
+        release.set()
+        first.join(60)
+    assert len(result["frame"]) == 4 and len(pd.read_parquet(out)) == 4
+
+
+# -------------------------------------------------------------- 3. bad parameters, retries
+@pytest.mark.parametrize("params, message", [
+    ({"k_in": float("nan")}, r"job 0 \(afc, label 'afc', seed 0\): k_in must be finite, got nan"),
+    ({"k_in": -1.0}, r"job 0 .*k_in must be positive, got -1\.0"),
+    ({"k_inn": 1.0}, r"job 0 .*unknown parameter 'k_inn' = 1\.0"),
+    ({"k_in": [2.0]}, r"job 0 .*'k_in' must be a number, got \[2\.0\]"),
+])
+def test_bad_controller_parameters_are_refused_before_any_compute(tmp_path, no_compute, params,
+                                                                  message) -> None:
+    out = tmp_path / "m.parquet"
+    jobs = [job("afc", Scenario(duration=0.05), 0, **params)] + tiny_jobs(2)
+    with pytest.raises(JobError, match=message):
+        run(jobs, out=out, progress=False)
+    assert out_files(out) == []
+
+
+def test_the_cli_refuses_a_bad_sweep_with_status_2_and_writes_nothing(tmp_path) -> None:
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('seeds = [0]\n[scenario]\nduration = 0.05\n[[controller]]\nkind = "afc"\n'
+                     'params = { k_in = nan }\n')
+    out = tmp_path / "m.parquet"
+    proc = subprocess.run([sys.executable, "-m", "biped_env.experiments", str(sweep), "--out", str(out),
+                           "--no-progress"], env=ENV, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert "k_in must be finite, got nan" in proc.stderr and "Traceback" not in proc.stderr
+    assert out_files(out) == []
+
+
+def test_a_failing_batch_is_bisected_not_rerun_job_by_job(monkeypatch) -> None:
+    calls = []
+    real = records_module._record_batch
+
+    def fail_on_seed_5(specs):
+        calls.append(len(specs))
+        if any(spec.seed == 5 for spec in specs):
+            raise MemoryError("injected")
+        return real(specs)
+
+    monkeypatch.setattr(records_module, "_record_batch", fail_on_seed_5)
+    jobs = tiny_jobs(16)
+    rows = records_module.record_batch(jobs)
+    assert [row["status"] for row in rows] == ["error" if s == 5 else "stable" for s in range(16)]
+    assert "MemoryError: injected" in rows[5]["error"]
+    assert [row["job_id"] for row in rows] == [job_id(j) for j in jobs]
+    assert len(calls) == 1 + 2 * math.ceil(math.log2(16))  # 16 → 8 + 8 → 4 + 4 → 2 + 2 → 1 + 1
+    assert sum(calls) < 16 + 16 * 2
+
+
+def test_error_records_are_kept_on_resume_and_rerun_with_retry_errors(tmp_path, monkeypatch) -> None:
+    jobs = tiny_jobs(3)
+    out = tmp_path / "m.csv"
+    real = records_module._record_batch
+
+    def transient(specs):
+        if any(spec.seed == 1 for spec in specs):
+            raise MemoryError("transient")
+        return real(specs)
+
+    monkeypatch.setattr(records_module, "_record_batch", transient)
+    first = run(jobs, out=out, progress=False)
+    assert list(first["status"]) == ["stable", "error", "stable"]
+    monkeypatch.setattr(records_module, "_record_batch", real)
+    kept = run(jobs, out=out, progress=False)  # a plain resume keeps the error record
+    assert list(kept["status"]) == ["stable", "error", "stable"]
+    retried = run(jobs, out=out, progress=False, retry_errors=True)
+    assert list(retried["status"]) == ["stable"] * 3
+    np.testing.assert_array_equal(retried["batch_wall_s"][[0, 2]], first["batch_wall_s"][[0, 2]])  # not rerun
+    fresh = run(jobs, progress=False)
+    assert retried["ate"].tolist() == fresh["ate"].tolist()
+
+
+# -------------------------------------------------------------- 4. dead workers
+def poison(x: int) -> int:
+    """Kill the worker on a negative input (as a segfault or the OOM killer would)."""
+    if x < 0:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return 10 * x
+
+
+def test_a_dead_workers_batch_is_retried_then_becomes_a_failure() -> None:
+    backend = ProcessBackend(workers=2, retries=3)
+    results = dict(backend.map(poison, [1, 2, -1, 3, 4]))
+    assert {k: v for k, v in results.items() if k != 2} == {0: 10, 1: 20, 3: 30, 4: 40}
+    assert isinstance(results[2], ChunkFailed) and "4 times" in results[2].message
+
+
+def test_a_batch_no_worker_survives_becomes_error_records(monkeypatch) -> None:
+    jobs = tiny_jobs(2)
+    monkeypatch.setattr(sweep_module, "make_backend", lambda *a: _Failing())
+    frame = run(jobs, progress=False)
+    assert list(frame["status"]) == ["error", "error"] and list(frame["reason"]) == ["worker_died"] * 2
+    assert "ate" in frame.columns and frame["ate"].isna().all()
+
+
+class _Failing:
+    def map(self, fn, chunks):
+        for index, _ in enumerate(chunks):
+            yield index, ChunkFailed("the worker process died each of the 4 times it ran this batch")
+
+    def close(self):
+        pass
+
+
+# -------------------------------------------------------------- 5. changed job lists
+def test_a_changed_job_list_is_refused_unless_append(tmp_path, no_compute, monkeypatch) -> None:
+    out = tmp_path / "m.parquet"
+    first, other = tiny_jobs(3), tiny_jobs(3, duration=0.1)
+    monkeypatch.setattr(sweep_module, "record_batch", records_module.record_batch)
+    run(first, out=out, progress=False)
+    for changed in (other, first[:2], first + other):  # other durations, a smaller grid, a larger one
+        with pytest.raises(JobListChanged, match="another job list.*--append"):
+            run(changed, out=out, progress=False)
+    assert len(pd.read_parquet(out)) == 3
+    both = run(other, out=out, progress=False, append=True)
+    assert len(both) == 6 and list(both["job_id"][:3]) == [job_id(j) for j in other]
+    assert both.attrs["sweep"]["sweep_jobs"] == 3
+    again = run(other, out=out, progress=False, append=True)  # the same command again: nothing new
+    pd.testing.assert_frame_equal(comparable(again), comparable(both))
+
+
+def test_an_interrupted_journal_of_another_job_list_is_refused(tmp_path) -> None:
+    out = tmp_path / "m.parquet"
+    jobs = tiny_jobs(3)
+    Journal(journal_path(out), {"fingerprint": "0123456789abcdef", "jobs": 7}).close()
+    with pytest.raises(JobListChanged, match="7 jobs, fingerprint 0123456789abcdef"):
+        run(jobs, out=out, progress=False)
+
+
+# -------------------------------------------------------------- smaller items
+@pytest.mark.parametrize("make, message", [
+    (lambda p: p.write_bytes(b'{"job_id": "a"}\n\xff\xfe{"job_id": "b"}\n{"job_id": "c"}\n'),
+     r"line 2: not UTF-8"),
+    (lambda p: p.write_text('{"job_id": "a"}\n[1, 2, 3]\n'), r"line 2: a JSON list where a record"),
+    (lambda p: p.write_text('{"job_id": "a"}\n{"ate": 1.0}\n'), r"line 2: a record without a job_id"),
+    (lambda p: p.write_text('{"job_id": "a"}\n{"job_id": \n{"job_id": "c"}\n'), r"line 2: not JSON"),
+])
+def test_a_damaged_journal_is_an_error_naming_the_file_and_line(tmp_path, no_compute, make, message) -> None:
+    out = tmp_path / "m.parquet"
+    make(journal_path(out))
+    with pytest.raises(JournalError, match=rf"m\.parquet\.journal\.jsonl, {message}"):
+        load_records(out)
+    with pytest.raises(JournalError, match=message):
+        run(tiny_jobs(), out=out, progress=False)
+
+
+def test_a_torn_journal_tail_is_skipped_and_never_swallows_the_next_record(tmp_path) -> None:
+    jobs = tiny_jobs(3)
+    out = tmp_path / "m.parquet"
+    journal = journal_path(out)
+    rows = records_module.record_batch(jobs[:1])
+    header = {"sweep": {"fingerprint": sweep_module.sweep_fingerprint(map(job_id, jobs)), "jobs": 3}}
+    torn = json.dumps(records_module.record_batch(jobs[1:2])[0])[:40]
+    journal.write_text(json.dumps(header) + "\n" + json.dumps(rows[0]) + "\n" + torn)
+    with pytest.warns(JournalWarning, match="line 3: incomplete"):
+        assert [r["job_id"] for r in load_records(out)] == [job_id(jobs[0])]
+    writer = Journal(journal)  # appending after the torn line
+    writer.write(records_module.record_batch(jobs[1:2]))
+    writer.close()
+    _, lines = read_journal(journal)  # no warning: the torn line was cut off before the append
+    assert [row["job_id"] for _, row in lines] == [job_id(jobs[0]), job_id(jobs[1])]
+    frame = run(jobs, out=out, progress=False)
+    assert frame["status"].tolist() == ["stable"] * 3 and frame["batch_wall_s"][0] == rows[0]["batch_wall_s"]
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"seeds": []}, r"seeds must be a non-empty list"),
+    ({"chunk_size": "big"}, r"chunk_size must be a positive integer, got 'big'"),
+    ({"controller": [{"kind": "afc", "grid": {"k_in": [1.0, [2.0]]}}]},
+     r"controller\[0\]\.grid\.k_in\[1\] must be a single value"),
+    ({"controller": [{"kind": "afc", "seeds": []}]}, r"controller\[0\]\.seeds must be a non-empty list"),
+])
+def test_bad_sweep_keys_are_errors_naming_the_key(change, message) -> None:
+    with pytest.raises(ValueError, match=message):
+        jobs_from_spec({**spec_of(), **change})
+
+
+def test_empty_sweeps_and_bad_out_paths_fail_before_any_compute(tmp_path, no_compute) -> None:
+    with pytest.raises(ValueError, match="seeds must be a non-empty list"):
+        grid("afc", Scenario(), seeds=[])
+    with pytest.raises(ValueError, match="no jobs"):
+        run([], out=tmp_path / "m.parquet", progress=False)
+    folder = tmp_path / "folder.parquet"
+    folder.mkdir()
+    with pytest.raises(ValueError, match="is a directory"):
+        run(tiny_jobs(), out=folder, progress=False)
+    with pytest.raises(ValueError, match="chunk_size"):
+        run(tiny_jobs(), chunk_size="big", progress=False)
+    assert list(tmp_path.iterdir()) == [folder] and list(folder.iterdir()) == []
+
+
+def test_huge_grids_are_refused_before_they_are_built() -> None:
+    spec = spec_of(grid={"k_in": [float(k) for k in range(1, 1001)],
+                         "bandwidth": [float(b) for b in range(1, 101)]})
+    spec["seeds"] = list(range(100))  # 10⁷ jobs
+    with pytest.raises(TooManyJobs, match="10000000 jobs, above max_jobs = 1000000"):
+        jobs_from_spec(spec)
+
+    def endless():
+        while True:
+            yield job("afc", Scenario(duration=0.05), 0)
+
+    with pytest.raises(TooManyJobs, match="more than 5 jobs"):  # an endless iterable: planning streams
+        run(endless(), max_jobs=5, progress=False)
+
+
+def test_metric_columns_are_nan_when_every_job_diverges(tmp_path) -> None:
+    jobs = grid("afc", Scenario(duration=0.3, disturbance="paper"), seeds=[0, 1],
+                params={"k_in": 4.0, "filter_tau": None},
+                metrics=("tracking", "effort", "disturbance", "pulses"))
+    frame = run(jobs, out=tmp_path / "m.parquet", progress=False)
+    assert (frame["status"] == "unstable").all()
+    for column in ("ate", "rmse", "peak_torque", "disturbance_induced_error", "event1_peak_error"):
+        assert column in frame.columns and frame[column].isna().all(), column
+    assert "ate" in pd.read_parquet(tmp_path / "m.parquet").columns
+
+
+def test_cli_help_shows_every_flag_with_help_and_default_in_plain_text() -> None:
+    from biped_env.experiments.__main__ import build_parser
+
+    parser = build_parser()
+    formatter = parser._get_formatter()
+    for action in parser._actions:
+        assert action.help, action.option_strings
+        if action.option_strings and action.dest not in ("help", "out"):
+            assert "(default: %(default)s)" in formatter._get_help_string(action), action.dest
+    text = " ".join(parser.format_help().split())
+    assert "--max-jobs MAX_JOBS refuse a sweep of more jobs than this (default: 1000000)" in text
+    assert "--backend {serial,processes,ray}" in text and "(default: serial)" in text
+    for mark in ("``", ":class:", ":func:", ":mod:", "#25", "issue"):
+        assert mark not in text, mark
+
+
+# -------------------------------------------------------------- signals and killed processes (CLI)
+SWEEP = """
+seeds = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]
+metrics = ["tracking"]
+chunk_size = 1
+[scenario]
+duration = 0.4
+disturbance = "none"
+[[controller]]
+kind = "afc"
+params = { filter_tau = 0.02 }
+grid = { k_in = [0.5, 1.0] }
+"""
+
+
+def start_cli(tmp_path: Path, backend: str = "processes", **popen) -> tuple[subprocess.Popen, Path]:
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(SWEEP)
+    out = tmp_path / "m.parquet"
+    cmd = [sys.executable, "-m", "biped_env.experiments", str(sweep), "--out", str(out), "--no-progress",
+           "--backend", backend, "--workers", "2"]
+    proc = subprocess.Popen(cmd, env=ENV, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, **popen)
+    return proc, out
+
+
+def wait_for_records(proc: subprocess.Popen, out: Path, n: int) -> None:
+    journal = journal_path(out)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if journal.exists() and journal.read_text().count("\n") >= n + 1:  # the header, n records
+            return
+        time.sleep(0.01)
+    raise AssertionError(f"the sweep ended (rc {proc.poll()}) or stalled before {n} records")
+
+
+def workers_of(proc: subprocess.Popen) -> list[psutil.Process]:
+    return psutil.Process(proc.pid).children(recursive=True)
+
+
+def assert_gone(processes: list[psutil.Process], within: float = 15.0) -> None:
+    _, alive = psutil.wait_procs(processes, timeout=within)
+    assert not alive, f"orphaned workers still alive: {alive}"
+
+
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_ctrl_c_and_sigterm_stop_cleanly_with_a_resume_line(tmp_path, signum, status) -> None:
+    proc, out = start_cli(tmp_path, start_new_session=True)
+    wait_for_records(proc, out, 2)
+    workers = workers_of(proc)
+    assert workers
+    # Ctrl-C in a terminal signals the whole foreground process group, workers included.
+    os.killpg(proc.pid, signum) if signum == signal.SIGINT else proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == status, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert lines[0].startswith("interrupted: saved ") and "of 24 records to" in lines[0]
+    assert lines[0].endswith("rerun the same command to resume")
+    saved = int(lines[0].split()[2])
+    assert saved == len(load_records(out)) >= 2
+    assert_gone(workers)
+    assert not lock_path(out).exists()
+
+
+def test_kill_9_of_the_cli_leaves_no_worker_and_no_held_pipe(tmp_path) -> None:
+    kill_cli_at_a_random_moment(tmp_path, random.Random(0))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("trial", range(1, 6))
+def test_kill_9_of_the_cli_at_random_moments(tmp_path, trial) -> None:
+    kill_cli_at_a_random_moment(tmp_path, random.Random(trial))
+
+
+def kill_cli_at_a_random_moment(tmp_path: Path, rng: random.Random) -> None:
+    proc, out = start_cli(tmp_path)
+    wait_for_records(proc, out, 1)
+    time.sleep(rng.uniform(0.0, 0.5))
+    workers = workers_of(proc)
+    proc.kill()
+    proc.communicate(timeout=60)  # returns only once no worker holds the pipes
+    assert_gone(workers)
+    # The lock died with its holder, and the rerun resumes to the same table as a fresh run.
+    jobs, _ = jobs_from_spec({"seeds": list(range(12)), "metrics": ["tracking"],
+                              "scenario": {"duration": 0.4, "disturbance": "none"},
+                              "controller": [{"kind": "afc", "params": {"filter_tau": 0.02},
+                                              "grid": {"k_in": [0.5, 1.0]}}]})
+    resumed = run(jobs, chunk_size=1, out=out, progress=False)
+    fresh = run(jobs, chunk_size=1, progress=False)
+    pd.testing.assert_frame_equal(comparable(resumed), comparable(fresh), check_exact=True, check_dtype=False)
+
+
+def test_kill_9_of_a_worker_is_retried_and_the_sweep_completes(tmp_path) -> None:
+    proc, out = start_cli(tmp_path)
+    wait_for_records(proc, out, 2)
+    workers = workers_of(proc)
+    workers[0].kill()
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    frame = pd.read_parquet(out)
+    assert len(frame) == 24 and (frame["status"] == "stable").all()
+
+
+def test_a_second_cli_run_on_a_busy_out_file_is_refused_and_the_first_keeps_everything(tmp_path) -> None:
+    proc, out = start_cli(tmp_path)
+    wait_for_records(proc, out, 1)
+    sweep = tmp_path / "other.toml"
+    sweep.write_text(SWEEP.replace("duration = 0.4", "duration = 0.2"))
+    second = subprocess.run([sys.executable, "-m", "biped_env.experiments", str(sweep), "--out", str(out),
+                             "--no-progress"], env=ENV, capture_output=True, text=True, timeout=120)
+    assert second.returncode == 2 and f"in use by another sweep (pid {proc.pid} on host" in second.stderr
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    frame = pd.read_parquet(out)
+    assert len(frame) == 24 and (frame["scenario.duration"] == 0.4).all()
