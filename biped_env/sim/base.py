@@ -20,7 +20,9 @@ physics time, s) and ``_bind_views()`` (re-create the views after unpickling).
 from __future__ import annotations
 
 import abc
+import functools
 import math
+import numbers
 from typing import Any, ClassVar
 
 import mujoco
@@ -29,7 +31,7 @@ import numpy as np
 from biped_env.model.params import GRAVITY
 from biped_env.sim import kernels
 
-__all__ = ["SimCore"]
+__all__ = ["SimCore", "data_state", "restore_data"]
 
 
 class SimCore(abc.ABC):
@@ -84,6 +86,8 @@ class SimCore(abc.ABC):
                 # Real numbers only: complex, strings, dates etc. would cast lossily or by accident.
                 if raw.dtype.kind not in "biufO":
                     raise TypeError(f"dtype {raw.dtype}")
+                if raw.dtype.kind == "O":  # an object array casts "5" to 5.0: each entry checked
+                    _check_real_objects(raw)
                 a = raw.astype(np.float64)
             except (TypeError, ValueError) as err:
                 raise ValueError(f"action must be real numbers, got {actions!r}") from err
@@ -131,8 +135,68 @@ class SimCore(abc.ABC):
         state = self.__dict__.copy()
         for attr in self._VIEWS:
             state.pop(attr, None)
+        for attr in _DATA_LISTS:  # each MjData as its arrays: MuJoCo would pickle the model with each
+            if attr in state:
+                state[attr] = [data_state(d) for d in state[attr]]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self._restore_datas()
         self._bind_views()
+
+    def _restore_datas(self) -> None:
+        """After unpickling: each MjData rebuilt on the one shared model from its arrays."""
+        for attr in _DATA_LISTS:
+            saved = self.__dict__.get(attr)
+            if saved and isinstance(saved[0], dict):
+                setattr(self, attr, [restore_data(self.model, arrays) for arrays in saved])
+
+
+def _check_real_objects(raw: np.ndarray) -> None:
+    """TypeError unless every entry of the object array ``raw`` is a real number (a Python or
+    numpy int, float or bool; not a string, bytes, complex or anything else)."""
+    for value in raw.flat:
+        if isinstance(value, (str, bytes, complex, np.complexfloating)) or not isinstance(
+                value, (numbers.Real, np.bool_, np.number)):
+            raise TypeError(f"entry {value!r} is not a real number")
+
+
+# The cores' lists of MjData (one per copy; the rollout backend's per-thread scratch ones).
+_DATA_LISTS = ("datas", "_thread_datas")
+
+
+@functools.cache
+def _data_fields(names: tuple[str, ...]) -> tuple[str, ...]:
+    return tuple(n for n in names if not n.startswith("_"))
+
+
+def data_state(d: mujoco.MjData) -> dict[str, Any]:
+    """Every array of ``d`` by name (copies; the model is not included), its time and its
+    warning counters: what :func:`restore_data` needs to continue the simulation bit for bit.
+    MuJoCo's own pickle of an MjData carries a copy of its model (megabytes with textures)."""
+    arrays: dict[str, Any] = {"time": d.time, "warning.number": d.warning.number.copy(),
+                              "warning.lastinfo": d.warning.lastinfo.copy()}
+    for name in _data_fields(tuple(dir(d))):
+        if name == "plugin_data":  # pointers into this process's plugin instances
+            continue
+        value = getattr(d, name)
+        if isinstance(value, np.ndarray):
+            arrays[name] = value.copy()
+    return arrays
+
+
+def restore_data(model: mujoco.MjModel, arrays: dict[str, Any]) -> mujoco.MjData:
+    """A new MjData of ``model`` holding :func:`data_state`'s arrays. The arrays sized by the last
+    step's contacts and constraints (MuJoCo's arena) are skipped: every step recomputes them."""
+    d = mujoco.MjData(model)
+    d.time = arrays["time"]
+    d.warning.number[:] = arrays["warning.number"]
+    d.warning.lastinfo[:] = arrays["warning.lastinfo"]
+    for name, value in arrays.items():
+        if "." in name or name == "time":
+            continue
+        target = getattr(d, name)
+        if target.shape == value.shape:
+            target[...] = value
+    return d
