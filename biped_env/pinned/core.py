@@ -247,6 +247,7 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self._restore_datas()
         if self.backend == "rollout":
             from mujoco import rollout
 

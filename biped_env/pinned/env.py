@@ -10,6 +10,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from biped_env.env_common import SimEnvMixin, check_render_mode
 from biped_env.model.actuators import ActuatorParams
@@ -213,6 +214,7 @@ class Biped5AFCEnv(SimEnvMixin, gym.Env):
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 1000}
+    _reset_done = False  # step() before the first reset() raises ResetNeeded (as gymnasium.make's envs do)
 
     def __init__(
         self,
@@ -285,12 +287,15 @@ class Biped5AFCEnv(SimEnvMixin, gym.Env):
         """Start an episode at the home pose (plus ``reset_noise_scale`` noise), t = 0."""
         super().reset(seed=seed)
         self.sim.reset(0, self.np_random)
+        self._reset_done = True
         info = {"time": self.data.time, "tracking_error": self.sim.err[0].copy(),
                 "unstable": bool(self.sim.diverged[0])}
         return self._observation(), info
 
     def step(self, action):
         """Apply joint torques ``action`` (N·m) for one control period."""
+        if not self._reset_done:
+            raise ResetNeeded("Cannot call step() before reset(): call env.reset() first")
         sim = self.sim
         actions = sim.check_actions(action)
         reward, r_track, r_ctrl, r_survive, terminated, clipped = sim.step_one(actions, self.np_random)

@@ -33,6 +33,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
@@ -193,6 +194,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self._episode_start = np.zeros(self.num_envs, dtype=np.int64)  # _clock at each copy's reset
         self._needs_reset = np.ones(self.num_envs, dtype=bool)
         self._any_needs_reset = True
+        self._never_reset = np.ones(self.num_envs, dtype=bool)  # step() refuses until each is reset
         items = [(key, slices[key], (self.num_envs, *shape) if len(shape) > 1 else None)
                  for key, (shape, _) in layout.items()]
         self._zeros = np.zeros(self.num_envs)
@@ -231,6 +233,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
             self._reset_copy(int(i))
         self._needs_reset[mask] = False
         self._any_needs_reset = bool(self._needs_reset.any())
+        self._never_reset[mask] = False
         return self._observation(), self._reset_info({}, mask.copy())
 
     def _reset_copy(self, i: int) -> None:
@@ -265,6 +268,10 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
                 false = self._false
                 return self._observation(), sim.reward.copy(), false.copy(), false.copy(), self._info(None)
             return self._step_outcome(False, self._needs_reset, False)
+        if self._never_reset.any():  # (only the first step after construction gets here)
+            never = np.flatnonzero(self._never_reset).tolist()
+            raise ResetNeeded(f"Cannot call step() before reset(): copies {never} were never reset; "
+                              f"call reset() first")
         resetting = self._needs_reset  # (held copies, with hold_ended)
         held = self.autoreset_mode is AutoresetMode.DISABLED
         if held:

@@ -11,6 +11,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from biped_env.env_common import SimEnvMixin, check_render_mode
 from biped_env.model.actuators import ActuatorParams
@@ -204,6 +205,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 1000}
+    _reset_done = False  # step() before the first reset() raises ResetNeeded (as gymnasium.make's envs do)
 
     def __init__(
         self,
@@ -278,11 +280,14 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
             if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale < 10.0:
                 raise ValueError(f"options['qvel_scale'] must be a number in (0, 10), got {scale!r}")
         self.sim.reset(0, self.np_random, qvel_scale=float(scale))
+        self._reset_done = True
         return self._observation(), {"time": self.data.time, "stance": 0,
                                      "phase": self.sim.copies[0].phase, "step_count": 0}
 
     def step(self, action):
         """Apply the four joint torques ``action`` (N·m, stance-relative) for one control period."""
+        if not self._reset_done:
+            raise ResetNeeded("Cannot call step() before reset(): call env.reset() first")
         sim = self.sim
         fallen = sim.step_one(action, self.np_random)
         if self.render_mode == "human":
