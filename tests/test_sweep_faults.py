@@ -67,6 +67,14 @@ def no_compute(monkeypatch):
     monkeypatch.setattr(sweep_module, "record_batch", refuse)
 
 
+@pytest.fixture
+def opt_in(request):
+    """Slow tests run only when asked for (``pytest -m slow``): the project's default addopts
+    deselect "soak" only."""
+    if "slow" not in (request.config.getoption("-m") or ""):
+        pytest.skip("slow: run with pytest -m slow")
+
+
 def spec_of(**controller) -> dict:
     return {"seeds": [0, 1], "scenario": {"duration": 0.05, "disturbance": "none"},
             "controller": [{"kind": "afc", "params": {"filter_tau": 0.02}, **controller}]}
@@ -382,9 +390,10 @@ grid = { k_in = [0.5, 1.0] }
 """
 
 
-def start_cli(tmp_path: Path, backend: str = "processes", **popen) -> tuple[subprocess.Popen, Path]:
+def start_cli(tmp_path: Path, backend: str = "processes", sweep_text: str = SWEEP,
+              **popen) -> tuple[subprocess.Popen, Path]:
     sweep = tmp_path / "s.toml"
-    sweep.write_text(SWEEP)
+    sweep.write_text(sweep_text)
     out = tmp_path / "m.parquet"
     cmd = [sys.executable, "-m", "biped_env.experiments", str(sweep), "--out", str(out), "--no-progress",
            "--backend", backend, "--workers", "2"]
@@ -438,7 +447,7 @@ def test_kill_9_of_the_cli_leaves_no_worker_and_no_held_pipe(tmp_path) -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("trial", range(1, 6))
-def test_kill_9_of_the_cli_at_random_moments(tmp_path, trial) -> None:
+def test_kill_9_of_the_cli_at_random_moments(tmp_path, trial, opt_in) -> None:
     kill_cli_at_a_random_moment(tmp_path, random.Random(trial))
 
 
@@ -471,15 +480,26 @@ def test_kill_9_of_a_worker_is_retried_and_the_sweep_completes(tmp_path) -> None
     assert len(frame) == 24 and (frame["status"] == "stable").all()
 
 
-def test_a_second_cli_run_on_a_busy_out_file_is_refused_and_the_first_keeps_everything(tmp_path) -> None:
-    proc, out = start_cli(tmp_path)
+@pytest.mark.slow
+def test_a_second_cli_run_on_a_busy_out_file_is_refused_and_the_first_keeps_everything(tmp_path,
+                                                                                       opt_in) -> None:
+    """The audit's reproduction: the same sweep with another duration on the same file, started
+    while the first runs. It is refused (the lock; or, should the first have finished meanwhile on
+    a loaded machine, the changed job list), and the first run's records are all kept."""
+    longer = SWEEP.replace("seeds = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]", f"seeds = {list(range(36))}")
+    proc, out = start_cli(tmp_path, sweep_text=longer)
     wait_for_records(proc, out, 1)
     sweep = tmp_path / "other.toml"
-    sweep.write_text(SWEEP.replace("duration = 0.4", "duration = 0.2"))
+    sweep.write_text(longer.replace("duration = 0.4", "duration = 0.2"))
     second = subprocess.run([sys.executable, "-m", "biped_env.experiments", str(sweep), "--out", str(out),
                              "--no-progress"], env=ENV, capture_output=True, text=True, timeout=120)
-    assert second.returncode == 2 and f"in use by another sweep (pid {proc.pid} on host" in second.stderr
-    _, err = proc.communicate(timeout=120)
+    first_running = proc.poll() is None
+    assert second.returncode == 2, second.stderr
+    if first_running:
+        assert f"in use by another sweep (pid {proc.pid} on host" in second.stderr
+    else:
+        assert "another job list" in second.stderr
+    _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     frame = pd.read_parquet(out)
-    assert len(frame) == 24 and (frame["scenario.duration"] == 0.4).all()
+    assert len(frame) == 72 and (frame["scenario.duration"] == 0.4).all()

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
+from biped_env.experiments.backends import _worker_init
 from biped_env.experiments.episode import run_batch
 from biped_env.experiments.jobs import Job, batch_key
 
@@ -28,10 +29,6 @@ def chunk_jobs(jobs: Sequence[Job], batch_size: int = 64, workers: int = 1) -> l
         size = min(batch_size, max(1, math.ceil(len(members) / max(1, workers))))
         chunks.extend(members[i: i + size] for i in range(0, len(members), size))
     return chunks
-
-
-def _worker_init() -> None:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 def run_jobs(jobs: Sequence[Job], workers: int = 1, desc: str | None = None,
@@ -59,7 +56,9 @@ def run_jobs(jobs: Sequence[Job], workers: int = 1, desc: str | None = None,
         import multiprocessing as mp
 
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as pool:
+        # (workers exit when this process dies: biped_env.experiments.backends._worker_init)
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                                 initargs=(os.getpid(),)) as pool:
             for chunk, output in zip(chunks, pool.map(run_batch, batches), strict=True):
                 for i, result in zip(chunk, output, strict=True):
                     results[i] = result
