@@ -21,6 +21,7 @@ def quick(tmp_path_factory):
     return out, summary, pd.read_parquet(out / "atlas.parquet")
 
 
+@pytest.mark.slow
 def test_quick_atlas_writes_every_output(quick) -> None:
     out, summary, table = quick
     for name in ("atlas.json", "atlas.parquet", "REPORT.md", "atlas_off.png", "atlas_20ms.png",
@@ -42,6 +43,7 @@ def test_quick_atlas_writes_every_output(quick) -> None:
     assert "## Robustness atlas" in report and summary["headline"] in report
 
 
+@pytest.mark.slow
 def test_robust_best_k_in_follows_from_the_table(quick) -> None:
     _, summary, table = quick
     rb = summary["per_filter"]["20 ms"]["robust_best"]
@@ -54,6 +56,7 @@ def test_robust_best_k_in_follows_from_the_table(quick) -> None:
     assert rb["failed_conditions"] == int(fell.sum())
 
 
+@pytest.mark.slow
 def test_afc_beats_pd_on_the_nominal_paper_robot(quick) -> None:
     """The paper's claim, in the atlas: with the paper's motors, the nominal-ish robot and the
     paper's pulses, AFC-CA (K_in = 1, 20 ms) rejects the pulses much better than PD."""

@@ -3,10 +3,12 @@
 import json
 
 import numpy as np
+import pytest
 
 from benchmarks import readme, speed
 
 
+@pytest.mark.slow
 def test_speed_quick_writes_json_and_table(tmp_path):
     res = speed.main(["--quick", "--out", str(tmp_path)])
     saved = json.loads((tmp_path / "speed.json").read_text())
@@ -71,6 +73,7 @@ def test_document_blocks_are_the_generated_ones():
         assert path.read_text() == text, f"{path} is not regenerated: python -m benchmarks.readme"
 
 
+@pytest.mark.slow
 def test_walk_benchmark_quick_writes_json_report_and_figure(tmp_path):
     from benchmarks.walk import experiment as walk
     from benchmarks.walk import report as walk_report

@@ -71,6 +71,7 @@ def test_workers_give_the_same_results() -> None:
     assert [r["ate"] for r in one] == [r["ate"] for r in two]
 
 
+@pytest.mark.slow
 def test_quick_run_writes_every_output(tmp_path) -> None:
     res = paper.main(["--quick", "--out", str(tmp_path), "--no-video", "--no-progress", "--seed", "3"])
     for name in ("results.json", "REPORT.md", "kin_sweep.json", "kin_sweep.png", "fig3a.png", "fig3b.png",

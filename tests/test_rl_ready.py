@@ -82,6 +82,7 @@ def test_wrong_action_shape_says_action_dimension_mismatch(batched):
     assert "shape" in str(err.value)  # our own message is still there
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", ["Biped5AFC-v0", "Biped5Walk-v0"])
 def test_human_render_without_display_raises_instead_of_aborting(env_id):
     """GLFW aborts the interpreter without a display: run it in a child process, which must

@@ -67,14 +67,6 @@ def no_compute(monkeypatch):
     monkeypatch.setattr(sweep_module, "record_batch", refuse)
 
 
-@pytest.fixture
-def opt_in(request):
-    """Slow tests run only when asked for (``pytest -m slow``): the project's default addopts
-    deselect "soak" only."""
-    if "slow" not in (request.config.getoption("-m") or ""):
-        pytest.skip("slow: run with pytest -m slow")
-
-
 def spec_of(**controller) -> dict:
     return {"seeds": [0, 1], "scenario": {"duration": 0.05, "disturbance": "none"},
             "controller": [{"kind": "afc", "params": {"filter_tau": 0.02}, **controller}]}
@@ -447,7 +439,7 @@ def test_kill_9_of_the_cli_leaves_no_worker_and_no_held_pipe(tmp_path) -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("trial", range(1, 6))
-def test_kill_9_of_the_cli_at_random_moments(tmp_path, trial, opt_in) -> None:
+def test_kill_9_of_the_cli_at_random_moments(tmp_path, trial) -> None:
     kill_cli_at_a_random_moment(tmp_path, random.Random(trial))
 
 
@@ -481,8 +473,7 @@ def test_kill_9_of_a_worker_is_retried_and_the_sweep_completes(tmp_path) -> None
 
 
 @pytest.mark.slow
-def test_a_second_cli_run_on_a_busy_out_file_is_refused_and_the_first_keeps_everything(tmp_path,
-                                                                                       opt_in) -> None:
+def test_a_second_cli_run_on_a_busy_out_file_is_refused_and_the_first_keeps_everything(tmp_path) -> None:
     """The audit's reproduction: the same sweep with another duration on the same file, started
     while the first runs. It is refused (the lock; or, should the first have finished meanwhile on
     a loaded machine, the changed job list), and the first run's records are all kept."""
