@@ -123,7 +123,7 @@ def test_batched_sweep_equals_one_env_per_point():
         env = Biped5AFCEnv()
         ctrl = AFCCAController.from_env(env, k_in=k, filter_tau=0.02)
         obs, info = env.reset(seed=3)
-        errors = [np.abs(info["tracking_error"]).mean()]
+        errors = []  # the ATE's samples: one per control step (the reset's is not one)
         for _ in range(300):
             obs, _, _, _, info = env.step(ctrl(obs))
             errors.append(np.abs(info["tracking_error"]).mean())
@@ -132,7 +132,7 @@ def test_batched_sweep_equals_one_env_per_point():
 
 def _single_env_ate(k_in: float, filter_tau: float | None, seed: int, disturbance="paper") -> float:
     """ATE of AFC-CA in one plain Biped5AFCEnv, outside the experiment machinery."""
-    return float(np.mean(np.abs(_single_env_errors(k_in, filter_tau, seed, disturbance))))
+    return float(np.mean(np.abs(_single_env_errors(k_in, filter_tau, seed, disturbance)[1:])))  # the steps
 
 
 def _single_env_errors(k_in: float, filter_tau: float | None, seed: int, disturbance="paper") -> np.ndarray:
