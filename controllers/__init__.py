@@ -14,6 +14,7 @@ from controllers.afc import DEFAULT_FILTER_TAU, DEFAULT_K_IN, AFCCAController, A
 from controllers.base import Controller, OuterLoopParams
 from controllers.computed_torque import ComputedTorqueController, ComputedTorqueParams
 from controllers.dob import DOBController, DOBParams
+from controllers.foot_placement import FootPlacement, FootPlacementParams
 from controllers.pd import PD_MODES, PDController, PDParams
 from controllers.smc import SlidingModeController, SlidingModeParams
 from controllers.tdc import TimeDelayController, TimeDelayParams
@@ -29,6 +30,10 @@ REGISTRY: dict[str, type[Controller]] = {
     "adrc": ADRCController,
     "tdc": TimeDelayController,
 }
+
+# Layers that wrap a registered controller (not plain kinds: they are built around one):
+# ``WRAPPERS["fp"].from_env(env, inner="afc")``.
+WRAPPERS = {"fp": FootPlacement}
 
 
 def controller_class(kind: str) -> type[Controller]:
@@ -50,11 +55,14 @@ __all__ = [
     "DEFAULT_K_IN",
     "DOBController",
     "DOBParams",
+    "FootPlacement",
+    "FootPlacementParams",
     "OuterLoopParams",
     "PDController",
     "PDParams",
     "PD_MODES",
     "REGISTRY",
+    "WRAPPERS",
     "controller_class",
     "SlidingModeController",
     "SlidingModeParams",

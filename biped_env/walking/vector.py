@@ -58,6 +58,7 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
         self._bind(sim, publish_walk_plant(sim), walk_observation_space(), WALK_OBS_LAYOUT,
                    WALK_OBS_SLICES, mode, max_episode_steps, render_mode,
                    RenderSettings(width, height, camera, render_fast))
+        self.gait = sim.gait  # the gait's data, as the single env publishes it (foot placement reads it)
 
     def _observation(self) -> dict[str, np.ndarray]:
         """The walking layout's observation (:meth:`Biped5AFCVectorEnv._layout_observation`)."""
