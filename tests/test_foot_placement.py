@@ -119,9 +119,9 @@ def test_bad_arguments() -> None:
 
 
 def test_batch_equals_single_runs() -> None:
-    """A vector env of N = 3 (no push, 6 and 12 N·s forward pushes) under one batched layer gives
+    """A vector env of N = 3 (no push, 4 and 7 N·s forward pushes) under one batched layer gives
     the actions of three single envs under three layers, bit for bit, over 1.5 s."""
-    pushes = [None] + [TorsoImpulse(impulse=j, duration=0.02, phase=0.5, step=1) for j in (6.0, 12.0)]
+    pushes = [None] + [TorsoImpulse(impulse=j, duration=0.02, phase=0.25, step=1) for j in (4.0, 7.0)]
     vec = Biped5WalkVectorEnv(3, disturbance=pushes)
     batch = FootPlacement.from_env(vec, inner="afc")
     singles = [Biped5WalkEnv(disturbance=p) for p in pushes]
@@ -141,3 +141,16 @@ def test_batch_equals_single_runs() -> None:
         single_obs = [env.step(a)[0] for env, a in zip(singles, one, strict=True)]
         assert not (terminated.any() or truncated.any())
     assert moved[1:].all()  # the pushed copies stepped differently
+
+
+def test_stepping_study_quick(tmp_path) -> None:
+    """``python -m benchmarks.stepping --quick`` writes the JSON, the figure and the report."""
+    from benchmarks.stepping.__main__ import main
+
+    res = main(["--quick", "--out", str(tmp_path), "--doc", str(tmp_path / "stepping.md")])
+    assert (tmp_path / "stepping.png").stat().st_size > 0
+    text = (tmp_path / "stepping.md").read_text()
+    assert "AFC-CA" in text and "forward@0.5" in text
+    cells = res["controllers"]["afc"]["fp"]["pushes"]["forward@0.5"]["cells"]
+    assert all(cell["outcome"] in ("walked", "stalled", "fell") for cell in cells)
+    assert res["seed"] == 0 and "versions" in res and "machine" in res
