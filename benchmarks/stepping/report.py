@@ -44,17 +44,19 @@ def summary(res: dict[str, Any]) -> dict[str, Any]:
             else:
                 base = afc["plain"]["pushes"][c]["value"]
                 out["goal"][c] = {"value": value, "target": base, "met": value >= base}
-    lift = tds = total = 0
-    for entry in ctrls.values():
-        for c in cols:
-            env = entry["fp"]["pushes"][c]
-            first = next((cell for cell in env["cells"] if cell["impulse_Ns"] == env["first_failure"]), None)
-            if first is None:
-                continue
-            total += 1
-            lift += bool(first["liftoff_in_push"])
-            tds += first["touchdowns_after_push"] == 0
-    out["failures"] = {"first_failures": total, "liftoff_in_push": lift, "no_touchdown_before_end": tds}
+    for direction in ("forward", "backward"):
+        lift = tds = total = 0
+        for entry in ctrls.values():
+            for c in cols:
+                env = entry["fp"]["pushes"][c]
+                first = next((x for x in env["cells"] if x["impulse_Ns"] == env["first_failure"]), None)
+                if first is None or not c.startswith(direction):
+                    continue
+                total += 1
+                lift += bool(first["liftoff_in_push"])
+                tds += first["touchdowns_after_push"] == 0
+        out["failures"][direction] = {"first_failures": total, "liftoff_in_push": lift,
+                                      "no_touchdown_before_end": tds}
     return out
 
 
@@ -163,16 +165,27 @@ def _paragraph(res: dict[str, Any], s: dict[str, Any]) -> str:
         text += ("AFC-CA's disturbance estimate (AFC-CA against PD, which is its outer loop alone) "
                  "changes the envelope by "
                  + ", ".join(f"{c} {g:+g}" for c, g in s["estimate_gain"].items()) + " N·s. ")
-    f = s["failures"]
-    if f["first_failures"]:
-        margin = res["push"]["liftoff_margin_s"] * 1000
-        text += (f"Of the {f['first_failures']} first failures with the layer, {f['liftoff_in_push']} "
-                 f"lifted the stance foot off the floor during the push (or within {margin:g} ms of "
-                 f"its end), and {f['no_touchdown_before_end']} ended before any touchdown after the "
-                 "push.")
-        if f["liftoff_in_push"] * 2 > f["first_failures"]:
-            text += (" Most failures start with the point foot leaving the floor while the push acts: "
-                     "the inner controller's hip torque against the torso's pitch unloads the stance "
-                     "foot, the pivot is lost inside the pushed step, and a moved foot lands too late "
-                     "(or not at all) to change the outcome.")
+    margin = res["push"]["liftoff_margin_s"] * 1000
+    for direction, f in s["failures"].items():
+        if not f["first_failures"]:
+            continue
+        text += (f"Of the {f['first_failures']} first {direction} failures with the layer, "
+                 f"{f['liftoff_in_push']} lifted the stance foot off the floor during the push (or within "
+                 f"{margin:g} ms of its end) and {f['no_touchdown_before_end']} ended before any touchdown "
+                 "after the push. ")
+    forward = s["failures"].get("forward", {})
+    if forward.get("first_failures") and forward["liftoff_in_push"] * 2 > forward["first_failures"]:
+        text += ("Forward, most failures start with the point foot leaving the floor while the push acts: "
+                 "the inner controller's hip torque against the torso's pitch unloads the stance foot, the "
+                 "pivot is lost inside the pushed step, and a moved foot lands too late to "
+                 "change the outcome; stepping then has nothing to act on. ")
+    backward = s["failures"].get("backward", {})
+    if backward.get("first_failures"):
+        stalls = sum(1 for e in ctrls.values() for c, v in e["fp"]["pushes"].items()
+                     if c.startswith("backward") and v["first_failure"] is not None
+                     and next(x for x in v["cells"] if x["impulse_Ns"] == v["first_failure"])["outcome"]
+                     == "stalled")
+        text += (f"Backward, {stalls} of {backward['first_failures']} first failures with the layer are "
+                 "stalls (upright, no touchdown for 2 s): the push stops the robot before the end pose and "
+                 "shortening the step does not restart it. ")
     return text
