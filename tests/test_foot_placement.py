@@ -143,6 +143,7 @@ def test_batch_equals_single_runs() -> None:
     assert moved[1:].all()  # the pushed copies stepped differently
 
 
+@pytest.mark.slow  # (main's policy: the benchmarks' --quick runs are slow tests)
 def test_stepping_study_quick(tmp_path) -> None:
     """``python -m benchmarks.stepping --quick`` writes the JSON, the figure and the report."""
     from benchmarks.stepping.__main__ import main
