@@ -17,28 +17,28 @@ from __future__ import annotations
 
 from typing import Any
 
-import numba
 import numpy as np
-from numba import types
+
+from biped_env.accel import inline, kernel
+from biped_env.accel import signature as _sig
 
 __all__ = ["ACTIONS_WITHIN", "ACTIONS_BEYOND", "ACTIONS_NONFINITE", "scan_actions", "clip_actions",
            "REWARD_CONSTANTS", "reward_constants", "step_rewards", "foot_reaction", "measure_rows",
            "link_acceleration", "measure_split", "measured_step", "gather_columns", "clocks_advanced",
            "sensor_chain"]
 
-_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
-# Signatures given up front: each kernel is compiled (or loaded from numba's cache) at import, so
-# no first call pays for compilation in the middle of an episode. Arrays of any layout ("A"):
-# views into the observation and sensor buffers are strided.
-# Inputs are typed read-only (writable arrays pass too), outputs writable.
-_F1, _F2, _F3 = types.float64[:], types.float64[:, :], types.float64[:, :, :]
-_B1, _F, _I, _B = types.boolean[:], types.float64, types.int64, types.boolean
-_B2 = types.boolean[:, :]
-_R1, _R2, _R3 = (types.Array(types.float64, d, "A", readonly=True) for d in (1, 2, 3))
-_RB1 = types.Array(types.boolean, 1, "A", readonly=True)
-_I1W = types.int64[:]
-_RI1 = types.Array(types.int64, 1, "A", readonly=True)
-_RI2 = types.Array(types.int64, 2, "A", readonly=True)
+# Each kernel has one signature (one compile, at its first call: biped_env.accel). Arrays of any
+# layout: views into the observation and sensor buffers are strided. Inputs are typed read-only
+# (writable arrays pass too), outputs writable.
+_F1, _F2, _F3 = "float64[:]", "float64[:, :]", "float64[:, :, :]"
+_B1, _F, _I, _B = "boolean[:]", "float64", "int64", "boolean"
+_B2 = "boolean[:, :]"
+_R1, _R2, _R3 = (f"ro({t})" for t in (_F1, _F2, _F3))
+_RB1 = "ro(boolean[:])"
+_I1W = "int64[:]"
+_RI1 = "ro(int64[:])"
+_RI2 = "ro(int64[:, :])"
+_VOID = "void"
 
 # scan_actions' verdicts.
 ACTIONS_WITHIN = 0  # every |a| within the smallest torque limit: nothing to clip
@@ -46,7 +46,7 @@ ACTIONS_BEYOND = 1  # finite, some beyond a limit: clip
 ACTIONS_NONFINITE = 2  # a NaN or an infinity
 
 
-@numba.njit(_I(_R2, _F), **_JIT)
+@kernel(_sig(_I, _R2, _F))
 def scan_actions(actions: np.ndarray, min_limit: float) -> int:
     """Classify (N, nu) actions (N·m) against ``min_limit`` (N·m, the smallest torque limit)."""
     verdict = ACTIONS_WITHIN
@@ -60,7 +60,7 @@ def scan_actions(actions: np.ndarray, min_limit: float) -> int:
     return verdict
 
 
-@numba.njit(types.void(_R2, _R1, _F2, _B1), **_JIT)
+@kernel(_sig(_VOID, _R2, _R1, _F2, _B1))
 def clip_actions(actions: np.ndarray, limit: np.ndarray, u: np.ndarray, clipped: np.ndarray) -> None:
     """u = min(max(a, −limit), limit) (a motor driver saturates; N·m) and clipped[i] = any u ≠ a.
 
@@ -92,7 +92,7 @@ def reward_constants(ctrl_cost_weight: float, theta_limit: float, healthy_reward
     return constants
 
 
-@numba.njit(inline="always")
+@inline
 def _reward_row(i, theta_ref, true_theta, u, inv_limit_sq, constants, stepped, diverged, err,
                 reward_tracking, reward_ctrl, reward_survive, reward, over):
     """Row i of :func:`step_rewards`; 1 if the copy left the θ range now, else 0."""
@@ -131,7 +131,7 @@ def _reward_row(i, theta_ref, true_theta, u, inv_limit_sq, constants, stepped, d
     return newly
 
 
-@numba.njit(_I(_R2, _R2, _R2, _R1, _R1, _RB1, _B1, _F2, _F1, _F1, _F1, _F1, _B1), **_JIT)
+@kernel(_sig(_I, _R2, _R2, _R2, _R1, _R1, _RB1, _B1, _F2, _F1, _F1, _F1, _F1, _B1))
 def step_rewards(theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray, inv_limit_sq: np.ndarray,
                  constants: np.ndarray, stepped: np.ndarray, diverged: np.ndarray, err: np.ndarray,
                  reward_tracking: np.ndarray, reward_ctrl: np.ndarray, reward_survive: np.ndarray,
@@ -161,7 +161,7 @@ def step_rewards(theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray, i
     return newly
 
 
-@numba.njit(inline="always")
+@inline
 def _foot_row(i, wrench, applied, ankle_row, push, ankle_height, friction, heel, toe, force, cop, tipping,
               slipping):
     """Row i of :func:`foot_reaction`."""
@@ -192,7 +192,7 @@ def _foot_row(i, wrench, applied, ankle_row, push, ankle_height, friction, heel,
         slipping[i] = abs(fx) > friction * fz
 
 
-@numba.njit(types.void(_R2, _R2, _R1, _R2, _F, _F, _F, _F, _F2, _F1, _B1, _B1), **_JIT)
+@kernel(_sig(_VOID, _R2, _R2, _R1, _R2, _F, _F, _F, _F, _F2, _F1, _B1, _B1))
 def foot_reaction(wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray, push: np.ndarray,
                   ankle_height: float, friction: float, heel: float, toe: float, force: np.ndarray,
                   cop: np.ndarray, tipping: np.ndarray, slipping: np.ndarray) -> None:
@@ -217,7 +217,7 @@ def foot_reaction(wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray
                   slipping)
 
 
-@numba.njit(inline="always")
+@inline
 def _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque):
     """Row i of :func:`measure_rows`."""
     n_accel = sensors.shape[1] - 5
@@ -233,14 +233,14 @@ def _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque):
         joint_torque[i, k] = sensors[i, n_accel + k] * km[k]
 
 
-@numba.njit(inline="always")
+@inline
 def _link_acceleration_row(i, accel, inv_spacing, theta_ddot):
     """Row i of :func:`link_acceleration`."""
     for k in range(5):
         theta_ddot[i, k] = (accel[i, 6 * k + 3] - accel[i, 6 * k]) * inv_spacing[k]
 
 
-@numba.njit(types.void(_RI1, _R3, _R2, _R1, _F3, _F2, _F2), **_JIT)
+@kernel(_sig(_VOID, _RI1, _R3, _R2, _R1, _F3, _F2, _F2))
 def measure_rows(rows: np.ndarray, qv: np.ndarray, sensors: np.ndarray, km: np.ndarray,
                  theta_pair: np.ndarray, readings: np.ndarray, joint_torque: np.ndarray) -> None:
     """The encoders and the copied sensors of copies ``rows`` (serial chain, sensors adjacent).
@@ -259,7 +259,7 @@ def measure_rows(rows: np.ndarray, qv: np.ndarray, sensors: np.ndarray, km: np.n
         _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque)
 
 
-@numba.njit(types.void(_R2, _R2, _R2, _F2, _F2, _F2), **_JIT)
+@kernel(_sig(_VOID, _R2, _R2, _R2, _F2, _F2, _F2))
 def measure_split(qpos: np.ndarray, qvel: np.ndarray, sensors: np.ndarray, theta: np.ndarray,
                   theta_dot: np.ndarray, readings: np.ndarray) -> None:
     """:func:`measure_rows` for joint angles and rates in separate arrays (the single env reads
@@ -279,7 +279,7 @@ def measure_split(qpos: np.ndarray, qvel: np.ndarray, sensors: np.ndarray, theta
             readings[i, j] = sensors[i, j]
 
 
-@numba.njit(types.void(_RI1, _R2, _R1, _F2), **_JIT)
+@kernel(_sig(_VOID, _RI1, _R2, _R1, _F2))
 def link_acceleration(rows: np.ndarray, accel: np.ndarray, inv_spacing: np.ndarray,
                       theta_ddot: np.ndarray) -> None:
     """α_k = (a_x,distal − a_x,proximal) / spacing_k (rad/s², docs/model.md) of copies ``rows``.
@@ -290,8 +290,8 @@ def link_acceleration(rows: np.ndarray, accel: np.ndarray, inv_spacing: np.ndarr
         _link_acceleration_row(i, accel, inv_spacing, theta_ddot)
 
 
-@numba.njit(_I(_R3, _R2, _R1, _F3, _F2, _F2, _R1, _F2, _R2, _R2, _R2, _R1, _R1, _RB1, _B1, _F2, _F1, _F1, _F1,
-               _F1, _B1, _R2, _R2, _R1, _R2, _F2, _F1, _B2), **_JIT)
+@kernel(_sig(_I, _R3, _R2, _R1, _F3, _F2, _F2, _R1, _F2, _R2, _R2, _R2, _R1, _R1, _RB1, _B1, _F2, _F1, _F1,
+             _F1, _F1, _B1, _R2, _R2, _R1, _R2, _F2, _F1, _B2))
 def measured_step(qv: np.ndarray, sensors: np.ndarray, km: np.ndarray, theta_pair: np.ndarray,
                   readings: np.ndarray, joint_torque: np.ndarray, inv_spacing: np.ndarray,
                   theta_ddot: np.ndarray, theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray,
@@ -321,7 +321,7 @@ def measured_step(qv: np.ndarray, sensors: np.ndarray, km: np.ndarray, theta_pai
     return newly
 
 
-@numba.njit(types.void(_R2, _RI2, _F1), **_JIT)
+@kernel(_sig(_VOID, _R2, _RI2, _F1))
 def gather_columns(obs: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:
     """The observation rows (N, W) regrouped key by key into one flat buffer: for each row
     (start, offset, width) of ``table`` (K, 3), out[offset + i·width + j] = obs[i, start + j],
@@ -335,7 +335,7 @@ def gather_columns(obs: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:
                 out[base + j] = obs[i, start + j]
 
 
-@numba.njit(_B(_R1, _R1, _F1), **_JIT)
+@kernel(_sig(_B, _R1, _R1, _F1))
 def clocks_advanced(after: np.ndarray, before: np.ndarray, advance: np.ndarray) -> bool:
     """advance = after − before (s) for every copy; whether every clock moved forward (a copy
     that blew up inside ``mujoco.rollout`` was reset by MuJoCo: its clock did not)."""
@@ -347,13 +347,13 @@ def clocks_advanced(after: np.ndarray, before: np.ndarray, advance: np.ndarray) 
     return forward
 
 
-@numba.njit(inline="always")
+@inline
 def _quantized(x, resolution):
     """resolution · round(x / resolution), halves to even (``np.rint``); resolution 0: x."""
     return np.rint(x / resolution) * resolution if resolution > 0.0 else x
 
 
-@numba.njit(inline="always")
+@inline
 def _noisy_row(x, i, normals, p, std, resolution):
     """Row i of x: + std·(copy i's normals from p on), then quantized; the next unused normal."""
     for k in range(x.shape[1]):
@@ -364,7 +364,7 @@ def _noisy_row(x, i, normals, p, std, resolution):
     return p + x.shape[1] if std > 0.0 else p
 
 
-@numba.njit(types.void(_RI1, _F2, _F2, _F2, _F2, _R2, _I1W, _R1, _F, _B, _F2, _B1), **_JIT)
+@kernel(_sig(_VOID, _RI1, _F2, _F2, _F2, _F2, _R2, _I1W, _R1, _F, _B, _F2, _B1))
 def sensor_chain(rows: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray,
                  current: np.ndarray, normals: np.ndarray, pos: np.ndarray, config: np.ndarray,
                  accel_beta: float, has_filter: bool, accel_state: np.ndarray, primed: np.ndarray) -> None:

@@ -24,9 +24,12 @@ ROW_SIZE rows, z of ``ZLayout.size``.
 
 from __future__ import annotations
 
-import numba
+import math
+
 import numpy as np
-from numba import types
+
+from biped_env.accel import inline, kernel
+from biped_env.accel import signature as _sig
 
 __all__ = [
     "ACTUATE_NONFINITE",
@@ -46,19 +49,18 @@ __all__ = [
     "walk_measure",
 ]
 
-_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
-# Signatures given up front: compiled (or loaded from numba's cache) at import, not in the middle
-# of an episode. Inputs typed read-only (writable arrays pass too). Contiguous arrays ("C"):
-# every argument but the action and the warning counts is a whole MjData array or a row of the
-# core's own buffers, and unit strides make the row's gather loop ~1.5× faster than "A" (a
-# strided array raises TypeError). The action (any float64 (4,) the env accepts) and
-# MjData.warning.number (a field of a record array) may be strided.
-_F1, _I1W = types.float64[::1], types.int64[::1]
-_R1 = types.Array(types.float64, 1, "C", readonly=True)
-_RA1 = types.Array(types.float64, 1, "A", readonly=True)
-_RI1 = types.Array(types.int64, 1, "C", readonly=True)
-_RW1 = types.Array(types.int32, 1, "A", readonly=True)  # MjData.warning.number: strided
-_I = types.int64
+# Each kernel has one signature (one compile, at its first call: biped_env.accel). Inputs typed
+# read-only (writable arrays pass too). Contiguous arrays ("C"): every argument but the action and
+# the warning counts is a whole MjData array or a row of the core's own buffers, and unit strides
+# make the row's gather loop ~1.5× faster than "A" (a strided array raises TypeError). The action
+# (any float64 (4,) the env accepts) and MjData.warning.number (a field of a record array) may be
+# strided.
+_F1, _I1W = "float64[::1]", "int64[::1]"
+_R1 = "ro(float64[::1])"
+_RA1 = "ro(float64[:])"
+_RI1 = "ro(int64[::1])"
+_RW1 = "ro(int32[:])"  # MjData.warning.number: strided
+_I = "int64"
 
 # Float state columns (one row per copy).
 PHASE = 0  # s of the current step (unclipped), -
@@ -157,7 +159,7 @@ def sparse_maps(maps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ptr, np.concatenate(cols).astype(np.int64), np.concatenate(vals).astype(np.float64)
 
 
-@numba.njit(_I(_RA1, _R1, _RI1, _F1, _I1W, _F1), **_JIT)
+@kernel(_sig(_I, _RA1, _R1, _RI1, _F1, _I1W, _F1))
 def walk_actuate(action: np.ndarray, consts: np.ndarray, iconsts: np.ndarray, state: np.ndarray,
                  istate: np.ndarray, ctrl: np.ndarray) -> int:
     """Clip the action (4,) N·m (a motor driver saturates: u = max(−limit, min(limit, a))) and
@@ -180,7 +182,7 @@ def walk_actuate(action: np.ndarray, consts: np.ndarray, iconsts: np.ndarray, st
     return ACTUATE_OK
 
 
-@numba.njit(inline="always")
+@inline
 def _true_state(state, iconsts, stance, nq, k):
     """Noise-free θ_k (rad) and θ̇_k (rad/s) of the stored measurement, relabelled by ``stance``:
     θ = A·(pitch, hip_st, knee_st, hip_sw, knee_sw) (walking.WalkSim._true_state)."""
@@ -196,7 +198,7 @@ def _true_state(state, iconsts, stance, nq, k):
     return t, r
 
 
-@numba.njit(inline="always")
+@inline
 def _phase_features(t1, t2, r1, r2, consts, iconsts, z, f0):
     """s and the 23 phase features f into z[f0:] (VirtualConstraints.phase_features, same order
     of operations; the phase table in consts: the orbit's s samples, then θ̈_p* (rad/s²))."""
@@ -260,7 +262,7 @@ def _phase_features(t1, t2, r1, r2, consts, iconsts, z, f0):
     return s
 
 
-@numba.njit(inline="always")
+@inline
 def _measure(fresh, qpos, qvel, sensordata, work, row, istate, consts, iconsts):
     """The measurement row of the stored stance (walking.WalkSim's former ``_measure_row``).
 
@@ -335,13 +337,13 @@ def _measure(fresh, qpos, qvel, sensordata, work, row, istate, consts, iconsts):
             a4, w4 = _true_state(work, iconsts, st, nq, 4)
             l1, l2 = consts[C_LENGTH], consts[C_LENGTH + 1]
             l4, l5 = consts[C_LENGTH + 3], consts[C_LENGTH + 4]
-            z_rate = (-l1 * np.sin(a0) * w0 - l2 * np.sin(a1) * w1
-                      + l4 * np.sin(a3) * w3 + l5 * np.sin(a4) * w4)
+            z_rate = (-l1 * math.sin(a0) * w0 - l2 * math.sin(a1) * w1
+                      + l4 * math.sin(a3) * w3 + l5 * math.sin(a4) * w4)
             landed = z_rate < 0.0
     return landed
 
 
-@numba.njit(_I(_I, _I, _R1, _R1, _R1, _RW1, _F1, _F1, _I1W, _R1, _RI1), **_JIT)
+@kernel(_sig(_I, _I, _I, _R1, _R1, _R1, _RW1, _F1, _F1, _I1W, _R1, _RI1))
 def walk_measure(mode: int, ncon: int, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
                  warnings: np.ndarray, work: np.ndarray, row: np.ndarray, istate: np.ndarray,
                  consts: np.ndarray, iconsts: np.ndarray) -> int:
@@ -385,7 +387,7 @@ def walk_measure(mode: int, ncon: int, qpos: np.ndarray, qvel: np.ndarray, senso
         a4, _ = _true_state(state, iconsts, st, nq, 4)
         l1, l2 = consts[C_LENGTH], consts[C_LENGTH + 1]
         l4, l5 = consts[C_LENGTH + 3], consts[C_LENGTH + 4]
-        state[STEP_LENGTH] = l1 * np.sin(a0) + l2 * np.sin(a1) - l4 * np.sin(a3) - l5 * np.sin(a4)
+        state[STEP_LENGTH] = l1 * math.sin(a0) + l2 * math.sin(a1) - l4 * math.sin(a3) - l5 * math.sin(a4)
         state[STEP_DURATION] = state[TIME_IN_STEP]
         istate[STEP_COUNT] += 1
         istate[STANCE] = 1 - st
