@@ -10,18 +10,17 @@ from typing import Any
 
 import numpy as np
 
+from biped_env import accel
 from controllers import kernels
 from controllers.base import (
     DEFAULT_BANDWIDTH,
     OUTER_LOOP_KEYS,
-    RELABEL,
     Controller,
     Gain,
     ImpactHold,
     OuterLoopParams,
     as_gain,
     column,
-    get_obs_many,
     time_constant_factor,
 )
 
@@ -142,68 +141,68 @@ class AFCCAController(Controller):
         self._reprime = np.broadcast_to(rows, self._q_hat.shape)  # re-primed on the next call
 
     def estimate(self, obs: Mapping[str, Any]) -> np.ndarray:
-        """Q' = IN·θ̈' − T' (N·m on the axes), eq. (7)–(9), from the measured θ̈' and current."""
-        theta_ddot, current = get_obs_many(obs, _ESTIMATE_KEYS, self.n)  # θ̈' (rad/s²), I_t' (A)
-        inertia, km = self.shaped_gains(theta_ddot.shape)[2:4]
-        # T' = A⁻ᵀ(Km·I_t'), eq. (9): measured joint torques on the axes
-        measured_torque = self.plant.axis_torque_from_joint(km * current)
-        q = inertia * theta_ddot
-        q -= measured_torque  # Q' = IN·θ̈' − T', eq. (8)
-        return q
+        """Q' = IN·θ̈' − T' (N·m on the axes), eq. (7)–(9), from the measured θ̈' and current: the
+        law's estimate without the filter or the touchdown hold; the state is left alone."""
+        values, shape = self.law_inputs(obs, _KERNEL_KEYS)
+        plan = self._plan(shape)
+        if not plan:
+            raise ValueError(f"AFC-CA: gains of batch shape {self._gain_shape} on observations of {shape}")
+        one, rows, gains, quiet, stance, time_in_step, touch, estimate_shape, action_shape, _ = plan
+        estimate, action = np.empty(estimate_shape), np.empty(action_shape)
+        law = kernels.afc_step_one if one else kernels.afc_step
+        law(*values, gains, values[0], kernels.FILTER_NONE, quiet, stance, time_in_step, touch, 0.0,
+            self._maps, self._actuated, estimate, action)
+        return estimate[0].reshape(shape)
 
     def _gains_to_shape(self) -> tuple[Gain, ...]:
-        """IN, Km per joint and the filter's β, element-wise (see :meth:`shaped_gains`)."""
-        return (self.inertia_estimate, self._km_joint) + (() if self._beta is None else (self._beta,))
+        """IN, Km per joint and the filter's β (0 without a filter: unread), element-wise."""
+        return (self.inertia_estimate, self._km_joint, 0.0 if self._beta is None else self._beta)
+
+    def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """The action u = Aᵀ(IN·a − Q̂) (N·m, (..., n_actions)): one step of the law
+        :func:`controllers.kernels.afc_step`; Q̂, T_c and T into the attributes. Compiled, the
+        observation arrays go to it as they come (numba checks dtype and rank, the law the
+        shapes); what it does not take is validated and converted (:meth:`law_inputs`) first. A
+        failed call changes nothing."""
+        if _AS_THEY_COME:
+            try:
+                walk = "stance" in obs  # the walking env: touchdowns to relabel and hold at
+                values = (_WALK_VALUES if walk else _VALUES)(obs)
+                action = self._step(values, values[0].shape, walk)
+                if action is not None:
+                    return action
+            except (KeyError, TypeError, IndexError, AttributeError):
+                pass
+        return self._checked_step(obs)
 
     def axis_torque(self, obs: Mapping[str, Any]) -> np.ndarray:
         """T = IN·a − Q̂ (N·m on the axes), shape (..., 5); updates the estimate."""
-        q = self.estimate(obs)
-        q_hat = self._q_hat
-        held = None
-        if "stance" in obs and q_hat is not None and q_hat.shape == q.shape:  # walking env
-            swapped, holding = self._impact.update(obs)
-            if swapped.any():  # the axes swapped at a touchdown: so does the estimate
-                q_hat = np.where(swapped[..., None], q_hat[..., RELABEL], q_hat)
-            if holding.any():
-                held = (holding[..., None], q_hat)
-        if self._beta is None:
-            q_hat = q
-        elif q_hat is None or q_hat.shape != q.shape:
-            q_hat = q.copy()  # first sample after reset: prime the filter
-        else:
-            step = self.shaped_gains(q.shape)[4] * np.subtract(q, q_hat)
-            step += q_hat
-            q_hat = step  # Q̂ + β(Q' − Q̂): first-order low-pass
-            if self._reprime is not None:  # batch members reset since the last call
-                q_hat = np.where(self._reprime, q, q_hat)
-                self._reprime = None
-        if held is not None:  # just after a touchdown: keep the estimate from before it
-            q_hat = np.where(held[0], held[1], q_hat)
-        self._q_hat = q_hat
-        a = self.auxiliary_acceleration(obs)
-        command = self.shaped_gains(a.shape)[2] * a  # T_c = IN·a (Fig. 2)
-        self.disturbance_estimate = q_hat
-        self.command_torque = command
-        return np.subtract(command, q_hat)  # T = IN·a − Q̂: I_t = I_c + I_a
+        self(obs)
+        return self._axis_torque
 
-    _compiled_axis_torque = axis_torque  # (the law of _compiled_call)
-
-    def _compiled_call(self, obs: Mapping[str, Any]) -> np.ndarray | None:
-        """:meth:`axis_torque` and the action in one compiled call: the same values and the same
-        state afterwards; None (nothing changed) for what the kernel does not take: the numpy
-        path then computes it or raises the error that names the key."""
+    def _checked_step(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """:meth:`__call__` on validated, converted observations (errors name the key)."""
         try:
-            walk = "stance" in obs  # the walking env: touchdowns to relabel and hold at
-            values = (_WALK_VALUES if walk else _VALUES)(obs)
-            shape = values[0].shape
-        except (KeyError, TypeError, IndexError, AttributeError):
-            return None
+            walk = "stance" in obs
+        except TypeError:
+            walk = False  # (law_inputs raises the error that names the observation)
+        values, shape = self.law_inputs(obs, _KERNEL_KEYS, _WALK_KEYS if walk else ())
+        action = self._step(values, shape, walk)
+        if action is None:
+            raise ValueError(f"AFC-CA: observations of batch shape {shape} do not fit the law")
+        return action
+
+    def _step(self, values: tuple[np.ndarray, ...] | list[np.ndarray], shape: tuple[int, ...],
+              walk: bool) -> np.ndarray | None:
+        """The law on ``values`` (_KERNEL_KEYS' arrays, (n,) each or rows (rows, n), then with
+        ``walk`` stance and time_in_step) of batch ``shape``, with the controller's state: the
+        action, or None (nothing changed) where the arrays do not fit the law or one another."""
         plan = self._plans.get(shape)
         if plan is None:
             plan = self._plans[shape] = self._plan(shape)
         if not plan:
             return None
-        law, rows, gains, quiet, idle, estimate_shape, action_shape = plan
+        one, rows, gains, quiet, stance, time_in_step, touch, estimate_shape, action_shape, batched = plan
         last = self._q_hat
         have_last = last is not None and last.shape == shape
         reprime = quiet
@@ -217,8 +216,9 @@ class AFCCAController(Controller):
                 reprime = np.ascontiguousarray(self._reprime.reshape(rows, -1)[:, 0])
         if not have_last:
             last = values[0]  # (unread)
+        elif batched:
+            last = last.reshape(rows, -1)
         impact = self._impact
-        stance, time_in_step, touch = idle
         fresh = False
         if walk and have_last:  # the walking env: the touchdowns since the last call
             stance, time_in_step = values[7:9]
@@ -228,49 +228,60 @@ class AFCCAController(Controller):
                 mode += _FIRST_TOUCHDOWNS
             else:
                 mode += _TRACK_TOUCHDOWNS
-        estimate = np.empty(estimate_shape)  # Q̂ and T_c: rows of one allocation
+        estimate = np.empty(estimate_shape)  # Q̂, T_c and T: rows of one allocation
         action = np.empty(action_shape)
-        try:
-            status = law(*values[:7], gains, last, mode, reprime, stance, time_in_step, touch, impact.hold,
-                         self._actuated, estimate, action)
-        except TypeError:  # numba: no signature for these types (not float64, other ranks)
-            return None
+        law = kernels.afc_step_one if one else kernels.afc_step
+        status = law(*values[:7], gains, last, mode, reprime, stance, time_in_step, touch, impact.hold,
+                     self._maps, self._actuated, estimate, action)
         if status != kernels.OK:
             return None
         if fresh:
             impact.state = touch
         if reprime is not quiet:
             self._reprime = None
+        if batched:  # rows back to the batch shape
+            estimate = estimate.reshape((3,) + shape)
+            action = action.reshape(shape[:-1] + action.shape[-1:])
         self._q_hat = self.disturbance_estimate = estimate[0]
         self.command_torque = estimate[1]
+        self._axis_torque = estimate[2]
         return action
 
     @functools.cached_property
     def _plans(self) -> dict:
-        """Per observation shape, what :meth:`_compiled_call` hands the kernel (or False)."""
+        """Per observation batch shape, :meth:`_plan`'s."""
         return {}
 
     def _plan(self, shape: tuple[int, ...]) -> tuple | bool:
-        """The kernel, row count, packed gains, no-reprime flags, the pinned env's stand-ins for
-        the walking arrays and the output shapes for observations of ``shape``; False where the
-        kernel does not apply (the numpy path broadcasts or raises)."""
-        if len(shape) not in (1, 2) or shape[-1] != self.n:
+        """What the law gets for observations of batch ``shape`` besides them: whether it is one
+        observation, the row count, the packed gains, the no-reprime flags (read-only, never
+        written), the pinned env's stand-ins for the walking arrays (stance, time_in_step,
+        touch), the output shapes and whether rows are reshaped to more batch dimensions; False
+        where the gains do not broadcast to ``shape``."""
+        if len(shape) < 1 or shape[-1] != self.n:
+            return False
+        try:
+            gains = self.packed_gains(shape)
+        except ValueError:  # gains of another batch size
             return False
         one = len(shape) == 1
-        rows = 1 if one else shape[0]
-        gains = self.packed_gains(rows)
-        if gains is None:
-            return False
-        quiet = np.zeros(rows, dtype=bool)  # (read-only: never written)
+        rows = gains.shape[1]
+        quiet = np.zeros(rows, dtype=bool)
         quiet.flags.writeable = False
-        idle = (np.zeros(1), np.zeros(1)) if one else (np.zeros((1, 1)), np.zeros((1, 1)))
+        walking = (np.zeros(1), np.zeros(1)) if one else (np.zeros((1, 1)), np.zeros((1, 1)))
         nu = len(self._actuated)
-        return (kernels.afc_step_one if one else kernels.afc_step, rows, gains, quiet,
-                idle + (np.zeros((2, 1)),), (2, 5) if one else (2, rows, 5), nu if one else (rows, nu))
+        estimate_shape = (3, self.n) if one else (3, rows, self.n)
+        action_shape = nu if one else (rows, nu)
+        batched = len(shape) > 2
+        return one, rows, gains, quiet, *walking, np.zeros((2, 1)), estimate_shape, action_shape, batched
 
 
-# What the compiled law reads, in afc_step's order (the walking env adds two keys).
+# What the law reads, in afc_step's order (the walking env adds two keys).
 _VALUES = operator.itemgetter(*_KERNEL_KEYS)
-_WALK_VALUES = operator.itemgetter(*_KERNEL_KEYS, "stance", "time_in_step")
+_WALK_KEYS = ("stance", "time_in_step")
+_WALK_VALUES = operator.itemgetter(*_KERNEL_KEYS, *_WALK_KEYS)
 _FIRST_TOUCHDOWNS = kernels.walk_mode(kernels.WALK_FIRST)
 _TRACK_TOUCHDOWNS = kernels.walk_mode(kernels.WALK_TRACK)
+# Compiled laws take float64 arrays as they come (numba's dispatcher refuses other types); the
+# interpreted ones get validated, converted arrays only.
+_AS_THEY_COME = accel.enabled()

@@ -26,6 +26,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from biped_env.model.plant import PlantConstants, plant_constants
+from controllers import kernels
 
 __all__ = ["Controller", "Gain", "ImpactHold", "OuterLoopParams", "RELABEL", "as_gain", "column", "get_obs",
            "get_obs_many"]
@@ -143,7 +144,7 @@ class OuterLoopParams:
 
 class Controller:
     """Base class: holds the plant constants and the outer loop; subclasses implement ``axis_torque``
-    (the numpy law; PD and AFC-CA also a compiled ``_compiled_call``) or their own ``__call__``.
+    or their own ``__call__`` (PD and AFC-CA: one call of their law in :mod:`controllers.kernels`).
 
     Attributes:
       plant: the PlantConstants the controller was built from.
@@ -181,30 +182,50 @@ class Controller:
         """Clear the internal state (none in the base class)."""
 
     def auxiliary_acceleration(self, obs: Mapping[str, Any]) -> np.ndarray:
-        """a = θ̈̄ + Kd(θ̇̄ − θ̇) + Kp(θ̄ − θ) (rad/s²), eq. (2); shape (..., 5)."""
-        theta, theta_dot, ref, ref_dot, ref_ddot = get_obs_many(obs, OUTER_LOOP_KEYS, self.n)
-        kp, kd = self.shaped_gains(theta.shape)[:2]
-        a = np.subtract(ref_dot, theta_dot)
-        a = np.multiply(kd, a, out=a) if a.shape == kd.shape else kd * a
-        a += ref_ddot  # (a has the broadcast shape of the gains and the observation)
-        position = np.subtract(ref, theta)
-        position = np.multiply(kp, position, out=position) if position.shape == kp.shape else kp * position
-        return np.add(a, position)  # eq. (2)
+        """a = θ̈̄ + Kd(θ̇̄ − θ̇) + Kp(θ̄ − θ) (rad/s²), eq. (2) (:func:`controllers.kernels.outer_loop`);
+        shape: the observation's batch shape broadcast with the gains', (..., n)."""
+        values, shape = self.law_inputs(obs, OUTER_LOOP_KEYS)
+        rows = values[0].reshape(-1, self.n)
+        a = np.empty(rows.shape)
+        kernels.outer_loop(rows, *(v.reshape(rows.shape) for v in values[1:]), self.packed_gains(shape), a)
+        return a.reshape(shape)
 
-    def shaped_gains(self, shape: tuple[int, ...]) -> tuple[np.ndarray, ...]:
-        """The element-wise gains (Kp, Kd, then those of :meth:`_gains_to_shape`) broadcast to
-        observation arrays of ``shape`` and materialised, once per shape: a product of two arrays
-        of one shape is numpy's fastest path (same values as the broadcast product)."""
-        cache = self.__dict__.setdefault("_shaped_gains", {})
-        gains = cache.get(shape)
-        if gains is None:
-            gains = tuple(np.array(np.broadcast_to(g, np.broadcast_shapes(np.shape(g), shape)))
-                          for g in (self._kp, self._kd, *self._gains_to_shape()))
-            cache[shape] = gains
-        return gains
+    def law_inputs(self, obs: Mapping[str, Any], keys: tuple[str, ...],
+                   columns: tuple[str, ...] = ()) -> tuple[list[np.ndarray], tuple[int, ...]]:
+        """The observation arrays ``keys`` (…, n) and ``columns`` (…, 1) as the laws of
+        :mod:`controllers.kernels` take them, and the batch shape (…, n) they and the gains
+        broadcast to. The input validation: KeyError/ValueError naming the observation key, or
+        ValueError where the observation's batch and the gains' do not broadcast.
+
+        The arrays are float64 (converted where not) and broadcast to that shape: one observation
+        (n,) stays (n,); anything with a batch becomes rows (rows, n) (and (rows, 1))."""
+        values = get_obs_many(obs, keys, self.n)  # float64, last axis n, or the error naming the key
+        extra = [get_obs(obs, key, 1) for key in columns]
+        try:
+            shape = np.broadcast_shapes(*map(_SHAPE, values), *(v.shape[:-1] + (self.n,) for v in extra),
+                                        self._gain_shape)
+        except ValueError:
+            shapes = {key: v.shape for key, v in zip(keys + columns, values + extra, strict=True)}
+            raise ValueError(f"the observation's arrays {shapes} and the gains (batch shape "
+                             f"{self._gain_shape}) do not broadcast to one batch") from None
+        if len(shape) == 1:
+            return [v if v.shape == shape else np.broadcast_to(v, shape) for v in values] + extra, shape
+        rows = (math.prod(shape[:-1]), self.n)
+        arrays = [np.broadcast_to(v, shape).reshape(rows) for v in values]
+        arrays += [np.broadcast_to(v, shape[:-1] + (1,)).reshape(rows[0], 1) for v in extra]
+        return arrays, shape
+
+    def _gains(self) -> tuple[Gain, ...]:
+        """The element-wise gains the laws read: Kp, Kd, then :meth:`_gains_to_shape`'s."""
+        return (self._kp, self._kd, *self._gains_to_shape())
+
+    @functools.cached_property
+    def _gain_shape(self) -> tuple[int, ...]:
+        """The shape the gains broadcast to: (n,), or (N, n) for a batch of N configurations."""
+        return np.broadcast_shapes((self.n,), *(np.shape(g) for g in self._gains()))
 
     def _gains_to_shape(self) -> tuple[Gain, ...]:
-        """Further gains :meth:`shaped_gains` materialises (none here)."""
+        """Further gains the laws read element-wise (none here)."""
         return ()
 
     @functools.cached_property
@@ -215,64 +236,44 @@ class Controller:
     def _kd(self) -> Gain:
         return column(self.params.gain_d)  # Kd = 2λ (eq. 3), shaped for a batch
 
-    def packed_gains(self, rows: int) -> np.ndarray | None:
-        """:meth:`shaped_gains` for ``rows`` observation rows of five axes, stacked into one
-        read-only (G, rows, 5) array for the compiled laws (:mod:`controllers.kernels`), once per
-        row count; None where a gain has another batch size (a batch of gains on one
-        observation, or a mismatch: the numpy path broadcasts it or raises)."""
+    def packed_gains(self, shape: tuple[int, ...]) -> np.ndarray:
+        """The element-wise gains (Kp, Kd, then those of :meth:`_gains_to_shape`) broadcast to
+        observations of ``shape`` (…, n) and stacked into one read-only (G, rows, n) array for the
+        laws of :mod:`controllers.kernels` (rows: the product of the batch dimensions, 1 for
+        one observation), once per shape. ValueError where a gain has another batch size."""
         cache = self.__dict__.setdefault("_packed_gains", {})
-        if rows in cache:
-            return cache[rows]
-        shape = (rows, 5)
-        try:
-            gains = self.shaped_gains(shape)
-        except ValueError:  # gains of another batch size
-            gains = ()
-        packed = None
-        if gains and all(map(shape.__eq__, map(_SHAPE, gains))):
-            packed = np.stack(gains)
+        packed = cache.get(shape)
+        if packed is None:
+            rows = (math.prod(shape[:-1]), shape[-1])
+            packed = np.stack([np.broadcast_to(g, shape).reshape(rows) for g in self._gains()])
             packed.flags.writeable = False
-        cache[rows] = packed
+            cache[shape] = packed
         return packed
 
     @functools.cached_property
-    def _actuated(self) -> np.ndarray | None:
-        """The actuated joints' indices (int64) for the kernels, or None where the axis map is
-        not a serial chain (the kernels' u = Aᵀ·T is the chain's running sum)."""
-        if not self.plant.axes.chain or self.n != 5:
-            return None
+    def _actuated(self) -> np.ndarray:
+        """The actuated joints' indices (int64) for the laws of :mod:`controllers.kernels`."""
         return np.array(self.plant.actuated_joints, dtype=np.int64)
+
+    @functools.cached_property
+    def _maps(self) -> np.ndarray:
+        """The axis map for the laws of :mod:`controllers.kernels`: (0, 0, 0) for a serial chain
+        (running sums), else (2, n, n) [A, A⁻ᵀ]."""
+        axes = self.plant.axes
+        if axes.chain:
+            return np.zeros((0, 0, 0))
+        return np.stack([axes.matrix, np.linalg.inv(axes.matrix).T])
 
     def action(self, axis_torque: np.ndarray) -> np.ndarray:
         """The env action (joint torques, N·m, shape (..., n_actions)) for axis torques T: u = Aᵀ·T."""
         return np.ascontiguousarray(self.plant.action_from_axis_torque(axis_torque), dtype=np.float64)
 
-    # The law a compiled call computes (set by PD and AFC-CA to their own axis_torque): a subclass
-    # that overrides axis_torque takes the numpy path with its own law.
-    _compiled_axis_torque: ClassVar[Any] = None
-
     def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
-        """The action for ``obs``: one compiled call where the controller has one and it takes
-        these observations (:meth:`_compiled_call`), else u = Aᵀ·T of :meth:`axis_torque`."""
-        if self._compiled:
-            action = self._compiled_call(obs)
-            if action is not None:
-                return action
+        """The action for ``obs``: u = Aᵀ·T of :meth:`axis_torque`."""
         return self.action(self.axis_torque(obs))
 
-    @functools.cached_property
-    def _compiled(self) -> bool:
-        """Whether calls try :meth:`_compiled_call`: a serial chain and the law it computes."""
-        law = type(self)._compiled_axis_torque
-        return law is not None and self._actuated is not None and type(self).axis_torque is law
-
-    def _compiled_call(self, obs: Mapping[str, Any]) -> np.ndarray | None:
-        """The action in one compiled call, or None (nothing changed) for what the kernel does
-        not take: the numpy path then computes it or raises the error that names the key."""
-        return None
-
     def axis_torque(self, obs: Mapping[str, Any]) -> np.ndarray:
-        """T (N·m on the axes), shape (..., 5): the control law (subclasses)."""
+        """T (N·m on the axes), shape (..., n): the control law (subclasses)."""
         raise NotImplementedError
 
     def __repr__(self) -> str:
@@ -301,13 +302,16 @@ RELABEL = (4, 3, 2, 1, 0)
 class ImpactHold:
     """The walking outer loop's touchdown bookkeeping, shared by controllers that keep state.
 
-    It reads what the walking env publishes, ``obs["stance"]`` (0/1) and ``obs["time_in_step"]``
-    (s since the last touchdown), and tells, per batch member, whether the stance leg swapped
-    since the last call and whether the member is within ``hold`` s after a touchdown (not after
-    a reset). The pinned env has no such keys: :meth:`update` is then never called.
+    The law (:func:`controllers.kernels.afc_step`) reads what the walking env publishes,
+    ``obs["stance"]`` (0/1) and ``obs["time_in_step"]`` (s since the last touchdown), and tells,
+    per batch member, whether the stance leg swapped since the last call and whether the member
+    is within ``hold`` s after a touchdown (not after a reset); it keeps its state here.
 
-    Args:
+    Attributes:
       hold: s, the window after a touchdown (0 = none).
+      state: None before the first call after a reset, then one (2, N) float64 array (N = 1
+        for one env): the stance leg of each member at the last call, and whether it has landed
+        since its reset (0/1); the law updates it in place.
     """
 
     def __init__(self, hold: float) -> None:
@@ -321,26 +325,6 @@ class ImpactHold:
             return
         rows = np.asarray(mask, dtype=bool)
         self.state = np.where(rows, 0.0, self.state)  # a reset starts on leg 0, not landed
-
-    def update(self, obs: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
-        """(swapped, holding): bool arrays of the batch shape.
-
-        The state (attribute ``state``) is one (2, N) float64 array, N = 1 for one env: the stance
-        leg of each member at the last call, and whether it has landed since its reset (0/1);
-        None before the first call. The compiled AFC-CA law updates the same array in place
-        (:func:`controllers.kernels.afc_step`)."""
-        stance = np.asarray(obs["stance"], dtype=np.float64)[..., 0]
-        time_in_step = np.asarray(obs["time_in_step"], dtype=np.float64)[..., 0]
-        flat = stance.reshape(-1)
-        if self.state is None or self.state.shape[1:] != flat.shape:
-            swapped = np.zeros(flat.shape, dtype=bool)
-            landed = swapped
-        else:
-            swapped = flat != self.state[0]
-            landed = (self.state[1] != 0.0) | swapped
-        self.state = np.stack([flat, landed.astype(np.float64)])
-        holding = landed & (time_in_step.reshape(-1) < self.hold)
-        return swapped.reshape(stance.shape), holding.reshape(stance.shape)
 
 
 def applied_axis_torque(plant: PlantConstants, action: np.ndarray) -> np.ndarray:

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import operator
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from biped_env import accel
 from controllers import kernels
 from controllers.base import (
     DEFAULT_BANDWIDTH,
@@ -72,29 +74,72 @@ class PDController(Controller):
         self._inertia = (np.array(plant.inertia_diag, dtype=np.float64) if self.params.mode == "inertia"
                          else np.ones(self.n))
 
+    def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """The action u = Aᵀ·T (N·m, (..., n_actions)) for ``obs``."""
+        return self._law(obs)[1]
+
     def axis_torque(self, obs: Mapping[str, Any]) -> np.ndarray:
         """T (N·m on the axes), shape (..., 5)."""
-        return self._inertia * self.auxiliary_acceleration(obs)
+        return self._law(obs)[0]
 
-    _compiled_axis_torque = axis_torque  # (the law of _compiled_call)
+    def _law(self, obs: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+        """(T, u) of the law :func:`controllers.kernels.pd_step`, eq. (2)–(4). Compiled, the
+        observation arrays go to it as they come (numba checks dtype and rank, the law the
+        shapes); what it does not take is validated and converted (:meth:`law_inputs`) first."""
+        if _AS_THEY_COME:
+            try:
+                values = _VALUES(obs)
+                result = self._run(values, values[0].shape)
+                if result is not None:
+                    return result
+            except (KeyError, TypeError, IndexError, AttributeError):
+                pass
+        values, shape = self.law_inputs(obs, OUTER_LOOP_KEYS)
+        result = self._run(values, shape)
+        if result is None:
+            raise ValueError(f"{type(self).__name__}: observations of batch shape {shape} do not fit the "
+                             "law")
+        return result
 
-    def _compiled_call(self, obs: Mapping[str, Any]) -> np.ndarray | None:
-        """The action in one compiled call, eq. (2)–(4); None for what the kernel does not take."""
-        try:
-            values = _VALUES(obs)
-            one = len(values[0].shape) == 1
-        except (KeyError, TypeError, IndexError, AttributeError):
+    def _run(self, values: tuple[np.ndarray, ...] | list[np.ndarray],
+             shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray] | None:
+        """The law on ``values`` ((n,) each, or rows (rows, n)) of batch ``shape``: (T, u) of that
+        shape, or None (nothing computed) where the arrays do not fit the law or one another."""
+        plan = self._plans.get(shape)
+        if plan is None:
+            plan = self._plans[shape] = self._plan(shape)
+        if not plan:
             return None
-        gains = self.packed_gains(1 if one else values[0].shape[0])
-        if gains is None:
-            return None
-        action = np.empty(len(self._actuated) if one else (values[0].shape[0], len(self._actuated)))
+        one, gains, torque_shape, action_shape = plan
+        torque, action = np.empty(torque_shape), np.empty(action_shape)
         law = kernels.pd_step_one if one else kernels.pd_step
-        try:
-            status = law(*values, gains, self._inertia, self._actuated, action)  # eq. (2)–(4)
-        except TypeError:  # numba: no signature for these types
+        if law(*values, gains, self._inertia, self._maps, self._actuated, torque, action) != kernels.OK:
             return None
-        return action if status == kernels.OK else None
+        if len(shape) > 2:  # rows back to the batch shape
+            return torque.reshape(shape), action.reshape(shape[:-1] + action.shape[-1:])
+        return torque, action
+
+    @functools.cached_property
+    def _plans(self) -> dict:
+        """Per observation batch shape, :meth:`_plan`'s."""
+        return {}
+
+    def _plan(self, shape: tuple[int, ...]) -> tuple | bool:
+        """Whether ``shape`` is one observation, the packed gains and the output shapes (rows);
+        False where the gains do not broadcast to ``shape``."""
+        if len(shape) < 1 or shape[-1] != self.n:
+            return False
+        try:
+            gains = self.packed_gains(shape)
+        except ValueError:  # gains of another batch size
+            return False
+        one = len(shape) == 1
+        rows = gains.shape[1]
+        nu = len(self._actuated)
+        return one, gains, (self.n,) if one else (rows, self.n), nu if one else (rows, nu)
 
 
 _VALUES = operator.itemgetter(*OUTER_LOOP_KEYS)
+# Compiled laws take float64 arrays as they come (numba's dispatcher refuses other types); the
+# interpreted ones get validated, converted arrays only.
+_AS_THEY_COME = accel.enabled()

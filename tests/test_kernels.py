@@ -13,6 +13,7 @@ from biped_env.pinned.env import Biped5AFCEnv
 from biped_env.sim import kernels
 from biped_env.sim.foot_reaction import ground_reaction
 from controllers import AFCCAController, PDController, TimeDelayController
+from tests import laws as laws_numpy
 
 OBS_KEYS = ("theta", "theta_dot", "theta_ddot_meas", "current", "theta_ref", "theta_dot_ref",
             "theta_ddot_ref")
@@ -237,7 +238,7 @@ def _obs(rng: np.random.Generator, batch: tuple[int, ...]) -> dict[str, np.ndarr
 
 
 def _numpy_path(ctrl, obs):
-    return ctrl.action(ctrl.axis_torque(obs))
+    return laws_numpy.action(ctrl, obs)
 
 
 @pytest.mark.parametrize("batch", [(), (1,), (6,)])
@@ -317,10 +318,11 @@ def test_walking_laws_match_the_numpy_path_across_touchdowns(kind):
     assert kind == "pd" or holds > 0  # and the hold window was exercised
 
 
-def test_the_compiled_and_numpy_calls_share_one_state_across_touchdowns(monkeypatch):
-    """Observations the kernel does not take (lists, float32) go the numpy path; alternating the
-    two paths on one walking AFC-CA controller gives the numpy path's actions throughout (both
-    read and write the same filter and touchdown state), and the kernel ran on the others."""
+def test_converted_observations_take_the_same_law_across_touchdowns(monkeypatch):
+    """Observations the law does not take as they come (lists, float32) are converted first and
+    go through the same law; alternating them with plain float64 ones on one walking AFC-CA
+    controller gives the numpy derivation's actions throughout (one filter and touchdown state),
+    and the law ran once per call."""
     from biped_env.walking.env import Biped5WalkEnv
     from controllers import kernels as laws
 
@@ -328,7 +330,7 @@ def test_the_compiled_and_numpy_calls_share_one_state_across_touchdowns(monkeypa
     law = laws.afc_step_one
 
     def counted(*args):
-        status = law(*args)  # (a TypeError for float32: not counted)
+        status = law(*args)  # (a TypeError for lists, float32: not counted; then converted)
         calls.append(status)
         return status
 
@@ -353,7 +355,7 @@ def test_the_compiled_and_numpy_calls_share_one_state_across_touchdowns(monkeypa
         obs, _, terminated, _, _ = env.step(got)
         assert not terminated
     assert stances == {0.0, 1.0}
-    assert calls == [laws.OK] * len(range(0, 700, 3))
+    assert calls == [laws.OK] * 700
 
 
 def test_observations_the_kernel_cannot_take_raise_the_numpy_paths_errors(plant):
@@ -390,3 +392,23 @@ def test_a_noisy_batch_takes_the_compiled_sensor_chain(monkeypatch):
     for _ in range(20):
         obs, *_ = env.step(ctrl(obs))
     assert len(calls) == 20
+
+
+def test_the_laws_on_another_axis_map_and_more_batch_dimensions_match_the_numpy_derivation(plant):
+    """The one law also covers what has no running sum: an axis map that is not the serial chain
+    (A = a permutation: matrix products, to 1e-12) and observations with two batch dimensions."""
+    import dataclasses
+
+    perm = np.eye(5)[[1, 0, 2, 4, 3]]
+    other = dataclasses.replace(plant, axis_from_joint=perm, joint_from_axis_torque=perm.T.copy())
+    assert not other.axes.chain
+    rng = np.random.default_rng(11)
+    for make in (lambda p: PDController.from_env(p), lambda p: AFCCAController.from_env(p, k_in=0.7)):
+        for target, batch in ((other, ()), (other, (4,)), (plant, (2, 3))):
+            fast = make(target)
+            slow = copy.deepcopy(fast)
+            for _ in range(3):
+                obs = _obs(rng, batch)
+                got, want = fast(obs), _numpy_path(slow, obs)
+                assert got.shape == want.shape == batch + (len(plant.actuated_joints),)
+                np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9)
