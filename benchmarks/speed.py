@@ -59,6 +59,11 @@ FIT_ENV = {"backend": "rollout", "threads": 0}
 DEFAULT_ENV_SIZES = (1, 128, 512)
 COUNT_BATCH_N = 32  # the batch whose Python-level operations per step are counted
 RAW_BESIDE_BATCH_STEPS = 20_000  # raw mj_step timed before each batch repeat (≈ 0.1 s)
+# A first start: `import biped_env, controllers` and the first 2 s episode of Biped5AFC-v0 + AFC-CA
+# in a fresh process with an empty numba cache (the kernels compile at their first call).
+GOAL_COLD_IMPORT_S = 2.0  # wall time of the import, s
+GOAL_COLD_EPISODE_CPU_S = 10.0  # CPU time of the process (import, compiles, the episode), s
+COLD_EPISODE_STEPS = 2000
 
 
 def _stats(samples: list[float]) -> dict[str, float]:
@@ -427,6 +432,91 @@ def _profile(fn: Callable[[], None], top: int = 8) -> list[dict[str, Any]]:
     return rows[:top]
 
 
+# ----------------------------------------------------------------------------- cold start
+# Run in a fresh interpreter: the import's wall time, then the first episode; the process's CPU
+# time at the end (interpreter start, import, the kernels' compiles or cache loads, the episode).
+_COLD_CHILD = """
+import json, resource, sys, time
+t0 = time.perf_counter()
+import biped_env, controllers
+t1 = time.perf_counter()
+import gymnasium as gym
+from biped_env import accel
+env = gym.make("Biped5AFC-v0")
+ctrl = controllers.AFCCAController.from_env(env)
+obs, _ = env.reset(seed=0)
+ctrl.reset()
+for _ in range(int(sys.argv[1])):
+    obs, *_ = env.step(ctrl(obs))
+t2 = time.perf_counter()
+use = resource.getrusage(resource.RUSAGE_SELF)
+print(json.dumps({"import_wall_s": t1 - t0, "episode_wall_s": t2 - t1,
+                  "process_cpu_s": use.ru_utime + use.ru_stime,
+                  "compiled_kernels": accel.compiled_kernels(), "jit": accel.enabled()}))
+"""
+
+
+def _cold_child(cache_dir: str, steps: int) -> dict[str, Any]:
+    """One fresh process with numba's cache in ``cache_dir`` (numba then reads and writes only
+    there, not the package's ``__pycache__``): its figures, and its wall time seen from here."""
+    import subprocess
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+    env.pop("BIPED5AFC_JIT", None)  # (compiled, whatever the caller's setting)
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", _COLD_CHILD, str(steps)], env=env, check=True,
+                         capture_output=True, text=True).stdout
+    figures = json.loads(out.strip().splitlines()[-1])
+    figures["process_wall_s"] = time.perf_counter() - t0
+    return figures
+
+
+def cold_start(steps: int = COLD_EPISODE_STEPS) -> dict[str, Any]:
+    """The first start of the package: ``import biped_env, controllers`` (wall, s) and the first
+    episode of Biped5AFC-v0 + AFC-CA (``steps`` control steps; the process's CPU time, s), in a
+    fresh process with an empty numba cache ("cold"), then again with the cache that run wrote
+    ("warm")."""
+    import shutil
+    import tempfile
+
+    cache_dir = tempfile.mkdtemp(prefix="biped5afc-numba-cache-")
+    try:
+        cold = _cold_child(cache_dir, steps)
+        warm = _cold_child(cache_dir, steps)
+    finally:
+        shutil.rmtree(cache_dir, ignore_errors=True)
+    return {"what": "fresh processes; numba's cache in a new empty NUMBA_CACHE_DIR (cold), then the same "
+                    "directory again (warm)",
+            "episode_steps": steps, "cold": cold, "warm": warm}
+
+
+def cold_goals(cold: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The cold-start goals from :func:`cold_start`'s figures."""
+    imported, cpu = cold["cold"]["import_wall_s"], cold["cold"]["process_cpu_s"]
+    return {"cold_import_wall_s": {"measured": imported, "goal": GOAL_COLD_IMPORT_S,
+                                   "met": imported <= GOAL_COLD_IMPORT_S},
+            "cold_first_episode_cpu_s": {"measured": cpu, "goal": GOAL_COLD_EPISODE_CPU_S,
+                                         "met": cpu <= GOAL_COLD_EPISODE_CPU_S}}
+
+
+def _cold_table(res: dict[str, Any]) -> list[str]:
+    """The cold-start rows: import and first episode, cold and warm cache."""
+    c = res["cold_start"]
+    return [
+        f"| first start (fresh process; {c['episode_steps']}-step episode of Biped5AFC-v0 + AFC-CA) | "
+        "empty numba cache | cache written by that run |",
+        "|---|---|---|",
+        f"| `import biped_env, controllers`, wall s | {c['cold']['import_wall_s']:.2f} | "
+        f"{c['warm']['import_wall_s']:.2f} |",
+        f"| first episode, process CPU s (import, compiles, episode) | {c['cold']['process_cpu_s']:.2f} | "
+        f"{c['warm']['process_cpu_s']:.2f} |",
+        f"| first episode, wall s (after the import) | {c['cold']['episode_wall_s']:.2f} | "
+        f"{c['warm']['episode_wall_s']:.2f} |",
+        f"| kernels compiled or loaded | {len(c['cold']['compiled_kernels'])} | "
+        f"{len(c['warm']['compiled_kernels'])} |",
+    ]
+
+
 # ----------------------------------------------------------------------------- main
 def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> dict[str, Any]:
     import gymnasium as gym
@@ -438,6 +528,7 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
     from controllers.afc import DEFAULT_FILTER_TAU
 
     t_start = time.perf_counter()
+    cold = cold_start()  # first, in fresh processes: nothing of this one's is warm there
     actions = _record_pd_actions(steps, seed)
     env = Biped5AFCEnv()
     made = gym.make("Biped5AFC-v0")
@@ -540,7 +631,9 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
                                               "met": walk_ratio <= GOAL_WALK_OVERHEAD_RATIO},
             "walk_afc_closed_loop_steps_per_s": {"measured": walk_afc, "goal": GOAL_WALK_AFC_STEPS_PER_S,
                                                  "met": walk_afc >= GOAL_WALK_AFC_STEPS_PER_S},
+            **cold_goals(cold),
         },
+        "cold_start": cold,
         "profile_env_step_top": profile_env,
         "profile_batch32_top": profile_batch,
         "afc_filter_tau_s": DEFAULT_FILTER_TAU,
@@ -596,8 +689,22 @@ def _batch_table(res: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _cold_markdown(res: dict[str, Any]) -> str:
+    """SPEED.md's cold-start part alone (a ``--cold-only`` run without a full speed.json)."""
+    g = res["goals"]
+    lines = [*_cold_table(res), "", "| goal | measured | goal | met |", "|---|---|---|---|"]
+    for key, text in (("cold_import_wall_s", "empty cache: `import biped_env, controllers`, wall s"),
+                      ("cold_first_episode_cpu_s", "empty cache: first 2 s episode + AFC-CA, CPU s")):
+        row = g[key]
+        met = "yes" if row["met"] else "no"
+        lines.append(f"| {text} | {row['measured']:.2f} | ≤ {row['goal']} | {met} |")
+    return "\n".join(lines) + "\n"
+
+
 def markdown(res: dict[str, Any]) -> str:
     """The SPEED.md table, from the JSON only."""
+    if "ours" not in res:
+        return _cold_markdown(res)
     o, w, c, g = res["ours"], res["walker2d_v5"], res["closed_loop"], res["goals"]
 
     def m(d: dict[str, float], digits: int = 2) -> str:
@@ -650,6 +757,14 @@ def markdown(res: dict[str, Any]) -> str:
             f"| `env.unwrapped.step` | {m(wk['env_step_us'])} |",
             f"| **Python overhead per step** | **{wk['overhead_us']:.2f}** |",
         ]
+    if "cold_start" in res:
+        lines += [
+            goal("cold_import_wall_s", "empty numba cache: `import biped_env, controllers`, wall s", "≤"),
+            goal("cold_first_episode_cpu_s", "empty numba cache: first 2 s episode of Biped5AFC-v0 + AFC-CA, "
+                 "process CPU s", "≤"),
+            "",
+            *_cold_table(res),
+        ]
     lines += [
         "",
         "| closed loop / batch | value |",
@@ -682,6 +797,19 @@ def markdown(res: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _with_cold_start(path: Path) -> dict[str, Any]:
+    """``path``'s speed.json (if there is one) with the cold-start rows and goals measured anew."""
+    t_start = time.perf_counter()
+    res = json.loads(path.read_text()) if path.exists() else {
+        "what": "the first start of the package only (--cold-only)", "versions": versions(),
+        "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count()}}
+    cold = cold_start()
+    res["cold_start"] = cold
+    res["goals"] = {**res.get("goals", {}), **cold_goals(cold)}
+    res["wall_time_s"] = time.perf_counter() - t_start
+    return res
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
@@ -695,10 +823,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--refit", action="store_true",
                     help="recompute the batch fit and the goals from --out's speed.json (no timing; "
                          "default: off)")
+    ap.add_argument("--cold-only", action="store_true",
+                    help="time only the first start (import and first episode in fresh processes, empty "
+                         "numba cache, then warm) and update those rows of --out's speed.json (default: off)")
     args = ap.parse_args(argv)
     steps, repeats, points = (2000, 2, 4) if args.quick else (args.steps, args.repeats, args.sweep_points)
     if args.refit:
         res = refit(json.loads((args.out / "speed.json").read_text()))
+    elif args.cold_only:
+        res = _with_cold_start(args.out / "speed.json")
     else:
         res = run(steps, repeats, args.seed, points, args.quick)
     args.out.mkdir(parents=True, exist_ok=True)

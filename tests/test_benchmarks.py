@@ -1,11 +1,37 @@
 """The speed benchmark runs and records what it measured; the README's tables are generated."""
 
 import json
+import math
 
 import numpy as np
 import pytest
 
 from benchmarks import readme, speed
+
+
+@pytest.mark.slow
+def test_speed_cold_only_writes_the_first_start_rows(tmp_path):
+    """--cold-only: the import and first-episode figures of fresh processes (empty numba cache,
+    then warm) into speed.json beside what it held, with their goals, and into SPEED.md."""
+    (tmp_path / "speed.json").write_text(json.dumps({"goals": {"kept": {"measured": 1.0}}, "other": 1}))
+    speed.main(["--cold-only", "--out", str(tmp_path)])
+    saved = json.loads((tmp_path / "speed.json").read_text())
+    assert saved["other"] == 1 and "kept" in saved["goals"]  # the rows it held stay
+    cold = saved["cold_start"]
+    assert cold["episode_steps"] == speed.COLD_EPISODE_STEPS
+    for run in ("cold", "warm"):
+        figures = cold[run]
+        for key in ("import_wall_s", "episode_wall_s", "process_cpu_s", "process_wall_s"):
+            assert math.isfinite(figures[key]) and figures[key] > 0, (run, key)
+        assert figures["jit"] and figures["compiled_kernels"]  # compiled, at the first call
+    for key, goal in (("cold_import_wall_s", speed.GOAL_COLD_IMPORT_S),
+                      ("cold_first_episode_cpu_s", speed.GOAL_COLD_EPISODE_CPU_S)):
+        row = saved["goals"][key]
+        assert row["goal"] == goal and row["met"] == (row["measured"] <= goal)
+    assert saved["goals"]["cold_import_wall_s"]["measured"] == cold["cold"]["import_wall_s"]
+    assert saved["goals"]["cold_first_episode_cpu_s"]["measured"] == cold["cold"]["process_cpu_s"]
+    table = (tmp_path / "SPEED.md").read_text()
+    assert "`import biped_env, controllers`, wall s" in table and "empty numba cache" in table
 
 
 @pytest.mark.slow
@@ -23,6 +49,8 @@ def test_speed_quick_writes_json_and_table(tmp_path):
     assert walk["env_step_us"]["median"] > 0 and walk["afc_steps_per_s"]["median"] > 0
     assert {"walk_overhead_ratio_vs_walker", "walk_afc_closed_loop_steps_per_s"} <= set(saved["goals"])
     assert "Biped5Walk-v0 overhead / Walker2d's" in (tmp_path / "SPEED.md").read_text()
+    assert {"cold_import_wall_s", "cold_first_episode_cpu_s"} <= set(saved["goals"])  # the first start
+    assert saved["cold_start"]["cold"]["import_wall_s"] > 0
     # The a + b·N fit is the least-squares line through the recorded per-N times.
     # (each N timed beside raw mj_step: the line through ratio × N, in µs at the fit's raw step)
     fit = saved["batch_fit"][saved["batch_info_level"]]
