@@ -744,6 +744,12 @@ def markdown(res: dict[str, Any]) -> str:
     else:
         lines.append(goal("batch32_over_raw_native",
                           "batch N = 32 + batched AFC-CA, per model-step / raw `mj_step` (nstep)", "≤"))
+    if "cold_start" in res:
+        lines += [
+            goal("cold_import_wall_s", "empty numba cache: `import biped_env, controllers`, wall s", "≤"),
+            goal("cold_first_episode_cpu_s", "empty numba cache: first 2 s episode of Biped5AFC-v0 + AFC-CA, "
+                 "process CPU s", "≤"),
+        ]
     if "walk" in res and "walk_overhead_ratio_vs_walker" in g:
         wk = res["walk"]
         lines += [
@@ -758,13 +764,7 @@ def markdown(res: dict[str, Any]) -> str:
             f"| **Python overhead per step** | **{wk['overhead_us']:.2f}** |",
         ]
     if "cold_start" in res:
-        lines += [
-            goal("cold_import_wall_s", "empty numba cache: `import biped_env, controllers`, wall s", "≤"),
-            goal("cold_first_episode_cpu_s", "empty numba cache: first 2 s episode of Biped5AFC-v0 + AFC-CA, "
-                 "process CPU s", "≤"),
-            "",
-            *_cold_table(res),
-        ]
+        lines += ["", *_cold_table(res)]
     lines += [
         "",
         "| closed loop / batch | value |",
