@@ -6,7 +6,10 @@
   viewer, and pickling/deepcopy without the live ``MjData`` views (they are rebound from the core).
 - :func:`check_vector_args` and :func:`vector_disturbances`: the batched vector envs' checks of
   ``num_envs``, ``render_mode``, ``autoreset_mode``, ``max_episode_steps`` and of the per-copy
-  disturbances.
+  disturbances;
+- :func:`step_task` and :func:`step_task_batch`: after the core's step, the env's task turns the
+  core's measurements into the reward, its terms and the termination, and the copies it ends
+  are ended in the core (not stepped again until reset).
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ from biped_env.rendering import OffscreenRenderer, require_display
 from biped_env.sim.config import as_disturbance, copies
 from biped_env.world.disturbances import Disturbance
 
-__all__ = ["SimEnvMixin", "check_render_mode", "check_vector_args", "vector_disturbances"]
+__all__ = ["SimEnvMixin", "check_render_mode", "check_vector_args", "step_task", "step_task_batch",
+           "vector_disturbances"]
 
 
 def check_render_mode(render_mode: str | None, modes: Sequence[str]) -> None:
@@ -125,3 +129,44 @@ def vector_disturbances(disturbance: Disturbance | str | None | Sequence[Disturb
             raise ValueError("disturbance: each env needs its own Disturbance object")
         return disturbances
     return copies(disturbance, int(num_envs))
+
+
+def _reasons(task: Any, m: Any, rows: Sequence[int]) -> list[str]:
+    """Why the task ended copies ``rows`` (its ``termination_reasons``, else "terminated")."""
+    name = getattr(task, "termination_reasons", None)
+    return list(name(m, rows)) if name is not None else ["terminated"] * len(rows)
+
+
+def step_task(task: Any, sim: Any, *state: Any) -> tuple[Any, dict[str, Any], bool]:
+    """The single env's task after the core's step of copy 0 (it stepped): (reward, terms,
+    terminated), Python numbers from the core's :meth:`measurement_one` (``state``: what the env
+    read of the core already, passed on to it). A termination ends the copy in the core (its
+    reason from the task); a fault of the core terminates too."""
+    m = sim.measurement_one(*state)
+    terminated = task.get_termination(m)
+    reward, terms = task.get_reward(m, terminated)
+    if terminated and not sim.n_diverged:
+        sim.end((0,), _reasons(task, m, (0,)))
+    return reward, terms, bool(terminated) or sim.n_diverged != 0
+
+
+def step_task_batch(task: Any, sim: Any) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The vector env's task after the core's step: (reward, terms), fresh (N,) arrays (0 for the
+    copies not stepped) from the core's :meth:`measurements`. Copies the task terminates that
+    stepped and had not ended are ended in the core, with the task's reasons."""
+    m = sim.measurements()
+    terminated = task.get_termination(m)
+    reward, terms = task.get_reward(m, terminated)
+    all_stepped = sim.all_stepped
+    if terminated.any():
+        newly = terminated & ~sim.diverged if all_stepped else terminated & sim.stepped & ~sim.diverged
+        rows = np.flatnonzero(newly)
+        if len(rows):
+            sim.end(rows, _reasons(task, m, rows))
+    if not all_stepped:  # copies held, ended or being reset get nothing
+        absent = ~sim.stepped
+        reward = np.where(absent, 0.0, reward)
+        terms = {key: np.where(absent, 0.0, value) for key, value in terms.items()}
+    elif any(reward is value for value in terms.values()):
+        reward = reward.copy()  # (a task whose reward is one of its terms)
+    return reward, terms

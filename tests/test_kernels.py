@@ -48,66 +48,19 @@ def test_scan_and_clip_actions_match_numpy():
         assert kernels.scan_actions(a, 10.0) == kernels.ACTIONS_NONFINITE
 
 
-def _numpy_rewards(ref, theta, u, inv_sq, w, limit, healthy, fall, stepped, diverged):
-    """The batched step's reward code before the kernel (biped_env/sim/core.py at bd52117)."""
-    err = ref - theta
-    track = np.add.reduce(np.abs(err), axis=1) * -0.2
-    ctrl = np.add.reduce(u * u * inv_sq, axis=1) * (-w / u.shape[1]) if w else np.zeros(len(u))
-    fresh = stepped & ~diverged
-    over = (np.abs(theta) > limit).any(axis=1) & fresh
-    diverged = diverged | over
-    track[~fresh] = 0.0
-    ctrl[~fresh] = 0.0
-    survive = stepped * healthy
-    survive[stepped & diverged] = -fall
-    total = track + ctrl + survive if w else track + survive
-    return err, track, ctrl, survive, total, over, diverged
-
-
-@pytest.mark.parametrize("weights", [(1e-3, 1.0, 10.0), (0.0, 1.0, 10.0), (0.0, 0.0, 0.0), (0.5, 0.0, 0.0)])
-def test_step_rewards_match_numpy(weights):
-    w, healthy, fall = weights
-    rng = np.random.default_rng(1)
-    n = 64
-    ref, theta = rng.normal(0.0, 1.0, (n, 5)), rng.normal(0.0, 1.5, (n, 5))
-    theta[::7] = ref[::7]  # zero error rows
-    u = rng.normal(0.0, 60.0, (n, 4))
-    inv_sq = 1.0 / np.array([150.0, 150.0, 150.0, 150.0]) ** 2
-    stepped, diverged = rng.random(n) < 0.8, rng.random(n) < 0.1
-    expected = _numpy_rewards(ref, theta, u, inv_sq, w, 3.0, healthy, fall, stepped, diverged)
-    err, track, ctrl, survive, total = (np.zeros((n, 5)), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
-    over, div = np.zeros(n, dtype=bool), diverged.copy()
-    shaped = bool(w or healthy or fall)
-    constants = kernels.reward_constants(w, 3.0, healthy, fall, shaped)
-    newly = kernels.step_rewards(ref, theta, u, inv_sq, constants, stepped, div, err, track, ctrl, survive,
-                                 total, over)
-    assert newly == int(expected[5].sum()) > 0
-    for got, want in zip((err, track, ctrl, over, div), (expected[0], expected[1], expected[2], expected[5],
-                                                          expected[6]), strict=True):
-        assert np.array_equal(got, want)
-    if shaped:
-        assert np.array_equal(survive, expected[3]) and np.array_equal(total, expected[4])
-    else:  # the reward is r_track itself: the kernel leaves these alone
-        assert not survive.any() and not total.any()
-
-
 @pytest.mark.parametrize("pushed", [False, True])
 @pytest.mark.parametrize("foot", [False, True])
-@pytest.mark.parametrize("weights", [(1e-3, 1.0, 10.0), (0.0, 0.0, 0.0)])
-def test_the_fused_step_is_the_separate_passes(weights, foot, pushed):
-    """measured_step = measure_rows, then link_acceleration on the readings, then step_rewards,
-    then (with a wrench) foot_reaction: every output bit for bit, including copies that leave
-    the θ range and feet that lift, tip or slip."""
+def test_the_fused_step_is_the_separate_passes(foot, pushed):
+    """measured_step = measure_rows, then link_acceleration on the readings, then the tracking
+    error θ̄ − θ (numpy's subtraction), then (with a wrench) foot_reaction: every output bit for
+    bit, including feet that lift, tip or slip. (The reward is the task's: tests/test_reward.py.)"""
     rng = np.random.default_rng(6)
-    n, nu = 16, 5
+    n = 16
     qv, sensors = rng.normal(0.0, 0.5, (n, 2, 5)), rng.normal(0.0, 3.0, (n, 35))
     qv[3] = 2.0  # θ far beyond the limit
     km, inv_spacing = rng.uniform(0.1, 1.0, 5), rng.uniform(5.0, 20.0, 5)
-    ref, u = rng.normal(0.0, 1.0, (n, 5)), rng.normal(0.0, 60.0, (n, nu))
-    inv_sq = 1.0 / np.full(nu, 150.0) ** 2
-    constants = kernels.reward_constants(*weights[:1], 3.0, *weights[1:], bool(any(weights)), DEFAULT_FOOT)
-    stepped, diverged = np.ones(n, dtype=bool), rng.random(n) < 0.1
-    diverged[3] = False
+    ref = rng.normal(0.0, 1.0, (n, 5))
+    foot_constants = kernels.foot_constants(DEFAULT_FOOT)
     wrench = np.column_stack([rng.normal(0.0, 40.0, (n, 2)), rng.normal(300.0, 300.0, n),
                               rng.normal(0.0, 20.0, (n, 3)), np.cos(q := rng.normal(0, 0.3, n)),
                               np.zeros(n), -np.sin(q)]) if foot else np.zeros((0, 9))
@@ -116,26 +69,22 @@ def test_the_fused_step_is_the_separate_passes(weights, foot, pushed):
     outputs = []
     for fused in (True, False):
         pair, readings, torque = np.zeros((n, 2, 5)), np.zeros((n, 35)), np.zeros((n, 5))
-        ddot, err, div, over = np.zeros((n, 5)), np.zeros((n, 5)), diverged.copy(), np.zeros(n, dtype=bool)
-        rewards = [np.zeros(n) for _ in range(4)]
+        ddot, err = np.zeros((n, 5)), np.zeros((n, 5))
         force, cop, flags = np.zeros((n, 2)), np.zeros(n), np.zeros((2, n), dtype=bool)
         if fused:
-            newly = kernels.measured_step(qv, sensors, km, pair, readings, torque, inv_spacing, ddot, ref,
-                                          pair[:, 0], u, inv_sq, constants, stepped, div, err, *rewards, over,
-                                          wrench, dist, ankle_row, push, force, cop, flags)
+            kernels.measured_step(qv, sensors, km, pair, readings, torque, inv_spacing, ddot, ref, pair[:, 0],
+                                  err, wrench, dist, ankle_row, push, foot_constants, force, cop, flags)
         else:
             rows = np.arange(n, dtype=np.int64)
             kernels.measure_rows(rows, qv, sensors, km, pair, readings, torque)
             kernels.link_acceleration(rows, readings[:, :30], inv_spacing, ddot)
-            newly = kernels.step_rewards(ref, pair[:, 0], u, inv_sq, constants[:5], stepped, div, err,
-                                         *rewards, over)
+            np.subtract(ref, pair[:, 0], out=err)
             if foot:
                 f = DEFAULT_FOOT
                 kernels.foot_reaction(wrench, dist, ankle_row, push, f.ankle_height, f.friction, f.heel,
                                       f.toe, force, cop, flags[0], flags[1])
-        outputs.append((newly, pair, readings, torque, ddot, err, div, over, *rewards, force, cop, flags))
-    assert outputs[0][0] == outputs[1][0] > 0
-    for got, want in zip(outputs[0][1:], outputs[1][1:], strict=True):
+        outputs.append((pair, readings, torque, ddot, err, force, cop, flags))
+    for got, want in zip(outputs[0], outputs[1], strict=True):
         assert got.tobytes() == want.tobytes()
     if foot:  # (the draws reach both outcomes of each check)
         assert 0 < outputs[0][-1].sum() < 2 * n

@@ -408,7 +408,7 @@ def test_theta_limit_terminates_with_finite_observation():
     obs, _ = env.reset(seed=0)
     obs, info = _run_until_terminated(env, lambda o: np.zeros(5), obs, 5000)  # it falls over
     assert info["termination_reason"] == "theta_limit"
-    assert np.abs(obs["theta"]).max() > env.sim.config.theta_limit - 0.01
+    assert np.abs(obs["theta"]).max() > env.task.theta_limit - 0.01
     _assert_clean_after_reset(env, 0, **kwargs)
 
 

@@ -1,6 +1,8 @@
-"""The walking core's compiled step (biped_env/sim/walk_kernels.py) against a transcription of
+"""The walking core's compiled step (biped_env/walking/kernels.py) against a transcription of
 the Python step it replaced: the measurement row as ``maps[stance] · z`` (numpy) with the phase
-features of ``VirtualConstraints.phase_features``, the touchdown test and swap, falls, reward."""
+features of ``VirtualConstraints.phase_features``, the touchdown test and swap, the measurements
+the task reads; and the walking task (biped_env/walking/task.py) on them against a numpy
+transcription of its falls and reward (Walker2d's form)."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import pytest
 from biped_env.walking import kernels as wk
 from biped_env.walking.env import Biped5WalkEnv
 from biped_env.walking.row import MOTOR_OF, MOTOR_SIGN, QPOS_OF, ROW_SIZE
+from biped_env.walking.task import WalkTask
 from controllers import AFCCAController
 
 
@@ -38,9 +41,14 @@ def _reference_measure(sim, q, v, sensordata, stance, tis):
     return s, sim._maps[stance] @ z, fa + fb, found_sw
 
 
-def _reference_step(sim, before_f, before_n, q, v, sensordata, ncon, step=True):
-    """The former ``_step_row`` after the physics (and ``_swap``), on a copy of the state."""
+_FALLS = (None, "hip_height", "torso_pitch", "body_contact")
+
+
+def _reference_step(sim, before_f, before_n, q, v, sensordata, ncon, step=True, task=None):
+    """The former ``_step_row`` after the physics (and ``_swap``), on a copy of the state: (row,
+    float state, int state, fall reason or None, reward terms or None)."""
     cfg = sim.config
+    task = task or WalkTask()
     f, n = before_f.copy(), before_n.copy()
     st = int(n[wk.STANCE])
     tis = f[wk.TIME_IN_STEP] + (sim.dt if step else 0.0)
@@ -62,36 +70,50 @@ def _reference_step(sim, before_f, before_n, q, v, sensordata, ncon, step=True):
             s, row, contacts, found_sw = _reference_measure(sim, q, v, sensordata, st, tis)
     n[wk.STANCE], n[wk.TOUCHDOWN] = st, int(touchdown)
     f[wk.TIME_IN_STEP], f[wk.PHASE], f[wk.FOOT_CONTACTS] = tis, s, contacts
-    fall = (wk.FALL_HIP_HEIGHT if q[1] < cfg.fall_height else
-            wk.FALL_TORSO_PITCH if abs(q[2]) > cfg.fall_pitch else
-            wk.FALL_BODY_CONTACT if ncon > contacts else wk.FALL_NONE)
+    fall = (1 if q[1] < task.fall_height else
+            2 if abs(q[2]) > task.fall_pitch else
+            3 if ncon > contacts else 0)
+    terms = None
     if step:
         velocity = (q[0] - f[wk.X_BEFORE]) / sim.dt
+        f[wk.VELOCITY], f[wk.CONTACTS] = velocity, ncon
         target = sim.target_speed
-        forward = cfg.forward_reward_weight * min(velocity, target) / target
-        survive = 0.0 if fall else cfg.healthy_reward
+        forward = task.forward_reward_weight * min(velocity, target) / target
+        survive = 0.0 if fall else task.healthy_reward
         u = f[wk.U: wk.U + 4]
-        effort = -cfg.ctrl_cost_weight / 4.0 * float(np.sum(u * u / sim.torque_limit**2))
-        f[wk.REWARD_FORWARD], f[wk.REWARD_SURVIVE], f[wk.REWARD_CTRL] = forward, survive, effort
-        f[wk.REWARD] = forward + survive + effort
+        effort = -task.ctrl_cost_weight / 4.0 * float(np.sum(u * u / sim.torque_limit**2))
+        terms = {"reward_forward": forward, "reward_survive": survive, "reward_ctrl": effort}
     else:
-        fall = wk.FALL_NONE
+        fall = 0
     f[wk.X_BEFORE] = q[0]
-    return row, f, n, fall
+    return row, f, n, _FALLS[fall], terms
 
 
-def _assert_matches(sim, row, f, n, expected):
-    row_ref, f_ref, n_ref, _ = expected
+def _assert_task_matches(task, m, expected, fall=None):
+    """The task on the kernel's measurements ``m`` against the transcription's fall and terms."""
+    terminated = task.get_termination(m)
+    reward, terms = task.get_reward(m, terminated)
+    assert bool(np.all(terminated)) == (expected[3] is not None)
+    if expected[3] is not None:
+        assert task.termination_reasons(m, [0]) == [expected[3]]
+    for key, value in expected[4].items():
+        np.testing.assert_allclose(terms[key], value, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(reward, sum(expected[4].values()), rtol=1e-12, atol=1e-14)
+
+
+def _assert_matches(sim, row, f, n, expected, step=True):
+    row_ref, f_ref, n_ref = expected[:3]
     np.testing.assert_allclose(row, row_ref, rtol=1e-12, atol=1e-10)
     np.testing.assert_array_equal(n, n_ref)
-    cols = [wk.PHASE, wk.TIME_IN_STEP, wk.STEP_LENGTH, wk.STEP_DURATION, wk.X_BEFORE, wk.REWARD,
-            wk.REWARD_FORWARD, wk.REWARD_SURVIVE, wk.REWARD_CTRL, wk.FOOT_CONTACTS]
+    cols = [wk.PHASE, wk.TIME_IN_STEP, wk.STEP_LENGTH, wk.STEP_DURATION, wk.X_BEFORE, wk.FOOT_CONTACTS]
+    cols += [wk.VELOCITY, wk.CONTACTS] if step else []
     np.testing.assert_allclose(f[cols], f_ref[cols], rtol=1e-12, atol=1e-12)
 
 
 def test_walk_step_matches_the_python_step_on_both_legs_and_at_touchdowns():
     """Every step of an AFC-CA walk (1.5 s: three touchdowns, both stance legs): the kernel's row,
-    gait state and reward equal the former Python/numpy computation from the same MjData."""
+    gait state and measurements equal the former Python/numpy computation from the same MjData,
+    and the env's reward terms (the task's) the transcription's."""
     env = Biped5WalkEnv()
     ctrl = AFCCAController.from_env(env)
     obs, _ = env.reset(seed=0)
@@ -107,6 +129,9 @@ def test_walk_step_matches_the_python_step_on_both_legs_and_at_touchdowns():
         expected = _reference_step(sim, before_f, before_n, d.qpos.copy(), d.qvel.copy(),
                                    d.sensordata.copy(), d.ncon)
         _assert_matches(sim, sim.rows[0], f, n, expected)
+        _assert_task_matches(env.task, sim.measurements(), expected)
+        for key, value in expected[4].items():
+            assert info[key] == pytest.approx(value, rel=1e-12, abs=1e-15)
         seen.add(info["stance"])
         touchdowns += info["touchdown"]
     assert touchdowns >= 3 and seen == {0, 1}
@@ -134,12 +159,15 @@ def test_measurement_with_each_contact_pattern(stance, contacts):
             n[wk.STANCE] = stance
             f[wk.TIME_IN_STEP] = tis
             before_f, before_n = f.copy(), n.copy()
-            fall = wk.walk_measure(mode, 2, qpos, qvel, sensordata, warnings, work, row, n, sim._consts,
-                                   sim._iconsts)
+            verdict = wk.walk_measure(mode, 2, qpos, qvel, sensordata, warnings, work, row, n, sim._consts,
+                                      sim._iconsts)
+            assert verdict == wk.MEASURED
             expected = _reference_step(sim, before_f, before_n, qpos.copy(), qvel.copy(),
                                        sensordata.copy(), 2, step=mode == wk.MODE_STEP)
-            _assert_matches(sim, row, f, n, expected)
-            assert fall == expected[3]
+            _assert_matches(sim, row, f, n, expected, step=mode == wk.MODE_STEP)
+            if mode == wk.MODE_STEP:
+                _assert_task_matches(env.task, sim.measurements(), expected)
+                _assert_task_matches(env.task, sim.measurement_one(), expected)
 
 
 def test_forced_touchdown_swaps_and_re_measures():
@@ -163,6 +191,7 @@ def test_forced_touchdown_swaps_and_re_measures():
     assert n[wk.TOUCHDOWN] == 1 and n[wk.STANCE] == 1 and n[wk.STEP_COUNT] == 1
     assert f[wk.TIME_IN_STEP] == 0.0 and f[wk.STEP_DURATION] == pytest.approx(0.4 + sim.dt)
     _assert_matches(sim, row, f, n, expected)
+    _assert_task_matches(env.task, sim.measurements(), expected)
 
 
 def test_actuate_clips_and_relabels_and_rejects_non_finite():
@@ -186,3 +215,28 @@ def test_actuate_clips_and_relabels_and_rejects_non_finite():
         for a, b in zip(kept, (ctrl, work, n), strict=True):
             np.testing.assert_array_equal(a, b)
     assert sim.rows.shape == (1, ROW_SIZE)
+
+
+@pytest.mark.parametrize("fall", ["hip_height", "torso_pitch", "body_contact"])
+def test_each_fall_is_the_tasks_and_names_the_reason(fall):
+    """Each fall condition of the task, forced in the measurements, terminates with its reason
+    (the first that holds), zeroes the survival term, and a swapped task's limit moves it."""
+    env = Biped5WalkEnv()
+    env.reset(seed=0)
+    env.step(np.zeros(4))
+    sim = env.sim
+    f = sim.float_state[0]
+    f[wk.HIP], f[wk.PITCH], f[wk.CONTACTS], f[wk.FOOT_CONTACTS] = 0.7, 0.1, 1.0, 1.0
+    if fall == "hip_height":
+        f[wk.HIP] = 0.5
+    elif fall == "torso_pitch":
+        f[wk.PITCH] = -1.2
+    else:
+        f[wk.CONTACTS] = 3.0
+    for m in (sim.measurements(), sim.measurement_one()):
+        task = env.task
+        terminated = task.get_termination(m)
+        assert bool(np.all(terminated)) and task.termination_reasons(m, [0]) == [fall]
+        assert np.all(task.get_reward(m, terminated)[1]["reward_survive"] == 0.0)
+        loose = WalkTask(fall_height=0.4, fall_pitch=1.5)
+        assert bool(np.all(loose.get_termination(m))) == (fall == "body_contact")

@@ -10,7 +10,9 @@ Per control step, for each copy: current command I = τ/Km (eq. 9) with τ clipp
 limit, the disturbance's axis torques d applied to the joints as Aᵀ·d (and a torso push as a
 body force; :mod:`biped_env.sim.forces`), ``mj_step`` × frame_skip (:mod:`biped_env.sim.backends`),
 then the sensors are read (:mod:`biped_env.sim.measure`): encoders (θ = A·q), the accelerometer
-pairs (α = Δa_x / spacing, docs/model.md) and the motor-current sensors.
+pairs (α = Δa_x / spacing, docs/model.md) and the motor-current sensors. The core computes no
+reward: it publishes the measurements (:class:`PinnedMeasurements`) that the env's task
+(:mod:`biped_env.pinned.task`) combines.
 """
 
 from __future__ import annotations
@@ -33,12 +35,36 @@ from biped_env.sim.forces import DisturbanceForces
 from biped_env.sim.layout import N_ACCEL, OBS_LAYOUT, OBS_SIZE, OBS_SLICES, DataViews, pair_view
 from biped_env.sim.measure import Measurement
 from biped_env.sim.sensors import SensorChain
+from biped_env.sim.task import BATCH, ONE
 from biped_env.world.disturbances import Disturbance, PulseBatch, PulseTrain
 from biped_env.world.references import times_evaluator
 
-__all__ = ["BipedSim"]
+__all__ = ["BipedSim", "PinnedMeasurements"]
 
 _NO_WRENCH = np.zeros((0, 9))  # (kernels.measured_step: no ground reaction wanted)
+
+
+class PinnedMeasurements:
+    """What the pinned core measures after a step, for its task (:mod:`biped_env.pinned.task`).
+
+    For a batch (:meth:`BipedSim.measurements`) the fields are views of the core's (N, …)
+    arrays, valid until the next step; for one copy (:meth:`BipedSim.measurement_one`) Python
+    floats, bools and lists. ``xp``: their namespace (:mod:`biped_env.sim.task`); ``num``: N.
+
+    Fields: ``tracking_error`` (N, 5) θ̄ − θ, rad; ``theta`` (N, 5) the true θ, rad; ``torque``
+    (N, nu) the applied (clipped) torque commands, N·m; ``inv_torque_limit_sq`` (nu,)
+    1/limit², 1/(N·m)²; ``fault`` (N,) bool, a MuJoCo warning or a non-finite observation in
+    this step (the copy ends in the core; its fields are the last valid ones) and ``any_fault``.
+    """
+
+    __slots__ = ("xp", "num", "tracking_error", "theta", "torque", "inv_torque_limit_sq", "fault",
+                 "any_fault")
+
+    def __init__(self, xp: Any, num: int, tracking_error: Any, theta: Any, torque: Any,
+                 inv_torque_limit_sq: Any, fault: Any, any_fault: bool) -> None:
+        self.xp, self.num = xp, num
+        self.tracking_error, self.theta, self.torque = tracking_error, theta, torque
+        self.inv_torque_limit_sq, self.fault, self.any_fault = inv_torque_limit_sq, fault, any_fault
 
 # Views (into MjData, the observation buffer or the rollout's arrays): not pickled, rebuilt.
 _VIEW_NAMES = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof", "_theta_ref",
@@ -67,7 +93,8 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
       dist: (N, 5) axis torques of the disturbance applied in the last step (N·m).
       joint_torque: (N, 5) torques the motors applied in the last step (N·m).
       push_force: (N, 3) force of a torso push in the last step (N, world frame; 0 without one).
-      diverged: (N,) bool; reasons: per copy, why it diverged (or None).
+      diverged: (N,) bool; reasons: per copy, why it diverged (or None); fault: (N,) bool, the
+        copies whose simulation failed in the last step.
     """
 
     def __init__(self, config: SimConfig, disturbances: Sequence[Disturbance | None],
@@ -96,13 +123,12 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
         self._km = idx.motor_constant.copy()
         self._inv_spacing = 1.0 / idx.accel_spacing
         self._neg_limit = -self.torque_limit
-        self._ctrl_cost_weight = config.ctrl_cost_weight
-        self._theta_limit = config.theta_limit
         self._min_limit = float(self.torque_limit.min())
         self._within_limits = False
         self._any_clipped = False
         with np.errstate(over="ignore"):  # a limit beyond 1e154 N·m: its (unused) weight is 0
             self._inv_limit_sq = 1.0 / self.torque_limit**2
+        self._inv_limit_sq_list = self._inv_limit_sq.tolist()
         self._actuated = list(idx.actuated_joints)
         self._all_actuated = len(self._actuated) == 5
         self._constant_reference = bool(getattr(self.reference, "constant", False))
@@ -130,28 +156,19 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
         self.n_diverged = 0
         self.reasons: list[str | None] = [None] * n
         self.fault_time = np.zeros(n)  # s, when a copy diverged through a MuJoCo warning
+        self.fault = np.zeros(n, dtype=bool)  # the copies whose simulation failed in the last step
+        self.any_fault = False
         self.stepped = np.ones(n, dtype=bool)
         self._all_stepped = True  # every entry of ``stepped`` is True
         self.terminated = self.diverged  # a copy stays terminated from its divergence to its reset
         self.clipped = np.zeros(n, dtype=bool)
-        self.reward_tracking = np.zeros(n)
-        self.reward_ctrl = np.zeros(n)
-        self.reward_survive = np.zeros(n)
-        self._healthy_reward = config.healthy_reward
-        self._fall_penalty = config.fall_penalty
-        self._shaped = bool(config.ctrl_cost_weight or config.healthy_reward or config.fall_penalty)
-        # With only the tracking term the reward is that term itself (one array).
-        self.reward = np.zeros(n) if self._shaped else self.reward_tracking
-        self._reward_constants = kernels.reward_constants(
-            self._ctrl_cost_weight, self._theta_limit, self._healthy_reward, self._fall_penalty, self._shaped,
-            config.foot)
+        self._foot_constants = kernels.foot_constants(config.foot)
         # The stance foot's ground reaction of the last step (biped_env.model.foot), computed in each
         # step while ``track_reaction`` (a vector env whose info reports it sets it): N, m, flags.
         self.track_reaction = False
         self.reaction_force = np.zeros((n, 2))
         self.reaction_cop = np.zeros(n)
         self.reaction_flags = np.zeros((2, n), dtype=bool)  # tipping, slipping
-        self._over = np.zeros(n, dtype=bool)  # copies that left the θ range in the last step
         self._accel_adr = slice(idx.accel_adr, idx.accel_adr + N_ACCEL)
         self._current_adr = slice(idx.current_adr, idx.current_adr + nu)
         self._clean_warnings = bytes(self.datas[0].warning.number.nbytes)
@@ -200,16 +217,14 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
         # … and the single env's, read from MjData (kernels.measure_split)
         self._compiled_direct = self._direct and self.axes.chain and self._sensors_adjacent
         # … and with exact sensors and a reference written at reset only, the whole step after
-        # the physics (measurement, θ̈, rewards) in one (kernels.measured_step)
+        # the physics (measurement, θ̈, θ̄ − θ, the foot's reaction) in one (kernels.measured_step)
         self._fused_step = (self._compiled_measure and self.sensors.ideal and self._ideal_encoders
                             and self._constant_reference)
         p = self._pack_all
         self._fused_args = (  # measured_step's arrays that stay bound (the others change per step)
             (p.qv, p.sens_accel_current, self._km, p.theta_pair, p.accel_current, p.joint_torque,
-             self._inv_spacing, p.theta_ddot, self._theta_ref, self.true_theta),
-            (self._inv_limit_sq, self._reward_constants, self.stepped, self.diverged, self.err,
-             self.reward_tracking, self.reward_ctrl, self.reward_survive, self.reward, self._over),
-            (self.reaction_force, self.reaction_cop, self.reaction_flags))
+             self._inv_spacing, p.theta_ddot, self._theta_ref, self.true_theta, self.err),
+            (self._foot_constants, self.reaction_force, self.reaction_cop, self.reaction_flags))
 
     def _bind_views(self) -> None:
         """Per-copy views into MjData (views do not survive a deepcopy or pickle)."""
@@ -295,11 +310,11 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
           rngs: one generator per copy (sensor noise).
           skip: optional (N,) bool, copies to leave untouched this step (e.g. being reset).
 
-        Results are left in (N,) arrays: ``reward``, ``reward_tracking``, ``reward_ctrl``,
-        ``reward_survive``,
-        ``terminated`` (diverged, now or before), ``clipped`` (action saturated) and ``stepped``
-        (whether the copy was advanced). Copies not advanced, or that diverged through a MuJoCo
-        warning, get zero reward and keep their last valid observation.
+        Results: the measurements (:meth:`measurements`: ``err`` = θ̄ − θ, ``true_theta``, the
+        applied torques), ``terminated`` (ended, now or before: a fault here, or by the task
+        through :meth:`end`), ``fault`` (the simulation failed in this step: a MuJoCo warning, a
+        non-finite observation), ``clipped`` (action saturated) and ``stepped`` (whether the copy
+        was advanced). Copies not advanced, or that faulted, keep their last valid observation.
         """
         if self._within_limits:
             u = actions
@@ -311,6 +326,7 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
             kernels.clip_actions(actions, self.torque_limit, u, self.clipped)  # a motor driver saturates
             self._any_clipped = True
         self._ctrl[:] = u  # the motors' gain 1/Km makes the current I_c = τ/Km (eq. 9)
+        self._clear_faults()
         stepped = self.stepped
         everyone = self.n_diverged == 0 and skip is None
         if everyone:
@@ -327,12 +343,10 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
         else:
             warned = self._physics_loop(stepped, everyone)
         if everyone and not warned and self._fused_step:  # the common step: one compiled call
-            measuring, rewarding, reacting = self._fused_args
-            newly = kernels.measured_step(
-                *measuring, u, *rewarding, self._ankle_wrench() if self.track_reaction else _NO_WRENCH,
+            measuring, reacting = self._fused_args
+            kernels.measured_step(
+                *measuring, self._ankle_wrench() if self.track_reaction else _NO_WRENCH,
                 self.dist, self._ankle_column, self.push_force if self._any_push else NO_PUSH, *reacting)
-            if newly:
-                self._diverged_theta(newly)
             return
         if everyone and not warned:  # every copy stepped: measure them together
             self._measure(self._pack_all, rngs)
@@ -343,34 +357,38 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
         else:
             for i in np.flatnonzero(stepped & ~self.diverged):
                 self._measure(self._pack(int(i)), rngs[i: i + 1])
-        newly = kernels.step_rewards(
-            self._theta_ref, self.true_theta, u, self._inv_limit_sq, self._reward_constants, stepped,
-            self.diverged, self.err, self.reward_tracking, self.reward_ctrl, self.reward_survive,
-            self.reward, self._over)
-        if newly:
-            self._diverged_theta(newly)
+        np.subtract(self._theta_ref, self.true_theta, out=self.err)  # θ̄ − θ, every copy
         if self.track_reaction:
             self._foot_reaction()
 
-    def _diverged_theta(self, newly: int) -> None:
-        """``newly`` copies' links left the sane range: they diverged (the kernel set ``diverged``)."""
-        for i in np.flatnonzero(self._over):
-            self.reasons[i] = "theta_limit"
-        self.n_diverged += newly
+    @property
+    def all_stepped(self) -> bool:
+        """Whether every copy was advanced in the last step."""
+        return self._all_stepped
 
-    def step_one(self, action: np.ndarray,
-                 rng: np.random.Generator) -> tuple[float, float, float, bool, bool]:
-        """:meth:`step` for a single copy (N = 1), in scalar form: the single env's hot path.
+    def measurements(self) -> PinnedMeasurements:
+        """The last step's measurements of every copy (views of the core's arrays)."""
+        return PinnedMeasurements(BATCH, self.num, self.err, self.true_theta, self._ctrl, self._inv_limit_sq,
+                                  self.fault, self.any_fault)
 
-        Returns (reward, reward_tracking, reward_ctrl, reward_survive, terminated, clipped) as
-        Python scalars,
-        or raises nothing and returns zeros with terminated=True if the copy had diverged.
+    def measurement_one(self) -> PinnedMeasurements:
+        """Copy 0's measurements of its last step in Python numbers (:meth:`step_one`'s)."""
+        return PinnedMeasurements(ONE, 1, self._row0[0].tolist(), self._row0[1].tolist(),
+                                  self._data_views[0].ctrl.tolist(), self._inv_limit_sq_list,
+                                  self.any_fault, self.any_fault)
+
+    def step_one(self, action: np.ndarray, rng: np.random.Generator) -> bool | None:
+        """:meth:`step` for a single copy (N = 1): the single env's hot path.
+
+        Returns whether the action was clipped, or None (nothing done) if the copy had ended.
+        The measurements are then :meth:`measurement_one`'s.
         """
         d, ctrl, qfrc, _, _, _, _, warn = self._data_views[0]
         if self.n_diverged:
             self.stepped[0] = False
             self._all_stepped = False
-            return 0.0, 0.0, 0.0, 0.0, True, False
+            return None
+        self._clear_faults()
         a = action
         if self._within_limits:
             u, clipped = a, False
@@ -386,27 +404,14 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
         t0 = d.time
         mujoco.mj_step(self.model, d, nstep=self.frame_skip)
         if warn.tobytes() != self._clean_warnings:  # NaN/huge state: MuJoCo reset its data
-            self._fail(0, t0, qfrc)
-            fall = -self._fall_penalty
-            return fall, 0.0, 0.0, fall, True, clipped
+            self._fail(0, t0, qfrc)  # a fault: the last valid measurements stay
+            return clipped
         self._measure(self._pack_all, (rng,))
-        if self.n_diverged:  # non-finite reference
-            fall = -self._fall_penalty
-            return fall, 0.0, 0.0, fall, True, clipped
+        if self.n_diverged:  # non-finite reference (a fault)
+            return clipped
         err, true_theta, ref = self._row0
-        np.subtract(ref, true_theta, out=err)
-        r_track = -0.2 * sum(map(abs, err.tolist()))  # −(1/5)·Σ|θ̄ − θ|
-        r_ctrl = 0.0
-        if self._ctrl_cost_weight:
-            r_ctrl = (-self._ctrl_cost_weight / u.size) * float(u.dot(u * self._inv_limit_sq))
-        theta, limit = true_theta.tolist(), self._theta_limit
-        terminated = max(theta) > limit or min(theta) < -limit
-        if terminated:
-            self._diverge(0, "theta_limit")
-            r_survive = -self._fall_penalty
-        else:
-            r_survive = self._healthy_reward
-        return r_track + r_ctrl + r_survive, r_track, r_ctrl, r_survive, terminated, clipped
+        np.subtract(ref, true_theta, out=err)  # θ̄ − θ
+        return clipped
 
     # ------------------------------------------------------------------ ground truth
     def times(self) -> np.ndarray:

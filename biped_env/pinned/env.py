@@ -12,18 +12,16 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from biped_env.env_common import SimEnvMixin, check_render_mode
+from biped_env.env_common import SimEnvMixin, check_render_mode, step_task
 from biped_env.model.actuators import ActuatorParams
 from biped_env.model.axes import AXIS_NAMES, JOINT_NAMES
 from biped_env.model.foot import DEFAULT_FOOT, FootParams
 from biped_env.model.params import RABBIT, BipedParams
 from biped_env.model.plant import PlantConstants
 from biped_env.pinned.core import BipedSim
+from biped_env.pinned.task import PinnedTask
 from biped_env.rendering import OffscreenRenderer, RenderSettings
 from biped_env.sim import (
-    DEFAULT_FALL_PENALTY,
-    DEFAULT_HEALTHY_REWARD,
-    DEFAULT_THETA_LIMIT,
     DEFAULT_TORQUE_LIMIT,
     OBS_LAYOUT,
     PAPER_DISTURBANCE,
@@ -31,11 +29,15 @@ from biped_env.sim import (
     make_sim_config,
 )
 from biped_env.sim.sensors import SensorConfig
+from biped_env.sim.task import UNSET, task_from_kwargs
 from biped_env.world.disturbances import Disturbance
 from biped_env.world.references import Reference
 
-__all__ = ["Biped5AFCEnv", "OBS_LAYOUT", "PAPER_DISTURBANCE", "DEFAULT_TORQUE_LIMIT", "observation_space",
-           "publish_plant"]
+__all__ = ["Biped5AFCEnv", "OBS_LAYOUT", "PAPER_DISTURBANCE", "DEFAULT_TORQUE_LIMIT", "REWARD_KWARGS",
+           "observation_space", "publish_plant"]
+
+# The env's keyword arguments that build its default task (biped_env.pinned.task.PinnedTask).
+REWARD_KWARGS = ("ctrl_cost_weight", "healthy_reward", "fall_penalty", "theta_limit")
 
 
 def observation_space() -> spaces.Dict:
@@ -132,16 +134,25 @@ class Biped5AFCEnv(SimEnvMixin, gym.Env):
     :class:`biped_env.wrappers.FlattenObservation` (order of the table above).
 
     ## Rewards
-    ``reward = reward_survive + reward_tracking + reward_ctrl`` (Walker2d-style) with
+    The env's **task** (:class:`biped_env.pinned.task.PinnedTask`, ``env.unwrapped.task``)
+    combines what the simulation core measures after each step, one method per term:
+    ``reward = (reward_tracking + reward_ctrl) + reward_survive`` (Walker2d-style; a term of
+    weight 0 is left out of the sum) with
 
     * ``reward_survive = healthy_reward`` (1.0) for a step that ends with the biped up, and
-      ``−fall_penalty`` (0 by default) for the step that ends the episode (``terminated``);
+      ``−fall_penalty`` (0 by default) for the step that ends the episode (``terminated``: the
+      task's termination or a fault) (``_reward_survive``);
     * ``reward_tracking = −(1/5)·Σᵢ |θ̄ᵢ − θᵢ|`` (rad; true angles, not the noisy encoders), so the
       episode mean of −reward_tracking is the paper's average tracking error ATE (use it, not
-      the reward, for the ATE);
-    * ``reward_ctrl = −ctrl_cost_weight·(1/n)·Σⱼ (τⱼ/torque_limitⱼ)²`` (0 by default).
+      the reward, for the ATE) (``_reward_tracking``);
+    * ``reward_ctrl = −ctrl_cost_weight·(1/n)·Σⱼ (τⱼ/torque_limitⱼ)²`` (0 by default;
+      ``_reward_ctrl``).
 
-    The three terms are in ``info`` and sum to the reward. The survival bonus makes holding the
+    On a fault (a MuJoCo warning, a non-finite observation) the tracking and control terms are 0.
+    The three terms are in ``info`` and sum to the reward. The keyword arguments
+    ``ctrl_cost_weight``, ``healthy_reward``, ``fall_penalty`` and ``theta_limit`` build the
+    default task; ``task=`` takes any other (e.g. ``PinnedTask(fall_penalty=10.0)`` or a
+    subclass overriding a term), not both. The survival bonus makes holding the
     pose worth more than falling: a step up is worth ``healthy_reward`` minus its tracking error,
     positive while the mean error is below 1 rad, and a fall ends that income. Over the paper's
     2 s: PD earns about 1966, AFC-CA about 1981 (2000 steps, minus their ATE × 2000), zero torque
@@ -160,9 +171,11 @@ class Biped5AFCEnv(SimEnvMixin, gym.Env):
     ``reset_noise_scale`` rad (0 by default) on the joint angles. t = 0.
 
     ## Episode End
-    ``terminated`` when the simulation diverges: a non-finite state, a MuJoCo warning (e.g. an
-    instability; MuJoCo then resets its data itself), or a link further than ``theta_limit`` rad
-    from the vertical, or a non-finite observation (from a user reference). Then
+    ``terminated`` by the task's termination (``PinnedTask.get_termination``: a link further than
+    ``theta_limit`` rad from the vertical, "theta_limit"), or by a fault of the simulation, which
+    the core handles whatever the task says: a non-finite state or a MuJoCo warning (e.g. an
+    instability; MuJoCo then resets its data itself), or a non-finite observation (from a user
+    reference). Then
     ``info["unstable"]`` is True, ``info["termination_reason"]`` says why ("mujoco_warning",
     "theta_limit", "nonfinite_observation"), and the returned observation is the last valid one
     (for "nonfinite_observation": the offending one, with reward 0). ``truncated`` comes from ``TimeLimit``:
@@ -194,6 +207,7 @@ class Biped5AFCEnv(SimEnvMixin, gym.Env):
     | ``reference`` | Reference, 5 floats or None | paper step | θ̄(t); 5 floats: a step target |
     | ``disturbance`` | Disturbance or None | paper pulses | ``None``: off; the env keeps a copy |
     | ``sensor_noise`` | SensorConfig, dict or None | None | sensor imperfections, ``biped_env.sim.sensors`` |
+    | ``task`` | task or None | None | reward and termination (None: ``PinnedTask`` of the four below) |
     | ``ctrl_cost_weight`` | float | 0.0 | weight of reward_ctrl |
     | ``healthy_reward`` | float ≥ 0 | 1.0 | reward per step that ends with the biped up |
     | ``fall_penalty`` | float ≥ 0 | 0.0 | subtracted on the step that ends the episode |
@@ -230,10 +244,11 @@ class Biped5AFCEnv(SimEnvMixin, gym.Env):
         reference: Reference | Sequence[float] | None = None,
         disturbance: Disturbance | str | None = PAPER_DISTURBANCE,
         sensor_noise: SensorConfig | Mapping[str, float] | None = None,
-        ctrl_cost_weight: float = 0.0,
-        healthy_reward: float = DEFAULT_HEALTHY_REWARD,
-        fall_penalty: float = DEFAULT_FALL_PENALTY,
-        theta_limit: float = DEFAULT_THETA_LIMIT,
+        task: PinnedTask | None = None,
+        ctrl_cost_weight: float = UNSET,
+        healthy_reward: float = UNSET,
+        fall_penalty: float = UNSET,
+        theta_limit: float = UNSET,
         reset_noise_scale: float = 0.0,
         xml_file: str | os.PathLike | None = None,
         actuators: ActuatorParams | str | None = None,
@@ -249,11 +264,12 @@ class Biped5AFCEnv(SimEnvMixin, gym.Env):
             params=params, timestep=timestep, control_period=control_period,
             torque_limit=torque_limit, current_limit=current_limit, current_lag=current_lag,
             actuated_ankle=actuated_ankle, reference=reference, sensor_noise=sensor_noise,
-            ctrl_cost_weight=ctrl_cost_weight, healthy_reward=healthy_reward,
-            fall_penalty=fall_penalty, theta_limit=theta_limit,
             reset_noise_scale=reset_noise_scale, xml_file=xml_file, actuators=actuators,
             foot=foot,
         )
+        self.task = task_from_kwargs(task, PinnedTask, {
+            "ctrl_cost_weight": ctrl_cost_weight, "healthy_reward": healthy_reward,
+            "fall_penalty": fall_penalty, "theta_limit": theta_limit})
         self._render_settings = RenderSettings(width, height, camera, render_fast)
         # The env owns a copy of the disturbance: a stateful one (BandLimitedNoise) shared by two
         # envs, as gymnasium.make/SyncVectorEnv kwargs share it, would couple their random streams.
@@ -298,14 +314,17 @@ class Biped5AFCEnv(SimEnvMixin, gym.Env):
             raise ResetNeeded("Cannot call step() before reset(): call env.reset() first")
         sim = self.sim
         actions = sim.check_actions(action)
-        reward, r_track, r_ctrl, r_survive, terminated, clipped = sim.step_one(actions, self.np_random)
-        info = self._info(clipped=clipped, r_track=r_track, r_ctrl=r_ctrl, r_survive=r_survive)
+        clipped = sim.step_one(actions, self.np_random)
+        if clipped is None:  # after the episode's end: the last valid observation, no reward
+            reward, terms, terminated, clipped = 0.0, dict.fromkeys(self.task.reward_terms, 0.0), True, False
+        else:
+            reward, terms, terminated = step_task(self.task, sim)
+        info = self._info(clipped, terms)
         if self.render_mode == "human":
             self.render()
-        # After a divergence: the last valid observation, no reward, terminated.
         return self._observation(), reward, terminated, False, info
 
-    def _info(self, clipped: bool, r_track: float, r_ctrl: float, r_survive: float) -> dict[str, Any]:
+    def _info(self, clipped: bool, terms: dict[str, float]) -> dict[str, Any]:
         sim = self.sim
         info = {
             "time": sim.time_of(0) if sim.n_diverged else self.data.time,
@@ -317,9 +336,7 @@ class Biped5AFCEnv(SimEnvMixin, gym.Env):
             "action_clipped": clipped,
             "mujoco_warnings": (int(self.data.warning.number.sum())
                                 if sim.reasons[0] == "mujoco_warning" else 0),
-            "reward_survive": r_survive,
-            "reward_tracking": r_track,
-            "reward_ctrl": r_ctrl,
+            **terms,
         }
         if self._foot is not None:  # the stance foot's ground reaction (biped_env.model.foot)
             force, info["cop"], info["foot_tipping"], info["foot_slipping"] = \

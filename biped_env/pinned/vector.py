@@ -38,9 +38,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from biped_env.env_common import check_vector_args, vector_disturbances
+from biped_env.env_common import check_vector_args, step_task_batch, vector_disturbances
 from biped_env.pinned.core import BipedSim
-from biped_env.pinned.env import observation_space, publish_plant
+from biped_env.pinned.env import REWARD_KWARGS, observation_space, publish_plant
+from biped_env.pinned.task import PinnedTask
 from biped_env.rendering import OffscreenRenderer, RenderSettings
 from biped_env.sim import (
     OBS_LAYOUT,
@@ -49,14 +50,15 @@ from biped_env.sim import (
     kernels,
     make_sim_config,
 )
+from biped_env.sim.task import UNSET, task_from_kwargs
 from biped_env.world.disturbances import Disturbance
 
 __all__ = ["Biped5AFCVectorEnv", "INFO_LEVELS"]
 
-# The single env's info keys, in its order (``mujoco_warnings`` is the single env's only).
+# The single env's info keys, in its order (``mujoco_warnings`` is the single env's only), then
+# the task's reward terms (``task.reward_terms``).
 _STEP_INFO_KEYS = ("time", "disturbance", "joint_torque", "tracking_error", "unstable",
-                   "termination_reason", "action_clipped", "reward_survive", "reward_tracking",
-                   "reward_ctrl")
+                   "termination_reason", "action_clipped")
 _RESET_INFO_KEYS = ("time", "tracking_error", "unstable")
 _FOOT_INFO_KEYS = ("ground_force", "cop", "foot_tipping", "foot_slipping")
 # info_level="metrics": what biped_env.metrics and the sweep records read per step.
@@ -98,6 +100,9 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         truncated False, no step info — instead of ``step`` raising (as ``SyncVectorEnv`` asserts).
         For loops that run a batch to its end and ignore what follows an ending (the sweeps of
         :mod:`biped_env.experiments`).
+      task: the reward and termination of every copy (:class:`biped_env.pinned.task.PinnedTask`
+        or another task object); None: built from ctrl_cost_weight, healthy_reward, fall_penalty
+        and theta_limit (not both). The vector env calls it once per step on the whole batch.
       sim_kwargs: the other keyword arguments of :class:`biped_env.pinned.env.Biped5AFCEnv` (params,
         timestep, control_period, torque_limit, current_limit, current_lag, actuated_ankle,
         reference, sensor_noise, ctrl_cost_weight, healthy_reward, fall_penalty, theta_limit,
@@ -130,6 +135,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         threads: int | None = None,
         info_level: str = "full",
         hold_ended: bool = False,
+        task: PinnedTask | None = None,
         **sim_kwargs: Any,
     ) -> None:
         mode = check_vector_args(num_envs, render_mode, self.metadata["render_modes"], autoreset_mode,
@@ -141,17 +147,18 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         if hold_ended and mode is not AutoresetMode.DISABLED:
             raise ValueError("hold_ended=True needs autoreset_mode='Disabled' "
                              "(the other modes reset ended copies)")
+        task = task_from_kwargs(task, PinnedTask, {key: sim_kwargs.pop(key, UNSET) for key in REWARD_KWARGS})
         config = make_sim_config(**sim_kwargs)  # typed and checked there; unknown → TypeError
         sim = BipedSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend,
                        threads=threads)
-        self._bind(sim, publish_plant(sim, config.model.params), observation_space(), OBS_LAYOUT,
+        self._bind(sim, task, publish_plant(sim, config.model.params), observation_space(), OBS_LAYOUT,
                    OBS_SLICES, mode, max_episode_steps, render_mode,
                    RenderSettings(width, height, camera, render_fast))
         self._hold_ended = hold_ended
         foot = config.foot is not None
         self.info_level = info_level
         self._step_info_keys = {
-            "full": _STEP_INFO_KEYS + (_FOOT_INFO_KEYS if foot else ()),
+            "full": _STEP_INFO_KEYS + tuple(task.reward_terms) + (_FOOT_INFO_KEYS if foot else ()),
             "metrics": _METRICS_INFO_KEYS + (_METRICS_FOOT_KEYS if foot else ()),
             "none": (),
         }[info_level]
@@ -160,7 +167,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         self._foot_info = foot and info_level != "none"
         sim.track_reaction = self._foot_info  # the core computes the reaction in each step
 
-    def _bind(self, sim: Any, plant: Any, single_observation_space: spaces.Dict,
+    def _bind(self, sim: Any, task: Any, plant: Any, single_observation_space: spaces.Dict,
               layout: Mapping[str, Any], slices: Mapping[str, slice], mode: AutoresetMode,
               max_episode_steps: int | None, render_mode: str | None,
               render_settings: RenderSettings) -> None:
@@ -168,6 +175,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
         from the core's torque limits and the observation layout, render settings, the per-copy
         generators and bookkeeping buffers."""
         self.sim = sim
+        self.task = task  # the reward and termination (biped_env.sim.task)
+        self._terms: dict[str, np.ndarray] = {}  # the last step's reward terms, by name
         self.num_envs = sim.num
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.autoreset_mode = mode
@@ -263,11 +272,12 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
             self._clock += 1
             self._max_elapsed += 1
             sim.step(actions, self._rngs)
+            reward, self._terms = step_task_batch(self.task, sim)
             limit = self.max_episode_steps
             if not sim.n_diverged and (limit is None or self._max_elapsed < limit):  # and nobody ends
                 false = self._false
-                return self._observation(), sim.reward.copy(), false.copy(), false.copy(), self._info(None)
-            return self._step_outcome(False, self._needs_reset, False)
+                return self._observation(), reward, false.copy(), false.copy(), self._info(None)
+            return self._step_outcome(reward, False, self._needs_reset, False)
         if self._never_reset.any():  # (only the first step after construction gets here)
             never = np.flatnonzero(self._never_reset).tolist()
             raise ResetNeeded(f"Cannot call step() before reset(): copies {never} were never reset; "
@@ -286,17 +296,18 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
                 self._reset_copy(int(i))  # (0 steps elapsed after this one)
             self._max_elapsed = int(self._elapsed.max())
         sim.step(actions, self._rngs, skip=resetting)
-        return self._step_outcome(True, resetting, held)
+        reward, self._terms = step_task_batch(self.task, sim)
+        return self._step_outcome(reward, True, resetting, held)
 
-    def _step_outcome(self, any_reset: bool, resetting: np.ndarray, held: bool):
-        """The step's return once the core has stepped: flags, rewards, info and the autoreset
-        bookkeeping (``resetting``: the copies reset or held this step, if ``any_reset``)."""
+    def _step_outcome(self, reward: np.ndarray, any_reset: bool, resetting: np.ndarray, held: bool):
+        """The step's return once the core has stepped and the task has priced it (``reward``, a
+        fresh array): flags, rewards, info and the autoreset bookkeeping (``resetting``: the
+        copies reset or held this step, if ``any_reset``)."""
         sim = self.sim
         limit = self.max_episode_steps
         truncating = limit is not None and self._max_elapsed >= limit
         terminated = sim.terminated.copy() if sim.n_diverged else self._false.copy()
         truncated = self._elapsed >= limit if truncating else self._false.copy()
-        reward = sim.reward.copy()
         if any_reset:
             terminated[resetting] = False
             truncated[resetting] = False
@@ -419,9 +430,7 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
                 "unstable": sim.diverged.copy(),
                 "termination_reason": reasons,
                 "action_clipped": sim.clipped.copy(),
-                "reward_survive": sim.reward_survive.copy(),
-                "reward_tracking": sim.reward_tracking.copy(),
-                "reward_ctrl": sim.reward_ctrl.copy(),
+                **self._terms,  # (fresh arrays of the task's)
             }
         else:
             info = {"joint_torque": sim.applied_torques(), "tracking_error": sim.err.copy(),

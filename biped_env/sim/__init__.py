@@ -10,14 +10,13 @@ their worlds (:class:`biped_env.pinned.core.BipedSim`, :class:`biped_env.walking
 * :mod:`~biped_env.sim.base`: :class:`~biped_env.sim.base.SimCore`, the contract both cores
   implement (times, clock, reset, step, check_actions, divergence, pickling);
 * :mod:`~biped_env.sim.sensors`: the sensor chain (noise, quantisation, filters);
-* :mod:`~biped_env.sim.kernels`: the compiled per-copy loops.
+* :mod:`~biped_env.sim.kernels`: the compiled per-copy loops;
+* :mod:`~biped_env.sim.task`: what both worlds' tasks (reward and termination) share: the base
+  class, the array namespaces of a batch and of one copy, the control cost.
 """
 
 from biped_env.sim.backends import BACKENDS, ROLLOUT_MIN_BATCH, ROLLOUT_THREADED_BATCH
 from biped_env.sim.config import (
-    DEFAULT_FALL_PENALTY,
-    DEFAULT_HEALTHY_REWARD,
-    DEFAULT_THETA_LIMIT,
     DEFAULT_TORQUE_LIMIT,
     PAPER_DISTURBANCE,
     SimConfig,
@@ -30,9 +29,6 @@ from biped_env.sim.layout import ALIGNMENT, N_ACCEL, OBS_LAYOUT, OBS_SIZE, OBS_S
 __all__ = [
     "ALIGNMENT",
     "BACKENDS",
-    "DEFAULT_FALL_PENALTY",
-    "DEFAULT_HEALTHY_REWARD",
-    "DEFAULT_THETA_LIMIT",
     "DEFAULT_TORQUE_LIMIT",
     "N_ACCEL",
     "OBS_LAYOUT",

@@ -67,7 +67,7 @@ class LoopStepping:
         return warned
 
     def _fail(self, i: int, t0: float, qfrc: np.ndarray) -> None:
-        self._diverge(i, "mujoco_warning")
+        self._fault(i, "mujoco_warning")
         self.fault_time[i] = t0 + self.dt
         qfrc[:] = 0.0
         self._steady_until[i] = -math.inf

@@ -8,13 +8,20 @@ Shared here, written once:
 
 * the action contract (:meth:`SimCore.check_actions`): real, finite numbers of the right shape,
   or a ValueError naming ``action`` before anything is touched;
-* divergence bookkeeping (:meth:`SimCore._diverge`; ``diverged``, ``reasons``, ``n_diverged``);
+* divergence bookkeeping (:meth:`SimCore._diverge`; ``diverged``, ``reasons``, ``n_diverged``):
+  a copy ends through a fault of the simulation (:meth:`SimCore._fault`: a MuJoCo warning, a
+  non-finite observation; flagged in ``fault`` for the step's task) or through its task's
+  termination (:meth:`SimCore.end`, called by the env); either way it is not stepped again until
+  it is reset;
 * the clocks (:meth:`SimCore.times`, :meth:`SimCore.time_of`; a MuJoCo-warning fault reports the
   fault's time, not MuJoCo's reset clock);
 * gravity and pickling (views into MjData or buffers are dropped and rebuilt on unpickling).
 
 Each core supplies: ``reset(i, rng)``, ``step(actions, rngs, …)``, ``clock(i)`` (copy i's
-physics time, s) and ``_bind_views()`` (re-create the views after unpickling).
+physics time, s), ``measurements()`` (the batch's measurements for a task, arrays) and
+``measurement_one()`` (copy 0's, Python numbers: the single env's) and ``_bind_views()``
+(re-create the views after unpickling). The cores compute no reward: the env combines their
+measurements through its task (:mod:`biped_env.sim.task`).
 """
 
 from __future__ import annotations
@@ -40,7 +47,8 @@ class SimCore(abc.ABC):
     Attributes every core sets in its ``__init__``:
       num: the number of copies N. dt: control period, s. model: the compiled MjModel.
       diverged: (N,) bool; reasons: per copy, why it ended (or None); n_diverged: how many.
-      fault_time: (N,) s, the time of a MuJoCo-warning fault.
+      fault: (N,) bool, the copies whose simulation failed in the last step (any_fault: any of
+        them, a bool); fault_time: (N,) s, the time of a MuJoCo-warning fault.
       _action_shape, _batch_shape: the shapes ``check_actions`` accepts (one copy, a batch).
       _min_limit: the smallest torque limit, N·m (below it nothing is clipped).
     """
@@ -55,6 +63,8 @@ class SimCore(abc.ABC):
     diverged: np.ndarray
     reasons: list[str | None]
     n_diverged: int
+    fault: np.ndarray
+    any_fault: bool
     fault_time: np.ndarray
 
     # ------------------------------------------------------------------ what a core supplies
@@ -69,6 +79,14 @@ class SimCore(abc.ABC):
     @abc.abstractmethod
     def clock(self, i: int) -> float:
         """Copy i's physics time, s."""
+
+    @abc.abstractmethod
+    def measurements(self) -> Any:
+        """The last step's measurements of every copy, for the task ((N, …) arrays)."""
+
+    @abc.abstractmethod
+    def measurement_one(self) -> Any:
+        """The last step's measurements of copy 0 as Python numbers (the single env's task)."""
 
     @abc.abstractmethod
     def _bind_views(self) -> None:
@@ -111,10 +129,29 @@ class SimCore(abc.ABC):
 
     # ------------------------------------------------------------------ divergence
     def _diverge(self, i: int, reason: str) -> None:
-        """Copy i's episode ended (``reason``: a fall, a limit, a MuJoCo warning)."""
+        """Copy i's episode ended (``reason``: a fault, or its task's termination)."""
         self.diverged[i] = True
         self.reasons[i] = reason
         self.n_diverged += 1
+
+    def _fault(self, i: int, reason: str) -> None:
+        """Copy i's simulation failed in this step (``reason``: "mujoco_warning",
+        "nonfinite_observation"): it ends whatever its task says, and the task sees the fault."""
+        self._diverge(i, reason)
+        self.fault[i] = True
+        self.any_fault = True
+
+    def _clear_faults(self) -> None:
+        """At the start of a step: no copy has faulted in it yet."""
+        if self.any_fault:
+            self.fault[:] = False
+            self.any_fault = False
+
+    def end(self, rows: Any, reasons: Any) -> None:
+        """The task ended copies ``rows`` (indices; ``reasons`` one str each, e.g. "theta_limit"):
+        they are not stepped again until reset (the vector env's held copies with hold_ended)."""
+        for i, reason in zip(rows, reasons, strict=True):
+            self._diverge(int(i), reason)
 
     # ------------------------------------------------------------------ clocks
     def times(self) -> np.ndarray:

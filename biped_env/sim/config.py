@@ -23,9 +23,6 @@ from biped_env.world.disturbances import Disturbance, paper_disturbance
 from biped_env.world.references import Reference, as_reference
 
 __all__ = [
-    "DEFAULT_FALL_PENALTY",
-    "DEFAULT_HEALTHY_REWARD",
-    "DEFAULT_THETA_LIMIT",
     "DEFAULT_TORQUE_LIMIT",
     "PAPER_DISTURBANCE",
     "SimConfig",
@@ -38,13 +35,6 @@ __all__ = [
 # ≈3.7 kN·m at the ankle at t = 0 (Kp·θ̄ through diag(H) and Aᵀ); this limit leaves it
 # unsaturated (tests/test_env.py checks it). A realistic limit is the ``torque_limit`` kwarg.
 DEFAULT_TORQUE_LIMIT = 1.0e4
-# A link further than this from the vertical (rad) ends the episode ("left the sane range").
-DEFAULT_THETA_LIMIT = math.pi / 2
-# Reward per step for staying up (Walker2d's healthy_reward: 1 outweighs any mean tracking error
-# below 1 rad, so staying up always pays), and the default penalty for a fall (a divergence ends
-# the episode).
-DEFAULT_HEALTHY_REWARD = 1.0
-DEFAULT_FALL_PENALTY = 0.0
 # Sentinel: the paper's disturbance (a fresh one per env). ``disturbance=None`` turns it off.
 PAPER_DISTURBANCE = "paper"
 _MAX_FRAME_SKIP = 2**31 - 1  # physics steps per control step: MuJoCo's nstep is a C int
@@ -107,17 +97,14 @@ def as_disturbance(value: Disturbance | str | None) -> Disturbance | None:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class SimConfig:
-    """Validated settings shared by every copy in a batch (see the env's Arguments table)."""
+    """Validated settings shared by every copy in a batch (see the env's Arguments table). The
+    reward and termination are not the core's: they are the env's task (:mod:`biped_env.pinned.task`)."""
 
     model: ModelConfig
     frame_skip: int
     torque_limit: float | Sequence[float]
     reference: Reference
     sensor: SensorConfig
-    ctrl_cost_weight: float
-    healthy_reward: float
-    fall_penalty: float
-    theta_limit: float
     reset_noise_scale: float
     foot: FootParams | None = DEFAULT_FOOT  # None: no ground-reaction info
 
@@ -133,10 +120,6 @@ def make_sim_config(
     actuated_ankle: bool = True,
     reference: Reference | Sequence[float] | None = None,
     sensor_noise: SensorConfig | Mapping[str, float] | None = None,
-    ctrl_cost_weight: float = 0.0,
-    healthy_reward: float = DEFAULT_HEALTHY_REWARD,
-    fall_penalty: float = DEFAULT_FALL_PENALTY,
-    theta_limit: float = DEFAULT_THETA_LIMIT,
     reset_noise_scale: float = 0.0,
     xml_file: str | os.PathLike | None = None,
     actuators: ActuatorParams | str | None = None,
@@ -153,10 +136,6 @@ def make_sim_config(
         torque_limit=torque_limit,
         reference=as_reference(reference),
         sensor=SensorConfig.from_any(sensor_noise),
-        ctrl_cost_weight=checked_number("ctrl_cost_weight", ctrl_cost_weight),
-        healthy_reward=checked_number("healthy_reward", healthy_reward),
-        fall_penalty=checked_number("fall_penalty", fall_penalty),
-        theta_limit=checked_number("theta_limit", theta_limit, strict=True),
         reset_noise_scale=checked_number("reset_noise_scale", reset_noise_scale),
         foot=foot,
     )

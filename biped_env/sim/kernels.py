@@ -2,7 +2,7 @@
 
 A batch step of the vector env is dominated, at small N, by the fixed cost of numpy calls (about
 1 µs each on the machines of ``benchmarks/speed.py``), not by arithmetic: clipping the actions,
-the rewards and the stance foot's ground reaction took ~40 numpy calls per step. Each function here
+the tracking error and the stance foot's ground reaction took ~40 numpy calls per step. Each function here
 does one of those passes over all copies in one loop compiled by numba, with the same
 floating-point operations in the same order as the numpy code it replaces (element-wise
 products, sums over an axis from left to right as ``np.add.reduce`` does for five numbers), so the
@@ -22,9 +22,8 @@ import numpy as np
 from numba import types
 
 __all__ = ["ACTIONS_WITHIN", "ACTIONS_BEYOND", "ACTIONS_NONFINITE", "scan_actions", "clip_actions",
-           "REWARD_CONSTANTS", "reward_constants", "step_rewards", "foot_reaction", "measure_rows",
-           "link_acceleration", "measure_split", "measured_step", "gather_columns", "clocks_advanced",
-           "sensor_chain"]
+           "foot_constants", "foot_reaction", "measure_rows", "link_acceleration", "measure_split",
+           "measured_step", "gather_columns", "clocks_advanced", "sensor_chain"]
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # Signatures given up front: each kernel is compiled (or loaded from numba's cache) at import, so
@@ -35,7 +34,6 @@ _F1, _F2, _F3 = types.float64[:], types.float64[:, :], types.float64[:, :, :]
 _B1, _F, _I, _B = types.boolean[:], types.float64, types.int64, types.boolean
 _B2 = types.boolean[:, :]
 _R1, _R2, _R3 = (types.Array(types.float64, d, "A", readonly=True) for d in (1, 2, 3))
-_RB1 = types.Array(types.boolean, 1, "A", readonly=True)
 _I1W = types.int64[:]
 _RI1 = types.Array(types.int64, 1, "A", readonly=True)
 _RI2 = types.Array(types.int64, 2, "A", readonly=True)
@@ -76,89 +74,20 @@ def clip_actions(actions: np.ndarray, limit: np.ndarray, u: np.ndarray, clipped:
         clipped[i] = hit
 
 
-# step_rewards' constants, in the order of ``reward_constants``
-REWARD_CONSTANTS = ("ctrl_cost_weight", "theta_limit", "healthy_reward", "fall_penalty", "shaped")
-
-
-def reward_constants(ctrl_cost_weight: float, theta_limit: float, healthy_reward: float,
-                     fall_penalty: float, shaped: bool, foot: Any = None) -> np.ndarray:
-    """The env's reward constants as one read-only (5,) array (``shaped`` as 0/1); with a
-    ``foot`` (FootParams), its ankle_height (m), friction (μ), heel and toe (m) follow (9,)."""
-    values = [ctrl_cost_weight, theta_limit, healthy_reward, fall_penalty, float(shaped)]
-    if foot is not None:
-        values += [foot.ankle_height, foot.friction, foot.heel, foot.toe]
-    constants = np.array(values)
+def foot_constants(foot: Any) -> np.ndarray:
+    """A FootParams' ankle_height (m), friction (μ), heel and toe (m) as one read-only (4,) array
+    (:func:`measured_step`'s ``foot_constants``)."""
+    constants = np.array([foot.ankle_height, foot.friction, foot.heel, foot.toe] if foot is not None
+                         else [0.0, 0.0, 0.0, 0.0])
     constants.flags.writeable = False
     return constants
 
 
 @numba.njit(inline="always")
-def _reward_row(i, theta_ref, true_theta, u, inv_limit_sq, constants, stepped, diverged, err,
-                reward_tracking, reward_ctrl, reward_survive, reward, over):
-    """Row i of :func:`step_rewards`; 1 if the copy left the θ range now, else 0."""
-    ctrl_cost_weight, theta_limit = constants[0], constants[1]
-    fresh = stepped[i] and not diverged[i]
-    track = 0.0
-    beyond = False
+def _error_row(i, theta_ref, true_theta, err):
+    """Row i of the tracking error: err = θ̄ − θ (rad)."""
     for k in range(5):
-        e = theta_ref[i, k] - true_theta[i, k]
-        err[i, k] = e
-        track += abs(e)  # left to right, as np.add.reduce sums five numbers
-        beyond = beyond or abs(true_theta[i, k]) > theta_limit
-    ctrl = 0.0
-    if ctrl_cost_weight != 0.0:
-        for j in range(u.shape[1]):
-            ctrl += u[i, j] * u[i, j] * inv_limit_sq[j]
-    track = track * -0.2 if fresh else 0.0  # −(1/5)·Σ|θ̄ − θ|
-    reward_tracking[i] = track
-    if ctrl_cost_weight != 0.0:
-        ctrl = ctrl * (-ctrl_cost_weight / u.shape[1]) if fresh else 0.0
-        reward_ctrl[i] = ctrl
-    over[i] = fresh and beyond
-    newly = 0
-    if over[i]:
-        diverged[i] = True
-        newly = 1
-    if constants[4] != 0.0:  # shaped
-        if not stepped[i]:
-            survive = 0.0
-        elif diverged[i]:
-            survive = -constants[3]  # −fall_penalty
-        else:
-            survive = constants[2]  # healthy_reward
-        reward_survive[i] = survive
-        reward[i] = (track + ctrl) + survive if ctrl_cost_weight != 0.0 else track + survive
-    return newly
-
-
-@numba.njit(_I(_R2, _R2, _R2, _R1, _R1, _RB1, _B1, _F2, _F1, _F1, _F1, _F1, _B1), **_JIT)
-def step_rewards(theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray, inv_limit_sq: np.ndarray,
-                 constants: np.ndarray, stepped: np.ndarray, diverged: np.ndarray, err: np.ndarray,
-                 reward_tracking: np.ndarray, reward_ctrl: np.ndarray, reward_survive: np.ndarray,
-                 reward: np.ndarray, over: np.ndarray) -> int:
-    """The step's tracking error, reward terms and θ-limit check of every copy (Biped5AFC-v0's doc).
-
-    Args:
-      theta_ref, true_theta: (N, 5) θ̄ and the noise-free θ after the step, rad.
-      u: (N, nu) the applied (clipped) actions, N·m; inv_limit_sq: (nu,) 1/limit², 1/(N·m)².
-      constants: :func:`reward_constants`: ctrl_cost_weight, theta_limit (rad), healthy_reward,
-        fall_penalty and ``shaped`` (1: any of the weights is non-zero; 0: the reward is r_track
-        itself and ``reward``/``reward_survive`` are left alone).
-      stepped: (N,) bool, the copies advanced this step; diverged: (N,) bool, those that have
-        diverged (updated here: a copy whose |θ_k| exceeds ``theta_limit`` diverges).
-
-    Writes ``err`` = θ̄ − θ (N, 5) for every copy; for the copies that stepped and had not
-    diverged ("fresh"), r_track = −(1/5)·Σ|err|, r_ctrl = −w/nu·Σ(u/limit)², else 0;
-    r_survive = healthy_reward if stepped, −fall_penalty if the step ended in a divergence,
-    0 if not stepped; reward = (r_track + r_ctrl) + r_survive (r_track + r_survive without a
-    control cost, as the single env adds them); ``over`` (N,) the copies that left the θ range
-    now. Returns how many did.
-    """
-    newly = 0
-    for i in range(u.shape[0]):
-        newly += _reward_row(i, theta_ref, true_theta, u, inv_limit_sq, constants, stepped, diverged, err,
-                             reward_tracking, reward_ctrl, reward_survive, reward, over)
-    return newly
+        err[i, k] = theta_ref[i, k] - true_theta[i, k]
 
 
 @numba.njit(inline="always")
@@ -290,35 +219,28 @@ def link_acceleration(rows: np.ndarray, accel: np.ndarray, inv_spacing: np.ndarr
         _link_acceleration_row(i, accel, inv_spacing, theta_ddot)
 
 
-@numba.njit(_I(_R3, _R2, _R1, _F3, _F2, _F2, _R1, _F2, _R2, _R2, _R2, _R1, _R1, _RB1, _B1, _F2, _F1, _F1, _F1,
-               _F1, _B1, _R2, _R2, _R1, _R2, _F2, _F1, _B2), **_JIT)
+@numba.njit(types.void(_R3, _R2, _R1, _F3, _F2, _F2, _R1, _F2, _R2, _R2, _F2, _R2, _R2, _R1, _R2, _R1, _F2,
+                       _F1, _B2), **_JIT)
 def measured_step(qv: np.ndarray, sensors: np.ndarray, km: np.ndarray, theta_pair: np.ndarray,
                   readings: np.ndarray, joint_torque: np.ndarray, inv_spacing: np.ndarray,
-                  theta_ddot: np.ndarray, theta_ref: np.ndarray, true_theta: np.ndarray, u: np.ndarray,
-                  inv_limit_sq: np.ndarray, constants: np.ndarray, stepped: np.ndarray, diverged: np.ndarray,
-                  err: np.ndarray, reward_tracking: np.ndarray, reward_ctrl: np.ndarray,
-                  reward_survive: np.ndarray, reward: np.ndarray, over: np.ndarray, wrench: np.ndarray,
-                  applied: np.ndarray, ankle_row: np.ndarray, push: np.ndarray, force: np.ndarray,
-                  cop: np.ndarray, foot_flags: np.ndarray) -> int:
+                  theta_ddot: np.ndarray, theta_ref: np.ndarray, true_theta: np.ndarray, err: np.ndarray,
+                  wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray, push: np.ndarray,
+                  foot: np.ndarray, force: np.ndarray, cop: np.ndarray, foot_flags: np.ndarray) -> None:
     """The common batch step after the physics, every copy, in one call: :func:`measure_rows`,
     :func:`link_acceleration` (from the accelerometer readings, the first 30 of ``sensors``),
-    :func:`step_rewards` and, where ``wrench`` has rows, :func:`foot_reaction` (tipping and
-    slipping into ``foot_flags`` (2, N); the foot's constants ankle_height, friction, heel, toe
-    follow the reward constants in ``constants``), row by row (each row reads only what the same
-    row wrote: the same values as the separate passes). For exact sensors (no chain between the
-    readings and θ̈) and a reference written at reset only. Returns how many copies left the
-    θ range."""
-    newly = 0
-    foot = wrench.shape[0] > 0
+    the tracking error ``err`` = θ̄ − θ (rad, (N, 5)) and, where ``wrench`` has rows,
+    :func:`foot_reaction` (tipping and slipping into ``foot_flags`` (2, N); ``foot``: the foot's
+    constants, :func:`foot_constants`), row by row (each row reads only what the same row wrote:
+    the same values as the separate passes). For exact sensors (no chain between the readings
+    and θ̈) and a reference written at reset only."""
+    has_foot = wrench.shape[0] > 0
     for i in range(qv.shape[0]):
         _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque)
         _link_acceleration_row(i, sensors, inv_spacing, theta_ddot)
-        newly += _reward_row(i, theta_ref, true_theta, u, inv_limit_sq, constants, stepped, diverged, err,
-                             reward_tracking, reward_ctrl, reward_survive, reward, over)
-        if foot:
-            _foot_row(i, wrench, applied, ankle_row, push, constants[5], constants[6], constants[7],
-                      constants[8], force, cop, foot_flags[0], foot_flags[1])
-    return newly
+        _error_row(i, theta_ref, true_theta, err)
+        if has_foot:
+            _foot_row(i, wrench, applied, ankle_row, push, foot[0], foot[1], foot[2], foot[3], force, cop,
+                      foot_flags[0], foot_flags[1])
 
 
 @numba.njit(types.void(_R2, _RI2, _F1), **_JIT)

@@ -162,7 +162,7 @@ class Measurement:
         bad = ~np.isfinite(table).all(axis=1)
         for k, i in enumerate(indices):
             if bad[0 if rows_of is None else rows_of[k]] and not self.diverged[i]:
-                self._diverge(i, "nonfinite_observation")
+                self._fault(i, "nonfinite_observation")
 
     # ------------------------------------------------------------------ ground truth
     def applied_torque(self, i: int) -> np.ndarray:

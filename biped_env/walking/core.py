@@ -7,7 +7,8 @@ the disturbances. Each copy is stepped in its own MjData (like the pinned core's
 backend); around ``mj_step`` two compiled kernels (:mod:`biped_env.walking.kernels`) clip the
 action into MjData's controls and then do everything that follows the physics in one call: the
 observation row (:mod:`biped_env.walking.row`: linear in MjData's readings and the phase
-features), the touchdown and the swap, the falls and the reward. The copy's gait state lives in
+features), the touchdown and the swap, and the measurements the task reads
+(:class:`WalkMeasurements`). The copy's gait state lives in
 small float and int state arrays (``float_state``, ``int_state``; columns in
 :mod:`biped_env.walking.kernels`).
 What it adds is what a floor needs:
@@ -24,9 +25,9 @@ What it adds is what a floor needs:
 * **touchdown**: the swing foot in contact, moving down, past mid-step (s > 0.5) and at least
   ``min_step_time`` after the last touchdown swaps the stance flag, i.e. the roles and the axes
   (θ⁺ = (θ5, θ4, θ3, θ2, θ1)⁻), and records the step's length and duration;
-* **falls**: hip below ``fall_height``, torso pitch beyond ``fall_pitch``, or a body other than a
-  foot touching the floor;
-* **the reward** of Walker2d's form (forward progress up to the gait's speed, alive, effort).
+* **the measurements of the task** (:mod:`biped_env.walking.task`, which owns the reward and the
+  falls): the hip's forward velocity, its height, the torso's pitch, MuJoCo's and the feet's
+  contact counts, the applied torques.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from biped_env.model.params import RABBIT, BipedParams
 from biped_env.sim.base import SimCore
 from biped_env.sim.config import checked_number, frame_skip, torque_limits
 from biped_env.sim.sensors import SensorChain, SensorConfig
+from biped_env.sim.task import BATCH, ONE
 from biped_env.walking import kernels as wk
 from biped_env.walking.model import load_floor_model
 from biped_env.walking.row import (
@@ -67,6 +69,7 @@ __all__ = [
     "WALK_OBS_SLICES",
     "WALK_OBS_SIZE",
     "WalkConfig",
+    "WalkMeasurements",
     "WalkSim",
     "make_walk_config",
 ]
@@ -78,25 +81,48 @@ _actuate, _measure = wk.walk_actuate, wk.walk_measure  # module globals: one loo
 DEFAULT_WALK_TORQUE_LIMIT = 150.0
 # A touchdown is accepted only this long (s) after the last one: scuffing is not a step.
 DEFAULT_MIN_STEP_TIME = 0.15
-# Fall limits: hip height (m; 0.74 m on the gait) and torso pitch (rad; ≈ 0.2 rad on the gait).
-DEFAULT_FALL_HEIGHT = 0.55
-DEFAULT_FALL_PITCH = 1.0
+
+
+class WalkMeasurements:
+    """What the walking core measures after a step, for its task (:mod:`biped_env.walking.task`).
+
+    For a batch (:meth:`WalkSim.measurements`) the fields are views of the core's state, valid
+    until the next step; for one copy (:meth:`WalkSim.measurement_one`) Python floats, bools
+    and lists. ``xp``: their namespace (:mod:`biped_env.sim.task`); ``num``: N.
+
+    Fields: ``forward_velocity`` (N,) the hip's Δx/dt over the step, m/s; ``target_speed`` the
+    gait's speed, m/s; ``hip_height`` (N,) m; ``pitch`` (N,) the torso's pitch, rad;
+    ``contacts`` (N,) MuJoCo's contacts (ncon); ``foot_contacts`` (N,) the feet's contact
+    sensors' sum; ``torque`` (N, 4) the applied (clipped) actions, N·m; ``inv_torque_limit_sq``
+    (4,) 1/limit², 1/(N·m)²; ``fault`` (N,) bool, a MuJoCo warning in this step (the copy ends in
+    the core; its fields are the last valid ones) and ``any_fault``.
+    """
+
+    __slots__ = ("xp", "num", "forward_velocity", "target_speed", "hip_height", "pitch", "contacts",
+                 "foot_contacts", "torque", "inv_torque_limit_sq", "fault", "any_fault")
+
+    def __init__(self, xp: Any, num: int, forward_velocity: Any, target_speed: float, hip_height: Any,
+                 pitch: Any, contacts: Any, foot_contacts: Any, torque: Any, inv_torque_limit_sq: Any,
+                 fault: Any, any_fault: bool) -> None:
+        self.xp, self.num = xp, num
+        self.forward_velocity, self.target_speed = forward_velocity, target_speed
+        self.hip_height, self.pitch = hip_height, pitch
+        self.contacts, self.foot_contacts = contacts, foot_contacts
+        self.torque, self.inv_torque_limit_sq = torque, inv_torque_limit_sq
+        self.fault, self.any_fault = fault, any_fault
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class WalkConfig:
-    """Validated settings of the walking core (see ``Biped5WalkEnv``'s Arguments table)."""
+    """Validated settings of the walking core (see ``Biped5WalkEnv``'s Arguments table). The
+    reward and the falls are not the core's: they are the env's task (:mod:`biped_env.walking.task`)."""
 
     model: ModelConfig
     frame_skip: int
     torque_limit: float | Sequence[float]
     sensor: SensorConfig
-    forward_reward_weight: float
-    healthy_reward: float
-    ctrl_cost_weight: float
     reset_noise_scale: float
     min_step_time: float
-    fall_height: float
-    fall_pitch: float
 
 
 def make_walk_config(
@@ -109,13 +135,8 @@ def make_walk_config(
     current_lag: float | None = None,
     actuators: ActuatorParams | str = "rabbit",
     sensor_noise: SensorConfig | dict | None = None,
-    forward_reward_weight: float = 1.0,
-    healthy_reward: float = 1.0,
-    ctrl_cost_weight: float = 0.1,
     reset_noise_scale: float = 0.0,
     min_step_time: float = DEFAULT_MIN_STEP_TIME,
-    fall_height: float = DEFAULT_FALL_HEIGHT,
-    fall_pitch: float = DEFAULT_FALL_PITCH,
     xml_file: Any = None,
 ) -> WalkConfig:
     """Check every setting and name the offending parameter (TypeError / ValueError)."""
@@ -126,13 +147,8 @@ def make_walk_config(
         frame_skip=frame_skip(timestep, control_period),
         torque_limit=torque_limit,
         sensor=SensorConfig.from_any(sensor_noise),
-        forward_reward_weight=checked_number("forward_reward_weight", forward_reward_weight),
-        healthy_reward=checked_number("healthy_reward", healthy_reward),
-        ctrl_cost_weight=checked_number("ctrl_cost_weight", ctrl_cost_weight),
         reset_noise_scale=checked_number("reset_noise_scale", reset_noise_scale),
         min_step_time=checked_number("min_step_time", min_step_time),
-        fall_height=checked_number("fall_height", fall_height),
-        fall_pitch=checked_number("fall_pitch", fall_pitch, strict=True),
     )
 
 
@@ -164,10 +180,8 @@ class _Copy:
     step_duration = _float_column(wk.STEP_DURATION)
     push = _float_column(wk.PUSH)
     x_before = _float_column(wk.X_BEFORE)
-    reward = _float_column(wk.REWARD)
-    reward_forward = _float_column(wk.REWARD_FORWARD)
-    reward_survive = _float_column(wk.REWARD_SURVIVE)
-    reward_ctrl = _float_column(wk.REWARD_CTRL)
+    velocity = _float_column(wk.VELOCITY)
+    contacts = _float_column(wk.CONTACTS)
     hip = _float_column(wk.HIP)
     pitch = _float_column(wk.PITCH)
     x = _float_column(wk.X)
@@ -229,13 +243,14 @@ class WalkSim(SimCore):
       touchdown: (N,) bool, a touchdown in the last step.
       joint_torque: (N, 4) torques the motors applied in the last step, in action order (N·m).
       push: (N,) the horizontal torso force of the last step (N).
-      reward, reward_forward, reward_survive, reward_ctrl: (N,) the last step's reward terms.
       dist: (N, 5) axis torques of the disturbance in the last step (N·m).
-      diverged (= terminated): (N,) bool; reasons: per copy, why (or None).
+      diverged (= terminated): (N,) bool; reasons: per copy, why (or None); fault: (N,) bool, a
+        MuJoCo warning in the last step.
+    The core computes no reward: :meth:`measurements` is what the task reads.
     """
 
     _VIEWS = ("views", "_data_views", "obs", "torques", "torque_rows", "obs_rows", "state_rows", "copies",
-              "float_state", "_z")
+              "float_state", "_z", "_measured")
 
     stance = _published(wk.STANCE, "int")
     phase = _published(wk.PHASE)
@@ -245,10 +260,6 @@ class WalkSim(SimCore):
     step_duration = _published(wk.STEP_DURATION)
     touchdown = _published(wk.TOUCHDOWN, "bool")
     push = _published(wk.PUSH)
-    reward = _published(wk.REWARD)
-    reward_forward = _published(wk.REWARD_FORWARD)
-    reward_survive = _published(wk.REWARD_SURVIVE)
-    reward_ctrl = _published(wk.REWARD_CTRL)
     clipped = _published(wk.CLIPPED, "bool")
 
     def __init__(self, config: WalkConfig, disturbances: Sequence[Disturbance | None],
@@ -272,6 +283,7 @@ class WalkSim(SimCore):
         self._within_limits = False
         with np.errstate(over="ignore"):
             inv_limit_sq = 1.0 / self.torque_limit**2
+        self._inv_limit_sq, self._inv_limit_sq_list = inv_limit_sq, inv_limit_sq.tolist()
         self._batch_shape = (n, nu)
         self._action_shape = (nu,) if n == 1 else (n, nu)
         self.sensors = SensorChain(config.sensor, self.dt, shape=(n, 30))
@@ -293,6 +305,9 @@ class WalkSim(SimCore):
         self.int_state = np.zeros((n, wk.INT_STATE_SIZE), dtype=np.int64)
         self.dist = np.zeros((n, 5))
         self.stepped = np.ones(n, dtype=bool)
+        self._all_stepped = True
+        self.fault = np.zeros(n, dtype=bool)  # a MuJoCo warning in the last step
+        self.any_fault = False
         self.diverged = np.zeros(n, dtype=bool)
         self.terminated = self.diverged
         self.n_diverged = 0
@@ -306,24 +321,18 @@ class WalkSim(SimCore):
         self._accel = slice(idx.accel_adr, idx.accel_adr + 30)
         self._current = slice(idx.current_adr, idx.current_adr + 4)
         self._ideal = self.sensors.ideal
-        self._consts, self._iconsts = self._kernel_constants(inv_limit_sq)
+        self._consts, self._iconsts = self._kernel_constants()
         self._bind_views()
 
-    def _kernel_constants(self, inv_limit_sq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _kernel_constants(self) -> tuple[np.ndarray, np.ndarray]:
         """The constants of the kernels (float and int columns of biped_env/walking/kernels.py)."""
         cfg, zl = self.config, self._z_layout
         consts = np.zeros(wk.N_CONSTS)
         consts[wk.C_DT] = self.dt
         consts[wk.C_MIN_STEP_TIME] = cfg.min_step_time
-        consts[wk.C_FALL_HEIGHT], consts[wk.C_FALL_PITCH] = cfg.fall_height, cfg.fall_pitch
-        consts[wk.C_FORWARD_WEIGHT] = cfg.forward_reward_weight
-        consts[wk.C_SURVIVE_REWARD] = cfg.healthy_reward
-        consts[wk.C_EFFORT_SCALE] = -cfg.ctrl_cost_weight / 4.0
-        consts[wk.C_TARGET_SPEED] = self.target_speed
         consts[wk.C_THETA_PLUS] = self.constraints.theta_plus
         consts[wk.C_INV_SPAN] = self.constraints.inv_span
         consts[wk.C_LIMIT: wk.C_LIMIT + 4] = self.torque_limit
-        consts[wk.C_INV_LIMIT_SQ: wk.C_INV_LIMIT_SQ + 4] = inv_limit_sq
         consts[wk.C_LENGTH: wk.C_LENGTH + 5] = self._lengths
         iconsts = np.zeros(wk.N_ICONSTS, dtype=np.int64)
         iconsts[wk.I_CONTACT: wk.I_CONTACT + 2] = self.index.contact_adr[:2]
@@ -352,6 +361,9 @@ class WalkSim(SimCore):
         self._z = self.work[:, self._state_size:]
         self.state_rows = list(zip(self.float_state, self.int_state, strict=True))  # per copy
         self.copies = [_Copy(f, n, self.model.nq, self.model.nv, not self._ideal) for f, n in self.state_rows]
+        fs = self.float_state  # the task's measurements of every copy, as views of the state
+        self._measured = (fs[:, wk.VELOCITY], fs[:, wk.HIP], fs[:, wk.PITCH], fs[:, wk.CONTACTS],
+                          fs[:, wk.FOOT_CONTACTS], fs[:, wk.U: wk.U + 4])
         self._data_views = [
             (d, d.qpos, d.qvel, d.sensordata, d.ctrl, d.warning.number, z[zl.sensor], row, work, n)
             for d, z, row, work, n in zip(self.datas, self._z, self.rows, self.work, self.int_state,
@@ -436,41 +448,65 @@ class WalkSim(SimCore):
         """Advance every copy that has not fallen (and is not in ``skip``) by one control period.
 
         ``actions``: (N, 4) from :meth:`check_actions`, in action order (stance knee, stance hip,
-        swing hip, swing knee), N·m. Results: ``reward`` and its terms, ``terminated``,
-        ``clipped``, ``stepped``, the gait state and the observation rows. Each copy is stepped
+        swing hip, swing knee), N·m.
+        Results: the task's measurements (:meth:`measurements`), ``terminated`` (ended: a fault
+        here, or by the task through :meth:`end`), ``fault``, ``clipped``, ``stepped``, the gait
+        state and the observation rows. Each copy is stepped
         in its own MjData by :meth:`_step_row` (the same code for N = 1 and N > 1, so a vector
         env's copy follows the single env's trajectory bit for bit).
         """
+        self._clear_faults()
         stepped = self.stepped
+        self._all_stepped = not self.n_diverged and skip is None
         np.logical_not(self.diverged, out=stepped)
         if skip is not None:
             stepped &= ~skip
-        for i, (action, state) in enumerate(zip(actions, self.float_state, strict=True)):
+        for i, action in enumerate(actions):
             if stepped[i]:
                 self._step_row(i, action, rngs[i])
-            else:
-                state[wk.REWARD: wk.REWARD_CTRL + 1] = 0.0
+
+    @property
+    def all_stepped(self) -> bool:
+        """Whether every copy was advanced in the last step."""
+        return self._all_stepped
+
+    def measurements(self) -> WalkMeasurements:
+        """The last step's measurements of every copy (views of the state)."""
+        velocity, hip, pitch, contacts, foot_contacts, torque = self._measured
+        return WalkMeasurements(BATCH, self.num, velocity, self.target_speed, hip, pitch, contacts,
+                                foot_contacts, torque, self._inv_limit_sq, self.fault, self.any_fault)
+
+    def measurement_one(self, state: list[float] | None = None) -> WalkMeasurements:
+        """Copy 0's measurements of its last step in Python numbers (``state``: its float state
+        row as a list, read here when not given)."""
+        if state is None:
+            state = self.float_state[0].tolist()
+        return WalkMeasurements(ONE, 1, state[wk.VELOCITY], self.target_speed, state[wk.HIP], state[wk.PITCH],
+                                state[wk.CONTACTS], state[wk.FOOT_CONTACTS], state[wk.U: wk.U + 4],
+                                self._inv_limit_sq_list, self.any_fault, self.any_fault)
 
     def step_one(self, action: Any, rng: np.random.Generator) -> bool:
         """:meth:`step` for a single copy (N = 1): ``action`` the four joint torques (N·m), any
         value :meth:`check_actions` accepts, checked here (a bad one raises ValueError and leaves
-        the state alone). Returns whether the copy has fallen (results in ``copies[0]``)."""
+        the state alone). Returns whether the copy was stepped (False: it had ended; results in
+        ``copies[0]`` and :meth:`measurement_one`)."""
         if (type(action) is not np.ndarray or action.dtype is not _FLOAT64
                 or action.shape != self._action_shape):
             action = self.check_actions(action)
         if self.n_diverged:
             self.check_actions(action)  # a NaN or inf raises even after the fall
             self.stepped[0] = False
-            self.float_state[0, wk.REWARD: wk.REWARD_CTRL + 1] = 0.0
-            return True
+            self._all_stepped = False
+            return False
+        self._clear_faults()
         self._step_row(0, action, rng)
-        return self.n_diverged != 0
+        return True
 
     def _step_row(self, i: int, action: np.ndarray, rng: np.random.Generator) -> None:
         """Copy i's step: the (clipped) action into MjData's ctrl (:func:`walk_kernels.walk_actuate`),
         the disturbance, the physics, then :func:`walk_kernels.walk_measure` (measure, touchdown,
-        falls, reward). ``action``: (4,) float64, N·m; a NaN or inf raises ValueError before
-        anything changes."""
+        the task's measurements). ``action``: (4,) float64, N·m; a NaN or inf raises ValueError
+        before anything changes."""
         d, qpos, qvel, sensordata, ctrl, warnings, z_sensor, row, f, n = self._data_views[i]
         if _actuate(action, self._consts, self._iconsts, f, n, ctrl):
             self.check_actions(action)  # a NaN or an infinity: raises, nothing was written
@@ -485,22 +521,19 @@ class WalkSim(SimCore):
         else:
             mujoco.mj_step(self.model, d, nstep=self.frame_skip)
         if self._ideal:  # the kernel checks MuJoCo's warnings first
-            fall = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
-                            self._consts, self._iconsts)
+            verdict = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
+                               self._consts, self._iconsts)
         elif warnings.tobytes() != self._clean_warnings:  # before the sensor chain draws noise
-            fall = wk.MUJOCO_WARNING
+            verdict = wk.MUJOCO_WARNING
         else:
             self._noisy_readings(i, rng, f, n, qpos, qvel, sensordata, z_sensor)
-            fall = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
-                            self._consts, self._iconsts)
-        if fall == wk.MUJOCO_WARNING:  # NaN/huge state: MuJoCo reset it
-            self._diverge(i, "mujoco_warning")
+            verdict = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
+                               self._consts, self._iconsts)
+        if verdict == wk.MUJOCO_WARNING:  # NaN/huge state: MuJoCo reset it (a fault)
+            self._fault(i, "mujoco_warning")
             self.fault_time[i] = t0 + self.dt
             d.qfrc_applied[:] = 0.0
             f[wk.STEADY_UNTIL] = -math.inf
-            f[wk.REWARD: wk.REWARD_CTRL + 1] = 0.0
-        elif fall:
-            self._diverge(i, wk.FALL_REASONS[fall])
 
     # ------------------------------------------------------------------ disturbances
     def _apply_disturbance(self, i: int, c: _Copy, disturbance: Disturbance, d: mujoco.MjData) -> None:

@@ -13,7 +13,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from biped_env.env_common import SimEnvMixin, check_render_mode
+from biped_env.env_common import SimEnvMixin, check_render_mode, step_task
 from biped_env.model.actuators import ActuatorParams
 from biped_env.model.axes import AXIS_NAMES, JOINT_NAMES
 from biped_env.model.params import RABBIT, BipedParams
@@ -21,19 +21,24 @@ from biped_env.model.plant import PlantConstants
 from biped_env.rendering import OffscreenRenderer, RenderSettings
 from biped_env.sim.config import as_disturbance
 from biped_env.sim.sensors import SensorConfig
+from biped_env.sim.task import UNSET, task_from_kwargs
 from biped_env.walking import kernels as wk
 from biped_env.walking.core import (
-    DEFAULT_FALL_HEIGHT,
-    DEFAULT_FALL_PITCH,
     DEFAULT_MIN_STEP_TIME,
     DEFAULT_WALK_TORQUE_LIMIT,
     WALK_OBS_LAYOUT,
     WalkSim,
     make_walk_config,
 )
+from biped_env.walking.task import WalkTask
 from biped_env.world.disturbances import Disturbance
 
-__all__ = ["Biped5WalkEnv", "WALK_ACTION_NAMES", "walk_observation_space", "publish_walk_plant"]
+__all__ = ["Biped5WalkEnv", "WALK_ACTION_NAMES", "WALK_REWARD_KWARGS", "walk_observation_space",
+           "publish_walk_plant"]
+
+# The env's keyword arguments that build its default task (biped_env.walking.task.WalkTask).
+WALK_REWARD_KWARGS = ("forward_reward_weight", "healthy_reward", "ctrl_cost_weight", "fall_height",
+                      "fall_pitch")
 
 # The actions, in order: the four motors of the pinned chain without its ankle (Biped5AFC-v0
 # with actuated_ankle=False), relabelled to the current stance leg.
@@ -137,15 +142,21 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     taken, as in v0.
 
     ## Rewards
+    The env's **task** (:class:`biped_env.walking.task.WalkTask`, ``env.unwrapped.task``)
+    combines what the simulation core measures after each step, one method per term, in
     Walker2d's form: ``reward = reward_forward + reward_survive + reward_ctrl`` with
 
     * ``reward_forward = forward_reward_weight · min(ẋ, v*) / v*``: the hip's forward progress
-      over the step (ẋ = Δx/dt, m/s) up to the gait's speed v* = 0.774 m/s;
-    * ``reward_survive = healthy_reward`` every step the robot has not fallen (0 on the fall);
-    * ``reward_ctrl = −ctrl_cost_weight · (1/4) Σⱼ (τⱼ/torque_limitⱼ)²``.
+      over the step (ẋ = Δx/dt, m/s) up to the gait's speed v* = 0.774 m/s (``_reward_forward``);
+    * ``reward_survive = healthy_reward`` every step the robot has not fallen (0 on the fall;
+      ``_reward_survive``);
+    * ``reward_ctrl = −ctrl_cost_weight · (1/4) Σⱼ (τⱼ/torque_limitⱼ)²`` (``_reward_ctrl``).
 
-    The terms are in ``info`` and sum to the reward. Walking at the gait's speed earns
-    ≈ 2 per step, standing still ≈ 1, a fall ends the income.
+    On a fault (a MuJoCo warning) every term is 0. The terms are in ``info`` and sum to the
+    reward. Walking at the gait's speed earns ≈ 2 per step, standing still ≈ 1, a fall ends the
+    income. The keyword arguments ``forward_reward_weight``, ``healthy_reward``,
+    ``ctrl_cost_weight``, ``fall_height`` and ``fall_pitch`` build the default task; ``task=``
+    takes any other (e.g. ``WalkTask(fall_pitch=0.6)`` or a subclass overriding a term), not both.
 
     ## Starting State
     The gait's fixed point (the orbit's state just after a touchdown), leg 0 in stance, its foot
@@ -153,8 +164,10 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     angles, rad/s on the joint rates).
 
     ## Episode End
-    ``terminated`` on a fall: hip lower than ``fall_height`` (m), torso pitch beyond
-    ``fall_pitch`` (rad), or a body other than a foot touching the floor; or a MuJoCo warning.
+    ``terminated`` on a fall, the task's termination (``WalkTask.get_termination``, one method per
+    fall, the first that holds names it): hip lower than ``fall_height`` (m), torso pitch beyond
+    ``fall_pitch`` (rad), or a body other than a foot touching the floor; or on a MuJoCo warning,
+    a fault the core handles whatever the task says.
     ``info["termination_reason"]``: "hip_height", "torso_pitch", "body_contact",
     "mujoco_warning". ``truncated`` comes from ``TimeLimit``: 10,000 steps (10 s) when made with
     ``gymnasium.make``.
@@ -188,6 +201,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     | ``actuators`` | ActuatorParams or str | "rabbit" | motors and gearboxes, ``biped_env.model.actuators`` |
     | ``disturbance`` | Disturbance or None | None | the env keeps a copy |
     | ``sensor_noise`` | SensorConfig, dict or None | None | see ``biped_env.sim.sensors`` |
+    | ``task`` | task or None | None | reward and falls (None: ``WalkTask`` of the weights and limits here) |
     | ``forward_reward_weight`` | float | 1.0 | weight of reward_forward |
     | ``healthy_reward`` | float | 1.0 | reward per step alive |
     | ``ctrl_cost_weight`` | float | 0.1 | weight of reward_ctrl |
@@ -220,13 +234,14 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
         actuators: ActuatorParams | str = "rabbit",
         disturbance: Disturbance | None = None,
         sensor_noise: SensorConfig | Mapping[str, float] | None = None,
-        forward_reward_weight: float = 1.0,
-        healthy_reward: float = 1.0,
-        ctrl_cost_weight: float = 0.1,
+        task: WalkTask | None = None,
+        forward_reward_weight: float = UNSET,
+        healthy_reward: float = UNSET,
+        ctrl_cost_weight: float = UNSET,
         reset_noise_scale: float = 0.0,
         min_step_time: float = DEFAULT_MIN_STEP_TIME,
-        fall_height: float = DEFAULT_FALL_HEIGHT,
-        fall_pitch: float = DEFAULT_FALL_PITCH,
+        fall_height: float = UNSET,
+        fall_pitch: float = UNSET,
         xml_file: str | os.PathLike | None = None,
         width: int = 640,
         height: int = 480,
@@ -238,11 +253,12 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
         config = make_walk_config(
             params=params, timestep=timestep, control_period=control_period, torque_limit=torque_limit,
             current_limit=current_limit, current_lag=current_lag, actuators=actuators,
-            sensor_noise=sensor_noise,
-            forward_reward_weight=forward_reward_weight, healthy_reward=healthy_reward,
-            ctrl_cost_weight=ctrl_cost_weight, reset_noise_scale=reset_noise_scale,
-            min_step_time=min_step_time, fall_height=fall_height, fall_pitch=fall_pitch, xml_file=xml_file,
+            sensor_noise=sensor_noise, reset_noise_scale=reset_noise_scale,
+            min_step_time=min_step_time, xml_file=xml_file,
         )
+        self.task = task_from_kwargs(task, WalkTask, {
+            "forward_reward_weight": forward_reward_weight, "healthy_reward": healthy_reward,
+            "ctrl_cost_weight": ctrl_cost_weight, "fall_height": fall_height, "fall_pitch": fall_pitch})
         if isinstance(disturbance, str):
             raise ValueError("disturbance: the walking env has no default disturbance; pass a "
                              "Disturbance (e.g. biped_env.disturbances.paper_disturbance(10.0)) or None")
@@ -289,19 +305,21 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
         if not self._reset_done:
             raise ResetNeeded("Cannot call step() before reset(): call env.reset() first")
         sim = self.sim
-        fallen = sim.step_one(action, self.np_random)
+        stepped = sim.step_one(action, self.np_random)
         if self.render_mode == "human":
             self.render()
         f, n = sim.state_rows[0]
         state, flags = f.tolist(), n.tolist()  # the copy's state as Python numbers, read once
-        return self._observation(), state[wk.REWARD], fallen, False, self._info(state, flags)
+        if stepped:
+            reward, terms, terminated = step_task(self.task, sim, state)
+        else:  # after the fall: the last observation, no reward
+            reward, terms, terminated = 0.0, dict.fromkeys(self.task.reward_terms, 0.0), True
+        return self._observation(), reward, terminated, False, self._info(state, flags, terms)
 
-    def _info(self, state: list[float] | None = None, flags: list[int] | None = None) -> dict[str, Any]:
-        """The step info from the copy's float and int state (``sim.state_rows[0]`` as lists; read
-        here when not given)."""
+    def _info(self, state: list[float], flags: list[int], terms: dict[str, float]) -> dict[str, Any]:
+        """The step info from the copy's float and int state (``sim.state_rows[0]`` as lists) and
+        the task's reward terms."""
         sim = self.sim
-        if state is None or flags is None:
-            state, flags = sim.state_rows[0][0].tolist(), sim.state_rows[0][1].tolist()
         return {
             "time": self.data.time if not sim.n_diverged else sim.time_of(0),
             "step_count": flags[wk.STEP_COUNT],
@@ -316,9 +334,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
             "action_clipped": flags[wk.CLIPPED] != 0,
             "unstable": sim.n_diverged != 0,  # N = 1: the one copy has diverged
             "termination_reason": sim.reasons[0],
-            "reward_forward": state[wk.REWARD_FORWARD],
-            "reward_survive": state[wk.REWARD_SURVIVE],
-            "reward_ctrl": state[wk.REWARD_CTRL],
+            **terms,
         }
 
     def _observation(self) -> dict[str, np.ndarray]:

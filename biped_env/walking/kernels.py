@@ -3,9 +3,11 @@
 A control step of ``Biped5Walk-v0`` spends ~11 µs in ``mujoco.mj_step``; the Python around it
 (the measurement row of :mod:`biped_env.walking.row` as a BLAS product, the phase features of
 :meth:`biped_env.world.gait.VirtualConstraints.phase_features` on Python floats, the touchdown test and
-the stance swap, the fall checks and the reward) took 3–5× that, in attribute reads, list
+the stance swap) took 3–5× that, in attribute reads, list
 conversions and calls of ~0.1–1 µs each. :func:`walk_measure` does all of it in one loop compiled
-by numba; :func:`walk_actuate` clips the action and writes MjData's controls before the physics.
+by numba, and publishes what the task (:mod:`biped_env.walking.task`: the reward and the falls)
+reads: the forward velocity, hip height, pitch and contact counts; :func:`walk_actuate` clips
+the action and writes MjData's controls before the physics.
 The single env and the vector env (``biped_env/walking/vector.py``) call the same kernels per copy,
 so a vector env's copy stays bit-identical to a single env.
 
@@ -15,8 +17,8 @@ reads them back for ``info``. The row is ``M[stance] · z`` as before, summed ov
 M (:func:`sparse_maps`, in column order from 0.0): deterministic in any memory layout, no BLAS.
 The phase features are :meth:`~biped_env.world.gait.VirtualConstraints.phase_features`' operations in
 the same order (the table search is ``bisect_right``'s), so they are its bits;
-``tests/test_walk_kernels.py`` checks the row, the swap and the reward against a transcription
-of the former Python step.
+``tests/test_walk_kernels.py`` checks the row, the swap and the published measurements against a
+transcription of the former Python step.
 
 Units: s, m, rad, N·m (see the column comments). Shapes: nq, nv (7 each for the floor model),
 ROW_SIZE rows, z of ``ZLayout.size``.
@@ -31,11 +33,7 @@ from numba import types
 __all__ = [
     "ACTUATE_NONFINITE",
     "ACTUATE_OK",
-    "FALL_BODY_CONTACT",
-    "FALL_HIP_HEIGHT",
-    "FALL_NONE",
-    "FALL_REASONS",
-    "FALL_TORSO_PITCH",
+    "MEASURED",
     "MODE_RESET",
     "MUJOCO_WARNING",
     "MODE_STEP",
@@ -67,13 +65,14 @@ STEP_LENGTH = 2  # m, of the last completed step (0 before the first)
 STEP_DURATION = 3  # s, of the last completed step
 PUSH = 4  # horizontal torso force of the last step, N (written by the Python disturbance path)
 X_BEFORE = 5  # hip x at the start of the step, m
-REWARD, REWARD_FORWARD, REWARD_SURVIVE, REWARD_CTRL = 6, 7, 8, 9  # the last step's reward terms
-HIP, PITCH, X = 10, 11, 12  # hip height (m), torso pitch (rad), hip x (m) of the last measurement
-FOOT_CONTACTS = 13  # sum of the feet's contact sensor readings (contacts)
-STEADY_UNTIL = 14  # s, the disturbance's forces hold until then (−inf: re-apply)
-U = 15  # (4) the applied (clipped) action, action order, N·m
-ENC = 19  # (10) the encoders' θ (rad) and θ̇ (rad/s) of the last noisy measurement, axis order
-Q = 29  # (nq) then (nv): qpos and qvel of the last measurement (m, rad; m/s, rad/s)
+VELOCITY = 6  # the hip's forward velocity over the last step, Δx/dt, m/s
+CONTACTS = 7  # MuJoCo's contacts after the last step (MjData.ncon)
+HIP, PITCH, X = 8, 9, 10  # hip height (m), torso pitch (rad), hip x (m) of the last measurement
+FOOT_CONTACTS = 11  # sum of the feet's contact sensor readings (contacts)
+STEADY_UNTIL = 12  # s, the disturbance's forces hold until then (−inf: re-apply)
+U = 13  # (4) the applied (clipped) action, action order, N·m
+ENC = 17  # (10) the encoders' θ (rad) and θ̇ (rad/s) of the last noisy measurement, axis order
+Q = 27  # (nq) then (nv): qpos and qvel of the last measurement (m, rad; m/s, rad/s)
 
 # Int state columns.
 STANCE = 0  # the stance leg, 0 or 1
@@ -85,14 +84,10 @@ INT_STATE_SIZE = 4
 # Float constants (the ``consts`` argument).
 C_DT = 0  # control period, s
 C_MIN_STEP_TIME = 1  # s
-C_FALL_HEIGHT, C_FALL_PITCH = 2, 3  # m, rad
-C_FORWARD_WEIGHT, C_SURVIVE_REWARD, C_EFFORT_SCALE = 4, 5, 6  # -, -, −ctrl_cost_weight/4
-C_TARGET_SPEED = 7  # the gait's speed, m/s
-C_THETA_PLUS, C_INV_SPAN = 8, 9  # θ⁺ (rad), 1/(θ⁻ − θ⁺) (1/rad)
-C_LIMIT = 10  # (4) torque limits, N·m
-C_INV_LIMIT_SQ = 14  # (4) 1/limit², 1/(N·m)²
-C_LENGTH = 18  # (5) link lengths, m
-N_CONSTS = 23
+C_THETA_PLUS, C_INV_SPAN = 2, 3  # θ⁺ (rad), 1/(θ⁻ − θ⁺) (1/rad)
+C_LIMIT = 4  # (4) torque limits, N·m
+C_LENGTH = 8  # (5) link lengths, m
+N_CONSTS = 13
 
 # Int constants (the ``iconsts`` argument).
 I_CONTACT = 0  # (2) sensordata address of each foot's contact sensor (legs 0, 1)
@@ -108,11 +103,10 @@ I_VAL, I_TABLE, I_TABLE_LEN = 28, 29, 30  # offsets of ``val`` and the phase tab
 N_ICONSTS = 31
 
 # walk_measure's modes and verdicts, walk_actuate's verdicts.
-MODE_RESET = 0  # measure a reset copy (x_before = x, no time advance, no touchdown, no reward)
-MODE_STEP = 1  # after mj_step: advance, measure, swap at a touchdown, falls, reward
-FALL_NONE, FALL_HIP_HEIGHT, FALL_TORSO_PITCH, FALL_BODY_CONTACT = 0, 1, 2, 3
-MUJOCO_WARNING = 4  # a MuJoCo warning in the step (MuJoCo reset the state): nothing was written
-FALL_REASONS = (None, "hip_height", "torso_pitch", "body_contact", "mujoco_warning")
+MODE_RESET = 0  # measure a reset copy (x_before = x, no time advance, no touchdown)
+MODE_STEP = 1  # after mj_step: advance, measure, swap at a touchdown, the task's measurements
+MEASURED = 0  # the step was measured
+MUJOCO_WARNING = 1  # a MuJoCo warning in the step (MuJoCo reset the state): nothing was written
 ACTUATE_OK = 0
 ACTUATE_NONFINITE = 2  # a NaN or an infinity: nothing written
 
@@ -360,10 +354,10 @@ def walk_measure(mode: int, ncon: int, qpos: np.ndarray, qvel: np.ndarray, senso
 
     MODE_STEP: time_in_step += dt; measure; at a touchdown (swing foot in contact, moving down,
     s > 0.5, time_in_step ≥ min_step_time) record the step (length from the legs' kinematics,
-    duration), swap the stance leg (θ⁺ = (θ5, …, θ1)⁻, encoders too), re-measure; then the falls
-    (hip height, torso pitch, ncon beyond the feet's contacts, in that order) and the reward
-    (Walker2d's form). Returns the fall (FALL_*; the survive term is 0 on a fall), or
-    MUJOCO_WARNING.
+    duration), swap the stance leg (θ⁺ = (θ5, …, θ1)⁻, encoders too), re-measure; then what the
+    task reads: ``VELOCITY`` = Δx/dt of the hip over the step (m/s) and ``CONTACTS`` = ncon
+    (beside ``HIP``, ``PITCH``, ``FOOT_CONTACTS`` and ``U`` of the measurement). Returns
+    MEASURED, or MUJOCO_WARNING (nothing written).
     """
     state = work
     if mode == MODE_STEP:
@@ -373,7 +367,7 @@ def walk_measure(mode: int, ncon: int, qpos: np.ndarray, qvel: np.ndarray, senso
     if mode == MODE_RESET:
         state[X_BEFORE] = qpos[0]
         _measure(True, qpos, qvel, sensordata, work, row, istate, consts, iconsts)
-        return FALL_NONE
+        return MEASURED
     dt = consts[C_DT]
     state[TIME_IN_STEP] += dt
     nq = qpos.shape[0]
@@ -398,24 +392,7 @@ def walk_measure(mode: int, ncon: int, qpos: np.ndarray, qvel: np.ndarray, senso
                     state[a], state[b] = state[b], state[a]
         _measure(False, qpos, qvel, sensordata, work, row, istate, consts, iconsts)
         istate[TOUCHDOWN] = 1
-    fall = FALL_NONE
-    if state[HIP] < consts[C_FALL_HEIGHT]:  # hip too low, torso too far over, a body on the floor
-        fall = FALL_HIP_HEIGHT
-    elif abs(state[PITCH]) > consts[C_FALL_PITCH]:
-        fall = FALL_TORSO_PITCH
-    elif ncon > state[FOOT_CONTACTS]:
-        fall = FALL_BODY_CONTACT
-    velocity = (state[X] - state[X_BEFORE]) / dt  # m/s over the step (Walker2d's Δx/dt)
+    state[VELOCITY] = (state[X] - state[X_BEFORE]) / dt  # m/s over the step (Walker2d's Δx/dt)
     state[X_BEFORE] = state[X]
-    target = consts[C_TARGET_SPEED]
-    forward = consts[C_FORWARD_WEIGHT] * (velocity if velocity < target else target) / target
-    survive = 0.0 if fall != FALL_NONE else consts[C_SURVIVE_REWARD]
-    w = C_INV_LIMIT_SQ
-    u0, u1, u2, u3 = state[U], state[U + 1], state[U + 2], state[U + 3]
-    effort = (u0 * u0 * consts[w] + u1 * u1 * consts[w + 1] + u2 * u2 * consts[w + 2]
-              + u3 * u3 * consts[w + 3]) * consts[C_EFFORT_SCALE]
-    state[REWARD_FORWARD] = forward
-    state[REWARD_SURVIVE] = survive
-    state[REWARD_CTRL] = effort
-    state[REWARD] = forward + survive + effort
-    return fall
+    state[CONTACTS] = ncon
+    return MEASURED

@@ -17,16 +17,18 @@ from gymnasium.vector import AutoresetMode
 from biped_env.env_common import check_vector_args, vector_disturbances
 from biped_env.pinned.vector import Biped5AFCVectorEnv
 from biped_env.rendering import RenderSettings
+from biped_env.sim.task import UNSET, task_from_kwargs
 from biped_env.walking.core import WALK_OBS_LAYOUT, WALK_OBS_SLICES, WalkSim, make_walk_config
-from biped_env.walking.env import publish_walk_plant, walk_observation_space
+from biped_env.walking.env import WALK_REWARD_KWARGS, publish_walk_plant, walk_observation_space
+from biped_env.walking.task import WalkTask
 from biped_env.world.disturbances import Disturbance
 
 __all__ = ["Biped5WalkVectorEnv"]
 
-# The single env's step info keys, in its order.
+# The single env's step info keys, in its order, then the task's reward terms.
 _INFO_KEYS = ("time", "step_count", "step_length", "step_duration", "touchdown", "stance", "phase",
               "joint_torque", "disturbance", "torso_force", "action_clipped", "unstable",
-              "termination_reason", "reward_forward", "reward_survive", "reward_ctrl")
+              "termination_reason")
 
 
 class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
@@ -39,6 +41,8 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
       autoreset_mode, render_mode, width, height, camera, render_fast: as
         :class:`biped_env.pinned.vector.Biped5AFCVectorEnv` (camera default "track").
       backend: "loop" or "auto" (the walking core steps each copy's MjData in turn).
+      task: the reward and falls of every copy (:class:`biped_env.walking.task.WalkTask` or
+        another task object); None: built from the reward keyword arguments (not both).
       sim_kwargs: the other keyword arguments of :class:`biped_env.walking.env.Biped5WalkEnv`.
     """
 
@@ -48,14 +52,16 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  render_mode: str | None = None, width: int = 640, height: int = 480,
                  camera: str | int = "track", render_fast: bool = False,
-                 backend: str = "auto", **sim_kwargs: Any) -> None:
+                 backend: str = "auto", task: WalkTask | None = None, **sim_kwargs: Any) -> None:
         mode = check_vector_args(num_envs, render_mode, self.metadata["render_modes"], autoreset_mode,
                                  max_episode_steps)
+        given = {key: sim_kwargs.pop(key, UNSET) for key in WALK_REWARD_KWARGS}
+        task = task_from_kwargs(task, WalkTask, given)
         config = make_walk_config(**sim_kwargs)
         if isinstance(disturbance, str):
             raise ValueError("disturbance: the walking env has no default disturbance; pass one or None")
         sim = WalkSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend)
-        self._bind(sim, publish_walk_plant(sim), walk_observation_space(), WALK_OBS_LAYOUT,
+        self._bind(sim, task, publish_walk_plant(sim), walk_observation_space(), WALK_OBS_LAYOUT,
                    WALK_OBS_SLICES, mode, max_episode_steps, render_mode,
                    RenderSettings(width, height, camera, render_fast))
 
@@ -96,18 +102,17 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
             "action_clipped": sim.clipped.copy(),
             "unstable": sim.diverged.copy(),
             "termination_reason": reasons,
-            "reward_forward": sim.reward_forward.copy(),
-            "reward_survive": sim.reward_survive.copy(),
-            "reward_ctrl": sim.reward_ctrl.copy(),
+            **self._terms,  # (fresh arrays of the task's)
         }
+        keys = _INFO_KEYS + tuple(self._terms)
         if present is None:
-            for key in _INFO_KEYS:
+            for key in keys:
                 info[f"_{key}"] = self._true.copy()
             return info
         if not present.any():
             return {}
         absent = ~present
-        for key in _INFO_KEYS:
+        for key in keys:
             info[key][absent] = None if key == "termination_reason" else 0
             info[f"_{key}"] = present.copy()
         return info
