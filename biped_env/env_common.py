@@ -158,7 +158,9 @@ def step_task_batch(task: Any, sim: Any) -> tuple[np.ndarray, dict[str, np.ndarr
     terminated = task.get_termination(m)
     reward, terms = task.get_reward(m, terminated)
     all_stepped = sim.all_stepped
-    if terminated.any():
+    if terminated.dtype != np.bool_:
+        terminated = terminated.astype(bool)
+    if terminated.tobytes() != bytes(terminated.size):  # any (bytes: cheaper than .any() for small N)
         newly = terminated & ~sim.diverged if all_stepped else terminated & sim.stepped & ~sim.diverged
         rows = np.flatnonzero(newly)
         if len(rows):

@@ -69,21 +69,23 @@ def test_the_fused_step_is_the_separate_passes(foot, pushed):
     outputs = []
     for fused in (True, False):
         pair, readings, torque = np.zeros((n, 2, 5)), np.zeros((n, 35)), np.zeros((n, 5))
-        ddot, err = np.zeros((n, 5)), np.zeros((n, 5))
+        ddot, err, extent = np.zeros((n, 5)), np.zeros((n, 5)), np.zeros(n)
         force, cop, flags = np.zeros((n, 2)), np.zeros(n), np.zeros((2, n), dtype=bool)
         if fused:
             kernels.measured_step(qv, sensors, km, pair, readings, torque, inv_spacing, ddot, ref, pair[:, 0],
-                                  err, wrench, dist, ankle_row, push, foot_constants, force, cop, flags)
+                                  err, extent, wrench, dist, ankle_row, push, foot_constants, force, cop,
+                                  flags)
         else:
             rows = np.arange(n, dtype=np.int64)
             kernels.measure_rows(rows, qv, sensors, km, pair, readings, torque)
             kernels.link_acceleration(rows, readings[:, :30], inv_spacing, ddot)
             np.subtract(ref, pair[:, 0], out=err)
+            np.maximum.reduce(np.abs(pair[:, 0]), axis=1, out=extent)
             if foot:
                 f = DEFAULT_FOOT
                 kernels.foot_reaction(wrench, dist, ankle_row, push, f.ankle_height, f.friction, f.heel,
                                       f.toe, force, cop, flags[0], flags[1])
-        outputs.append((pair, readings, torque, ddot, err, force, cop, flags))
+        outputs.append((pair, readings, torque, ddot, err, extent, force, cop, flags))
     for got, want in zip(outputs[0], outputs[1], strict=True):
         assert got.tobytes() == want.tobytes()
     if foot:  # (the draws reach both outcomes of each check)

@@ -115,9 +115,11 @@ def _numpy_rewards(ref, theta, u, inv_sq, w, limit, healthy, fall, fault):
 
 
 def _pinned_measurements(ref, theta, u, inv_sq, fault):
-    batch = PinnedMeasurements(BATCH, len(u), ref - theta, theta, u, inv_sq, fault, bool(fault.any()))
-    ones = [PinnedMeasurements(ONE, 1, (ref[i] - theta[i]).tolist(), theta[i].tolist(), u[i].tolist(),
-                               inv_sq.tolist(), bool(fault[i]), bool(fault[i])) for i in range(len(u))]
+    extent = np.abs(theta).max(axis=1)
+    batch = PinnedMeasurements(BATCH, len(u), ref - theta, theta, extent, u, inv_sq, fault, bool(fault.any()))
+    ones = [PinnedMeasurements(ONE, 1, (ref[i] - theta[i]).tolist(), theta[i].tolist(), float(extent[i]),
+                               u[i].tolist(), inv_sq.tolist(), bool(fault[i]), bool(fault[i]))
+            for i in range(len(u))]
     return batch, ones
 
 
@@ -159,7 +161,7 @@ def test_the_two_namespaces_are_bit_identical():
         x = rng.normal(0.0, 1.0, (200, k)) * 10.0 ** rng.integers(-8, 8, (200, k))
         y = rng.normal(0.0, 1.0, (200, k))
         for name, args in (("sum", (x,)), ("max", (x,)), ("abs", (x,)), ("square", (x,)),
-                           ("multiply", (x, y))):
+                           ("multiply", (x, y)), ("vecdot", (x, y))):
             batch = getattr(BATCH, name)(*args)
             one = np.array([getattr(ONE, name)(*(a[i].tolist() for a in args)) for i in range(200)])
             assert batch.tobytes() == one.reshape(batch.shape).tobytes(), name

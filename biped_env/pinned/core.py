@@ -51,24 +51,27 @@ class PinnedMeasurements:
     arrays, valid until the next step; for one copy (:meth:`BipedSim.measurement_one`) Python
     floats, bools and lists. ``xp``: their namespace (:mod:`biped_env.sim.task`); ``num``: N.
 
-    Fields: ``tracking_error`` (N, 5) θ̄ − θ, rad; ``theta`` (N, 5) the true θ, rad; ``torque``
+    Fields: ``tracking_error`` (N, 5) θ̄ − θ, rad; ``theta`` (N, 5) the true θ, rad;
+    ``theta_extent`` (N,) maxₖ |θₖ|, how far the furthest link is from the vertical, rad; ``torque``
     (N, nu) the applied (clipped) torque commands, N·m; ``inv_torque_limit_sq`` (nu,)
     1/limit², 1/(N·m)²; ``fault`` (N,) bool, a MuJoCo warning or a non-finite observation in
     this step (the copy ends in the core; its fields are the last valid ones) and ``any_fault``.
     """
 
-    __slots__ = ("xp", "num", "tracking_error", "theta", "torque", "inv_torque_limit_sq", "fault",
-                 "any_fault")
+    __slots__ = ("xp", "num", "tracking_error", "theta", "theta_extent", "torque", "inv_torque_limit_sq",
+                 "fault", "any_fault")
 
-    def __init__(self, xp: Any, num: int, tracking_error: Any, theta: Any, torque: Any,
+    def __init__(self, xp: Any, num: int, tracking_error: Any, theta: Any, theta_extent: Any, torque: Any,
                  inv_torque_limit_sq: Any, fault: Any, any_fault: bool) -> None:
         self.xp, self.num = xp, num
-        self.tracking_error, self.theta, self.torque = tracking_error, theta, torque
+        self.tracking_error, self.theta, self.theta_extent = tracking_error, theta, theta_extent
+        self.torque = torque
         self.inv_torque_limit_sq, self.fault, self.any_fault = inv_torque_limit_sq, fault, any_fault
 
 # Views (into MjData, the observation buffer or the rollout's arrays): not pickled, rebuilt.
-_VIEW_NAMES = ("_data_views", "views", "_accel", "_pack_all", "_row0", "_qfrc_rows_dof", "_theta_ref",
-          "_rollout_all", "_out_last", "_out_time", "_state_time", "_fused_args")
+_VIEW_NAMES = ("_data_views", "views", "_accel", "_pack_all", "_batch_measurements", "_row0",
+               "_qfrc_rows_dof", "_theta_ref", "_rollout_all", "_out_last", "_out_time", "_state_time",
+               "_fused_args")
 
 
 class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measurement):
@@ -137,6 +140,7 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
         self.obs = np.zeros((n, OBS_SIZE))
         self.true_theta = np.zeros((n, 5))
         self.err = np.zeros((n, 5))
+        self.theta_extent = np.zeros(n)  # rad, maxₖ |θₖ| of each copy
         self.dist = np.zeros((n, 5))
         self.joint_torque = np.zeros((n, 5))
         self.u = np.zeros((n, nu))
@@ -210,6 +214,9 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
         assert OBS_SLICES["theta"].stop == OBS_SLICES["theta_dot"].start
         self._theta_pair = pair_view(self.obs[:, OBS_SLICES["theta"].start: OBS_SLICES["theta_dot"].stop])
         self._pack_all = self._pack(None)
+        self._batch_measurements = PinnedMeasurements(  # views: one object, its any_fault set per step
+            BATCH, self.num, self.err, self.true_theta, self.theta_extent, self._ctrl, self._inv_limit_sq,
+            self.fault, False)
         # the batch's measurement in compiled loops (kernels.measure_rows), any subset of copies:
         # a serial chain, accelerometers and currents adjacent, copies not read straight from MjData
         self._compiled_measure = (self._pack_all.qv is not None and self._sensors_adjacent
@@ -223,7 +230,8 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
         p = self._pack_all
         self._fused_args = (  # measured_step's arrays that stay bound (the others change per step)
             (p.qv, p.sens_accel_current, self._km, p.theta_pair, p.accel_current, p.joint_torque,
-             self._inv_spacing, p.theta_ddot, self._theta_ref, self.true_theta, self.err),
+             self._inv_spacing, p.theta_ddot, self._theta_ref, self.true_theta, self.err,
+             self.theta_extent),
             (self._foot_constants, self.reaction_force, self.reaction_cop, self.reaction_flags))
 
     def _bind_views(self) -> None:
@@ -299,6 +307,7 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
         self._read(i)
         self._measure(self._pack(i), [rng], reference=True)
         np.subtract(self.views["theta_ref"][i], self.true_theta[i], out=self.err[i])
+        self.theta_extent[i] = np.abs(self.true_theta[i]).max()
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray, rngs: Sequence[np.random.Generator],
@@ -358,6 +367,7 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
             for i in np.flatnonzero(stepped & ~self.diverged):
                 self._measure(self._pack(int(i)), rngs[i: i + 1])
         np.subtract(self._theta_ref, self.true_theta, out=self.err)  # θ̄ − θ, every copy
+        np.maximum.reduce(np.abs(self.true_theta), axis=1, out=self.theta_extent)
         if self.track_reaction:
             self._foot_reaction()
 
@@ -368,12 +378,14 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
 
     def measurements(self) -> PinnedMeasurements:
         """The last step's measurements of every copy (views of the core's arrays)."""
-        return PinnedMeasurements(BATCH, self.num, self.err, self.true_theta, self._ctrl, self._inv_limit_sq,
-                                  self.fault, self.any_fault)
+        m = self._batch_measurements
+        m.any_fault = self.any_fault
+        return m
 
     def measurement_one(self) -> PinnedMeasurements:
         """Copy 0's measurements of its last step in Python numbers (:meth:`step_one`'s)."""
-        return PinnedMeasurements(ONE, 1, self._row0[0].tolist(), self._row0[1].tolist(),
+        theta = self._row0[1].tolist()
+        return PinnedMeasurements(ONE, 1, self._row0[0].tolist(), theta, max(map(abs, theta)),
                                   self._data_views[0].ctrl.tolist(), self._inv_limit_sq_list,
                                   self.any_fault, self.any_fault)
 

@@ -11,6 +11,7 @@ Measurements read (N copies; one copy: floats and lists, ``m.xp`` the namespace)
 ============================ ========= ======================================================
 ``m.tracking_error``         (N, 5)    θ̄ − θ, rad (true angles, not the noisy encoders)
 ``m.theta``                  (N, 5)    the true link angles θ from the vertical, rad
+``m.theta_extent``           (N,)      maxₖ |θₖ|: how far the furthest link is from the vertical, rad
 ``m.torque``                 (N, nu)   the torques the motors were commanded (clipped), N·m
 ``m.inv_torque_limit_sq``    (nu,)     1/limit², 1/(N·m)²
 ``m.fault``, ``m.any_fault`` (N,) bool MuJoCo warning or non-finite observation in this step
@@ -76,8 +77,7 @@ class PinnedTask(Task):
     # ------------------------------------------------------------------ termination
     def _terminated_theta_limit(self, m: Any) -> Any:
         """A link beyond the sane range: maxₖ |θₖ| > theta_limit (rad)."""
-        xp = m.xp
-        return xp.max(xp.abs(m.theta)) > self.theta_limit
+        return m.theta_extent > self.theta_limit
 
     def get_termination(self, m: Any) -> Any:
         """(N,) bool: a link left the sane range (faults end a copy in the core, not here)."""

@@ -84,10 +84,15 @@ def foot_constants(foot: Any) -> np.ndarray:
 
 
 @numba.njit(inline="always")
-def _error_row(i, theta_ref, true_theta, err):
-    """Row i of the tracking error: err = θ̄ − θ (rad)."""
+def _error_row(i, theta_ref, true_theta, err, extent):
+    """Row i of the tracking error err = θ̄ − θ (rad) and of the links' extent maxₖ |θₖ| (rad)."""
+    largest = 0.0
     for k in range(5):
         err[i, k] = theta_ref[i, k] - true_theta[i, k]
+        a = abs(true_theta[i, k])
+        if a > largest:
+            largest = a
+    extent[i] = largest
 
 
 @numba.njit(inline="always")
@@ -219,16 +224,18 @@ def link_acceleration(rows: np.ndarray, accel: np.ndarray, inv_spacing: np.ndarr
         _link_acceleration_row(i, accel, inv_spacing, theta_ddot)
 
 
-@numba.njit(types.void(_R3, _R2, _R1, _F3, _F2, _F2, _R1, _F2, _R2, _R2, _F2, _R2, _R2, _R1, _R2, _R1, _F2,
-                       _F1, _B2), **_JIT)
+@numba.njit(types.void(_R3, _R2, _R1, _F3, _F2, _F2, _R1, _F2, _R2, _R2, _F2, _F1, _R2, _R2, _R1, _R2, _R1,
+                       _F2, _F1, _B2), **_JIT)
 def measured_step(qv: np.ndarray, sensors: np.ndarray, km: np.ndarray, theta_pair: np.ndarray,
                   readings: np.ndarray, joint_torque: np.ndarray, inv_spacing: np.ndarray,
                   theta_ddot: np.ndarray, theta_ref: np.ndarray, true_theta: np.ndarray, err: np.ndarray,
-                  wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray, push: np.ndarray,
-                  foot: np.ndarray, force: np.ndarray, cop: np.ndarray, foot_flags: np.ndarray) -> None:
+                  extent: np.ndarray, wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray,
+                  push: np.ndarray, foot: np.ndarray, force: np.ndarray, cop: np.ndarray,
+                  foot_flags: np.ndarray) -> None:
     """The common batch step after the physics, every copy, in one call: :func:`measure_rows`,
     :func:`link_acceleration` (from the accelerometer readings, the first 30 of ``sensors``),
-    the tracking error ``err`` = θ̄ − θ (rad, (N, 5)) and, where ``wrench`` has rows,
+    the tracking error ``err`` = θ̄ − θ (rad, (N, 5)), the links' ``extent`` maxₖ |θₖ| (rad,
+    (N,)) and, where ``wrench`` has rows,
     :func:`foot_reaction` (tipping and slipping into ``foot_flags`` (2, N); ``foot``: the foot's
     constants, :func:`foot_constants`), row by row (each row reads only what the same row wrote:
     the same values as the separate passes). For exact sensors (no chain between the readings
@@ -237,7 +244,7 @@ def measured_step(qv: np.ndarray, sensors: np.ndarray, km: np.ndarray, theta_pai
     for i in range(qv.shape[0]):
         _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque)
         _link_acceleration_row(i, sensors, inv_spacing, theta_ddot)
-        _error_row(i, theta_ref, true_theta, err)
+        _error_row(i, theta_ref, true_theta, err, extent)
         if has_foot:
             _foot_row(i, wrench, applied, ankle_row, push, foot[0], foot[1], foot[2], foot[3], force, cop,
                       foot_flags[0], foot_flags[1])

@@ -53,11 +53,7 @@ class _BatchOps:
     multiply = staticmethod(np.multiply)
     square = staticmethod(np.square)  # x·x, exactly
     logical_not = staticmethod(np.logical_not)
-
-    @staticmethod
-    def where(condition: Any, a: Any, b: Any) -> np.ndarray:
-        """a where ``condition``, else b, element by element."""
-        return np.where(condition, a, b)
+    where = staticmethod(np.where)  # a where the condition holds, else b, element by element
 
     @staticmethod
     def sum(x: np.ndarray) -> np.ndarray:
@@ -66,6 +62,11 @@ class _BatchOps:
         if x.shape[-1] < 8:
             return np.add.reduce(x, axis=-1)
         return np.add.accumulate(x, axis=-1)[..., -1]
+
+    @staticmethod
+    def vecdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Σⱼ aⱼ·bⱼ over the last axis, left to right (:meth:`sum` of the products)."""
+        return _BatchOps.sum(np.multiply(a, b))
 
     @staticmethod
     def max(x: np.ndarray) -> np.ndarray:
@@ -94,7 +95,7 @@ class _ScalarOps:
 
     @staticmethod
     def square(x: Any) -> Any:
-        return [v * v for v in x] if type(x) is list else x * x
+        return list(map(operator.mul, x, x)) if type(x) is list else x * x
 
     @staticmethod
     def logical_not(x: Any) -> bool:
@@ -107,6 +108,10 @@ class _ScalarOps:
     @staticmethod
     def sum(x: list[float]) -> float:
         return reduce(operator.add, x)  # ((x0 + x1) + x2) + …, as NumPy's add.reduce
+
+    @staticmethod
+    def vecdot(a: list[float], b: list[float]) -> float:
+        return reduce(operator.add, map(operator.mul, a, b))
 
     @staticmethod
     def max(x: list[float]) -> float:
@@ -125,7 +130,7 @@ def normalized_effort(m: Any) -> Any:
     """Σⱼ (τⱼ/limitⱼ)² of the applied torques τ (N·m), computed as Σⱼ τⱼ²·(1/limitⱼ²) from left to
     right: the control cost of both worlds (dimensionless, (N,))."""
     xp = m.xp
-    return xp.sum(xp.multiply(xp.square(m.torque), m.inv_torque_limit_sq))
+    return xp.vecdot(xp.square(m.torque), m.inv_torque_limit_sq)
 
 
 class _Unset:
@@ -170,9 +175,11 @@ class Task:
 
 
 def check_task(task: Any) -> Any:
-    """``task`` if it has ``get_reward`` and ``get_termination``, else a TypeError naming ``task``."""
-    if not (callable(getattr(task, "get_reward", None)) and callable(getattr(task, "get_termination", None))):
-        raise TypeError(f"task must be a task object with get_reward and get_termination "
+    """``task`` if it has ``get_reward``, ``get_termination`` and ``reward_terms`` (a :class:`Task`
+    or any object of that shape), else a TypeError naming ``task``."""
+    if not (callable(getattr(task, "get_reward", None)) and callable(getattr(task, "get_termination", None))
+            and isinstance(getattr(task, "reward_terms", None), tuple)):
+        raise TypeError(f"task must be a task object with get_reward, get_termination and reward_terms "
                         f"(e.g. biped_env.pinned.task.PinnedTask), got {task!r}")
     return task
 

@@ -250,7 +250,7 @@ class WalkSim(SimCore):
     """
 
     _VIEWS = ("views", "_data_views", "obs", "torques", "torque_rows", "obs_rows", "state_rows", "copies",
-              "float_state", "_z", "_measured")
+              "float_state", "_z", "_batch_measurements", "_one_measurement")
 
     stance = _published(wk.STANCE, "int")
     phase = _published(wk.PHASE)
@@ -362,8 +362,13 @@ class WalkSim(SimCore):
         self.state_rows = list(zip(self.float_state, self.int_state, strict=True))  # per copy
         self.copies = [_Copy(f, n, self.model.nq, self.model.nv, not self._ideal) for f, n in self.state_rows]
         fs = self.float_state  # the task's measurements of every copy, as views of the state
-        self._measured = (fs[:, wk.VELOCITY], fs[:, wk.HIP], fs[:, wk.PITCH], fs[:, wk.CONTACTS],
-                          fs[:, wk.FOOT_CONTACTS], fs[:, wk.U: wk.U + 4])
+        self._batch_measurements = WalkMeasurements(
+            BATCH, self.num, fs[:, wk.VELOCITY], self.target_speed, fs[:, wk.HIP], fs[:, wk.PITCH],
+            fs[:, wk.CONTACTS], fs[:, wk.FOOT_CONTACTS], fs[:, wk.U: wk.U + 4], self._inv_limit_sq,
+            self.fault, False)
+        # copy 0's in Python numbers, its fields rewritten by measurement_one each step
+        self._one_measurement = WalkMeasurements(ONE, 1, 0.0, self.target_speed, 0.0, 0.0, 0.0, 0.0, [],
+                                                 self._inv_limit_sq_list, False, False)
         self._data_views = [
             (d, d.qpos, d.qvel, d.sensordata, d.ctrl, d.warning.number, z[zl.sensor], row, work, n)
             for d, z, row, work, n in zip(self.datas, self._z, self.rows, self.work, self.int_state,
@@ -472,18 +477,21 @@ class WalkSim(SimCore):
 
     def measurements(self) -> WalkMeasurements:
         """The last step's measurements of every copy (views of the state)."""
-        velocity, hip, pitch, contacts, foot_contacts, torque = self._measured
-        return WalkMeasurements(BATCH, self.num, velocity, self.target_speed, hip, pitch, contacts,
-                                foot_contacts, torque, self._inv_limit_sq, self.fault, self.any_fault)
+        m = self._batch_measurements
+        m.any_fault = self.any_fault
+        return m
 
     def measurement_one(self, state: list[float] | None = None) -> WalkMeasurements:
         """Copy 0's measurements of its last step in Python numbers (``state``: its float state
-        row as a list, read here when not given)."""
+        row as a list, read here when not given). One object, rewritten at each call."""
         if state is None:
             state = self.float_state[0].tolist()
-        return WalkMeasurements(ONE, 1, state[wk.VELOCITY], self.target_speed, state[wk.HIP], state[wk.PITCH],
-                                state[wk.CONTACTS], state[wk.FOOT_CONTACTS], state[wk.U: wk.U + 4],
-                                self._inv_limit_sq_list, self.any_fault, self.any_fault)
+        m = self._one_measurement
+        m.forward_velocity, m.hip_height, m.pitch = state[wk.VELOCITY], state[wk.HIP], state[wk.PITCH]
+        m.contacts, m.foot_contacts = state[wk.CONTACTS], state[wk.FOOT_CONTACTS]
+        m.torque = state[wk.U: wk.U + 4]
+        m.fault = m.any_fault = self.any_fault
+        return m
 
     def step_one(self, action: Any, rng: np.random.Generator) -> bool:
         """:meth:`step` for a single copy (N = 1): ``action`` the four joint torques (N·m), any
