@@ -9,14 +9,13 @@ named elements through :func:`find_element`, so a broken ``xml_file`` is reporte
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 from pathlib import Path
 
 import mujoco
-import numpy as np
 
 from biped_env.model.actuators import PAPER_ACTUATORS, ActuatorParams, resolve_actuators
+from biped_env.model.checks import finite_number
 from biped_env.model.foot import DEFAULT_FOOT, FootParams
 from biped_env.model.params import RABBIT, BipedParams
 
@@ -89,10 +88,8 @@ class ModelConfig:
 
 
 def check_positive(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    """A positive, finite number, else an error naming ``name``."""
+    finite_number(name, value, positive=True)
 
 
 def resolve_xml(xml_file: str | os.PathLike | None, default: str = "scene.xml") -> Path:

@@ -19,6 +19,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from biped_env.model.checks import finite_number
+
 __all__ = [
     "Disturbance",
     "PulseTrain",
@@ -37,19 +39,6 @@ N_AXES = 5
 _PHASE_EPS = 1e-9
 # constant_until() stops this fraction of a period short of an edge (well clear of _PHASE_EPS).
 _EDGE_MARGIN = 1e-6
-
-
-def _number(name: str, value: object, *, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if positive and value <= 0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
-    if nonneg and value < 0:
-        raise ValueError(f"{name} must be non-negative, got {value!r}")
-    return value
 
 
 def _axis_mask(axes: Sequence[int] | None) -> np.ndarray:
@@ -99,8 +88,8 @@ class Disturbance:
 class _Timed(Disturbance):
     def __init__(self, amplitude: float, axes: Sequence[int] | None, start: float) -> None:
         super().__init__()
-        self.amplitude = _number("amplitude", amplitude)
-        self.start = _number("start", start, nonneg=True)
+        self.amplitude = finite_number("amplitude", amplitude)
+        self.start = finite_number("start", start, nonneg=True)
         self.axes = None if axes is None else tuple(int(a) for a in axes)
         self._on = self.amplitude * _axis_mask(axes)
 
@@ -125,8 +114,8 @@ class PulseTrain(_Timed):
         start: float = 0.0,
     ) -> None:
         super().__init__(amplitude, axes, start)
-        self.period = _number("period", period, positive=True)
-        self.duty = _number("duty", duty)
+        self.period = finite_number("period", period, positive=True)
+        self.duty = finite_number("duty", duty)
         if not 0.0 < self.duty <= 1.0:
             raise ValueError(f"duty must be in (0, 1], got {duty!r}")
 
@@ -212,7 +201,7 @@ class Sinusoid(_Timed):
     def __init__(self, amplitude: float = 50.0, frequency: float = 2.0,
                  axes: Sequence[int] | None = None, start: float = 0.0) -> None:
         super().__init__(amplitude, axes, start)
-        self.frequency = _number("frequency", frequency, positive=True)
+        self.frequency = finite_number("frequency", frequency, positive=True)
         self._out = np.zeros(N_AXES)
 
     def axis_torque(self, t: float) -> np.ndarray:
@@ -296,7 +285,7 @@ class BandLimitedNoise(_Timed):
     def __init__(self, amplitude: float = 20.0, bandwidth: float = 5.0,
                  axes: Sequence[int] | None = None, start: float = 0.0) -> None:
         super().__init__(amplitude, axes, start)
-        self.bandwidth = _number("bandwidth", bandwidth, positive=True)
+        self.bandwidth = finite_number("bandwidth", bandwidth, positive=True)
         self._state = np.zeros(N_AXES)
         self._out = np.zeros(N_AXES)
         self._rng: np.random.Generator | None = None
@@ -518,9 +507,9 @@ class TorsoPush(Disturbance):
 
     def __init__(self, force: float = 200.0, start: float = 0.5, duration: float = 0.1) -> None:
         super().__init__()
-        self.force = _number("force", force)
-        self.start = _number("start", start, nonneg=True)
-        self.duration = _number("duration", duration, positive=True)
+        self.force = finite_number("force", force)
+        self.start = finite_number("start", start, nonneg=True)
+        self.duration = finite_number("duration", duration, positive=True)
         self._vector = np.array([self.force, 0.0, 0.0])
 
     def torso_force(self, t: float) -> np.ndarray | None:
@@ -548,12 +537,12 @@ class TorsoImpulse(Disturbance):
     def __init__(self, impulse: float = 10.0, duration: float = 0.02, start: float | None = None,
                  phase: float | None = None, step: int = 2) -> None:
         super().__init__()
-        self.impulse = _number("impulse", impulse)
-        self.duration = _number("duration", duration, positive=True)
+        self.impulse = finite_number("impulse", impulse)
+        self.duration = finite_number("duration", duration, positive=True)
         if (start is None) == (phase is None):
             raise ValueError("TorsoImpulse: give exactly one of start (s) and phase (0..1)")
-        self.start = None if start is None else _number("start", start, nonneg=True)
-        self.phase = None if phase is None else _number("phase", phase, nonneg=True)
+        self.start = None if start is None else finite_number("start", start, nonneg=True)
+        self.phase = None if phase is None else finite_number("phase", phase, nonneg=True)
         if self.phase is not None and self.phase > 1.0:
             raise ValueError(f"phase must be in [0, 1], got {phase!r}")
         if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 0:

@@ -29,6 +29,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from biped_env.model.checks import finite_number
+
 __all__ = ["Composite", "Flat", "Rough", "Slope", "Steps", "Terrain", "as_terrain"]
 
 # The terrain's extent along x, m: behind the start and ahead of it (10 s at ≤ 1.5 m/s).
@@ -37,19 +39,6 @@ X_BEHIND, X_AHEAD = 2.0, 30.0
 HALF_WIDTH = 0.5
 # Thickness of a heightfield's base below its lowest point, m.
 _HFIELD_BASE = 0.05
-
-
-def _finite(name: str, value: Any, *, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if positive and v <= 0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
-    if nonneg and v < 0:
-        raise ValueError(f"{name} must be non-negative, got {value!r}")
-    return v
 
 
 class Terrain:
@@ -104,7 +93,7 @@ class Slope(Terrain):
     """A plane through the start, tilted by ``degrees`` (uphill positive in +x; |degrees| < 30)."""
 
     def __init__(self, degrees: float) -> None:
-        d = _finite("degrees", degrees)
+        d = finite_number("degrees", degrees)
         if abs(d) >= 30.0:
             raise ValueError(f"degrees must be within ±30, got {degrees!r}")
         self.degrees = d
@@ -133,8 +122,8 @@ class Steps(Terrain):
 
     def __init__(self, heights: Sequence[float], at: Sequence[float]) -> None:
         try:
-            h = [_finite(f"heights[{i}]", v) for i, v in enumerate(heights)]
-            a = [_finite(f"at[{i}]", v) for i, v in enumerate(at)]
+            h = [finite_number(f"heights[{i}]", v) for i, v in enumerate(heights)]
+            a = [finite_number(f"at[{i}]", v) for i, v in enumerate(at)]
         except TypeError as err:
             if "must be a number" in str(err):
                 raise
@@ -226,9 +215,9 @@ class Rough(_Field):
     seeded = True
 
     def __init__(self, amplitude: float, wavelength: float, flat_start: float = 0.5) -> None:
-        self.amplitude = _finite("amplitude", amplitude, nonneg=True)
-        self.wavelength = _finite("wavelength", wavelength, positive=True)
-        self.flat_start = _finite("flat_start", flat_start, nonneg=True)
+        self.amplitude = finite_number("amplitude", amplitude, nonneg=True)
+        self.wavelength = finite_number("wavelength", wavelength, positive=True)
+        self.flat_start = finite_number("flat_start", flat_start, nonneg=True)
         if self.wavelength < 4 * self.resolution:
             raise ValueError(f"wavelength must be ≥ {4 * self.resolution} m (the field's resolution × 4), "
                              f"got {wavelength!r}")
