@@ -23,8 +23,8 @@ from biped_env.accel import inline, kernel
 from biped_env.accel import signature as _sig
 
 __all__ = ["ACTIONS_WITHIN", "ACTIONS_BEYOND", "ACTIONS_NONFINITE", "scan_actions", "clip_actions",
-           "foot_constants", "foot_reaction", "measure_rows", "link_acceleration", "measure_split",
-           "measured_step", "gather_columns", "clocks_advanced", "sensor_chain"]
+           "foot_constants", "foot_reaction", "ground_reaction_law", "measure_rows", "link_acceleration",
+           "measure_split", "measured_step", "gather_columns", "clocks_advanced", "sensor_chain"]
 
 # Each kernel has one signature (one compile, at its first call: biped_env.accel). Arrays of any
 # layout: views into the observation and sensor buffers are strided. Inputs are typed read-only
@@ -97,34 +97,51 @@ def _error_row(i, theta_ref, true_theta, err, extent):
 
 
 @inline
-def _foot_row(i, wrench, applied, ankle_row, push, ankle_height, friction, heel, toe, force, cop, tipping,
-              slipping):
-    """Row i of :func:`foot_reaction`."""
-    c, minus_s = wrench[i, 6], wrench[i, 8]
-    fx = c * wrench[i, 0] - minus_s * wrench[i, 2]  # site frame → world: x_w = c·x + s·z
-    fz = c * wrench[i, 2] + minus_s * wrench[i, 0]  # z_w = −s·x + c·z
-    if push.shape[0] > 0:
-        fx -= push[i, 0]
-        fz -= push[i, 2]
-    force[i, 0] = fx
-    force[i, 1] = fz
+def ground_reaction_law(c, minus_s, force_x, force_z, torque_y, ankle_applied, push_x, push_z, ankle_height,
+                        friction, heel, toe):
+    """The stance foot's ground reaction from one copy's ankle readings (:mod:`biped_env.model.foot`),
+    the one source of :func:`foot_reaction`, :func:`measured_step` and the single env's info.
+
+    Args: the site's x axis in the world (``c`` = cos θ1, ``minus_s`` = −sin θ1); the ankle's
+    ``force_x``, ``force_z`` (N) and ``torque_y`` (N·m) in the site frame; ``ankle_applied`` the
+    disturbance's generalized force on the ankle hinge (N·m); ``push_x``, ``push_z`` a torso push
+    (N, world frame; 0.0 for none); ``ankle_height``, ``heel``, ``toe`` m; ``friction`` μ.
+
+    Returns (Fx, Fz) N, the centre of pressure x_p m (inf where Fz ≤ 0), tipping (x_p outside
+    [−heel, toe], or a lifting foot) and slipping (|Fx| > μ·Fz, or a lifting foot).
+    """
+    fx = c * force_x - minus_s * force_z  # site frame → world: x_w = c·x + s·z
+    fz = c * force_z + minus_s * force_x  # z_w = −s·x + c·z
+    fx -= push_x  # (x − 0.0 = x bit for bit: no push, no change)
+    fz -= push_z
+    if fz <= 0.0:  # the foot would lift: no centre of pressure
+        return fx, fz, np.inf, True, True
     # −(M + h·Gx) with M = torque_y − ankle_applied (exactly the negation: IEEE rounding is
     # symmetric), and x_p = −(M + h·Gx) / Gz
+    minus_moment = ankle_applied - torque_y
+    minus_moment -= ankle_height * fx
+    x = minus_moment / fz
+    return fx, fz, x, x < -heel or x > toe, abs(fx) > friction * fz
+
+
+@inline
+def _foot_row(i, wrench, applied, ankle_row, push, ankle_height, friction, heel, toe, force, cop, tipping,
+              slipping):
+    """Row i of :func:`foot_reaction`: the ankle's applied moment Σ_k ankle_row[k]·applied[i, k]
+    (from the last k), then :func:`ground_reaction_law`."""
     last = ankle_row.shape[0] - 1
     ankle = ankle_row[last] * applied[i, last]
     for k in range(last - 1, -1, -1):
         ankle = ankle + ankle_row[k] * applied[i, k]
-    minus_moment = ankle - wrench[i, 4]
-    minus_moment -= ankle_height * fx
-    if fz <= 0.0:  # the foot would lift: no centre of pressure
-        cop[i] = np.inf
-        tipping[i] = True
-        slipping[i] = True
-    else:
-        x = minus_moment / fz
-        cop[i] = x
-        tipping[i] = x < -heel or x > toe
-        slipping[i] = abs(fx) > friction * fz
+    push_x, push_z = (push[i, 0], push[i, 2]) if push.shape[0] > 0 else (0.0, 0.0)
+    fx, fz, x, tips, slips = ground_reaction_law(wrench[i, 6], wrench[i, 8], wrench[i, 0], wrench[i, 2],
+                                                 wrench[i, 4], ankle, push_x, push_z, ankle_height, friction,
+                                                 heel, toe)
+    force[i, 0] = fx
+    force[i, 1] = fz
+    cop[i] = x
+    tipping[i] = tips
+    slipping[i] = slips
 
 
 @kernel(_sig(_VOID, _R2, _R2, _R1, _R2, _F, _F, _F, _F, _F2, _F1, _B1, _B1))
@@ -153,15 +170,23 @@ def foot_reaction(wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray
 
 
 @inline
+def _encoders(q, theta):
+    """θ = A·q (rad, or rad/s for rates) of a serial chain, one copy's (5,): the running sum
+    θ_k = q_1 + … + q_k from the first joint, as ``np.add.accumulate``. The encoders of every
+    kernel and of :class:`biped_env.sim.measure.Measurement`'s other cases."""
+    acc = q[0]
+    theta[0] = acc
+    for k in range(1, 5):
+        acc = acc + q[k]
+        theta[k] = acc
+
+
+@inline
 def _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque):
     """Row i of :func:`measure_rows`."""
     n_accel = sensors.shape[1] - 5
     for r in range(2):
-        acc = qv[i, r, 0]
-        theta_pair[i, r, 0] = acc
-        for k in range(1, 5):
-            acc = acc + qv[i, r, k]
-            theta_pair[i, r, k] = acc
+        _encoders(qv[i, r], theta_pair[i, r])
     for j in range(sensors.shape[1]):
         readings[i, j] = sensors[i, j]
     for k in range(5):
@@ -200,16 +225,10 @@ def measure_split(qpos: np.ndarray, qvel: np.ndarray, sensors: np.ndarray, theta
     """:func:`measure_rows` for joint angles and rates in separate arrays (the single env reads
     them straight from MjData) and without τ: θ = A·q and θ̇ = A·q̇ (running sums over the chain,
     as ``np.add.accumulate``) into ``theta``, ``theta_dot`` (N, 5), the accelerometer and current
-    readings ``sensors`` (N, 35) copied into ``readings``."""
+    readings ``sensors`` (N, 35) copied into ``readings`` (N, 0) both: the encoders alone)."""
     for i in range(qpos.shape[0]):
-        acc, rate = qpos[i, 0], qvel[i, 0]
-        theta[i, 0] = acc
-        theta_dot[i, 0] = rate
-        for k in range(1, 5):
-            acc = acc + qpos[i, k]
-            rate = rate + qvel[i, k]
-            theta[i, k] = acc
-            theta_dot[i, k] = rate
+        _encoders(qpos[i], theta[i])
+        _encoders(qvel[i], theta_dot[i])
         for j in range(sensors.shape[1]):
             readings[i, j] = sensors[i, j]
 

@@ -20,6 +20,10 @@ from biped_env.sim.layout import OBS_SLICES, ViewPack
 __all__ = ["Measurement"]
 
 _ROW0 = np.zeros(1, dtype=np.int64)  # the one row of a one-copy pack
+_NO_READINGS = np.empty((0, 0))  # (kernels.measure_split: the encoders alone)
+# the ground reaction's law as the Python function (a kernel's compile rebinds the module's name to
+# numba's): on Python floats, for one copy, it costs less than a kernel call
+_reaction_law = getattr(kernels.ground_reaction_law, "py_func", kernels.ground_reaction_law)
 
 
 class Measurement:
@@ -106,15 +110,19 @@ class Measurement:
     def _read_sensors(self, p: ViewPack) -> None:
         """The encoders and the copied sensors in the general case (one copy read straight from
         MjData, another axis map, a passive joint): what :func:`kernels.measure_rows` does."""
-        if p.qv is not None:  # θ = A·q and θ̇ = A·q̇ (encoders) in one running sum
-            np.add.accumulate(p.qv, axis=-1, out=p.theta_pair)
+        if p.qv is not None:  # θ = A·q and θ̇ = A·q̇ (encoders, a serial chain)
+            pair = p.theta_pair
+            kernels.measure_split(p.qv[:, 0], p.qv[:, 1], _NO_READINGS, pair[:, 0], pair[:, 1], _NO_READINGS)
             if not self._ideal_encoders:
                 p.true_theta[:] = p.theta
         else:
-            self.axes.theta(p.qpos, out=p.true_theta)  # θ = A·q (encoders)
+            if self.axes.chain:
+                kernels.measure_split(p.qpos, p.qvel, _NO_READINGS, p.true_theta, p.theta_dot, _NO_READINGS)
+            else:  # another axis map: its matrix product
+                self.axes.theta(p.qpos, out=p.true_theta)  # θ = A·q (encoders)
+                self.axes.theta(p.qvel, out=p.theta_dot)  # θ̇ = A·q̇
             if not self._ideal_encoders:
                 p.theta[:] = p.true_theta
-            self.axes.theta(p.qvel, out=p.theta_dot)  # θ̇ = A·q̇
         if self._sensors_adjacent:  # accelerometers + currents in one copy
             p.accel_current[:] = p.sens_accel_current
             if not self._direct:  # (one copy: read from MjData on demand, applied_torque())
@@ -206,20 +214,19 @@ class Measurement:
 
     def ground_reaction_one(self, foot: FootParams) -> tuple[list[float], float, bool, bool]:
         """The stance foot's ground reaction (:meth:`_foot_reaction`) of copy 0 in Python floats
-        (the single env's info, ≈ 1.5 µs):
+        (the single env's info, ≈ 1.5 µs), through the kernels' law
+        (:func:`biped_env.sim.kernels.ground_reaction_law`, interpreted):
         ([Fx, Fz] N, CoP m (inf if Fz ≤ 0), tipping, slipping)."""
         adr = self.index.ankle_load_adr
-        fx_s, _, fz_s, _, moment, _, c, _, minus_s = self._sens[0, adr: adr + 9].tolist()
-        fx, fz = c * fx_s - minus_s * fz_s, c * fz_s + minus_s * fx_s  # site frame → world
+        fx_s, _, fz_s, _, torque_y, _, c, _, minus_s = self._sens[0, adr: adr + 9].tolist()
         # the disturbance's generalized force on the ankle hinge, (Aᵀ·d)_ankle
-        moment -= (self._data_views[0].qfrc if self._runner is None else self._qfrc_rows_dof[0]).item(0)
-        if self._any_push:
-            fx -= self.push_force.item(0, 0)
-            fz -= self.push_force.item(0, 2)
-        if fz <= 0.0:
-            return [fx, fz], math.inf, True, True
-        cop = -(moment + foot.ankle_height * fx) / fz
-        return [fx, fz], cop, not -foot.heel <= cop <= foot.toe, abs(fx) > foot.friction * fz
+        applied = (self._data_views[0].qfrc if self._runner is None else self._qfrc_rows_dof[0]).item(0)
+        push_x, push_z = ((self.push_force.item(0, 0), self.push_force.item(0, 2)) if self._any_push
+                          else (0.0, 0.0))
+        fx, fz, cop, tipping, slipping = _reaction_law(
+            c, minus_s, fx_s, fz_s, torque_y, applied, push_x, push_z, foot.ankle_height, foot.friction,
+            foot.heel, foot.toe)
+        return [fx, fz], cop, tipping, slipping
 
     def true_theta_ddot(self, i: int = 0) -> np.ndarray:
         """MuJoCo's θ̈ = A·q̈ of copy i's last step (rad/s²), for tests."""
