@@ -328,8 +328,9 @@ def test_observations_the_kernel_cannot_take_raise_the_numpy_paths_errors(plant)
 
 
 def test_a_noisy_batch_takes_the_compiled_sensor_chain(monkeypatch):
-    """Every all-copies step of a noisy batch goes through kernels.sensor_chain (test_sensor_noise
-    checks its readings bit for bit against drawing reading by reading)."""
+    """Every all-copies step of a noisy batch goes through kernels.sensor_chain in one call, and a
+    reset's readings through it too, sensor by sensor (test_sensor_noise checks the readings bit
+    for bit against a numpy chain drawing reading by reading)."""
     from biped_env.pinned.vector import Biped5AFCVectorEnv
     from biped_env.sim import sensors
     from biped_env.sim.sensors import REALISTIC_NOISE
@@ -339,6 +340,8 @@ def test_a_noisy_batch_takes_the_compiled_sensor_chain(monkeypatch):
     monkeypatch.setattr(sensors.kernels, "sensor_chain", lambda *a: calls.append(1) or chain(*a))
     env = Biped5AFCVectorEnv(4, sensor_noise=REALISTIC_NOISE, backend="rollout")
     obs, _ = env.reset(seed=0)
+    assert len(calls) == 4 * 4  # (θ, θ̇, accelerometers, currents of each copy)
+    calls.clear()
     ctrl = AFCCAController.from_env(env)
     for _ in range(20):
         obs, *_ = env.step(ctrl(obs))

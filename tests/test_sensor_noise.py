@@ -43,8 +43,18 @@ def _reference_noise(x: np.ndarray, std: float, rngs) -> None:
             row += std * rng.standard_normal(row.shape)
 
 
+def _reference_quantize(x: np.ndarray, resolution: float | None) -> None:
+    """x ← resolution · round(x / resolution) in place (halves to even), in numpy."""
+    if resolution is not None:
+        np.divide(x, resolution, out=x)
+        np.rint(x, out=x)
+        np.multiply(x, resolution, out=x)
+
+
 class ReferenceChain(SensorChain):
-    """The sensor chain drawing per reading (the implementation the blocks replace)."""
+    """The sensor chain drawing per reading (the implementation the blocks replace), its noise,
+    low-pass and quanta in numpy: an independent derivation of the kernel's law
+    (:func:`biped_env.sim.kernels.sensor_chain`)."""
 
     def reset(self, i: int) -> None:
         self._accel_state[i] = 0.0
@@ -58,16 +68,23 @@ class ReferenceChain(SensorChain):
 
     def accelerometer(self, x, rngs, rows) -> None:
         _reference_noise(x, self.config.accel_noise, rngs)
-        self.filter_and_quantize(x, rows)
+        if self._beta is not None:
+            state, primed = self._accel_state[rows], self._primed[rows]
+            if not primed.all():
+                state[~primed] = x[~primed]
+                self._primed[rows] = True
+            state += self._beta * (x - state)  # y ← y + β(x − y)
+            x[:] = state
+        _reference_quantize(x, self.config.accel_resolution)
 
     def current(self, x, rngs, rows=None) -> None:
         _reference_noise(x, self.config.current_noise, rngs)
-        sensors._quantize(x, self.config.current_resolution)
+        _reference_quantize(x, self.config.current_resolution)
 
     def encoder(self, theta, theta_dot, rngs, rows=None) -> None:
         cfg = self.config
         _reference_noise(theta, cfg.encoder_noise, rngs)
-        sensors._quantize(theta, cfg.encoder_resolution)
+        _reference_quantize(theta, cfg.encoder_resolution)
         _reference_noise(theta_dot, cfg.encoder_rate_noise, rngs)
 
 

@@ -103,19 +103,9 @@ REALISTIC_NOISE = SensorConfig(
 )
 
 
-def _quantize(x: np.ndarray, resolution: float | None) -> None:
-    """x ← resolution · round(x / resolution) in place (halves to even), in x's unit."""
-    if resolution is not None:
-        np.divide(x, resolution, out=x)
-        np.rint(x, out=x)  # = np.round(x) (decimals=0 calls rint), without its Python wrapper
-        np.multiply(x, resolution, out=x)
-
-
-def _add_noise(x: np.ndarray, std: float, rngs: Sequence[np.random.Generator]) -> None:
-    """Row r of x gets noise from rngs[r] (one generator per simulated copy), drawn now."""
-    if std > 0.0:
-        for row, rng in zip(x, rngs, strict=True):
-            row += std * rng.standard_normal(row.shape)
+_NO_READINGS = np.empty((0, 0))  # (kernels.sensor_chain: a sensor not processed in this call)
+_NO_FLAGS = np.empty(0, dtype=bool)
+_NO_NORMALS = np.empty((0, 0))  # (no noise: no normals read)
 
 
 # Standard normals pre-drawn per copy at a time (32 KiB per copy): about 100 control periods of
@@ -241,75 +231,77 @@ class SensorChain:
         self._len[i] = self._size
 
     # ------------------------------------------------------------------ noise
-    def _noise(self, x: np.ndarray, std: float, rngs: Sequence[np.random.Generator],
-               rows: slice | None) -> None:
-        """x += std · (the next standard normals of row r's generator), row by row, in place.
+    def _normals(self, x: np.ndarray, std: float, rngs: Sequence[np.random.Generator],
+                 rows: slice | None) -> tuple[np.ndarray, np.ndarray]:
+        """Where the noise of x's rows comes from, for :func:`~biped_env.sim.kernels.sensor_chain`:
+        (normals, pos), row r's next standard normals normals[r, pos[r]:] (views of the copies'
+        blocks, which the kernel advances past the ones it takes, or drawn now).
 
         ``rows``: the copies x holds (None: all copies if x has one row per copy, else found
         from the generators)."""
-        if std <= 0.0:
-            return
-        if x.ndim != 2 or x.shape[1] > self._size or len(rngs) != len(x):
-            self._draw_now(x, std, rngs)
-            return
         m, k = x.shape
+        if std <= 0.0:
+            return _NO_NORMALS, np.zeros(m, dtype=np.int64)
+        if k > self._size or len(rngs) != m:
+            return self._draw_now(x, rngs)
         if rows is None:
             if m == self._n:
                 start = 0
             elif m == 1:
                 start = self._owner.get(id(rngs[0]))
                 if start is None:  # no block yet and no row index: draw directly
-                    self._draw_now(x, std, rngs)
-                    return
+                    return self._draw_now(x, rngs)
             else:
-                self._draw_now(x, std, rngs)
-                return
+                return self._draw_now(x, rngs)
         else:
             start, stop, step = rows.indices(self._n)
             if step != 1 or stop - start != m:
-                self._draw_now(x, std, rngs)
-                return
-        if m == 1:  # one copy: a slice of its block
-            gen = rngs[0]
-            pos = self._pos.item(start)
-            end = pos + k
-            if end > self._len.item(start) or self._gens[start] is not gen:
-                self._fill(start, gen)
-                pos, end = 0, k
-            self._pos[start] = end
-            row = x[0]  # (a 1-D add: broadcasting a row costs more than the add)
-            row += std * self._block[start, pos: end]
-            return
+                return self._draw_now(x, rngs)
         stop = start + m
+        if m == 1:  # one copy: its block
+            gen = rngs[0]
+            if self._pos.item(start) + k > self._len.item(start) or self._gens[start] is not gen:
+                self._fill(start, gen)
+            return self._block[start:stop], self._pos[start:stop]
         gens = rngs if type(rngs) is list else list(rngs)
         if self._gens[start:stop] != gens:  # (identity: generators define no ==)
             if len(set(map(id, gens))) != m:  # one generator for several rows: in row order
-                self._draw_now(x, std, rngs)
-                return
+                return self._draw_now(x, rngs)
             for r, gen in enumerate(gens):
                 if self._gens[start + r] is not gen:
                     self._fill(start + r, gen)
-        pos = self._pos[start:stop]
-        full = pos + k > self._len[start:stop]
+        full = self._pos[start:stop] + k > self._len[start:stop]
         if full.any():
             for r in np.flatnonzero(full).tolist():
                 self._fill(start + r, gens[r])
-        p0 = int(pos[0])
-        if (pos == p0).all():  # copies in step: one slice
-            noise = self._block[start:stop, p0: p0 + k]
-        else:
-            noise = self._block[np.arange(start, stop)[:, None], pos[:, None] + np.arange(k)]
-        pos += k
-        noise = noise * std
-        x += noise
+        return self._block[start:stop], self._pos[start:stop]
 
-    def _draw_now(self, x: np.ndarray, std: float, rngs: Sequence[np.random.Generator]) -> None:
-        """Per-row drawing (rows the chain cannot place): each generator put back first."""
+    def _draw_now(self, x: np.ndarray, rngs: Sequence[np.random.Generator]) -> tuple[np.ndarray, np.ndarray]:
+        """Per-row drawing (rows the chain cannot place): each generator put back first, then
+        row r's normals drawn from rngs[r] now, in row order."""
         for gen in rngs:
             i = self._owner.get(id(gen))
             if i is not None:
                 self._release(i)
-        _add_noise(x, std, rngs)
+        normals = np.empty(x.shape)
+        for row, rng in zip(normals, rngs, strict=True):
+            rng.standard_normal(out=row)
+        return normals, np.zeros(len(x), dtype=np.int64)
+
+    def _reading(self, x: np.ndarray, slot: int, std: float, rngs: Sequence[np.random.Generator],
+                 rows: slice | None) -> None:
+        """One sensor's readings x (in its unit; ``slot`` its place among sensor_chain's θ, θ̇,
+        a, I) through the chain's one law, :func:`~biped_env.sim.kernels.sensor_chain`, in place:
+        noise (``std``), for the accelerometers the low-pass, and quantization."""
+        if x.ndim != 2:
+            raise ValueError(f"readings must be (copies, values), got shape {x.shape}")
+        normals, pos = self._normals(x, std, rngs, rows)
+        arrays = [_NO_READINGS] * 4
+        arrays[slot] = x
+        accel = slot == 2
+        state, primed = (self._accel_state[rows], self._primed[rows]) if accel else (_NO_READINGS, _NO_FLAGS)
+        kernels.sensor_chain(np.arange(len(x), dtype=np.int64), *arrays, normals, pos, self._config_row,
+                             self._beta or 0.0, accel and self._beta is not None, state, primed)
 
     # ------------------------------------------------------------------ sensors
     def process(self, theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray, current: np.ndarray,
@@ -346,31 +338,17 @@ class SensorChain:
 
     def accelerometer(self, x: np.ndarray, rngs: Sequence[np.random.Generator], rows: slice) -> None:
         """Process raw accelerometer readings (m/s²) of copies ``rows`` in place."""
-        self._noise(x, self.config.accel_noise, rngs, rows)
-        self.filter_and_quantize(x, rows)
-
-    def filter_and_quantize(self, x: np.ndarray, rows: slice) -> None:
-        """The accelerometer readings' (m/s², noise added) low-pass and quantization, in place."""
-        if self._beta is not None:
-            state, primed = self._accel_state[rows], self._primed[rows]
-            if not primed.all():
-                state[~primed] = x[~primed]
-                self._primed[rows] = True
-            state += self._beta * (x - state)  # y ← y + β(x − y)
-            x[:] = state
-        _quantize(x, self.config.accel_resolution)
+        self._reading(x, 2, self.config.accel_noise, rngs, rows)
 
     def current(self, x: np.ndarray, rngs: Sequence[np.random.Generator],
                 rows: slice | None = None) -> None:
         """Process measured motor currents (A) of copies ``rows`` (see :meth:`encoder`) in place."""
-        self._noise(x, self.config.current_noise, rngs, rows)
-        _quantize(x, self.config.current_resolution)
+        self._reading(x, 3, self.config.current_noise, rngs, rows)
 
     def encoder(self, theta: np.ndarray, theta_dot: np.ndarray,
                 rngs: Sequence[np.random.Generator], rows: slice | None = None) -> None:
         """Process link angles (rad) and rates (rad/s) of copies ``rows`` in place (None: all
         copies when there is a row per copy, else the rows are found from the generators)."""
         cfg = self.config
-        self._noise(theta, cfg.encoder_noise, rngs, rows)
-        _quantize(theta, cfg.encoder_resolution)
-        self._noise(theta_dot, cfg.encoder_rate_noise, rngs, rows)
+        self._reading(theta, 0, cfg.encoder_noise, rngs, rows)
+        self._reading(theta_dot, 1, cfg.encoder_rate_noise, rngs, rows)
