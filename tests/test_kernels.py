@@ -114,6 +114,31 @@ def test_the_single_envs_measurement_is_the_running_sums(monkeypatch):
     assert len(calls) == 11  # (the reset's measurement too)
 
 
+@pytest.mark.parametrize("encoders", [True, False])
+def test_the_general_measurement_is_the_numpy_derivation(encoders):
+    """measure_any (a passive joint, sensors apart, the single env's other cases) = the numpy
+    measurement it replaced: np.add.accumulate of q and q̇, the readings copied, the currents into
+    the actuated columns and τ = Km·I (eq. 9) there, bit for bit; the others left as they were."""
+    rng = np.random.default_rng(9)
+    n, actuated = 6, np.array([1, 2, 3, 4], dtype=np.int64)
+    q, v = rng.normal(0.0, 1.0, (n, 5)), rng.normal(0.0, 5.0, (n, 5))
+    sens_accel, sens_current = rng.normal(0.0, 9.0, (n, 30)), rng.normal(0.0, 20.0, (n, 4))
+    km = rng.uniform(0.1, 1.0, 4)
+    theta, theta_dot, accel = np.full((n, 5), 7.0), np.full((n, 5), 7.0), np.empty((n, 30))
+    current, torque = np.full((n, 5), 7.0), np.full((n, 5), 7.0)
+    none = np.empty((0, 0))
+    kernels.measure_any(q if encoders else none, v if encoders else none, sens_accel, sens_current, km,
+                        actuated, theta, theta_dot, accel, current, torque)
+    want_theta = np.add.accumulate(q, axis=1) if encoders else np.full((n, 5), 7.0)
+    want_rate = np.add.accumulate(v, axis=1) if encoders else np.full((n, 5), 7.0)
+    want_current, want_torque = np.full((n, 5), 7.0), np.full((n, 5), 7.0)
+    want_current[:, actuated] = sens_current
+    want_torque[:, actuated] = sens_current * km
+    for got, want in ((theta, want_theta), (theta_dot, want_rate), (accel, sens_accel),
+                      (current, want_current), (torque, want_torque)):
+        assert got.tobytes() == want.tobytes()
+
+
 def test_a_clean_batch_step_is_one_compiled_call(monkeypatch):
     """Exact sensors and a constant reference: every all-copies step takes measured_step (the
     batch still follows its single envs bit for bit: tests/test_vector_parity.py)."""

@@ -133,6 +133,7 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
             self._inv_limit_sq = 1.0 / self.torque_limit**2
         self._inv_limit_sq_list = self._inv_limit_sq.tolist()
         self._actuated = list(idx.actuated_joints)
+        self._actuated_index = np.array(self._actuated, dtype=np.int64)  # (kernels.measure_any)
         self._all_actuated = len(self._actuated) == 5
         self._constant_reference = bool(getattr(self.reference, "constant", False))
         # θ̄ rows at many clocks in one call (MinimumJerk.at_times), where the reference has it

@@ -24,7 +24,8 @@ from biped_env.accel import signature as _sig
 
 __all__ = ["ACTIONS_WITHIN", "ACTIONS_BEYOND", "ACTIONS_NONFINITE", "scan_actions", "clip_actions",
            "foot_constants", "foot_reaction", "ground_reaction_law", "measure_rows", "link_acceleration",
-           "measure_split", "measured_step", "gather_columns", "clocks_advanced", "sensor_chain"]
+           "measure_split", "measure_any", "measured_step", "gather_columns", "clocks_advanced",
+           "sensor_chain"]
 
 # Each kernel has one signature (one compile, at its first call: biped_env.accel). Arrays of any
 # layout: views into the observation and sensor buffers are strided. Inputs are typed read-only
@@ -182,6 +183,12 @@ def _encoders(q, theta):
 
 
 @inline
+def _motor_torque(current, km):
+    """τ = Km·I (N·m; eq. 9) of a motor's measured current I (A) and its Km (N·m/A)."""
+    return current * km
+
+
+@inline
 def _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque):
     """Row i of :func:`measure_rows`."""
     n_accel = sensors.shape[1] - 5
@@ -190,7 +197,7 @@ def _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque):
     for j in range(sensors.shape[1]):
         readings[i, j] = sensors[i, j]
     for k in range(5):
-        joint_torque[i, k] = sensors[i, n_accel + k] * km[k]
+        joint_torque[i, k] = _motor_torque(sensors[i, n_accel + k], km[k])
 
 
 @inline
@@ -225,12 +232,44 @@ def measure_split(qpos: np.ndarray, qvel: np.ndarray, sensors: np.ndarray, theta
     """:func:`measure_rows` for joint angles and rates in separate arrays (the single env reads
     them straight from MjData) and without τ: θ = A·q and θ̇ = A·q̇ (running sums over the chain,
     as ``np.add.accumulate``) into ``theta``, ``theta_dot`` (N, 5), the accelerometer and current
-    readings ``sensors`` (N, 35) copied into ``readings`` (N, 0) both: the encoders alone)."""
+    readings ``sensors`` (N, 35) copied into ``readings``."""
     for i in range(qpos.shape[0]):
         _encoders(qpos[i], theta[i])
         _encoders(qvel[i], theta_dot[i])
         for j in range(sensors.shape[1]):
             readings[i, j] = sensors[i, j]
+
+
+@kernel(_sig(_VOID, _R2, _R2, _R2, _R2, _R1, _RI1, _F2, _F2, _F2, _F2, _F2))
+def measure_any(q: np.ndarray, qdot: np.ndarray, sens_accel: np.ndarray, sens_current: np.ndarray,
+                km: np.ndarray, actuated: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray,
+                accel: np.ndarray, current: np.ndarray, joint_torque: np.ndarray) -> None:
+    """:func:`measure_rows` in the other cases, every copy: the sensors wherever they are and
+    currents of the ``actuated`` joints only (a passive ankle).
+
+    Args:
+      q, qdot: (N, 5) joint angles (rad) and rates (rad/s) of a serial chain, or (0, 0) both
+        (θ, θ̇ computed elsewhere: another axis map).
+      sens_accel: (N, 30) accelerometer readings (m/s²); sens_current: (N, nu) motor currents (A).
+      km: (nu,) Km per motor, N·m/A; actuated: (nu,) the joint (column) of each motor.
+
+    Writes θ = A·q and θ̇ = A·q̇ (running sums over the chain) into ``theta``, ``theta_dot``
+    (N, 5), the readings into ``accel`` (N, 30) and the actuated columns of ``current`` (N, 5)
+    and, where ``joint_torque`` has rows, τ = Km·I (eq. 9) into its actuated columns (N, 5).
+    """
+    encoders = q.shape[0] > 0
+    torques = joint_torque.shape[0] > 0
+    for i in range(sens_accel.shape[0]):
+        if encoders:
+            _encoders(q[i], theta[i])
+            _encoders(qdot[i], theta_dot[i])
+        for j in range(sens_accel.shape[1]):
+            accel[i, j] = sens_accel[i, j]
+        for j in range(actuated.shape[0]):
+            c = sens_current[i, j]
+            current[i, actuated[j]] = c
+            if torques:
+                joint_torque[i, actuated[j]] = _motor_torque(c, km[j])
 
 
 @kernel(_sig(_VOID, _RI1, _R2, _R1, _F2))

@@ -20,7 +20,7 @@ from biped_env.sim.layout import OBS_SLICES, ViewPack
 __all__ = ["Measurement"]
 
 _ROW0 = np.zeros(1, dtype=np.int64)  # the one row of a one-copy pack
-_NO_READINGS = np.empty((0, 0))  # (kernels.measure_split: the encoders alone)
+_NO_READINGS = np.empty((0, 0))  # (kernels.measure_any: no rows, e.g. the encoders done elsewhere)
 # the ground reaction's law as the Python function (a kernel's compile rebinds the module's name to
 # numba's): on Python floats, for one copy, it costs less than a kernel call
 _reaction_law = getattr(kernels.ground_reaction_law, "py_func", kernels.ground_reaction_law)
@@ -109,28 +109,25 @@ class Measurement:
 
     def _read_sensors(self, p: ViewPack) -> None:
         """The encoders and the copied sensors in the general case (one copy read straight from
-        MjData, another axis map, a passive joint): what :func:`kernels.measure_rows` does."""
-        if p.qv is not None:  # θ = A·q and θ̇ = A·q̇ (encoders, a serial chain)
-            pair = p.theta_pair
-            kernels.measure_split(p.qv[:, 0], p.qv[:, 1], _NO_READINGS, pair[:, 0], pair[:, 1], _NO_READINGS)
-            if not self._ideal_encoders:
+        MjData, another axis map, a passive joint) in one compiled pass,
+        :func:`kernels.measure_any`."""
+        if p.qv is not None:  # θ = A·q and θ̇ = A·q̇ (encoders, a serial chain) into the pair
+            q, qdot, theta, theta_dot = p.qv[:, 0], p.qv[:, 1], p.theta_pair[:, 0], p.theta_pair[:, 1]
+        elif self.axes.chain:
+            q, qdot, theta, theta_dot = p.qpos, p.qvel, p.true_theta, p.theta_dot
+        else:  # another axis map: its matrix product
+            self.axes.theta(p.qpos, out=p.true_theta)  # θ = A·q (encoders)
+            self.axes.theta(p.qvel, out=p.theta_dot)  # θ̇ = A·q̇
+            q = qdot = theta = theta_dot = _NO_READINGS
+        # (one copy with adjacent sensors: its torque read from MjData on demand, applied_torque())
+        torque = _NO_READINGS if self._direct and self._sensors_adjacent else p.joint_torque
+        kernels.measure_any(q, qdot, p.sens_accel, p.sens_current, self._km, self._actuated_index, theta,
+                            theta_dot, p.accel, p.current, torque)
+        if not self._ideal_encoders:
+            if p.qv is not None:
                 p.true_theta[:] = p.theta
-        else:
-            if self.axes.chain:
-                kernels.measure_split(p.qpos, p.qvel, _NO_READINGS, p.true_theta, p.theta_dot, _NO_READINGS)
-            else:  # another axis map: its matrix product
-                self.axes.theta(p.qpos, out=p.true_theta)  # θ = A·q (encoders)
-                self.axes.theta(p.qvel, out=p.theta_dot)  # θ̇ = A·q̇
-            if not self._ideal_encoders:
+            else:
                 p.theta[:] = p.true_theta
-        if self._sensors_adjacent:  # accelerometers + currents in one copy
-            p.accel_current[:] = p.sens_accel_current
-            if not self._direct:  # (one copy: read from MjData on demand, applied_torque())
-                np.multiply(p.sens_current, self._km, out=p.joint_torque)  # τ = Km·I (eq. 9)
-        else:
-            p.accel[:] = p.sens_accel
-            p.current[:, self._actuated] = p.sens_current
-            p.joint_torque[:, self._actuated] = p.sens_current * self._km
 
     def _write_reference(self, rows: slice | np.ndarray, indices: Sequence[int]) -> None:
         """θ̄, θ̇̄, θ̈̄ of copies ``indices`` (the observation rows ``rows``: a slice or the same
