@@ -298,10 +298,11 @@ class SensorChain:
         normals, pos = self._normals(x, std, rngs, rows)
         arrays = [_NO_READINGS] * 4
         arrays[slot] = x
-        accel = slot == 2
-        state, primed = (self._accel_state[rows], self._primed[rows]) if accel else (_NO_READINGS, _NO_FLAGS)
+        filtered = slot == 2 and self._beta is not None  # the accelerometers' low-pass, its state
+        state, primed = ((self._accel_state[rows], self._primed[rows]) if filtered
+                         else (_NO_READINGS, _NO_FLAGS))
         kernels.sensor_chain(np.arange(len(x), dtype=np.int64), *arrays, normals, pos, self._config_row,
-                             self._beta or 0.0, accel and self._beta is not None, state, primed)
+                             self._beta or 0.0, filtered, state, primed)
 
     # ------------------------------------------------------------------ sensors
     def process(self, theta: np.ndarray, theta_dot: np.ndarray, accel: np.ndarray, current: np.ndarray,
