@@ -36,7 +36,8 @@ import numpy as np
 
 from biped_env.model.mjcf import asset_path
 
-__all__ = ["GAIT_FILE", "Gait", "VirtualConstraints", "joint_from_theta", "load_gait", "theta_from_joint"]
+__all__ = ["GAIT_FILE", "Gait", "VirtualConstraints", "gait_from_data", "joint_from_theta", "load_gait", "read_gait",
+           "theta_from_joint"]
 
 GAIT_FILE = "rabbit_gait_0p75.json"
 
@@ -54,7 +55,9 @@ class Gait:
       q_start, dq_start: (7,) the orbit's fixed point just after a touchdown (m, rad; m/s, rad/s).
       orbit_t, orbit_q, orbit_dq, orbit_tau, orbit_grf: the orbit sampled over one step
         (s; m, rad; m/s, rad/s; N·m; N).
-      cost_of_transport: of the data's source gait (docs/walking.md), -.
+      slope_deg: the terrain slope the gait was made for, degrees (> 0 uphill; 0 for the shipped one).
+      name: a label (the file's ``name``).
+      source: where it came from: a file path, "library", "interpolated …" (for reports).
     """
 
     alpha: np.ndarray
@@ -72,6 +75,9 @@ class Gait:
     orbit_ddq: np.ndarray
     orbit_tau: np.ndarray
     orbit_grf: np.ndarray
+    slope_deg: float = 0.0
+    name: str = ""
+    source: str = ""
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -93,11 +99,32 @@ class Gait:
 @functools.lru_cache(maxsize=1)
 def load_gait() -> Gait:
     """The shipped gait (read once)."""
-    with open(asset_path(GAIT_FILE), encoding="utf-8") as handle:
-        data = json.load(handle)
+    return read_gait(asset_path(GAIT_FILE))
+
+
+def read_gait(path) -> Gait:
+    """A gait from a JSON file of the shipped format (``bezier_phase`` and
+    ``hzd_orbit_full_dynamics`` blocks; the optimizer's files, ``biped_env.gaits``, have them too).
+
+    Raises:
+      ValueError: naming the file, when it is not such a gait file."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            data = json.load(handle)
+    except (OSError, json.JSONDecodeError) as err:
+        raise ValueError(f"gait: cannot read a gait JSON file from {str(path)!r}: {err}") from err
+    try:
+        return gait_from_data(data, source=str(path))
+    except (KeyError, TypeError, ValueError) as err:
+        raise ValueError(f"gait: {str(path)!r} is not a gait file (bezier_phase, hzd_orbit_full_dynamics): "
+                         f"{err!r}") from err
+
+
+def gait_from_data(data: dict, source: str = "") -> Gait:
+    """A :class:`Gait` from a gait file's parsed JSON."""
     bezier = data["bezier_phase"]
     orbit = data["hzd_orbit_full_dynamics"]
-    return Gait(
+    gait = Gait(
         alpha=np.array(bezier["alpha"], dtype=np.float64),
         theta_plus=float(bezier["theta_plus"]),
         theta_minus=float(bezier["theta_minus"]),
@@ -113,7 +140,14 @@ def load_gait() -> Gait:
         orbit_ddq=np.array(orbit["ddq"], dtype=np.float64),
         orbit_tau=np.array(orbit["tau"], dtype=np.float64),
         orbit_grf=np.array(orbit["grf"], dtype=np.float64),
+        slope_deg=float(data.get("slope_deg", 0.0)),
+        name=str(data.get("name", "")),
+        source=source,
     )
+    if gait.alpha.shape != (4, 6) or gait.orbit_q.ndim != 2 or gait.orbit_q.shape[1] != 7:
+        raise ValueError(f"alpha must be 4 × 6 and the orbit's q N × 7, got {gait.alpha.shape}, "
+                         f"{gait.orbit_q.shape}")
+    return gait
 
 
 class VirtualConstraints:
