@@ -47,6 +47,8 @@ from biped_env.gaits.settings import OptimizerSettings
 
 __all__ = ["OptimizerSettings", "GaitSolution", "exact_orbit", "optimize_gait", "problem"]
 
+# The floor model's knee stops, rad (biped_env/walking/model.py: 0 … 2.0), less a margin.
+KNEE_LIMIT = 1.9
 # IPOPT from a library seed (a warm start): a small, monotone barrier and the start point not
 # pushed into the interior (measured: 47 iterations instead of 196 with the adaptive defaults).
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.linear_solver": "mumps",
@@ -209,8 +211,10 @@ class _Problem:
         gap = foot[1, 1:-1] - math.tan(gamma) * foot[0, 1:-1]
         profile = 4.0 * settings.clearance * interior * (1.0 - interior)
         add(gap - profile, 0.0, np.inf, name="swing foot clearance")
-        add(q[[2, 4], :], 0.0, np.inf, name='knee')  # knees
-        add(q[0, :], -settings.max_pitch, settings.max_pitch, name='torso pitch')
+        # Knees and torso; not at s = 1, where impact invariance makes them the s = 0 values again
+        # (a repeated constraint is degenerate for IPOPT).
+        add(q[[2, 4], :-1], 0.0, KNEE_LIMIT, name="knee")
+        add(q[0, :-1], -settings.max_pitch, settings.max_pitch, name="torso pitch")
         add(pivot, 1e-2, np.inf, name='regular zero dynamics')  # (M q′)₀ > 0 (the seeds' sign)
         # Stability of the zero dynamics: log λ = 2 log δ + ∫ 2BΔ ds ≤ log λ_max.
         log_lambda = 2 * ca.log(ca.fabs(imp["delta"])) + span * ca.sum2(simpson * 2 * b)
@@ -285,13 +289,21 @@ def optimize_gait(settings: OptimizerSettings, seed_alpha: np.ndarray, seed_thet
     prob = problem(settings, model) if prob is None else prob
     x0 = seed_vector(prob, seed_alpha, seed_theta_minus)
     elapsed, iterations = 0.0, 0
-    for options in (IPOPT_OPTIONS, IPOPT_COLD_OPTIONS):
-        res = prob.solve(x0, stream=stream, options=options)
+    # From the seed with the warm-start options, then IPOPT's defaults, then the warm-start options
+    # again from where those stopped (IPOPT can call a feasible, degenerate point infeasible).
+    start = x0
+    for attempt, options in enumerate((IPOPT_OPTIONS, IPOPT_COLD_OPTIONS, IPOPT_OPTIONS)):
+        res = prob.solve(start, stream=stream, options=options)
         elapsed += res["solve_time"]
         iterations += res["iterations"]
         if _converged(res):
             break
-        print(f"  IPOPT: {res['stats'].get('return_status')}; again with the adaptive barrier", file=stream)
+        if attempt == 2:
+            break
+        print(f"  IPOPT: {res['stats'].get('return_status')}; again "
+              f"{'with the adaptive barrier' if attempt == 0 else 'from where it stopped'}", file=stream)
+        if attempt == 1:
+            start = res["x"]
     res["solve_time"], res["iterations"] = elapsed, iterations
     x = res["x"]
     cost, length, duration, alpha, theta_plus, _ = (np.array(v) for v in prob.aux(x))

@@ -123,6 +123,8 @@ class WalkConfig:
     sensor: SensorConfig
     reset_noise_scale: float
     min_step_time: float
+    gait: Any = None  # a Gait, or None: the shipped one (biped_env.gaits.command.resolve_gait)
+    speed_command: Any = None  # a SpeedCommand or None (biped_env.gaits.command)
 
 
 def make_walk_config(
@@ -138,8 +140,14 @@ def make_walk_config(
     reset_noise_scale: float = 0.0,
     min_step_time: float = DEFAULT_MIN_STEP_TIME,
     xml_file: Any = None,
+    gait: Any = None,
+    speed_command: Any = None,
 ) -> WalkConfig:
     """Check every setting and name the offending parameter (TypeError / ValueError)."""
+    from biped_env.gaits.command import resolve_gait, resolve_speed_command
+
+    if gait is not None and speed_command is not None:
+        raise ValueError("gait and speed_command: give one of them (a speed command picks the gaits itself)")
     model = ModelConfig(params=params, timestep=timestep, current_limit=current_limit,
                         current_lag=current_lag, xml_file=xml_file, base="floor", actuators=actuators)
     return WalkConfig(
@@ -149,6 +157,8 @@ def make_walk_config(
         sensor=SensorConfig.from_any(sensor_noise),
         reset_noise_scale=checked_number("reset_noise_scale", reset_noise_scale),
         min_step_time=checked_number("min_step_time", min_step_time),
+        gait=resolve_gait(gait),
+        speed_command=resolve_speed_command(speed_command),
     )
 
 
@@ -287,15 +297,31 @@ class WalkSim(SimCore):
         self._batch_shape = (n, nu)
         self._action_shape = (nu,) if n == 1 else (n, nu)
         self.sensors = SensorChain(config.sensor, self.dt, shape=(n, 30))
-        self.constraints = VirtualConstraints()
+        # The gait: the shipped one, the one asked for, or the library's for the speed command at t = 0.
+        self.speed_command = config.speed_command
+        gait = config.gait
+        if self.speed_command is not None:
+            from biped_env.gaits.library import speed_range
+
+            self._speed_range = speed_range(0.0)
+            gait = self._library_gait(min(max(self.speed_command(0.0), self._speed_range[0]),
+                                          self._speed_range[1]))
+        if gait is not None and gait.slope_deg:  # a slope: the floor stays the plane z = 0, gravity tilts
+            from biped_env.gaits.library import in_slope_frame
+
+            gait = in_slope_frame(gait)
+        self.constraints = VirtualConstraints(gait)
         self.gait = self.constraints.gait
         self.target_speed = self.gait.speed
+        if self.gait.slope_deg:
+            g, slope = -float(self.model.opt.gravity[2]), math.radians(self.gait.slope_deg)
+            self.model.opt.gravity[:] = (-g * math.sin(slope), 0.0, -g * math.cos(slope))
         idx = self.index
         self._lengths = np.array([link.length for link in self.params.links])
         # The measurement: row i = maps[stance] · z_i (biped_env/walking/row.py), summed by the
         # kernel over the nonzeros of the maps (biped_env/walking/kernels.py).
         zl = self._z_layout = ZLayout(self.model.nq, self.model.nv, self.model.nsensordata)
-        self._maps = row_maps(idx, zl, self.constraints)
+        self._maps = self._speed_maps(self.constraints, self.target_speed)
         self.rows = np.zeros((n, ROW_SIZE))
         # Per copy, the gait state and the last step's results (columns: biped_env.walking.kernels), then z:
         # ``work`` rows; float_state and _z are views of them.
@@ -322,7 +348,45 @@ class WalkSim(SimCore):
         self._current = slice(idx.current_adr, idx.current_adr + 4)
         self._ideal = self.sensors.ideal
         self._consts, self._iconsts = self._kernel_constants()
+        # Per copy, the kernels' constants of its current gait (a speed command switches them).
+        self._copy_consts = [(self._consts, self._iconsts)] * n
+        self._copy_speed = [self.target_speed] * n
+        self._switch_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._bind_views()
+
+    # ------------------------------------------------------------------ gaits
+    def _speed_maps(self, constraints: VirtualConstraints, speed: float) -> np.ndarray:
+        """The row maps of ``constraints`` with the ``speed_command`` row = speed (m/s)."""
+        maps = row_maps(self.index, self._z_layout, constraints)
+        maps[:, WALK_OBS_SLICES["speed_command"].start, self._z_layout.features] = speed  # × the 1 of z
+        return maps
+
+    @staticmethod
+    def _library_gait(speed: float):
+        from biped_env.gaits.library import library_gait
+
+        return library_gait(speed)
+
+    def _switch_gait(self, i: int, t: float) -> None:
+        """At copy i's touchdown: the next step's gait from the speed command (biped_env.gaits.command).
+        The task's target speed stays the first gait's."""
+        speed = self.speed_command.next_speed(self._copy_speed[i], t, *self._speed_range)
+        key = round(speed, 9)
+        if key == round(self._copy_speed[i], 9):
+            return
+        if key not in self._switch_cache:
+            constraints = VirtualConstraints(self._library_gait(key))
+            saved = self.constraints, self._maps
+            self.constraints = constraints
+            self._maps = self._speed_maps(constraints, constraints.gait.speed)
+            self._switch_cache[key] = self._kernel_constants()
+            self.constraints, self._maps = saved
+        self._copy_consts[i] = self._switch_cache[key]
+        self._copy_speed[i] = speed
+
+    def commanded_speed(self, i: int = 0) -> float:
+        """The speed of copy i's current gait, m/s (the ``speed_command`` observation)."""
+        return self._copy_speed[i]
 
     def _kernel_constants(self) -> tuple[np.ndarray, np.ndarray]:
         """The constants of the kernels (float and int columns of biped_env/walking/kernels.py)."""
@@ -440,6 +504,8 @@ class WalkSim(SimCore):
         self.reasons[i] = None
         self.stepped[i] = True
         self.copies[i].clear()
+        self._copy_consts[i] = (self._consts, self._iconsts)
+        self._copy_speed[i] = self.target_speed
         self.dist[i] = 0.0
         disturbance = self.disturbances[i]
         if disturbance is not None:
@@ -516,7 +582,8 @@ class WalkSim(SimCore):
         the task's measurements). ``action``: (4,) float64, N·m; a NaN or inf raises ValueError
         before anything changes."""
         d, qpos, qvel, sensordata, ctrl, warnings, z_sensor, row, f, n = self._data_views[i]
-        if _actuate(action, self._consts, self._iconsts, f, n, ctrl):
+        consts, iconsts = self._copy_consts[i]
+        if _actuate(action, consts, iconsts, f, n, ctrl):
             self.check_actions(action)  # a NaN or an infinity: raises, nothing was written
         disturbance = self.disturbances[i]
         if disturbance is not None:
@@ -530,18 +597,20 @@ class WalkSim(SimCore):
             mujoco.mj_step(self.model, d, nstep=self.frame_skip)
         if self._ideal:  # the kernel checks MuJoCo's warnings first
             verdict = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
-                               self._consts, self._iconsts)
+                               consts, iconsts)
         elif warnings.tobytes() != self._clean_warnings:  # before the sensor chain draws noise
             verdict = wk.MUJOCO_WARNING
         else:
             self._noisy_readings(i, rng, f, n, qpos, qvel, sensordata, z_sensor)
             verdict = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
-                               self._consts, self._iconsts)
+                               consts, iconsts)
         if verdict == wk.MUJOCO_WARNING:  # NaN/huge state: MuJoCo reset it (a fault)
             self._fault(i, "mujoco_warning")
             self.fault_time[i] = t0 + self.dt
             d.qfrc_applied[:] = 0.0
             f[wk.STEADY_UNTIL] = -math.inf
+        elif self.speed_command is not None and n[wk.TOUCHDOWN]:
+            self._switch_gait(i, d.time)
 
     # ------------------------------------------------------------------ disturbances
     def _apply_disturbance(self, i: int, c: _Copy, disturbance: Disturbance, d: mujoco.MjData) -> None:
@@ -575,7 +644,8 @@ class WalkSim(SimCore):
         d, qpos, qvel, sensordata, _, warnings, z_sensor, row, f, n = self._data_views[i]
         if not self._ideal:
             self._noisy_readings(i, rng, f, n, qpos, qvel, sensordata, z_sensor)
-        _measure(mode, d.ncon, qpos, qvel, sensordata, warnings, f, row, n, self._consts, self._iconsts)
+        consts, iconsts = self._copy_consts[i]
+        _measure(mode, d.ncon, qpos, qvel, sensordata, warnings, f, row, n, consts, iconsts)
 
     def _noisy_readings(self, i: int, rng: np.random.Generator | None, f: np.ndarray, n: np.ndarray,
                         qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,

@@ -134,6 +134,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     | hip_height       | (1,)      | hip height above the floor                               | m      |
     | foot_contact     | (2,)      | floor contact of the (stance, swing) foot: 0 or 1        | -      |
     | ground_force     | (2,)      | force of the floor on the stance foot (Fx, Fz)           | N      |
+    | speed_command    | (1,)      | the speed of the gait the reference follows this step    | m/s    |
 
     ``current`` has the action's sign convention (the stance leg's currents negated), so
     Km·current is the action torque the motors applied: the AFC loop's measured torque.
@@ -210,9 +211,18 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     | ``fall_height`` | float | 0.55 | m |
     | ``fall_pitch`` | float | 1.0 | rad |
     | ``xml_file`` | path or None | None | a walking scene MJCF with the same named elements |
+    | ``gait`` | None, m/s, path or Gait | None | None: the shipped gait; m/s: the library's (docs/gaits.md) |
+    | ``speed_command`` | callable, list or None | None | t ↦ m/s or (time s, m/s) pairs (docs/gaits.md) |
     | ``width``, ``height`` | int | 640, 480 | render size, px |
     | ``camera`` | str or int | "track" | "track" follows the hip; "side" is fixed |
     | ``render_fast`` | bool | False | shadows, reflections, skybox off |
+
+    ``gait`` also takes a gait JSON's path or a :class:`~biped_env.world.gait.Gait`; a speed picks
+    the flat-ground library gait of that speed or blends its two neighbours; a slope gait tilts
+    gravity by its slope (the floor stays the plane z = 0). ``speed_command``: at each touchdown
+    the next step's gait moves through the library toward the command, by ≤ 0.05 m/s per step
+    (:mod:`biped_env.gaits.command`); give ``gait`` or ``speed_command``, not both. The task's
+    target speed is the first gait's.
 
     ## Version History
     * v0: initial version.
@@ -243,6 +253,8 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
         fall_height: float = UNSET,
         fall_pitch: float = UNSET,
         xml_file: str | os.PathLike | None = None,
+        gait: Any = None,
+        speed_command: Any = None,
         width: int = 640,
         height: int = 480,
         camera: str | int = "track",
@@ -254,7 +266,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
             params=params, timestep=timestep, control_period=control_period, torque_limit=torque_limit,
             current_limit=current_limit, current_lag=current_lag, actuators=actuators,
             sensor_noise=sensor_noise, reset_noise_scale=reset_noise_scale,
-            min_step_time=min_step_time, xml_file=xml_file,
+            min_step_time=min_step_time, xml_file=xml_file, gait=gait, speed_command=speed_command,
         )
         self.task = task_from_kwargs(task, WalkTask, {
             "forward_reward_weight": forward_reward_weight, "healthy_reward": healthy_reward,
@@ -357,6 +369,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
             "hip_height": flat[70:71],
             "foot_contact": flat[71:73],
             "ground_force": flat[73:75],
+            "speed_command": flat[75:76],
         }
 
     # ------------------------------------------------------------------ ground truth helpers

@@ -52,6 +52,7 @@ WALK_OBS_LAYOUT: dict[str, tuple[tuple[int, ...], str]] = {
     "hip_height": ((1,), "m"),
     "foot_contact": ((2,), "-"),
     "ground_force": ((2,), "N"),
+    "speed_command": ((1,), "m/s"),
 }
 WALK_OBS_SLICES, WALK_OBS_SIZE = layout_slices(WALK_OBS_LAYOUT)
 # After the observation: the joint torques applied (N·m, action order); padded to 8 floats.

@@ -36,8 +36,8 @@ import numpy as np
 
 from biped_env.model.mjcf import asset_path
 
-__all__ = ["GAIT_FILE", "Gait", "VirtualConstraints", "gait_from_data", "joint_from_theta", "load_gait", "read_gait",
-           "theta_from_joint"]
+__all__ = ["GAIT_FILE", "Gait", "VirtualConstraints", "gait_from_data", "joint_from_theta", "load_gait",
+           "read_gait", "theta_from_joint"]
 
 GAIT_FILE = "rabbit_gait_0p75.json"
 
