@@ -20,6 +20,7 @@ CLIS = {
     "benchmarks.paper.experiment": "python -m benchmarks.paper",
     "benchmarks.hardware.experiment": "python -m benchmarks.hardware",
     "benchmarks.walk.experiment": "python -m benchmarks.walk",
+    "benchmarks.gaits.experiment": "python -m benchmarks.gaits",
     "benchmarks.atlas.experiment": "python -m benchmarks.atlas",
     "benchmarks.tuning.experiment": "python -m benchmarks.tuning",
     "benchmarks.rl.baseline": "python -m benchmarks.rl",
@@ -32,7 +33,8 @@ CLIS = {
     "benchmarks.readme_frame": "python -m benchmarks.readme_frame",
     "benchmarks.speed": "python -m benchmarks.speed",
 }
-STUDIES = {"paper": "experiment", "hardware": "experiment", "walk": "experiment", "atlas": "experiment",
+STUDIES = {"paper": "experiment", "hardware": "experiment", "walk": "experiment", "gaits": "experiment",
+           "atlas": "experiment",
            "tuning": "experiment", "rl": "baseline"}
 MARKS = ("``", ":class:", ":func:", ":mod:", ":data:", ":meth:")
 

@@ -289,20 +289,19 @@ def optimize_gait(settings: OptimizerSettings, seed_alpha: np.ndarray, seed_thet
     prob = problem(settings, model) if prob is None else prob
     x0 = seed_vector(prob, seed_alpha, seed_theta_minus)
     elapsed, iterations = 0.0, 0
-    # From the seed with the warm-start options, then IPOPT's defaults, then the warm-start options
-    # again from where those stopped (IPOPT can call a feasible, degenerate point infeasible).
+    # From the seed with the warm-start options, then IPOPT's defaults; then both again from where
+    # the last attempt stopped (IPOPT can call a feasible, degenerate point infeasible).
     start = x0
-    for attempt, options in enumerate((IPOPT_OPTIONS, IPOPT_COLD_OPTIONS, IPOPT_OPTIONS)):
+    attempts = (IPOPT_OPTIONS, IPOPT_COLD_OPTIONS, IPOPT_OPTIONS, IPOPT_COLD_OPTIONS)
+    for attempt, options in enumerate(attempts):
         res = prob.solve(start, stream=stream, options=options)
         elapsed += res["solve_time"]
         iterations += res["iterations"]
-        if _converged(res):
-            break
-        if attempt == 2:
+        if _converged(res) or attempt == len(attempts) - 1:
             break
         print(f"  IPOPT: {res['stats'].get('return_status')}; again "
-              f"{'with the adaptive barrier' if attempt == 0 else 'from where it stopped'}", file=stream)
-        if attempt == 1:
+              f"{'from the seed' if attempt == 0 else 'from where it stopped'}", file=stream)
+        if attempt >= 1 and res["violation"] < 1e-3:
             start = res["x"]
     res["solve_time"], res["iterations"] = elapsed, iterations
     x = res["x"]
