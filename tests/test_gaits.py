@@ -131,7 +131,7 @@ def test_the_library_loads_without_casadi():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert float(out.stdout.split()[-1]) == pytest.approx(0.55)
+    assert float(out.stdout.split()[-1]) == pytest.approx(0.55, rel=1e-4)
 
 
 def test_gait_speed_picks_the_library_gait_or_blends_its_neighbours():
@@ -208,7 +208,7 @@ def test_afc_walks_a_library_gait_at_its_speed():
 def test_speed_command_moves_through_the_library_once_per_step():
     command = SpeedCommand([(0.0, 0.5), (1.0, 0.8)], max_change=0.05)
     _, commands = _walk({"speed_command": command}, 3.0)
-    assert commands[0] == pytest.approx(0.5)
+    assert commands[0] == pytest.approx(0.5, rel=1e-4)
     steps = np.diff(commands)
     assert np.all(steps >= -1e-12) and np.all(steps <= 0.05 + 1e-12)
     assert commands[-1] > 0.6

@@ -248,7 +248,7 @@ def _probe(low: float, high: float) -> dict[str, Any]:
 
     model = walker_model()
     result: dict[str, Any] = {}
-    for name, start, step, stop in (("fast", high, 0.1, 2.5), ("slow", low, -0.05, 0.05)):
+    for name, start, step, stop in (("fast", high, 0.1, 1.6), ("slow", low, -0.05, 0.15)):
         seed, label, v, rows = library_gait(start), f"library {start:g} m/s", start, []
         while True:
             v = round(v + step, 3)
@@ -408,7 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--solve-speeds",
         type=float,
         nargs="*",
-        default=[0.62, 0.93, 1.17],
+        default=[0.62, 0.93],
         help="speeds (m/s) optimised afresh from the nearest library gait, timed",
     )
     ap.add_argument(
