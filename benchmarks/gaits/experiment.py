@@ -248,7 +248,7 @@ def _probe(low: float, high: float) -> dict[str, Any]:
 
     model = walker_model()
     result: dict[str, Any] = {}
-    for name, start, step, stop in (("fast", high, 0.1, 1.6), ("slow", low, -0.05, 0.15)):
+    for name, start, step, stop in (("fast", high, 0.1, 1.5), ("slow", low, -0.05, 0.2)):
         seed, label, v, rows = library_gait(start), f"library {start:g} m/s", start, []
         while True:
             v = round(v + step, 3)
