@@ -262,3 +262,12 @@ def test_cli_optimizes_from_the_library_and_refuses_an_infeasible_speed(tmp_path
         == 1
     )
     assert not bad.exists()
+
+
+@pytest.mark.parametrize("slope", [4.0, -4.0])
+def test_afc_walks_a_slope_gait_on_tilted_gravity(slope):
+    """A slope gait runs in its slope's frame: the env tilts gravity and shifts the gait's absolute
+    angles by the slope (a flat-frame gait on tilted gravity runs away and falls)."""
+    path = next(e.path for e in gait_library() if e.speed == 0.5 and e.slope_deg == slope)
+    speed, _ = _walk({"gait": str(path)}, 4.0)
+    assert speed == pytest.approx(0.5, rel=0.1)
