@@ -321,7 +321,10 @@ class WalkSim(SimCore):
         # The measurement: row i = maps[stance] · z_i (biped_env/walking/row.py), summed by the
         # kernel over the nonzeros of the maps (biped_env/walking/kernels.py).
         zl = self._z_layout = ZLayout(self.model.nq, self.model.nv, self.model.nsensordata)
-        self._maps = self._speed_maps(self.constraints, self.target_speed)
+        # The speed_command row: the command (clipped to the library) with one, else the gait's speed.
+        self._command0 = self.target_speed if self.speed_command is None else \
+            min(max(self.speed_command(0.0), self._speed_range[0]), self._speed_range[1])
+        self._maps = self._speed_maps(self.constraints, self._command0)
         self.rows = np.zeros((n, ROW_SIZE))
         # Per copy, the gait state and the last step's results (columns: biped_env.walking.kernels), then z:
         # ``work`` rows; float_state and _z are views of them.
@@ -350,7 +353,7 @@ class WalkSim(SimCore):
         self._consts, self._iconsts = self._kernel_constants()
         # Per copy, the kernels' constants of its current gait (a speed command switches them).
         self._copy_consts = [(self._consts, self._iconsts)] * n
-        self._copy_speed = [self.target_speed] * n
+        self._copy_speed = [self._command0] * n
         self._switch_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._bind_views()
 
@@ -378,7 +381,7 @@ class WalkSim(SimCore):
             constraints = VirtualConstraints(self._library_gait(key))
             saved = self.constraints, self._maps
             self.constraints = constraints
-            self._maps = self._speed_maps(constraints, constraints.gait.speed)
+            self._maps = self._speed_maps(constraints, key)
             self._switch_cache[key] = self._kernel_constants()
             self.constraints, self._maps = saved
         self._copy_consts[i] = self._switch_cache[key]
@@ -505,7 +508,7 @@ class WalkSim(SimCore):
         self.stepped[i] = True
         self.copies[i].clear()
         self._copy_consts[i] = (self._consts, self._iconsts)
-        self._copy_speed[i] = self.target_speed
+        self._copy_speed[i] = self._command0
         self.dist[i] = 0.0
         disturbance = self.disturbances[i]
         if disturbance is not None:
