@@ -163,10 +163,11 @@
     <actuatorfrc name="knee_0_current" actuator="knee_0"/>
     <actuatorfrc name="hip_1_current" actuator="hip_1"/>
     <actuatorfrc name="knee_1_current" actuator="knee_1"/>
-    <!-- Foot force sensors: contact found (count) and the net contact force of the floor on
-         the foot (N, global frame). -->
-    <contact name="foot_0_force" geom1="foot_0" geom2="floor" data="found force" reduce="netforce"/>
-    <contact name="foot_1_force" geom1="foot_1" geom2="floor" data="found force" reduce="netforce"/>
+    <!-- Foot force sensors: contact found (count) and the net contact force of the ground on
+         the foot (N, global frame). geom1 only: every contact of the foot counts, with the floor
+         plane or any terrain geom (boxes, heightfield; biped_env/world/terrain.py). -->
+    <contact name="foot_0_force" geom1="foot_0" data="found force" reduce="netforce"/>
+    <contact name="foot_1_force" geom1="foot_1" data="found force" reduce="netforce"/>
     <touch name="foot_0_touch" site="foot_0"/>
     <touch name="foot_1_touch" site="foot_1"/>
   </sensor>

@@ -32,8 +32,11 @@ What it adds is what a floor needs:
 
 from __future__ import annotations
 
+import bisect
+import copy
 import dataclasses
 import math
+import warnings as _warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -62,6 +65,7 @@ from biped_env.walking.row import (
 )
 from biped_env.world.disturbances import Disturbance
 from biped_env.world.gait import VirtualConstraints, theta_from_joint
+from biped_env.world.terrain import Composite, Flat, Slope, Steps, Terrain, _Field, as_terrain
 
 __all__ = [
     "DEFAULT_WALK_TORQUE_LIMIT",
@@ -76,6 +80,7 @@ __all__ = [
 
 _FLOAT64 = np.dtype(np.float64)
 _actuate, _measure = wk.walk_actuate, wk.walk_measure  # module globals: one lookup less per step
+_HIP_ROW = WALK_OBS_SLICES["hip_height"].start  # the row's hip height
 
 # RABBIT-class joint torque limit (N·m): the gait needs ≤ 33 N·m (orbit peak).
 DEFAULT_WALK_TORQUE_LIMIT = 150.0
@@ -123,6 +128,7 @@ class WalkConfig:
     sensor: SensorConfig
     reset_noise_scale: float
     min_step_time: float
+    terrain: Terrain = dataclasses.field(default_factory=Flat)
 
 
 def make_walk_config(
@@ -138,8 +144,12 @@ def make_walk_config(
     reset_noise_scale: float = 0.0,
     min_step_time: float = DEFAULT_MIN_STEP_TIME,
     xml_file: Any = None,
+    terrain: Terrain | None = None,
 ) -> WalkConfig:
-    """Check every setting and name the offending parameter (TypeError / ValueError)."""
+    """Check every setting and name the offending parameter (TypeError / ValueError): ``terrain``
+    first (None = :class:`~biped_env.world.terrain.Flat`; anything but a Terrain raises TypeError
+    naming it, a bad terrain's own parameters were checked when it was made), before any model is built."""
+    terrain = as_terrain(terrain)
     model = ModelConfig(params=params, timestep=timestep, current_limit=current_limit,
                         current_lag=current_lag, xml_file=xml_file, base="floor", actuators=actuators)
     return WalkConfig(
@@ -149,7 +159,68 @@ def make_walk_config(
         sensor=SensorConfig.from_any(sensor_noise),
         reset_noise_scale=checked_number("reset_noise_scale", reset_noise_scale),
         min_step_time=checked_number("min_step_time", min_step_time),
+        terrain=copy.deepcopy(terrain),
     )
+
+
+def terrain_slope(terrain: Terrain) -> float:
+    """The slope of ``terrain``'s planar part, degrees (uphill positive): a :class:`Slope`'s, the sum
+    of a Composite's Slope parts, 0 for any other."""
+    if isinstance(terrain, Slope):
+        return terrain.degrees
+    if isinstance(terrain, Composite):
+        return math.degrees(math.atan(sum(math.tan(p.angle) for p in terrain.parts if isinstance(p, Slope))))
+    return 0.0
+
+
+def check_gait_slope(gait: Any, terrain: Terrain) -> None:
+    """The hook for slope gaits: a gait with a ``slope`` attribute (degrees, uphill positive, as
+    :class:`Slope`) designed for a slope other than the terrain's warns (a UserWarning naming both);
+    a gait without one is a flat-ground gait and walks any terrain without a warning."""
+    slope = getattr(gait, "slope", None)
+    if slope is None:
+        return
+    ground = terrain_slope(terrain)
+    if abs(float(slope) - ground) > 1e-9:
+        _warnings.warn(f"terrain: the gait was made for a {float(slope):g}° slope, the terrain {terrain!r} "
+                      f"slopes {ground:g}°", UserWarning, stacklevel=3)
+
+
+class _Ground:
+    """h(x) of one copy's ground, m, as its MuJoCo geometry realises it, for the hip height z − h(x):
+    a Slope x·tan(a); Steps the level of the stretch; a heightfield (Rough, sums) the linear
+    interpolation of its samples (MuJoCo's triangles along x), re-read after each redraw."""
+
+    __slots__ = ("kind", "tan", "at", "levels", "x0", "inv_dx", "heights", "terrain")
+
+    def __init__(self, terrain: Terrain) -> None:
+        self.terrain = terrain
+        if isinstance(terrain, Slope):
+            self.kind, self.tan = 0, math.tan(terrain.angle)
+        elif isinstance(terrain, Steps):
+            self.kind, self.at, self.levels = 1, list(terrain.at), terrain.levels().tolist()
+        elif isinstance(terrain, _Field):
+            self.kind = 2
+            self.redraw()
+        else:
+            raise TypeError(f"terrain: no ground height for {terrain!r}")
+
+    def redraw(self) -> None:
+        """Re-sample a heightfield's profile (after ``resample``)."""
+        grid = self.terrain._grid()
+        self.x0, self.inv_dx = float(grid[0]), 1.0 / float(grid[1] - grid[0])
+        self.heights = self.terrain._profile(grid).tolist()
+
+    def __call__(self, x: float) -> float:
+        if self.kind == 0:
+            return x * self.tan
+        if self.kind == 1:
+            return self.levels[bisect.bisect_right(self.at, x)]
+        u = (x - self.x0) * self.inv_dx
+        h = self.heights
+        k = min(max(int(math.floor(u)), 0), len(h) - 2)
+        w = min(max(u - k, 0.0), 1.0)
+        return h[k] + w * (h[k + 1] - h[k])
 
 
 def _float_column(k: int) -> property:
@@ -271,8 +342,19 @@ class WalkSim(SimCore):
         if n < 1:
             raise ValueError("num_envs must be at least 1")
         self.backend = "loop"
-        self.model, self.index = load_floor_model(config.model)
-        self.datas = [mujoco.MjData(self.model) for _ in range(n)]
+        # The ground: one deep copy of the terrain per copy (a Rough one carries its drawn profile).
+        # A seeded terrain gives every copy its own MjModel (its own heightfield, redrawn at each
+        # reset from that copy's generator); any other terrain is one model shared by all.
+        self.terrain = config.terrain
+        built = copy.deepcopy(self.terrain)
+        self.model, self.index = load_floor_model(config.model, None if isinstance(built, Flat) else built)
+        if built.seeded:
+            self.terrains = [built] + [copy.deepcopy(built) for _ in range(n - 1)]
+            self.models = [self.model] + [copy.deepcopy(self.model) for _ in range(n - 1)]
+        else:
+            self.terrains, self.models = [built] * n, [self.model] * n
+        self._grounds = None if isinstance(built, Flat) else [_Ground(t) for t in self.terrains]
+        self.datas = [mujoco.MjData(m) for m in self.models]
         self.frame_skip = config.frame_skip
         self.dt = config.model.timestep * config.frame_skip
         self.disturbances = list(disturbances)
@@ -289,6 +371,7 @@ class WalkSim(SimCore):
         self.sensors = SensorChain(config.sensor, self.dt, shape=(n, 30))
         self.constraints = VirtualConstraints()
         self.gait = self.constraints.gait
+        check_gait_slope(self.gait, self.terrain)
         self.target_speed = self.gait.speed
         idx = self.index
         self._lengths = np.array([link.length for link in self.params.links])
@@ -316,6 +399,7 @@ class WalkSim(SimCore):
         self._zero3 = np.zeros(3)
         self._clean_warnings = bytes(self.datas[0].warning.number.nbytes)
         self._start_qpos, self._start_qvel = self._fixed_point()
+        self.start_lift = np.zeros(n)  # m, per copy: how far the start was raised off the terrain
         self._qpos_of = [list(joints) for joints in QPOS_OF]
         self._length_list = self._lengths.tolist()
         self._accel = slice(idx.accel_adr, idx.accel_adr + 30)
@@ -426,10 +510,15 @@ class WalkSim(SimCore):
         rates) at t = 0, stance leg 0, and measure. ``qvel_scale`` multiplies the start velocity
         (a perturbed start off the fixed point, e.g. for the Poincaré map)."""
         self.sensors.reset(i)  # first: puts the generator back before the reset draws
-        d = self.datas[i]
-        mujoco.mj_resetData(self.model, d)
+        d, model = self.datas[i], self.models[i]
+        if self.terrains[i].seeded:  # a new ground from the copy's generator, before the reset noise
+            self.terrains[i].resample(model, rng)
+            self._grounds[i].redraw()
+        mujoco.mj_resetData(model, d)
         d.qpos[:] = self._start_qpos
         d.qvel[:] = self._start_qvel * qvel_scale
+        if self._grounds is not None:
+            self._lift_start(i, model, d)
         scale = self.config.reset_noise_scale
         if scale > 0:
             d.qpos[2:7] += rng.uniform(-scale, scale, 5)
@@ -444,8 +533,21 @@ class WalkSim(SimCore):
         disturbance = self.disturbances[i]
         if disturbance is not None:
             disturbance.reset(rng, self.dt)
-        mujoco.mj_forward(self.model, d)
+        mujoco.mj_forward(model, d)
         self._measure(i, rng, wk.MODE_RESET)  # x_before = x
+
+    def _lift_start(self, i: int, model: mujoco.MjModel, d: mujoco.MjData) -> None:
+        """Raise copy i's start pose until neither foot sphere is below its ground: the fixed point
+        has both feet at z = r over x = 0 and x ≈ −0.37 m, and ground higher behind the start (a
+        downhill slope: h(−0.37) = 13 mm at −2°) would bury the trailing foot. The lift
+        Δz = max(0, maxⱼ h(xⱼ) + r − zⱼ) (m) drops the robot onto its stance foot in the first ms;
+        ``start_lift[i]`` records it (0 wherever the ground behind is not higher, e.g. uphill)."""
+        mujoco.mj_kinematics(model, d)
+        feet = d.site_xpos[self.index.foot_site_ids]
+        ground = self._grounds[i]
+        lift = max(0.0, *(ground(float(x)) + self.index.foot_radius - float(z) for x, _, z in feet))
+        d.qpos[1] += lift
+        self.start_lift[i] = lift
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray, rngs: Sequence[np.random.Generator],
@@ -524,10 +626,11 @@ class WalkSim(SimCore):
             disturbance.observe_phase(d.time, c.step_count, c.phase)
             self._apply_disturbance(i, c, disturbance, d)
         t0 = d.time
+        model = self.models[i]
         if self.frame_skip == 1:  # positional: pybind11's keyword parsing costs ~0.2 µs
-            mujoco.mj_step(self.model, d)
+            mujoco.mj_step(model, d)
         else:
-            mujoco.mj_step(self.model, d, nstep=self.frame_skip)
+            mujoco.mj_step(model, d, nstep=self.frame_skip)
         if self._ideal:  # the kernel checks MuJoCo's warnings first
             verdict = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
                                self._consts, self._iconsts)
@@ -542,6 +645,15 @@ class WalkSim(SimCore):
             self.fault_time[i] = t0 + self.dt
             d.qfrc_applied[:] = 0.0
             f[wk.STEADY_UNTIL] = -math.inf
+        elif self._grounds is not None:
+            self._above_ground(i, f, row)
+
+    def _above_ground(self, i: int, f: np.ndarray, row: np.ndarray) -> None:
+        """Copy i's hip height above the ground under the hip, z − h(x) (m): in the task's
+        measurement (``HIP``) and the observation's ``hip_height`` (flat ground: z itself, untouched)."""
+        h = self._grounds[i](f.item(wk.X))
+        f[wk.HIP] = f.item(wk.HIP) - h
+        row[_HIP_ROW] = row.item(_HIP_ROW) - h
 
     # ------------------------------------------------------------------ disturbances
     def _apply_disturbance(self, i: int, c: _Copy, disturbance: Disturbance, d: mujoco.MjData) -> None:
@@ -563,10 +675,11 @@ class WalkSim(SimCore):
         qfrc[self._qpos_of[c.stance]] = (d1 + d2 + d3 + d4 + d5, d1 + d2, d1, d4 + d5, d5)
         c.push = 0.0 if force is None else float(force[0])
         if force is not None:
-            mujoco.mj_kinematics(self.model, d)
-            mujoco.mj_comPos(self.model, d)
+            model = self.models[i]
+            mujoco.mj_kinematics(model, d)
+            mujoco.mj_comPos(model, d)
             body = self.index.torso_body_id
-            mujoco.mj_applyFT(self.model, d, force, self._zero3, d.xipos[body], body, qfrc)
+            mujoco.mj_applyFT(model, d, force, self._zero3, d.xipos[body], body, qfrc)
 
     # ------------------------------------------------------------------ measurement
     def _measure(self, i: int, rng: np.random.Generator | None, mode: int) -> None:
@@ -576,6 +689,8 @@ class WalkSim(SimCore):
         if not self._ideal:
             self._noisy_readings(i, rng, f, n, qpos, qvel, sensordata, z_sensor)
         _measure(mode, d.ncon, qpos, qvel, sensordata, warnings, f, row, n, self._consts, self._iconsts)
+        if self._grounds is not None:
+            self._above_ground(i, f, row)
 
     def _noisy_readings(self, i: int, rng: np.random.Generator | None, f: np.ndarray, n: np.ndarray,
                         qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
@@ -604,7 +719,7 @@ class WalkSim(SimCore):
     def foot_positions(self, i: int = 0) -> np.ndarray:
         """World (x, z) of each foot sphere's centre (legs 0, 1), m, shape (2, 2)."""
         d = self.datas[i]
-        mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_kinematics(self.models[i], d)
         return d.site_xpos[self.index.foot_site_ids][:, [0, 2]].copy()
 
     def link_inertia_diag(self) -> np.ndarray:

@@ -32,6 +32,7 @@ from biped_env.walking.core import (
 )
 from biped_env.walking.task import WalkTask
 from biped_env.world.disturbances import Disturbance
+from biped_env.world.terrain import Terrain
 
 __all__ = ["Biped5WalkEnv", "WALK_ACTION_NAMES", "WALK_REWARD_KWARGS", "walk_observation_space",
            "publish_walk_plant"]
@@ -210,9 +211,22 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     | ``fall_height`` | float | 0.55 | m |
     | ``fall_pitch`` | float | 1.0 | rad |
     | ``xml_file`` | path or None | None | a walking scene MJCF with the same named elements |
+    | ``terrain`` | Terrain or None | None (flat) | the ground (``biped_env.terrain``; see Terrain) |
     | ``width``, ``height`` | int | 640, 480 | render size, px |
     | ``camera`` | str or int | "track" | "track" follows the hip; "side" is fixed |
     | ``render_fast`` | bool | False | shadows, reflections, skybox off |
+
+    ## Terrain
+    ``terrain=`` takes ``biped_env.terrain``'s ``Flat()``, ``Slope(degrees)`` (uphill positive),
+    ``Steps(heights, at)`` (m), ``Rough(amplitude, wavelength)`` (m; a heightfield redrawn at each
+    reset from the env's seeded generator) or a sum of them, built as real MuJoCo geometry; the env
+    keeps its own copy. ``hip_height`` (the observation and the task's fall test) is the hip above
+    the ground under it, z − h(x); the feet's contact sensors count contacts with any ground geom,
+    so a body contact fall is any other contact with the floor or the terrain. Where the ground
+    behind the start is higher than at x = 0 (downhill), the start pose is lifted until the
+    trailing foot is clear (``sim.start_lift``, m). Anything but a Terrain raises TypeError naming
+    ``terrain``, before a model is built. A gait with a ``slope`` attribute (degrees) that differs
+    from the terrain's slope warns (the hook for slope gaits).
 
     ## Version History
     * v0: initial version.
@@ -243,6 +257,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
         fall_height: float = UNSET,
         fall_pitch: float = UNSET,
         xml_file: str | os.PathLike | None = None,
+        terrain: Terrain | None = None,
         width: int = 640,
         height: int = 480,
         camera: str | int = "track",
@@ -254,7 +269,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
             params=params, timestep=timestep, control_period=control_period, torque_limit=torque_limit,
             current_limit=current_limit, current_lag=current_lag, actuators=actuators,
             sensor_noise=sensor_noise, reset_noise_scale=reset_noise_scale,
-            min_step_time=min_step_time, xml_file=xml_file,
+            min_step_time=min_step_time, xml_file=xml_file, terrain=terrain,
         )
         self.task = task_from_kwargs(task, WalkTask, {
             "forward_reward_weight": forward_reward_weight, "healthy_reward": healthy_reward,

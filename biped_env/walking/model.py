@@ -32,6 +32,7 @@ import numpy as np
 from biped_env.model.actuators import apply_actuators
 from biped_env.model.dynamics import LINK_POINTS_UP
 from biped_env.model.mjcf import ModelConfig, find_element, resolve_floor_xml, spec_from_file
+from biped_env.world.terrain import Terrain
 
 __all__ = [
     "FLOOR_JOINTS",
@@ -154,14 +155,18 @@ def _index(model: mujoco.MjModel) -> FloorIndex:
     )
 
 
-def load_floor_model(config: ModelConfig) -> tuple[mujoco.MjModel, FloorIndex]:
+def load_floor_model(config: ModelConfig,
+                     terrain: Terrain | None = None) -> tuple[mujoco.MjModel, FloorIndex]:
     """Compile the walking biped for ``config`` (``config.xml_file`` None = the shipped
-    ``biped5_walk.xml``) and index it."""
+    ``biped5_walk.xml``) on ``terrain`` (None: flat; its geometry is added beside the floor plane
+    by :meth:`biped_env.world.terrain.Terrain.build`, which may move or tilt that plane) and index it."""
     path = resolve_floor_xml(config.xml_file)
     spec = spec_from_file(path)
     spec.option.timestep = config.timestep
     _apply_params(spec, config, path)
     _configure_motors(spec, config, path)
+    if terrain is not None:
+        terrain.build(spec, find_element(spec.geom, "geom", "floor", path))
     try:
         model = spec.compile()
     except ValueError as err:

@@ -1,0 +1,163 @@
+"""Biped5Walk-v0 on terrain (biped_env.terrain): the keyword, the ground the hip height and the falls
+refer to, seeded heightfields per copy, and the three controllers walking slopes and a step-down."""
+
+from __future__ import annotations
+
+import math
+import types
+import warnings
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+import biped_env  # noqa: F401  (registers the envs)
+from biped_env.terrain import Flat, Rough, Slope, Steps
+from biped_env.walking.core import check_gait_slope
+from controllers import AFCCAController, ComputedTorqueController, PDController
+
+CONTROLLERS = {"pd": PDController, "afc": AFCCAController, "ct": ComputedTorqueController}
+
+
+def run(env, ctrl, steps, seed=0):
+    obs, _ = env.reset(seed=seed)
+    ctrl.reset()
+    hips, info = [], {}
+    for _ in range(steps):
+        obs, _, terminated, truncated, info = env.step(ctrl(obs))
+        hips.append((env.unwrapped.data.qpos[0], env.unwrapped.data.qpos[1], obs["hip_height"][0]))
+        if terminated or truncated:
+            break
+    return info, np.array(hips)
+
+
+@pytest.mark.parametrize("bad", ["slope", 2.0, Flat])
+def test_bad_terrain_raises_naming_it_before_building(bad, monkeypatch):
+    import biped_env.walking.core as core
+
+    def no_build(*args, **kwargs):
+        raise AssertionError("a model was built")
+
+    monkeypatch.setattr(core, "load_floor_model", no_build)
+    with pytest.raises(TypeError, match="terrain"):
+        gym.make("Biped5Walk-v0", terrain=bad)
+    with pytest.raises(TypeError, match="terrain"):
+        gym.make_vec("Biped5Walk-v0", num_envs=2, terrain=bad)
+
+
+def test_bad_terrain_parameters_name_them():
+    with pytest.raises(ValueError, match="wavelength"):
+        Rough(0.01, -0.1)
+    with pytest.raises(ValueError, match="at"):
+        Steps([0.01, 0.01], [2.0, 1.0])
+    with pytest.raises(ValueError, match="degrees"):
+        Slope(float("nan"))
+
+
+@pytest.mark.parametrize("terrain", [Slope(1.0), Slope(-2.0), Steps([-0.02], [1.5]), Rough(0.01, 0.5)],
+                         ids=repr)
+def test_hip_height_is_above_the_ground_under_the_hip(terrain):
+    env = gym.make("Biped5Walk-v0", terrain=terrain)
+    _, hips = run(env, PDController.from_env(env), 1500)
+    ground = env.unwrapped.sim.terrains[0]
+    x, z, observed = hips.T
+    np.testing.assert_allclose(observed, z - ground.height(x), atol=1e-4)  # hfield: linear between samples
+    assert len(hips) == 1500  # the contacts on terrain geoms are the feet's: no body-contact fall
+
+
+def test_the_env_keeps_its_own_terrain():
+    terrain = Rough(0.02, 0.5)
+    env = gym.make("Biped5Walk-v0", terrain=terrain)
+    env.reset(seed=3)
+    assert env.unwrapped.sim.terrains[0] is not terrain
+    assert not terrain._knots.any()  # the caller's terrain is not drawn
+
+
+def hfield(model):
+    adr = model.hfield_adr[model.hfield("terrain").id]
+    return model.hfield_data[adr: adr + model.hfield_ncol[0] * 2].copy()
+
+
+def test_rough_ground_is_drawn_from_the_reset_seed():
+    env = gym.make("Biped5Walk-v0", terrain=Rough(0.02, 0.5))
+    model = env.unwrapped.sim.models[0]
+    env.reset(seed=1)
+    first = hfield(model)
+    env.reset(seed=2)
+    assert not np.array_equal(first, hfield(model))
+    env.reset(seed=1)
+    np.testing.assert_array_equal(first, hfield(model))
+
+
+def test_vector_copies_each_draw_their_own_ground_and_match_the_single_env():
+    n, steps = 2, 300
+    venv = gym.make_vec("Biped5Walk-v0", num_envs=n, terrain=Rough(0.02, 0.5))
+    sim = venv.unwrapped.sim
+    assert sim.models[0] is not sim.models[1]
+    ctrl = PDController.from_env(venv)
+    obs, _ = venv.reset(seed=10)
+    ctrl.reset()
+    assert not np.array_equal(hfield(sim.models[0]), hfield(sim.models[1]))
+    traj = []
+    for _ in range(steps):
+        obs, *_ = venv.step(ctrl(obs))
+        traj.append(obs["theta"].copy())
+    traj = np.array(traj)
+    for i in range(n):
+        env = gym.make("Biped5Walk-v0", terrain=Rough(0.02, 0.5))
+        single = PDController.from_env(env)
+        o, _ = env.reset(seed=10 + i)
+        single.reset()
+        np.testing.assert_array_equal(hfield(env.unwrapped.sim.models[0]), hfield(sim.models[i]))
+        for k in range(steps):
+            o, *_ = env.step(single(o))
+            np.testing.assert_array_equal(o["theta"], traj[k, i])
+
+
+def test_flat_and_unseeded_terrains_share_one_model():
+    venv = gym.make_vec("Biped5Walk-v0", num_envs=3, terrain=Slope(1.0))
+    sim = venv.unwrapped.sim
+    assert all(m is sim.model for m in sim.models)
+
+
+def test_downhill_start_is_lifted_clear_of_the_ground():
+    env = gym.make("Biped5Walk-v0", terrain=Slope(-2.0))
+    env.reset(seed=0)
+    sim = env.unwrapped.sim
+    feet = env.unwrapped.foot_positions()
+    r = sim.index.foot_radius
+    lift = sim.start_lift[0]
+    assert 0.5 * 0.37 * math.tan(math.radians(2.0)) < lift < 0.38 * math.tan(math.radians(2.0))
+    clearance = feet[:, 1] - r - sim.terrains[0].height(feet[:, 0])
+    assert clearance.min() == pytest.approx(0.0, abs=1e-12)  # the trailing foot just on the ground
+    flat = gym.make("Biped5Walk-v0", terrain=Slope(1.0))
+    flat.reset(seed=0)
+    assert flat.unwrapped.sim.start_lift[0] == 0.0
+
+
+def test_step_geometry_is_in_the_model():
+    env = gym.make("Biped5Walk-v0", terrain=Steps([-0.02], [1.5]))
+    model = env.unwrapped.model
+    assert model.geom("terrain_step_0").type == mujoco.mjtGeom.mjGEOM_BOX
+
+
+def test_a_slope_gait_on_another_slope_warns():
+    terrain = Slope(2.0)
+    with pytest.warns(UserWarning, match="slope"):
+        check_gait_slope(types.SimpleNamespace(slope=0.5), terrain)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_gait_slope(types.SimpleNamespace(slope=2.0), terrain)
+        check_gait_slope(types.SimpleNamespace(), terrain)  # a flat-ground gait: any terrain
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("terrain", [Slope(1.0), Slope(-2.0), Steps([-0.02], [1.5])], ids=repr)
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_today_gait_walks_ten_seconds_on(name, terrain):
+    env = gym.make("Biped5Walk-v0", terrain=terrain)
+    info, hips = run(env, CONTROLLERS[name].from_env(env), 10_000)
+    assert len(hips) == 10_000, f"{name} on {terrain!r}: {info['termination_reason']}"
+    assert info["step_count"] >= 15
+    assert hips[-1, 0] > 6.0  # m walked
