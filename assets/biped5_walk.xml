@@ -11,7 +11,7 @@
   Motors on the hips and knees: biped_env/walking/model.py sets gear, gain, armature and limits
   (the geared "rabbit" motors).
   Contact (documented in biped_env/walking/model.py): elliptic friction cone, impratio 10,
-  friction 0.9, solref 0.002 s (2 timesteps) critically damped, solimp 0.95 0.99 0.001 m.
+  friction 0.9, solref 0.002 s (2 timesteps) with damping ratio 2, solimp 0.7 0.95 0.0005 m.
 -->
 <mujoco model="biped5 walk">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
@@ -55,7 +55,7 @@
       </default>
       <default class="foot">
         <geom type="sphere" size="0.003" contype="1" conaffinity="0" group="3" mass="0"
-              friction="0.9 0.005 0.0001" solref="0.002 1" solimp="0.95 0.99 0.001"
+              friction="0.9 0.005 0.0001" solref="0.002 2" solimp="0.7 0.95 0.0005"
               material="foot"/>
       </default>
       <default class="accel">
@@ -81,7 +81,7 @@
   <worldbody>
     <light name="key" pos="0 -1.5 3" dir="0 0.5 -1" directional="true"/>
     <geom name="floor" type="plane" size="0 0 0.05" material="groundplane" contype="0"
-          conaffinity="3" friction="0.9 0.005 0.0001" solref="0.002 1" solimp="0.95 0.99 0.001"/>
+          conaffinity="3" friction="0.9 0.005 0.0001" solref="0.002 2" solimp="0.7 0.95 0.0005"/>
     <!-- A fixed side view of the first metres of the walk, looking along +y. -->
     <camera name="side" pos="1.5 -4.5 0.8" xyaxes="1 0 0 0 0 1" fovy="45"/>
     <body name="torso" childclass="biped" pos="0 0 0">

@@ -253,3 +253,64 @@ def test_knee_stops_hold_the_knees_within_their_range(sign):
     knees = np.array(knees)
     assert knees.min() > lo - 0.02 and knees.max() < hi + 0.02
     assert knees.min() < lo + 0.05 or knees.max() > hi - 0.05  # a stop was reached and held
+
+
+@pytest.mark.parametrize("kind", sorted(CONTROLLERS))
+def test_the_stance_foot_never_loses_contact_outside_the_impact(kind):
+    """10 s of walking: the stance foot touches the floor (a MuJoCo contact) and its contact switch
+    reads 1 at every step except within 15 ms of a touchdown (the impact's rebound), and the foot
+    never sinks more than 1 mm, impacts included."""
+    env = gym.make("Biped5Walk-v0")
+    base = env.unwrapped
+    feet = base.sim.index.foot_geom_ids
+    ctrl = CONTROLLERS[kind].from_env(env)
+    obs, _ = env.reset(seed=0)
+    ctrl.reset()
+    last_touchdown, losses, switch_open, deepest, touchdowns = 0.0, [], [], 0.0, 0
+    for _ in range(10_000):
+        obs, _, terminated, _, info = env.step(ctrl(obs))
+        assert not terminated
+        data = base.data
+        if info["touchdown"]:
+            last_touchdown, touchdowns = data.time, touchdowns + 1
+        stance_foot = feet[int(np.ravel(obs["stance"])[0])]
+        depths = [-data.contact[j].dist for j in range(data.ncon)
+                  if stance_foot in (data.contact[j].geom1, data.contact[j].geom2)]
+        deepest = max([deepest, *depths])
+        if data.time - last_touchdown > 0.015 + 1e-9:
+            if not depths:
+                losses.append(round(data.time, 3))
+            if obs["foot_contact"][0] != 1.0:
+                switch_open.append(round(data.time, 3))
+    assert touchdowns >= 19
+    assert losses == []
+    assert switch_open == []
+    assert deepest <= 1e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("timestep", [0.0005, 0.00025])
+@pytest.mark.parametrize("kind", sorted(CONTROLLERS))
+def test_the_walk_converges_in_the_timestep(kind, timestep):
+    """10 s at a 0.5 ms and a 0.25 ms timestep (control at the timestep): the walking speed (hip
+    displacement over time) and the mean step length (steps 3 on) within 2 % of the 1 ms walk's."""
+    def measure(dt):
+        env = gym.make("Biped5Walk-v0", timestep=dt, max_episode_steps=int(round(10.0 / dt)))
+        ctrl = CONTROLLERS[kind].from_env(env)
+        obs, _ = env.reset(seed=0)
+        ctrl.reset()
+        lengths = []
+        while True:
+            obs, _, terminated, truncated, info = env.step(ctrl(obs))
+            assert not terminated
+            if info["touchdown"]:
+                lengths.append(info["step_length"])
+            if truncated:
+                break
+        base = env.unwrapped
+        return (base.data.qpos[0] - base.sim.start_qpos[0]) / info["time"], np.mean(lengths[2:])
+
+    speed, length = measure(0.001)
+    fine_speed, fine_length = measure(timestep)
+    assert fine_speed == pytest.approx(speed, rel=0.02)
+    assert fine_length == pytest.approx(length, rel=0.02)

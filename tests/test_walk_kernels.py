@@ -26,19 +26,33 @@ def _true_state(q, v, stance):
     return [t2 + q[i2], t2, p, t4, t4 + q[i4]], [r2 + v[i2], r2, v[2], r4, r4 + v[i4]]
 
 
-def _reference_measure(sim, q, v, sensordata, stance, tis):
-    """Phase s, the row (ROW_SIZE,) and the contact readings, as the former Python step (ideal
-    sensors): z packed from MjData's arrays and the phase features, then a dense product."""
+def _reference_switches(sim, n, sensordata, reset):
+    """The feet's contact switches (legs 0, 1) after a measurement: from the touch sensors' normal
+    force F (N), closed above 0.1·m·g, kept closed down to 0.03·m·g (hysteresis); a reset: F > 0.1·m·g."""
+    weight = sum(sim.model.body_mass) * abs(sim.model.opt.gravity[2])
+    on, off = 0.1 * weight, 0.03 * weight
+    switches = []
+    for leg in (0, 1):
+        force = float(sensordata[sim.index.touch_adr[leg]])
+        was = bool(n[wk.SWITCH + leg]) and not reset
+        switches.append(force >= off if was else force > on)
+    return switches
+
+
+def _reference_measure(sim, q, v, sensordata, stance, tis, switches):
+    """Phase s, the row (ROW_SIZE,), the feet's contact count and the swing foot's switch, as the
+    former Python step (ideal sensors): z packed from MjData's arrays and the phase features, then a
+    dense product."""
     t, w = _true_state(q, v, stance)
     s, features = sim.constraints.phase_features(t[0], t[1], w[0], w[1])
     fa, fb = (float(sensordata[a]) for a in sim.index.contact_adr[:2])
-    found_st, found_sw = (fa, fb) if stance == 0 else (fb, fa)
+    on_st, on_sw = switches[stance], switches[1 - stance]
     zl = sim._z_layout
     z = np.zeros(zl.size)
     z[zl.sensor], z[zl.qpos], z[zl.qvel] = sensordata, q, v
-    z[zl.features: zl.features + 4] = [1.0, tis, float(found_st > 0.0), float(found_sw > 0.0)]
+    z[zl.features: zl.features + 4] = [1.0, tis, float(on_st), float(on_sw)]
     z[zl.features + 4: zl.features + 4 + len(features)] = features
-    return s, sim._maps[stance] @ z, fa + fb, found_sw
+    return s, sim._maps[stance] @ z, fa + fb, on_sw
 
 
 _FALLS = (None, "hip_height", "torso_pitch", "body_contact")
@@ -52,10 +66,12 @@ def _reference_step(sim, before_f, before_n, q, v, sensordata, ncon, step=True, 
     f, n = before_f.copy(), before_n.copy()
     st = int(n[wk.STANCE])
     tis = f[wk.TIME_IN_STEP] + (sim.dt if step else 0.0)
-    s, row, contacts, found_sw = _reference_measure(sim, q, v, sensordata, st, tis)
+    switches = _reference_switches(sim, n, sensordata, reset=not step)
+    n[wk.SWITCH: wk.SWITCH + 2] = switches
+    s, row, contacts, on_sw = _reference_measure(sim, q, v, sensordata, st, tis, switches)
     touchdown = False
     l1, l2, _, l4, l5 = sim._lengths.tolist()
-    if step and found_sw > 0.0 and s > 0.5 and tis >= cfg.min_step_time:
+    if step and on_sw and s > 0.5 and tis >= cfg.min_step_time:
         t, w = _true_state(q, v, st)
         z_rate = (-l1 * math.sin(t[0]) * w[0] - l2 * math.sin(t[1]) * w[1]
                   + l4 * math.sin(t[3]) * w[3] + l5 * math.sin(t[4]) * w[4])
@@ -67,7 +83,7 @@ def _reference_step(sim, before_f, before_n, q, v, sensordata, ncon, step=True, 
             n[wk.STEP_COUNT] += 1
             st = 1 - st
             tis = 0.0
-            s, row, contacts, found_sw = _reference_measure(sim, q, v, sensordata, st, tis)
+            s, row, contacts, on_sw = _reference_measure(sim, q, v, sensordata, st, tis, switches)
     n[wk.STANCE], n[wk.TOUCHDOWN] = st, int(touchdown)
     f[wk.TIME_IN_STEP], f[wk.PHASE], f[wk.FOOT_CONTACTS] = tis, s, contacts
     fall = (1 if q[1] < task.fall_height else
@@ -124,6 +140,7 @@ def test_walk_step_matches_the_python_step_on_both_legs_and_at_touchdowns():
     for _ in range(1500):
         before_f, before_n = f.copy(), n.copy()
         before_f[wk.U: wk.U + 4] = np.clip(a := ctrl(obs), -sim.torque_limit, sim.torque_limit)
+        before_n[wk.CLIPPED] = int(np.any(before_f[wk.U: wk.U + 4] != a))
         obs, _, terminated, _, info = env.step(a)
         assert not terminated
         expected = _reference_step(sim, before_f, before_n, d.qpos.copy(), d.qvel.copy(),
@@ -139,9 +156,12 @@ def test_walk_step_matches_the_python_step_on_both_legs_and_at_touchdowns():
 
 @pytest.mark.parametrize("stance", [0, 1])
 @pytest.mark.parametrize("contacts", [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)])
-def test_measurement_with_each_contact_pattern(stance, contacts):
-    """The reset measurement and a step's measurement with the feet's contact readings forced
-    both ways, on both stance legs, late in a step (s > 0.5: a swing contact may land)."""
+@pytest.mark.parametrize("force", [0.0, 20.0, 100.0])
+@pytest.mark.parametrize("closed", [(0, 0), (1, 1), (0, 1)])
+def test_measurement_with_each_contact_pattern(stance, contacts, force, closed):
+    """The reset measurement and a step's measurement with the feet's contact readings and normal
+    forces forced (N: below F_off = 9.4 N, between F_off and F_on = 31.4 N, above), the switches
+    closed or open before, on both stance legs, late in a step (s > 0.5: a swing contact may land)."""
     env = Biped5WalkEnv()
     env.reset(seed=1)
     sim, d = env.sim, env.data
@@ -150,13 +170,15 @@ def test_measurement_with_each_contact_pattern(stance, contacts):
     d.qpos[2:7] += rng.uniform(-0.05, 0.05, 5)
     d.qvel[2:7] += rng.uniform(-0.5, 0.5, 5)
     d.qvel[3:7] *= -1.0  # rates of either sign
-    for adr, value in zip(sim.index.contact_adr[:2], contacts, strict=True):
+    for adr, touch, value in zip(sim.index.contact_adr[:2], sim.index.touch_adr[:2], contacts, strict=True):
         d.sensordata[adr] = value
+        d.sensordata[touch] = value * force
     _, qpos, qvel, sensordata, _, warnings, _, row, work, n = sim._data_views[0]
     f = sim.float_state[0]
     for tis in (0.0, 0.3):
         for mode in (wk.MODE_RESET, wk.MODE_STEP):
             n[wk.STANCE] = stance
+            n[wk.SWITCH: wk.SWITCH + 2] = closed
             f[wk.TIME_IN_STEP] = tis
             before_f, before_n = f.copy(), n.copy()
             verdict = wk.walk_measure(mode, 2, qpos, qvel, sensordata, warnings, work, row, n, sim._consts,
@@ -181,6 +203,7 @@ def test_forced_touchdown_swaps_and_re_measures():
     d.qpos[:], d.qvel[:] = sim.start_qpos, sim.start_qvel
     d.qpos[2:7], d.qvel[2:7] = q[2:7], dq[2:7]
     d.sensordata[sim.index.contact_adr[1]] = 1.0  # leg 1 (swing) touches
+    d.sensordata[sim.index.touch_adr[1]] = 200.0  # N: its switch closes
     _, qpos, qvel, sensordata, _, warnings, _, row, work, n = sim._data_views[0]
     f = sim.float_state[0]
     f[wk.TIME_IN_STEP] = 0.4

@@ -86,6 +86,11 @@ _HIP_ROW = WALK_OBS_SLICES["hip_height"].start  # the row's hip height
 DEFAULT_WALK_TORQUE_LIMIT = 150.0
 # A touchdown is accepted only this long (s) after the last one: scuffing is not a step.
 DEFAULT_MIN_STEP_TIME = 0.15
+# The feet's contact switches (biped_env/walking/kernels.py, _switch) on the touch sensor's normal
+# force, as fractions of the body weight W = m·|g| (313.9 N for RABBIT): a switch closes above
+# F_on = 0.1·W (31.4 N) and opens below F_off = 0.03·W (9.4 N).
+CONTACT_ON_FRACTION = 0.1
+CONTACT_OFF_FRACTION = 0.03
 
 
 class WalkMeasurements:
@@ -418,8 +423,11 @@ class WalkSim(SimCore):
         consts[wk.C_INV_SPAN] = self.constraints.inv_span
         consts[wk.C_LIMIT: wk.C_LIMIT + 4] = self.torque_limit
         consts[wk.C_LENGTH: wk.C_LENGTH + 5] = self._lengths
+        weight = self.body_weight
+        consts[wk.C_F_ON], consts[wk.C_F_OFF] = CONTACT_ON_FRACTION * weight, CONTACT_OFF_FRACTION * weight
         iconsts = np.zeros(wk.N_ICONSTS, dtype=np.int64)
         iconsts[wk.I_CONTACT: wk.I_CONTACT + 2] = self.index.contact_adr[:2]
+        iconsts[wk.I_TOUCH: wk.I_TOUCH + 2] = self.index.touch_adr[:2]
         iconsts[wk.I_QPOS_OF: wk.I_QPOS_OF + 10] = np.ravel(QPOS_OF)
         iconsts[wk.I_MOTOR_OF: wk.I_MOTOR_OF + 8] = np.ravel(MOTOR_OF)
         iconsts[wk.I_Z_QPOS], iconsts[wk.I_Z_FEATURES] = zl.qpos.start, zl.features
@@ -457,6 +465,12 @@ class WalkSim(SimCore):
             (d, d.qpos, d.qvel, d.sensordata, d.ctrl, d.warning.number, z[zl.sensor], row, work, n)
             for d, z, row, work, n in zip(self.datas, self._z, self.rows, self.work, self.int_state,
                                           strict=True)]
+
+    @property
+    def body_weight(self) -> float:
+        """The robot's weight m·|g|, N (the contact switches' thresholds are fractions of it)."""
+        mass = self.model.body_subtreemass[self.index.torso_body_id]
+        return float(mass * np.linalg.norm(self.model.opt.gravity))
 
     @property
     def true_theta(self) -> np.ndarray:

@@ -34,8 +34,13 @@ from biped_env.walking.task import WalkTask
 from biped_env.world.disturbances import Disturbance
 from biped_env.world.terrain import Terrain
 
-__all__ = ["Biped5WalkEnv", "WALK_ACTION_NAMES", "WALK_REWARD_KWARGS", "walk_observation_space",
-           "publish_walk_plant"]
+__all__ = ["Biped5WalkEnv", "PRIVILEGED_KEYS", "WALK_ACTION_NAMES", "WALK_REWARD_KWARGS",
+           "check_privileged_obs", "walk_observation_space", "publish_walk_plant"]
+
+# Observation keys no robot measures as such: ``base_velocity`` is the hip's qvel (ẋ, ż) and
+# ``hip_height`` its qpos z above the ground, both exact (noise-free even with sensor noise).
+# ``privileged_obs=False`` leaves them out of the observation.
+PRIVILEGED_KEYS = ("base_velocity", "hip_height")
 
 # The env's keyword arguments that build its default task (biped_env.walking.task.WalkTask).
 WALK_REWARD_KWARGS = ("forward_reward_weight", "healthy_reward", "ctrl_cost_weight", "fall_height",
@@ -46,12 +51,20 @@ WALK_REWARD_KWARGS = ("forward_reward_weight", "healthy_reward", "ctrl_cost_weig
 WALK_ACTION_NAMES = JOINT_NAMES[1:]
 
 
-def walk_observation_space() -> spaces.Dict:
-    """The Dict observation space of one walking biped (float64 Boxes)."""
+def check_privileged_obs(privileged_obs: Any) -> bool:
+    """``privileged_obs`` as a bool; TypeError naming it otherwise."""
+    if not isinstance(privileged_obs, (bool, np.bool_)):
+        raise TypeError(f"privileged_obs must be a bool, got {privileged_obs!r}")
+    return bool(privileged_obs)
+
+
+def walk_observation_space(privileged: bool = True) -> spaces.Dict:
+    """The Dict observation space of one walking biped (float64 Boxes); ``privileged`` False
+    leaves out :data:`PRIVILEGED_KEYS`."""
     bounds = {"stance": (0.0, 1.0), "phase": (0.0, 1.0), "foot_contact": (0.0, 1.0)}
     return spaces.Dict({
         key: spaces.Box(*bounds.get(key, (-np.inf, np.inf)), shape=shape, dtype=np.float64)
-        for key, (shape, _) in WALK_OBS_LAYOUT.items()
+        for key, (shape, _) in WALK_OBS_LAYOUT.items() if privileged or key not in PRIVILEGED_KEYS
     })
 
 
@@ -131,16 +144,19 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     | stance           | (1,)      | the stance leg: 0 or 1                                   | -      |
     | phase            | (1,)      | s, clipped to [0, 1]                                     | -      |
     | time_in_step     | (1,)      | time since the last touchdown (or reset)                 | s      |
-    | base_velocity    | (2,)      | hip velocity (ẋ, ż)                                      | m/s    |
-    | hip_height       | (1,)      | hip height above the floor                               | m      |
-    | foot_contact     | (2,)      | floor contact of the (stance, swing) foot: 0 or 1        | -      |
+    | base_velocity    | (2,)      | hip velocity (ẋ, ż): **privileged** (MuJoCo's qvel)      | m/s    |
+    | hip_height       | (1,)      | hip above the ground under it: **privileged** (qpos z − h(x)) | m |
+    | foot_contact     | (2,)      | contact switch of the (stance, swing) foot: 0 or 1       | -      |
     | ground_force     | (2,)      | force of the floor on the stance foot (Fx, Fz)           | N      |
 
     ``current`` has the action's sign convention (the stance leg's currents negated), so
     Km·current is the action torque the motors applied: the AFC loop's measured torque.
-    ``foot_contact`` and ``ground_force`` come from MuJoCo ``contact`` sensors on the feet
-    (``touch`` sensors are there too). ``theta_ddot_meas``/``current`` pair with the step just
-    taken, as in v0.
+    ``foot_contact`` is each foot's contact switch: the foot's ``touch`` sensor (its normal force)
+    with hysteresis, closed above 0.1·m·g (31.4 N), open below 0.03·m·g (9.4 N); ``ground_force``
+    comes from MuJoCo ``contact`` sensors on the feet. The two **privileged** keys are exact
+    simulator state, noise-free even with ``sensor_noise`` (no encoder measures them):
+    ``privileged_obs=False`` leaves them out of the observation and its space.
+    ``theta_ddot_meas``/``current`` pair with the step just taken, as in v0.
 
     ## Rewards
     The env's **task** (:class:`biped_env.walking.task.WalkTask`, ``env.unwrapped.task``)
@@ -212,6 +228,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     | ``fall_pitch`` | float | 1.0 | rad |
     | ``xml_file`` | path or None | None | a walking scene MJCF with the same named elements |
     | ``terrain`` | Terrain or None | None (flat) | the ground (``biped_env.terrain``; see Terrain) |
+    | ``privileged_obs`` | bool | True | False: no ``base_velocity``, ``hip_height`` in the observation |
     | ``width``, ``height`` | int | 640, 480 | render size, px |
     | ``camera`` | str or int | "track" | "track" follows the hip; "side" is fixed |
     | ``render_fast`` | bool | False | shadows, reflections, skybox off |
@@ -258,6 +275,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
         fall_pitch: float = UNSET,
         xml_file: str | os.PathLike | None = None,
         terrain: Terrain | None = None,
+        privileged_obs: bool = True,
         width: int = 640,
         height: int = 480,
         camera: str | int = "track",
@@ -265,6 +283,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     ) -> None:
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.render_mode = render_mode
+        self.privileged_obs = check_privileged_obs(privileged_obs)
         config = make_walk_config(
             params=params, timestep=timestep, control_period=control_period, torque_limit=torque_limit,
             current_limit=current_limit, current_lag=current_lag, actuators=actuators,
@@ -289,7 +308,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
         with np.errstate(over="ignore"):
             limit32 = self.sim.torque_limit.astype(np.float32)
         self.action_space = spaces.Box(-limit32, limit32, shape=limit32.shape, dtype=np.float32)
-        self.observation_space = walk_observation_space()
+        self.observation_space = walk_observation_space(self.privileged_obs)
         self.plant = publish_walk_plant(self.sim)
         self.gait = self.sim.gait
 
@@ -354,7 +373,15 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
 
     def _observation(self) -> dict[str, np.ndarray]:
         """A fresh array each call, cut into the keys (literal slices of WALK_OBS_LAYOUT, the
-        fastest way in CPython; tests/test_walk.py checks them against WALK_OBS_SLICES)."""
+        fastest way in CPython; tests/test_walk.py checks them against WALK_OBS_SLICES), less
+        the privileged keys with ``privileged_obs=False``."""
+        obs = self._full_observation()
+        if not self.privileged_obs:
+            for key in PRIVILEGED_KEYS:
+                del obs[key]
+        return obs
+
+    def _full_observation(self) -> dict[str, np.ndarray]:
         flat = self.sim.obs_rows[0].copy()
         return {
             "theta": flat[0:5],

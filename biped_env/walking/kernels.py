@@ -81,7 +81,8 @@ STANCE = 0  # the stance leg, 0 or 1
 STEP_COUNT = 1  # touchdowns since reset
 TOUCHDOWN = 2  # 1: a touchdown in the last step
 CLIPPED = 3  # 1: the last action was clipped
-INT_STATE_SIZE = 4
+SWITCH = 4  # (2) per leg (0, 1): the foot's contact switch, 1 closed (see _switch)
+INT_STATE_SIZE = 6
 
 # Float constants (the ``consts`` argument).
 C_DT = 0  # control period, s
@@ -89,10 +90,12 @@ C_MIN_STEP_TIME = 1  # s
 C_THETA_PLUS, C_INV_SPAN = 2, 3  # θ⁺ (rad), 1/(θ⁻ − θ⁺) (1/rad)
 C_LIMIT = 4  # (4) torque limits, N·m
 C_LENGTH = 8  # (5) link lengths, m
-N_CONSTS = 13
+C_F_ON, C_F_OFF = 13, 14  # the contact switch's thresholds on the foot's normal force, N (F_off < F_on)
+N_CONSTS = 15
 
 # Int constants (the ``iconsts`` argument).
 I_CONTACT = 0  # (2) sensordata address of each foot's contact sensor (legs 0, 1)
+I_TOUCH = 31  # (2) sensordata address of each foot's touch sensor (normal force, N; legs 0, 1)
 I_QPOS_OF = 2  # (2 × 5) QPOS_OF, stance-major
 I_MOTOR_OF = 12  # (2 × 4) MOTOR_OF, stance-major
 I_Z_QPOS = 20  # z's offset of qpos (qvel follows)
@@ -102,7 +105,7 @@ I_NOISY = 24  # 1: sensor noise on (z's sensor part and ENC come from the Python
 I_STATE_SIZE = 25  # the float state's length (z follows it in a copy's work row)
 I_PTR, I_COL = 26, 27  # offsets of the maps' ``ptr`` (2 × (ROW_SIZE + 1)) and ``col`` in iconsts
 I_VAL, I_TABLE, I_TABLE_LEN = 28, 29, 30  # offsets of ``val`` and the phase table in consts, its K
-N_ICONSTS = 31
+N_ICONSTS = 33
 
 # walk_measure's modes and verdicts, walk_actuate's verdicts.
 MODE_RESET = 0  # measure a reset copy (x_before = x, no time advance, no touchdown)
@@ -257,13 +260,29 @@ def _phase_features(t1, t2, r1, r2, consts, iconsts, z, f0):
 
 
 @inline
+def _switch(mode, sensordata, istate, consts, iconsts):
+    """Each foot's contact switch from its measured normal force F (its touch sensor, N), with
+    hysteresis: an open switch closes when F > F_on, a closed one opens when F < F_off (< F_on), so
+    a force that dips for a sample (MuJoCo's contact breaking and re-forming) or hovers near one
+    threshold does not make it chatter. A reset sets each switch from F > F_on."""
+    for leg in range(2):
+        force = sensordata[iconsts[I_TOUCH + leg]]
+        if mode == MODE_RESET or istate[SWITCH + leg] == 0:
+            istate[SWITCH + leg] = 1 if force > consts[C_F_ON] else 0
+        elif force < consts[C_F_OFF]:
+            istate[SWITCH + leg] = 0
+
+
+@inline
 def _measure(fresh, qpos, qvel, sensordata, work, row, istate, consts, iconsts):
     """The measurement row of the stored stance (walking.WalkSim's former ``_measure_row``).
 
     ``fresh``: this step's first measurement (stores qpos/qvel, clears the touchdown flag, tests
     for a landing, which it returns); False: the re-measure after a swap (same readings, new
-    labels). z's sensor part holds the readings: copied from ``sensordata`` here with ideal
-    sensors, written by the Python sensor chain with noise (then θ1, θ2 and the row's θ, θ̇ come
+    labels). ``foot_contact`` is the switches' state (stance, swing); ``FOOT_CONTACTS`` the contact
+    sensors' counts (MuJoCo's contacts of the feet, for the body-contact fall). z's sensor part
+    holds the readings: copied from ``sensordata`` here with ideal sensors, written by the Python
+    sensor chain with noise (then θ1, θ2 and the row's θ, θ̇ come
     from ``ENC`` and the torques from the true ``sensordata``)."""
     nq, nv, n_sensor = qpos.shape[0], qvel.shape[0], sensordata.shape[0]
     noisy = iconsts[I_NOISY] != 0
@@ -286,17 +305,15 @@ def _measure(fresh, qpos, qvel, sensordata, work, row, istate, consts, iconsts):
     s = _phase_features(t1, t2, r1, r2, consts, iconsts, work, f0 + 4)
     found_a = sensordata[iconsts[I_CONTACT]]
     found_b = sensordata[iconsts[I_CONTACT + 1]]
-    if st == 0:
-        found_st, found_sw = found_a, found_b
-    else:
-        found_st, found_sw = found_b, found_a
+    sw_leg = 1 - st
+    on_st, on_sw = istate[SWITCH + st], istate[SWITCH + sw_leg]
     tis = work[TIME_IN_STEP]
     for k in range(nq + nv):
         work[q0 + k] = work[Q + k]
     work[f0] = 1.0
     work[f0 + 1] = tis
-    work[f0 + 2] = 1.0 if found_st > 0.0 else 0.0
-    work[f0 + 3] = 1.0 if found_sw > 0.0 else 0.0
+    work[f0 + 2] = 1.0 if on_st != 0 else 0.0
+    work[f0 + 3] = 1.0 if on_sw != 0 else 0.0
     # row = M[stance] · z over M's nonzeros (column order, from 0.0)
     n_rows = row.shape[0]
     ptr = iconsts[I_PTR] + st * (n_rows + 1)
@@ -323,7 +340,7 @@ def _measure(fresh, qpos, qvel, sensordata, work, row, istate, consts, iconsts):
     landed = False
     if fresh:
         istate[TOUCHDOWN] = 0
-        if found_sw > 0.0 and s > 0.5 and tis >= consts[C_MIN_STEP_TIME]:
+        if on_sw != 0 and s > 0.5 and tis >= consts[C_MIN_STEP_TIME]:
             # Swing foot height rate relative to the stance foot (m/s), leg kinematics.
             a0, w0 = _true_state(work, iconsts, st, nq, 0)
             a1, w1 = _true_state(work, iconsts, st, nq, 1)
@@ -354,9 +371,10 @@ def walk_measure(mode: int, ncon: int, qpos: np.ndarray, qvel: np.ndarray, senso
       row: (ROW_SIZE) the measurement row, written. istate: the copy's int state.
       consts, iconsts: the core's constants (:func:`pack_constants`).
 
-    MODE_STEP: time_in_step += dt; measure; at a touchdown (swing foot in contact, moving down,
-    s > 0.5, time_in_step ≥ min_step_time) record the step (length from the legs' kinematics,
-    duration), swap the stance leg (θ⁺ = (θ5, …, θ1)⁻, encoders too), re-measure; then what the
+    MODE_STEP: time_in_step += dt; the contact switches (:func:`_switch`); measure; at a touchdown
+    (the swing foot's switch closed, the foot moving down, s > 0.5, time_in_step ≥ min_step_time)
+    record the step (length from the legs' kinematics, duration), swap the stance leg (θ⁺ = (θ5, …,
+    θ1)⁻, encoders too), re-measure; then what the
     task reads: ``VELOCITY`` = Δx/dt of the hip over the step (m/s) and ``CONTACTS`` = ncon
     (beside ``HIP``, ``PITCH``, ``FOOT_CONTACTS`` and ``U`` of the measurement). Returns
     MEASURED, or MUJOCO_WARNING (nothing written).
@@ -368,11 +386,13 @@ def walk_measure(mode: int, ncon: int, qpos: np.ndarray, qvel: np.ndarray, senso
                 return MUJOCO_WARNING
     if mode == MODE_RESET:
         state[X_BEFORE] = qpos[0]
+        _switch(mode, sensordata, istate, consts, iconsts)
         _measure(True, qpos, qvel, sensordata, work, row, istate, consts, iconsts)
         return MEASURED
     dt = consts[C_DT]
     state[TIME_IN_STEP] += dt
     nq = qpos.shape[0]
+    _switch(mode, sensordata, istate, consts, iconsts)
     if _measure(True, qpos, qvel, sensordata, work, row, istate, consts, iconsts):
         st = istate[STANCE]
         a0, _ = _true_state(state, iconsts, st, nq, 0)

@@ -15,11 +15,23 @@ Contact settings (docs/walking.md; chosen and checked in ``tests/test_walk.py``)
   torque; r ≤ 5 mm keeps the step period within 1 % of the gait's;
 * friction μ = 0.9 (the gait's impact needs 0.55, its stance ≤ 0.5), elliptic cone with
   ``impratio`` 10: the stance foot does not creep;
-* ``solref = (0.002 s, 1)``: a critically damped contact with a time constant of two timesteps
-  (MuJoCo's stability bound), so the impact is over in a few ms, as the rigid impact map assumes;
-  ``solimp = (0.95, 0.99, 0.001 m)``: stiff at once; the foot sinks ≈ 0.6 mm under the robot's weight;
+* ``solref = (0.002 s, 2)``: a time constant of two timesteps (MuJoCo's stability bound) with
+  damping ratio 2 (overdamped: the foot does not rebound), so the impact is over in a few ms, as the
+  rigid impact map assumes; ``solimp = (0.7, 0.95, 0.0005 m)``: the impedance rises from 0.7 at
+  first touch to 0.95 at 0.5 mm. Measured (10 s from reset(seed=0), AFC-CA, PD and computed torque,
+  ``tests/test_walk.py``): in mid-stance (s in 0.3–0.7) the foot sits 0.125–0.127 mm deep under
+  277–281 N (≈ 2.2·10⁶ N/m), impacts sink it ≤ 0.67 mm and peak at 22.8–23.3 kN in one 1 ms step,
+  and the stance foot never loses contact outside the 15 ms after a touchdown. The former
+  (0.95, 0.99, 0.001 m), critically damped, left the foot 2–3 µm deep (≈ 1.1·10⁸ N/m; impacts
+  25.8–26.3 kN): at the end of every stance the contact broke for single 1 ms steps every 6–11 ms
+  (105–142 times in 10 s). Speed and step length at 0.5 and 0.25 ms timesteps are within 1 % and
+  0.2 % of 1 ms's (``test_the_walk_converges_in_the_timestep``);
+* the feet's **contact switches** (``foot_contact``, the touchdown): the ``touch`` sensor's normal
+  force with hysteresis, closed above 0.1·m·g and open below 0.03·m·g
+  (:data:`biped_env.walking.core.CONTACT_ON_FRACTION`, ``CONTACT_OFF_FRACTION``);
 * ``implicitfast`` integrator, 1 ms timestep;
-* links collide with the floor (a fall), never with each other; the feet only with the floor.
+* links collide with the floor and any terrain (a fall), never with each other; the feet only
+  with the ground (the contact sensors match every contact of a foot, with any geom).
 """
 
 from __future__ import annotations

@@ -19,7 +19,13 @@ from biped_env.pinned.vector import Biped5AFCVectorEnv
 from biped_env.rendering import RenderSettings
 from biped_env.sim.task import UNSET, task_from_kwargs
 from biped_env.walking.core import WALK_OBS_LAYOUT, WALK_OBS_SLICES, WalkSim, make_walk_config
-from biped_env.walking.env import WALK_REWARD_KWARGS, publish_walk_plant, walk_observation_space
+from biped_env.walking.env import (
+    PRIVILEGED_KEYS,
+    WALK_REWARD_KWARGS,
+    check_privileged_obs,
+    publish_walk_plant,
+    walk_observation_space,
+)
 from biped_env.walking.task import WalkTask
 from biped_env.world.disturbances import Disturbance
 
@@ -43,6 +49,8 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
       backend: "loop" or "auto" (the walking core steps each copy's MjData in turn).
       task: the reward and falls of every copy (:class:`biped_env.walking.task.WalkTask` or
         another task object); None: built from the reward keyword arguments (not both).
+      privileged_obs: False leaves ``base_velocity`` and ``hip_height`` (exact simulator state)
+        out of the observation, as the single env.
       sim_kwargs: the other keyword arguments of :class:`biped_env.walking.env.Biped5WalkEnv`.
     """
 
@@ -52,17 +60,21 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  render_mode: str | None = None, width: int = 640, height: int = 480,
                  camera: str | int = "track", render_fast: bool = False,
-                 backend: str = "auto", task: WalkTask | None = None, **sim_kwargs: Any) -> None:
+                 backend: str = "auto", task: WalkTask | None = None, privileged_obs: bool = True,
+                 **sim_kwargs: Any) -> None:
         mode = check_vector_args(num_envs, render_mode, self.metadata["render_modes"], autoreset_mode,
                                  max_episode_steps)
+        self.privileged_obs = privileged = check_privileged_obs(privileged_obs)
         given = {key: sim_kwargs.pop(key, UNSET) for key in WALK_REWARD_KWARGS}
         task = task_from_kwargs(task, WalkTask, given)
         config = make_walk_config(**sim_kwargs)
         if isinstance(disturbance, str):
             raise ValueError("disturbance: the walking env has no default disturbance; pass one or None")
         sim = WalkSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend)
-        self._bind(sim, task, publish_walk_plant(sim), walk_observation_space(), WALK_OBS_LAYOUT,
-                   WALK_OBS_SLICES, mode, max_episode_steps, render_mode,
+        keep = [key for key in WALK_OBS_LAYOUT if privileged or key not in PRIVILEGED_KEYS]
+        self._bind(sim, task, publish_walk_plant(sim), walk_observation_space(privileged),
+                   {key: WALK_OBS_LAYOUT[key] for key in keep}, {key: WALK_OBS_SLICES[key] for key in keep},
+                   mode, max_episode_steps, render_mode,
                    RenderSettings(width, height, camera, render_fast))
         self.gait = sim.gait  # the gait's data, as the single env publishes it (foot placement reads it)
 
