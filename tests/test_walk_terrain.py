@@ -1,5 +1,6 @@
 """Biped5Walk-v0 on terrain (biped_env.terrain): the keyword, the ground the hip height and the falls
-refer to, seeded heightfields per copy, and the three controllers walking slopes and a step-down."""
+refer to, seeded heightfields per copy, and the three controllers walking slopes and a step-down;
+the privileged observation keys."""
 
 from __future__ import annotations
 
@@ -14,9 +15,10 @@ import pytest
 
 import biped_env  # noqa: F401  (registers the envs)
 from biped_env.terrain import Flat, Rough, Slope, Steps
-from biped_env.walking.core import check_gait_slope
+from biped_env.walking.core import WALK_OBS_LAYOUT, check_gait_slope
 from controllers import AFCCAController, ComputedTorqueController, PDController
 
+WALK_KEYS = tuple(WALK_OBS_LAYOUT)
 CONTROLLERS = {"pd": PDController, "afc": AFCCAController, "ct": ComputedTorqueController}
 
 
@@ -161,3 +163,36 @@ def test_today_gait_walks_ten_seconds_on(name, terrain):
     assert len(hips) == 10_000, f"{name} on {terrain!r}: {info['termination_reason']}"
     assert info["step_count"] >= 15
     assert hips[-1, 0] > 6.0  # m walked
+
+
+@pytest.mark.parametrize("vector", [False, True])
+def test_privileged_obs_false_drops_the_simulator_state(vector):
+    """privileged_obs=False: no base_velocity (qvel) or hip_height (qpos) in the space or the
+    observation; the other keys are the privileged env's, bit for bit."""
+    from biped_env.walking.env import PRIVILEGED_KEYS
+
+    def make(privileged):
+        if vector:
+            return gym.make_vec("Biped5Walk-v0", num_envs=2, privileged_obs=privileged)
+        return gym.make("Biped5Walk-v0", privileged_obs=privileged)
+
+    full, lean = make(True), make(False)
+    space = lean.single_observation_space if vector else lean.observation_space
+    assert set(space.spaces) == set(WALK_KEYS) - set(PRIVILEGED_KEYS)
+    a, _ = full.reset(seed=4)
+    b, _ = lean.reset(seed=4)
+    action = np.zeros((2, 4)) if vector else np.zeros(4)
+    for _ in range(50):
+        assert set(b) == set(a) - set(PRIVILEGED_KEYS)
+        assert lean.observation_space.contains(b)
+        for key in b:
+            np.testing.assert_array_equal(a[key], b[key])
+        a, *_ = full.step(action)
+        b, *_ = lean.step(action)
+
+
+def test_privileged_obs_must_be_a_bool():
+    with pytest.raises(TypeError, match="privileged_obs"):
+        gym.make("Biped5Walk-v0", privileged_obs="no")
+    with pytest.raises(TypeError, match="privileged_obs"):
+        gym.make_vec("Biped5Walk-v0", num_envs=2, privileged_obs=0)
