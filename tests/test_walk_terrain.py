@@ -196,3 +196,45 @@ def test_privileged_obs_must_be_a_bool():
         gym.make("Biped5Walk-v0", privileged_obs="no")
     with pytest.raises(TypeError, match="privileged_obs"):
         gym.make_vec("Biped5Walk-v0", num_envs=2, privileged_obs=0)
+
+
+def _contact_profile(foot_pad, steps=1500):
+    """(mid-stance sink m, mid-stance normal force N, peak normal force N) of a PD walk."""
+    env = gym.make("Biped5Walk-v0", foot_pad=foot_pad)
+    base = env.unwrapped
+    feet, touch = base.sim.index.foot_geom_ids, base.sim.index.touch_adr
+    ctrl = PDController.from_env(env)
+    obs, _ = env.reset(seed=0)
+    ctrl.reset()
+    sinks, forces, peak = [], [], 0.0
+    for _ in range(steps):
+        obs, _, terminated, _, info = env.step(ctrl(obs))
+        assert not terminated
+        d = base.data
+        st = int(obs["stance"][0])
+        peak = max(peak, float(d.sensordata[touch].max()))
+        if 0.3 < info["phase"] < 0.7:
+            depths = [-d.contact[j].dist for j in range(d.ncon)
+                      if feet[st] in (d.contact[j].geom1, d.contact[j].geom2)]
+            sinks.append(max(depths))
+            forces.append(d.sensordata[touch[st]])
+    return float(np.mean(sinks)), float(np.mean(forces)), peak
+
+
+def test_the_compliant_pad_is_softer_and_lowers_the_impact():
+    stiff_sink, stiff_force, stiff_peak = _contact_profile(None)
+    pad_sink, pad_force, pad_peak = _contact_profile("compliant")
+    assert stiff_sink < 0.5e-3 and 1e-3 < pad_sink < 3e-3  # m
+    assert pad_force / pad_sink < 0.2 * stiff_force / stiff_sink  # N/m
+    assert pad_peak < 0.2 * stiff_peak
+
+
+def test_bad_foot_pads_name_it():
+    from biped_env.walking.model import FootPad
+
+    with pytest.raises(TypeError, match="foot_pad"):
+        gym.make("Biped5Walk-v0", foot_pad="soft")
+    with pytest.raises(ValueError, match="foot_pad.timeconst"):
+        FootPad(timeconst=-1.0)
+    with pytest.raises(ValueError, match="foot_pad.solimp"):
+        FootPad(timeconst=0.01, solimp=(0.5, 1.5, 0.001))

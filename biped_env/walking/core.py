@@ -51,7 +51,7 @@ from biped_env.sim.config import checked_number, frame_skip, torque_limits
 from biped_env.sim.sensors import SensorChain, SensorConfig
 from biped_env.sim.task import BATCH, ONE
 from biped_env.walking import kernels as wk
-from biped_env.walking.model import load_floor_model
+from biped_env.walking.model import FootPad, as_foot_pad, load_floor_model
 from biped_env.walking.row import (
     MOTOR_OF,
     QPOS_OF,
@@ -134,6 +134,7 @@ class WalkConfig:
     reset_noise_scale: float
     min_step_time: float
     terrain: Terrain = dataclasses.field(default_factory=Flat)
+    foot_pad: FootPad | None = None
 
 
 def make_walk_config(
@@ -150,11 +151,13 @@ def make_walk_config(
     min_step_time: float = DEFAULT_MIN_STEP_TIME,
     xml_file: Any = None,
     terrain: Terrain | None = None,
+    foot_pad: FootPad | str | None = None,
 ) -> WalkConfig:
     """Check every setting and name the offending parameter (TypeError / ValueError): ``terrain``
     first (None = :class:`~biped_env.world.terrain.Flat`; anything but a Terrain raises TypeError
     naming it, a bad terrain's own parameters were checked when it was made), before any model is built."""
     terrain = as_terrain(terrain)
+    foot_pad = as_foot_pad(foot_pad)
     model = ModelConfig(params=params, timestep=timestep, current_limit=current_limit,
                         current_lag=current_lag, xml_file=xml_file, base="floor", actuators=actuators)
     return WalkConfig(
@@ -165,6 +168,7 @@ def make_walk_config(
         reset_noise_scale=checked_number("reset_noise_scale", reset_noise_scale),
         min_step_time=checked_number("min_step_time", min_step_time),
         terrain=copy.deepcopy(terrain),
+        foot_pad=foot_pad,
     )
 
 
@@ -352,7 +356,8 @@ class WalkSim(SimCore):
         # reset from that copy's generator); any other terrain is one model shared by all.
         self.terrain = config.terrain
         built = copy.deepcopy(self.terrain)
-        self.model, self.index = load_floor_model(config.model, None if isinstance(built, Flat) else built)
+        self.model, self.index = load_floor_model(config.model, None if isinstance(built, Flat) else built,
+                                                  config.foot_pad)
         if built.seeded:
             self.terrains = [built] + [copy.deepcopy(built) for _ in range(n - 1)]
             self.models = [self.model] + [copy.deepcopy(self.model) for _ in range(n - 1)]

@@ -30,6 +30,7 @@ from biped_env.walking.core import (
     WalkSim,
     make_walk_config,
 )
+from biped_env.walking.model import FootPad
 from biped_env.walking.task import WalkTask
 from biped_env.world.disturbances import Disturbance
 from biped_env.world.terrain import Terrain
@@ -229,6 +230,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     | ``xml_file`` | path or None | None | a walking scene MJCF with the same named elements |
     | ``terrain`` | Terrain or None | None (flat) | the ground (``biped_env.terrain``; see Terrain) |
     | ``privileged_obs`` | bool | True | False: no ``base_velocity``, ``hip_height`` in the observation |
+    | ``foot_pad`` | FootPad, str or None | None (stiff) | "compliant": a compliant foot pad (walking.model) |
     | ``width``, ``height`` | int | 640, 480 | render size, px |
     | ``camera`` | str or int | "track" | "track" follows the hip; "side" is fixed |
     | ``render_fast`` | bool | False | shadows, reflections, skybox off |
@@ -276,6 +278,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
         xml_file: str | os.PathLike | None = None,
         terrain: Terrain | None = None,
         privileged_obs: bool = True,
+        foot_pad: FootPad | str | None = None,
         width: int = 640,
         height: int = 480,
         camera: str | int = "track",
@@ -289,6 +292,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
             current_limit=current_limit, current_lag=current_lag, actuators=actuators,
             sensor_noise=sensor_noise, reset_noise_scale=reset_noise_scale,
             min_step_time=min_step_time, xml_file=xml_file, terrain=terrain,
+            foot_pad=foot_pad,
         )
         self.task = task_from_kwargs(task, WalkTask, {
             "forward_reward_weight": forward_reward_weight, "healthy_reward": healthy_reward,

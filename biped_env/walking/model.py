@@ -47,9 +47,11 @@ from biped_env.model.mjcf import ModelConfig, find_element, resolve_floor_xml, s
 from biped_env.world.terrain import Terrain
 
 __all__ = [
+    "COMPLIANT_PAD",
     "FLOOR_JOINTS",
     "FOOT_RADIUS",
     "FloorIndex",
+    "FootPad",
     "LEG_BODIES",
     "load_floor_model",
 ]
@@ -64,6 +66,58 @@ MOTORS = ("hip_0", "knee_0", "hip_1", "knee_1")
 FOOT_RADIUS = 0.003
 _ACCEL_FRACTIONS = (0.1, 0.9)
 _AXIAL_INERTIA_RATIO = 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class FootPad:
+    """A compliant foot pad: the feet's contact as a spring-damper of ``timeconst`` s and damping
+    ratio ``dampratio`` (MuJoCo's solref in its time-constant form), with impedance ``solimp``
+    (d0, d_width, width m), used for every contact of a foot (the feet take priority over the
+    ground's own settings). The default stiff contact is solref (0.002 s, 2), solimp
+    (0.7, 0.95, 0.0005 m), the ground's.
+
+    MuJoCo's reference acceleration of a contact, a_ref = −b·v − k·r with k = 1/(d_width²·τ²·ζ²)
+    and b = 2/(d_width·τ) (per unit of the contact's effective mass): the effective stiffness
+    depends on the mass the foot carries. Measured for :data:`COMPLIANT_PAD`: see its comment
+    (and docs/walking.md).
+    """
+
+    timeconst: float
+    dampratio: float = 1.0
+    solimp: tuple[float, float, float] = (0.9, 0.95, 0.002)
+
+    def __post_init__(self) -> None:
+        for name in ("timeconst", "dampratio"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 \
+                    or not np.isfinite(value):
+                raise ValueError(f"foot_pad.{name} must be a positive number, got {value!r}")
+        imp = tuple(float(v) for v in self.solimp)
+        if len(imp) != 3 or not (0 < imp[0] < 1 and 0 < imp[1] < 1 and imp[2] > 0):
+            raise ValueError(f"foot_pad.solimp must be (d0, d_width, width) with 0 < d < 1, width > 0, "
+                             f"got {self.solimp!r}")
+        object.__setattr__(self, "solimp", imp)
+
+
+# A rubber-like pad: a 20 ms time constant (10× the stiff contact's), critically damped, impedance
+# 0.5 at first touch rising to 0.9 at 3 mm. Measured (10 s from reset(seed=0), AFC-CA, PD and
+# computed torque; tests/test_walk_terrain.py test_the_compliant_pad_is_softer_and_lowers_the_impact):
+# in mid-stance the foot sinks 1.86-1.87 mm under 282-286 N, an effective stiffness of
+# 1.5·10⁵ N/m (the stiff default: 0.125 mm, 2.2·10⁶ N/m); impacts peak at 1.73-1.77 kN (5.6·m·g;
+# the default 22.8-23.3 kN) and sink the foot 5.9-6.1 mm, spread over ~10 ms, so the joint-level
+# controllers command up to 0.5-1.5 kN·m (clipped at the 150 N·m limit) in the impact's steps;
+# no stance-foot contact loss; speeds AFC-CA 0.751, PD 0.786, CT 0.754 m/s.
+COMPLIANT_PAD = FootPad(timeconst=0.02, dampratio=1.0, solimp=(0.5, 0.9, 0.003))
+
+
+def as_foot_pad(value) -> FootPad | None:
+    """``foot_pad`` checked: None (the stiff default), "compliant" (:data:`COMPLIANT_PAD`) or a
+    :class:`FootPad`; TypeError naming ``foot_pad`` otherwise."""
+    if value is None or isinstance(value, FootPad):
+        return value
+    if value == "compliant":
+        return COMPLIANT_PAD
+    raise TypeError(f"foot_pad must be None, 'compliant' or a FootPad, got {value!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -167,8 +221,8 @@ def _index(model: mujoco.MjModel) -> FloorIndex:
     )
 
 
-def load_floor_model(config: ModelConfig,
-                     terrain: Terrain | None = None) -> tuple[mujoco.MjModel, FloorIndex]:
+def load_floor_model(config: ModelConfig, terrain: Terrain | None = None,
+                     foot_pad: FootPad | None = None) -> tuple[mujoco.MjModel, FloorIndex]:
     """Compile the walking biped for ``config`` (``config.xml_file`` None = the shipped
     ``biped5_walk.xml``) on ``terrain`` (None: flat; its geometry is added beside the floor plane
     by :meth:`biped_env.world.terrain.Terrain.build`, which may move or tilt that plane) and index it."""
@@ -179,6 +233,12 @@ def load_floor_model(config: ModelConfig,
     _configure_motors(spec, config, path)
     if terrain is not None:
         terrain.build(spec, find_element(spec.geom, "geom", "floor", path))
+    if foot_pad is not None:
+        for leg in (0, 1):
+            foot = find_element(spec.geom, "geom", f"foot_{leg}", path)
+            foot.solref = [foot_pad.timeconst, foot_pad.dampratio]
+            foot.solimp = [*foot_pad.solimp, 0.5, 2.0]
+            foot.priority = 1  # the pad's settings, not a mix with the ground's
     try:
         model = spec.compile()
     except ValueError as err:
