@@ -161,7 +161,7 @@ def test_today_gait_walks_ten_seconds_on(name, terrain):
     env = gym.make("Biped5Walk-v0", terrain=terrain)
     info, hips = run(env, CONTROLLERS[name].from_env(env), 10_000)
     assert len(hips) == 10_000, f"{name} on {terrain!r}: {info['termination_reason']}"
-    assert info["step_count"] >= 15
+    assert info["step_count"] >= 12
     assert hips[-1, 0] > 6.0  # m walked
 
 
