@@ -32,8 +32,11 @@ What it adds is what a floor needs:
 
 from __future__ import annotations
 
+import bisect
+import copy
 import dataclasses
 import math
+import warnings as _warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -48,7 +51,7 @@ from biped_env.sim.config import checked_number, frame_skip, torque_limits
 from biped_env.sim.sensors import SensorChain, SensorConfig
 from biped_env.sim.task import BATCH, ONE
 from biped_env.walking import kernels as wk
-from biped_env.walking.model import load_floor_model
+from biped_env.walking.model import FootPad, as_foot_pad, load_floor_model
 from biped_env.walking.row import (
     MOTOR_OF,
     QPOS_OF,
@@ -62,6 +65,7 @@ from biped_env.walking.row import (
 )
 from biped_env.world.disturbances import Disturbance
 from biped_env.world.gait import VirtualConstraints, theta_from_joint
+from biped_env.world.terrain import Composite, Flat, Slope, Steps, Terrain, _Field, as_terrain
 
 __all__ = [
     "DEFAULT_WALK_TORQUE_LIMIT",
@@ -76,11 +80,19 @@ __all__ = [
 
 _FLOAT64 = np.dtype(np.float64)
 _actuate, _measure = wk.walk_actuate, wk.walk_measure  # module globals: one lookup less per step
+_HIP_ROW = WALK_OBS_SLICES["hip_height"].start  # the row's hip height
 
 # RABBIT-class joint torque limit (N·m): the gait needs ≤ 33 N·m (orbit peak).
 DEFAULT_WALK_TORQUE_LIMIT = 150.0
 # A touchdown is accepted only this long (s) after the last one: scuffing is not a step.
 DEFAULT_MIN_STEP_TIME = 0.15
+# The feet's contact switches (biped_env/walking/kernels.py, _switch) on the touch sensor's normal
+# force, as fractions of the body weight W = m·|g| (313.9 N for RABBIT): a switch closes above
+# F_on = 0.1·W (31.4 N) and opens below F_off = 0.03·W (9.4 N).
+# The rigid default contact's switch reads the foot's contact count: open below this (the smallest
+# positive float: open exactly when the foot has no contact), closed above 0; a foot pad brings
+# its own thresholds on the normal force.
+RIGID_SWITCH_OFF = 5e-324
 
 
 class WalkMeasurements:
@@ -125,6 +137,8 @@ class WalkConfig:
     min_step_time: float
     gait: Any = None  # a Gait, or None: the shipped one (biped_env.gaits.command.resolve_gait)
     speed_command: Any = None  # a SpeedCommand or None (biped_env.gaits.command)
+    terrain: Terrain = dataclasses.field(default_factory=Flat)
+    foot_pad: FootPad | None = None
 
 
 def make_walk_config(
@@ -142,10 +156,16 @@ def make_walk_config(
     xml_file: Any = None,
     gait: Any = None,
     speed_command: Any = None,
+    terrain: Terrain | None = None,
+    foot_pad: FootPad | str | None = None,
 ) -> WalkConfig:
-    """Check every setting and name the offending parameter (TypeError / ValueError)."""
+    """Check every setting and name the offending parameter (TypeError / ValueError): ``terrain``
+    first (None = :class:`~biped_env.world.terrain.Flat`; anything but a Terrain raises TypeError
+    naming it, a bad terrain's own parameters were checked when it was made), before any model is built."""
     from biped_env.gaits.command import resolve_gait, resolve_speed_command
 
+    terrain = as_terrain(terrain)
+    foot_pad = as_foot_pad(foot_pad)
     if gait is not None and speed_command is not None:
         raise ValueError("gait and speed_command: give one of them (a speed command picks the gaits itself)")
     model = ModelConfig(params=params, timestep=timestep, current_limit=current_limit,
@@ -159,7 +179,68 @@ def make_walk_config(
         min_step_time=checked_number("min_step_time", min_step_time),
         gait=resolve_gait(gait),
         speed_command=resolve_speed_command(speed_command),
+        terrain=copy.deepcopy(terrain),
+        foot_pad=foot_pad,
     )
+
+
+def terrain_slope(terrain: Terrain) -> float:
+    """The slope of ``terrain``'s planar part, degrees (uphill positive): a :class:`Slope`'s, the sum
+    of a Composite's Slope parts, 0 for any other."""
+    if isinstance(terrain, Slope):
+        return terrain.degrees
+    if isinstance(terrain, Composite):
+        return math.degrees(math.atan(sum(math.tan(p.angle) for p in terrain.parts if isinstance(p, Slope))))
+    return 0.0
+
+
+def check_gait_slope(gait: Any, terrain: Terrain) -> None:
+    """A slope gait (``slope_deg`` ≠ 0, :mod:`biped_env.gaits`) walks its slope by tilting gravity
+    over the flat floor (the idealisation the gait library uses today); on a terrain that is not
+    flat the two would add up, so that warns (a UserWarning naming both). A flat-ground gait walks
+    any terrain without a warning."""
+    slope = float(getattr(gait, "slope_deg", 0.0) or 0.0)
+    if slope and not isinstance(terrain, Flat):
+        _warnings.warn(f"terrain: the gait was made for a {slope:g}° slope and tilts gravity by it; the "
+                       f"terrain {terrain!r} (slope {terrain_slope(terrain):g}°) comes on top", UserWarning,
+                       stacklevel=3)
+
+
+class _Ground:
+    """h(x) of one copy's ground, m, as its MuJoCo geometry realises it, for the hip height z − h(x):
+    a Slope x·tan(a); Steps the level of the stretch; a heightfield (Rough, sums) the linear
+    interpolation of its samples (MuJoCo's triangles along x), re-read after each redraw."""
+
+    __slots__ = ("kind", "tan", "at", "levels", "x0", "inv_dx", "heights", "terrain")
+
+    def __init__(self, terrain: Terrain) -> None:
+        self.terrain = terrain
+        if isinstance(terrain, Slope):
+            self.kind, self.tan = 0, math.tan(terrain.angle)
+        elif isinstance(terrain, Steps):
+            self.kind, self.at, self.levels = 1, list(terrain.at), terrain.levels().tolist()
+        elif isinstance(terrain, _Field):
+            self.kind = 2
+            self.redraw()
+        else:
+            raise TypeError(f"terrain: no ground height for {terrain!r}")
+
+    def redraw(self) -> None:
+        """Re-sample a heightfield's profile (after ``resample``)."""
+        grid = self.terrain._grid()
+        self.x0, self.inv_dx = float(grid[0]), 1.0 / float(grid[1] - grid[0])
+        self.heights = self.terrain._profile(grid).tolist()
+
+    def __call__(self, x: float) -> float:
+        if self.kind == 0:
+            return x * self.tan
+        if self.kind == 1:
+            return self.levels[bisect.bisect_right(self.at, x)]
+        u = (x - self.x0) * self.inv_dx
+        h = self.heights
+        k = min(max(int(math.floor(u)), 0), len(h) - 2)
+        w = min(max(u - k, 0.0), 1.0)
+        return h[k] + w * (h[k + 1] - h[k])
 
 
 def _float_column(k: int) -> property:
@@ -281,8 +362,20 @@ class WalkSim(SimCore):
         if n < 1:
             raise ValueError("num_envs must be at least 1")
         self.backend = "loop"
-        self.model, self.index = load_floor_model(config.model)
-        self.datas = [mujoco.MjData(self.model) for _ in range(n)]
+        # The ground: one deep copy of the terrain per copy (a Rough one carries its drawn profile).
+        # A seeded terrain gives every copy its own MjModel (its own heightfield, redrawn at each
+        # reset from that copy's generator); any other terrain is one model shared by all.
+        self.terrain = config.terrain
+        built = copy.deepcopy(self.terrain)
+        self.model, self.index = load_floor_model(config.model, None if isinstance(built, Flat) else built,
+                                                  config.foot_pad)
+        if built.seeded:
+            self.terrains = [built] + [copy.deepcopy(built) for _ in range(n - 1)]
+            self.models = [self.model] + [copy.deepcopy(self.model) for _ in range(n - 1)]
+        else:
+            self.terrains, self.models = [built] * n, [self.model] * n
+        self._grounds = None if isinstance(built, Flat) else [_Ground(t) for t in self.terrains]
+        self.datas = [mujoco.MjData(m) for m in self.models]
         self.frame_skip = config.frame_skip
         self.dt = config.model.timestep * config.frame_skip
         self.disturbances = list(disturbances)
@@ -312,6 +405,7 @@ class WalkSim(SimCore):
             gait = in_slope_frame(gait)
         self.constraints = VirtualConstraints(gait)
         self.gait = self.constraints.gait
+        check_gait_slope(self.gait, self.terrain)
         self.target_speed = self.gait.speed
         if self.gait.slope_deg:
             g, slope = -float(self.model.opt.gravity[2]), math.radians(self.gait.slope_deg)
@@ -345,6 +439,7 @@ class WalkSim(SimCore):
         self._zero3 = np.zeros(3)
         self._clean_warnings = bytes(self.datas[0].warning.number.nbytes)
         self._start_qpos, self._start_qvel = self._fixed_point()
+        self.start_lift = np.zeros(n)  # m, per copy: how far the start was raised off the terrain
         self._qpos_of = [list(joints) for joints in QPOS_OF]
         self._length_list = self._lengths.tolist()
         self._accel = slice(idx.accel_adr, idx.accel_adr + 30)
@@ -401,8 +496,18 @@ class WalkSim(SimCore):
         consts[wk.C_INV_SPAN] = self.constraints.inv_span
         consts[wk.C_LIMIT: wk.C_LIMIT + 4] = self.torque_limit
         consts[wk.C_LENGTH: wk.C_LENGTH + 5] = self._lengths
+        weight = self.body_weight
+        pad = cfg.foot_pad
+        if pad is None:  # the rigid default: the switch closed exactly while the foot has a contact
+            consts[wk.C_F_ON], consts[wk.C_F_OFF] = 0.0, RIGID_SWITCH_OFF
+        else:
+            consts[wk.C_F_ON], consts[wk.C_F_OFF] = pad.switch_on * weight, pad.switch_off * weight
         iconsts = np.zeros(wk.N_ICONSTS, dtype=np.int64)
         iconsts[wk.I_CONTACT: wk.I_CONTACT + 2] = self.index.contact_adr[:2]
+        # The switch's input: the touch sensor's normal force (N) with a pad; for the rigid default
+        # the contact sensor's count of contacts (the switch closed exactly while the foot has one).
+        switch_input = self.index.contact_adr if pad is None else self.index.touch_adr
+        iconsts[wk.I_TOUCH: wk.I_TOUCH + 2] = switch_input[:2]
         iconsts[wk.I_QPOS_OF: wk.I_QPOS_OF + 10] = np.ravel(QPOS_OF)
         iconsts[wk.I_MOTOR_OF: wk.I_MOTOR_OF + 8] = np.ravel(MOTOR_OF)
         iconsts[wk.I_Z_QPOS], iconsts[wk.I_Z_FEATURES] = zl.qpos.start, zl.features
@@ -440,6 +545,12 @@ class WalkSim(SimCore):
             (d, d.qpos, d.qvel, d.sensordata, d.ctrl, d.warning.number, z[zl.sensor], row, work, n)
             for d, z, row, work, n in zip(self.datas, self._z, self.rows, self.work, self.int_state,
                                           strict=True)]
+
+    @property
+    def body_weight(self) -> float:
+        """The robot's weight m·|g|, N (the contact switches' thresholds are fractions of it)."""
+        mass = self.model.body_subtreemass[self.index.torso_body_id]
+        return float(mass * np.linalg.norm(self.model.opt.gravity))
 
     @property
     def true_theta(self) -> np.ndarray:
@@ -493,10 +604,15 @@ class WalkSim(SimCore):
         rates) at t = 0, stance leg 0, and measure. ``qvel_scale`` multiplies the start velocity
         (a perturbed start off the fixed point, e.g. for the Poincaré map)."""
         self.sensors.reset(i)  # first: puts the generator back before the reset draws
-        d = self.datas[i]
-        mujoco.mj_resetData(self.model, d)
+        d, model = self.datas[i], self.models[i]
+        if self.terrains[i].seeded:  # a new ground from the copy's generator, before the reset noise
+            self.terrains[i].resample(model, rng)
+            self._grounds[i].redraw()
+        mujoco.mj_resetData(model, d)
         d.qpos[:] = self._start_qpos
         d.qvel[:] = self._start_qvel * qvel_scale
+        if self._grounds is not None:
+            self._lift_start(i, model, d)
         scale = self.config.reset_noise_scale
         if scale > 0:
             d.qpos[2:7] += rng.uniform(-scale, scale, 5)
@@ -513,8 +629,21 @@ class WalkSim(SimCore):
         disturbance = self.disturbances[i]
         if disturbance is not None:
             disturbance.reset(rng, self.dt)
-        mujoco.mj_forward(self.model, d)
+        mujoco.mj_forward(model, d)
         self._measure(i, rng, wk.MODE_RESET)  # x_before = x
+
+    def _lift_start(self, i: int, model: mujoco.MjModel, d: mujoco.MjData) -> None:
+        """Raise copy i's start pose until neither foot sphere is below its ground: the fixed point
+        has both feet at z = r over x = 0 and x ≈ −0.37 m, and ground higher behind the start (a
+        downhill slope: h(−0.37) = 13 mm at −2°) would bury the trailing foot. The lift
+        Δz = max(0, maxⱼ h(xⱼ) + r − zⱼ) (m) drops the robot onto its stance foot in the first ms;
+        ``start_lift[i]`` records it (0 wherever the ground behind is not higher, e.g. uphill)."""
+        mujoco.mj_kinematics(model, d)
+        feet = d.site_xpos[self.index.foot_site_ids]
+        ground = self._grounds[i]
+        lift = max(0.0, *(ground(float(x)) + self.index.foot_radius - float(z) for x, _, z in feet))
+        d.qpos[1] += lift
+        self.start_lift[i] = lift
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray, rngs: Sequence[np.random.Generator],
@@ -594,10 +723,11 @@ class WalkSim(SimCore):
             disturbance.observe_phase(d.time, c.step_count, c.phase)
             self._apply_disturbance(i, c, disturbance, d)
         t0 = d.time
+        model = self.models[i]
         if self.frame_skip == 1:  # positional: pybind11's keyword parsing costs ~0.2 µs
-            mujoco.mj_step(self.model, d)
+            mujoco.mj_step(model, d)
         else:
-            mujoco.mj_step(self.model, d, nstep=self.frame_skip)
+            mujoco.mj_step(model, d, nstep=self.frame_skip)
         if self._ideal:  # the kernel checks MuJoCo's warnings first
             verdict = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
                                consts, iconsts)
@@ -612,8 +742,18 @@ class WalkSim(SimCore):
             self.fault_time[i] = t0 + self.dt
             d.qfrc_applied[:] = 0.0
             f[wk.STEADY_UNTIL] = -math.inf
-        elif self.speed_command is not None and n[wk.TOUCHDOWN]:
-            self._switch_gait(i, d.time)
+        else:
+            if self.speed_command is not None and n[wk.TOUCHDOWN]:
+                self._switch_gait(i, d.time)
+            if self._grounds is not None:
+                self._above_ground(i, f, row)
+
+    def _above_ground(self, i: int, f: np.ndarray, row: np.ndarray) -> None:
+        """Copy i's hip height above the ground under the hip, z − h(x) (m): in the task's
+        measurement (``HIP``) and the observation's ``hip_height`` (flat ground: z itself, untouched)."""
+        h = self._grounds[i](f.item(wk.X))
+        f[wk.HIP] = f.item(wk.HIP) - h
+        row[_HIP_ROW] = row.item(_HIP_ROW) - h
 
     # ------------------------------------------------------------------ disturbances
     def _apply_disturbance(self, i: int, c: _Copy, disturbance: Disturbance, d: mujoco.MjData) -> None:
@@ -635,10 +775,11 @@ class WalkSim(SimCore):
         qfrc[self._qpos_of[c.stance]] = (d1 + d2 + d3 + d4 + d5, d1 + d2, d1, d4 + d5, d5)
         c.push = 0.0 if force is None else float(force[0])
         if force is not None:
-            mujoco.mj_kinematics(self.model, d)
-            mujoco.mj_comPos(self.model, d)
+            model = self.models[i]
+            mujoco.mj_kinematics(model, d)
+            mujoco.mj_comPos(model, d)
             body = self.index.torso_body_id
-            mujoco.mj_applyFT(self.model, d, force, self._zero3, d.xipos[body], body, qfrc)
+            mujoco.mj_applyFT(model, d, force, self._zero3, d.xipos[body], body, qfrc)
 
     # ------------------------------------------------------------------ measurement
     def _measure(self, i: int, rng: np.random.Generator | None, mode: int) -> None:
@@ -649,6 +790,8 @@ class WalkSim(SimCore):
             self._noisy_readings(i, rng, f, n, qpos, qvel, sensordata, z_sensor)
         consts, iconsts = self._copy_consts[i]
         _measure(mode, d.ncon, qpos, qvel, sensordata, warnings, f, row, n, consts, iconsts)
+        if self._grounds is not None:
+            self._above_ground(i, f, row)
 
     def _noisy_readings(self, i: int, rng: np.random.Generator | None, f: np.ndarray, n: np.ndarray,
                         qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
@@ -677,7 +820,7 @@ class WalkSim(SimCore):
     def foot_positions(self, i: int = 0) -> np.ndarray:
         """World (x, z) of each foot sphere's centre (legs 0, 1), m, shape (2, 2)."""
         d = self.datas[i]
-        mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_kinematics(self.models[i], d)
         return d.site_xpos[self.index.foot_site_ids][:, [0, 2]].copy()
 
     def link_inertia_diag(self) -> np.ndarray:

@@ -30,11 +30,18 @@ from biped_env.walking.core import (
     WalkSim,
     make_walk_config,
 )
+from biped_env.walking.model import FootPad
 from biped_env.walking.task import WalkTask
 from biped_env.world.disturbances import Disturbance
+from biped_env.world.terrain import Terrain
 
-__all__ = ["Biped5WalkEnv", "WALK_ACTION_NAMES", "WALK_REWARD_KWARGS", "walk_observation_space",
-           "publish_walk_plant"]
+__all__ = ["Biped5WalkEnv", "PRIVILEGED_KEYS", "WALK_ACTION_NAMES", "WALK_REWARD_KWARGS",
+           "check_privileged_obs", "walk_observation_space", "publish_walk_plant"]
+
+# Observation keys no robot measures as such: ``base_velocity`` is the hip's qvel (ẋ, ż) and
+# ``hip_height`` its qpos z above the ground, both exact (noise-free even with sensor noise).
+# ``privileged_obs=False`` leaves them out of the observation.
+PRIVILEGED_KEYS = ("base_velocity", "hip_height")
 
 # The env's keyword arguments that build its default task (biped_env.walking.task.WalkTask).
 WALK_REWARD_KWARGS = ("forward_reward_weight", "healthy_reward", "ctrl_cost_weight", "fall_height",
@@ -45,12 +52,20 @@ WALK_REWARD_KWARGS = ("forward_reward_weight", "healthy_reward", "ctrl_cost_weig
 WALK_ACTION_NAMES = JOINT_NAMES[1:]
 
 
-def walk_observation_space() -> spaces.Dict:
-    """The Dict observation space of one walking biped (float64 Boxes)."""
+def check_privileged_obs(privileged_obs: Any) -> bool:
+    """``privileged_obs`` as a bool; TypeError naming it otherwise."""
+    if not isinstance(privileged_obs, (bool, np.bool_)):
+        raise TypeError(f"privileged_obs must be a bool, got {privileged_obs!r}")
+    return bool(privileged_obs)
+
+
+def walk_observation_space(privileged: bool = True) -> spaces.Dict:
+    """The Dict observation space of one walking biped (float64 Boxes); ``privileged`` False
+    leaves out :data:`PRIVILEGED_KEYS`."""
     bounds = {"stance": (0.0, 1.0), "phase": (0.0, 1.0), "foot_contact": (0.0, 1.0)}
     return spaces.Dict({
         key: spaces.Box(*bounds.get(key, (-np.inf, np.inf)), shape=shape, dtype=np.float64)
-        for key, (shape, _) in WALK_OBS_LAYOUT.items()
+        for key, (shape, _) in WALK_OBS_LAYOUT.items() if privileged or key not in PRIVILEGED_KEYS
     })
 
 
@@ -130,17 +145,20 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     | stance           | (1,)      | the stance leg: 0 or 1                                   | -      |
     | phase            | (1,)      | s, clipped to [0, 1]                                     | -      |
     | time_in_step     | (1,)      | time since the last touchdown (or reset)                 | s      |
-    | base_velocity    | (2,)      | hip velocity (ẋ, ż)                                      | m/s    |
-    | hip_height       | (1,)      | hip height above the floor                               | m      |
-    | foot_contact     | (2,)      | floor contact of the (stance, swing) foot: 0 or 1        | -      |
+    | base_velocity    | (2,)      | hip velocity (ẋ, ż): **privileged** (MuJoCo's qvel)      | m/s    |
+    | hip_height       | (1,)      | hip above the ground under it: **privileged** (qpos z − h(x)) | m |
+    | foot_contact     | (2,)      | contact switch of the (stance, swing) foot: 0 or 1       | -      |
     | ground_force     | (2,)      | force of the floor on the stance foot (Fx, Fz)           | N      |
     | speed_command    | (1,)      | the speed of the gait the reference follows this step    | m/s    |
 
     ``current`` has the action's sign convention (the stance leg's currents negated), so
     Km·current is the action torque the motors applied: the AFC loop's measured torque.
-    ``foot_contact`` and ``ground_force`` come from MuJoCo ``contact`` sensors on the feet
-    (``touch`` sensors are there too). ``theta_ddot_meas``/``current`` pair with the step just
-    taken, as in v0.
+    ``foot_contact`` is each foot's contact switch: the foot's ``touch`` sensor (its normal force)
+    with hysteresis, closed above 0.1·m·g (31.4 N), open below 0.03·m·g (9.4 N); ``ground_force``
+    comes from MuJoCo ``contact`` sensors on the feet. The two **privileged** keys are exact
+    simulator state, noise-free even with ``sensor_noise`` (no encoder measures them):
+    ``privileged_obs=False`` leaves them out of the observation and its space.
+    ``theta_ddot_meas``/``current`` pair with the step just taken, as in v0.
 
     ## Rewards
     The env's **task** (:class:`biped_env.walking.task.WalkTask`, ``env.unwrapped.task``)
@@ -213,6 +231,9 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     | ``xml_file`` | path or None | None | a walking scene MJCF with the same named elements |
     | ``gait`` | None, m/s, path or Gait | None | None: the shipped gait; m/s: the library's (docs/gaits.md) |
     | ``speed_command`` | callable, list or None | None | t ↦ m/s or (time s, m/s) pairs (docs/gaits.md) |
+    | ``terrain`` | Terrain or None | None (flat) | the ground (``biped_env.terrain``; see Terrain) |
+    | ``privileged_obs`` | bool | True | False: no ``base_velocity``, ``hip_height`` in the observation |
+    | ``foot_pad`` | FootPad, str or None | None (rigid) | "switch": chatter-free; "compliant": a pad (walking.model) |
     | ``width``, ``height`` | int | 640, 480 | render size, px |
     | ``camera`` | str or int | "track" | "track" follows the hip; "side" is fixed |
     | ``render_fast`` | bool | False | shadows, reflections, skybox off |
@@ -223,6 +244,18 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     the next step's gait moves through the library toward the command, by ≤ 0.05 m/s per step
     (:mod:`biped_env.gaits.command`); give ``gait`` or ``speed_command``, not both. The task's
     target speed is the first gait's.
+
+    ## Terrain
+    ``terrain=`` takes ``biped_env.terrain``'s ``Flat()``, ``Slope(degrees)`` (uphill positive),
+    ``Steps(heights, at)`` (m), ``Rough(amplitude, wavelength)`` (m; a heightfield redrawn at each
+    reset from the env's seeded generator) or a sum of them, built as real MuJoCo geometry; the env
+    keeps its own copy. ``hip_height`` (the observation and the task's fall test) is the hip above
+    the ground under it, z − h(x); the feet's contact sensors count contacts with any ground geom,
+    so a body contact fall is any other contact with the floor or the terrain. Where the ground
+    behind the start is higher than at x = 0 (downhill), the start pose is lifted until the
+    trailing foot is clear (``sim.start_lift``, m). Anything but a Terrain raises TypeError naming
+    ``terrain``, before a model is built. A gait with a ``slope`` attribute (degrees) that differs
+    from the terrain's slope warns (the hook for slope gaits).
 
     ## Version History
     * v0: initial version.
@@ -255,6 +288,9 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
         xml_file: str | os.PathLike | None = None,
         gait: Any = None,
         speed_command: Any = None,
+        terrain: Terrain | None = None,
+        privileged_obs: bool = True,
+        foot_pad: FootPad | str | None = None,
         width: int = 640,
         height: int = 480,
         camera: str | int = "track",
@@ -262,11 +298,13 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     ) -> None:
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.render_mode = render_mode
+        self.privileged_obs = check_privileged_obs(privileged_obs)
         config = make_walk_config(
             params=params, timestep=timestep, control_period=control_period, torque_limit=torque_limit,
             current_limit=current_limit, current_lag=current_lag, actuators=actuators,
             sensor_noise=sensor_noise, reset_noise_scale=reset_noise_scale,
             min_step_time=min_step_time, xml_file=xml_file, gait=gait, speed_command=speed_command,
+            terrain=terrain, foot_pad=foot_pad,
         )
         self.task = task_from_kwargs(task, WalkTask, {
             "forward_reward_weight": forward_reward_weight, "healthy_reward": healthy_reward,
@@ -286,7 +324,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
         with np.errstate(over="ignore"):
             limit32 = self.sim.torque_limit.astype(np.float32)
         self.action_space = spaces.Box(-limit32, limit32, shape=limit32.shape, dtype=np.float32)
-        self.observation_space = walk_observation_space()
+        self.observation_space = walk_observation_space(self.privileged_obs)
         self.plant = publish_walk_plant(self.sim)
         self.gait = self.sim.gait
 
@@ -351,7 +389,15 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
 
     def _observation(self) -> dict[str, np.ndarray]:
         """A fresh array each call, cut into the keys (literal slices of WALK_OBS_LAYOUT, the
-        fastest way in CPython; tests/test_walk.py checks them against WALK_OBS_SLICES)."""
+        fastest way in CPython; tests/test_walk.py checks them against WALK_OBS_SLICES), less
+        the privileged keys with ``privileged_obs=False``."""
+        obs = self._full_observation()
+        if not self.privileged_obs:
+            for key in PRIVILEGED_KEYS:
+                del obs[key]
+        return obs
+
+    def _full_observation(self) -> dict[str, np.ndarray]:
         flat = self.sim.obs_rows[0].copy()
         return {
             "theta": flat[0:5],
