@@ -29,24 +29,24 @@ __all__ = ["Biped5AFCEnv", "Biped5WalkEnv", "BipedParams", "LinkParams", "PlantC
            "plant_constants"]
 __version__ = "0.1.0"
 
-# 2.0 s at the default 1 kHz control rate (the paper's simulation period, section 4).
-EPISODE_STEPS = 2000
+# Time limits in simulated seconds (biped_env.registration): the entry points limit each env to
+# ⌈episode_duration/dt⌉ steps, so the limit follows control_period; registered without a step
+# count (gymnasium.make's TimeLimit counts steps). The step counts at the default 1 kHz:
+EPISODE_STEPS = 2000  # 2.0 s: the paper's simulation period (section 4)
+WALK_EPISODE_STEPS = 10_000  # 10 s: ≈ 20 steps of the RABBIT gait
 
 if "Biped5AFC-v0" not in gymnasium.registry:
     gymnasium.register(
         id="Biped5AFC-v0",
-        entry_point="biped_env.pinned.env:Biped5AFCEnv",
-        vector_entry_point="biped_env.pinned.vector:Biped5AFCVectorEnv",
-        max_episode_steps=EPISODE_STEPS,
+        entry_point="biped_env.registration:make_pinned",
+        vector_entry_point="biped_env.registration:make_pinned_vector",
+        max_episode_steps=None,
     )
-
-# 10 s at the default 1 kHz control rate: ≈ 20 steps of the RABBIT gait.
-WALK_EPISODE_STEPS = 10_000
 
 if "Biped5Walk-v0" not in gymnasium.registry:
     gymnasium.register(
         id="Biped5Walk-v0",
-        entry_point="biped_env.walking.env:Biped5WalkEnv",
-        vector_entry_point="biped_env.walking.vector:Biped5WalkVectorEnv",
-        max_episode_steps=WALK_EPISODE_STEPS,
+        entry_point="biped_env.registration:make_walk",
+        vector_entry_point="biped_env.registration:make_walk_vector",
+        max_episode_steps=None,
     )

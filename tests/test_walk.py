@@ -41,9 +41,14 @@ def ten_seconds(request):
 
 
 def test_registered_with_ten_second_limit():
-    spec = gym.spec("Biped5Walk-v0")
-    assert spec.max_episode_steps == 10_000
-    assert spec.vector_entry_point == "biped_env.walking.vector:Biped5WalkVectorEnv"
+    """The limit is 10 s of simulated time: 10,000 steps at 1 kHz, 1,000 at 10 ms, for the single
+    and the vector env (biped_env.registration)."""
+    assert gym.make("Biped5Walk-v0").spec.max_episode_steps == 10_000
+    assert gym.make("Biped5Walk-v0", control_period=0.01).spec.max_episode_steps == 1_000
+    assert gym.make("Biped5Walk-v0", episode_duration=2.5).spec.max_episode_steps == 2_500
+    assert gym.make_vec("Biped5Walk-v0", num_envs=2, control_period=0.005).max_episode_steps == 2_000
+    assert gym.make_vec("Biped5Walk-v0", num_envs=2, max_episode_steps=7).max_episode_steps == 7
+    assert type(gym.make_vec("Biped5Walk-v0", num_envs=2)).__name__ == "Biped5WalkVectorEnv"
 
 
 def test_each_controller_walks_ten_seconds(ten_seconds):

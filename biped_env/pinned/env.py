@@ -179,7 +179,8 @@ class Biped5AFCEnv(SimEnvMixin, gym.Env):
     ``info["unstable"]`` is True, ``info["termination_reason"]`` says why ("mujoco_warning",
     "theta_limit", "nonfinite_observation"), and the returned observation is the last valid one
     (for "nonfinite_observation": the offending one, with reward 0). ``truncated`` comes from ``TimeLimit``:
-    2000 steps (2.0 s at 1 kHz) when made with ``gymnasium.make``.
+    ``episode_duration`` = 2.0 s of simulated time when made with ``gymnasium.make``, i.e.
+    ⌈2.0 s / control_period⌉ steps (2000 at 1 kHz, 200 at 10 ms; ``biped_env.registration``).
 
     ## Info
     ``time`` (s), ``disturbance`` (torques on the axes applied during the step, N·m; a torso push

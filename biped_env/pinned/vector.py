@@ -74,8 +74,8 @@ class Biped5AFCVectorEnv(gym.vector.VectorEnv):
       num_envs: N.
       disturbance: one Disturbance (or None, or "paper") copied into every env, or a sequence
         of N of them (e.g. a sweep over disturbance amplitudes).
-      max_episode_steps: truncation after this many steps (2000 when made by ``make_vec``);
-        None = never.
+      max_episode_steps: truncation after this many steps (⌈2.0 s / dt⌉ when made by ``make_vec``:
+        ``episode_duration``, ``biped_env.registration``); None = never.
       autoreset_mode: a ``gymnasium.vector.AutoresetMode`` or its value ("NextStep",
         "SameStep", "Disabled"); see the module doc.
       render_mode: None, "rgb_array" or "depth_array": :meth:`render` returns a tuple of N

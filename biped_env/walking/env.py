@@ -170,8 +170,9 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     ``fall_pitch`` (rad), or a body other than a foot touching the floor; or on a MuJoCo warning,
     a fault the core handles whatever the task says.
     ``info["termination_reason"]``: "hip_height", "torso_pitch", "body_contact",
-    "mujoco_warning". ``truncated`` comes from ``TimeLimit``: 10,000 steps (10 s) when made with
-    ``gymnasium.make``.
+    "mujoco_warning". ``truncated`` comes from ``TimeLimit``: ``episode_duration`` = 10 s of simulated time
+    when made with ``gymnasium.make``, i.e. ⌈10 s / control_period⌉ steps (10,000 at 1 kHz, 2,000 at
+    5 ms; ``biped_env.registration``).
 
     ## Impacts and Info
     A touchdown is the swing foot in floor contact while moving down, past mid-step (s > 0.5)

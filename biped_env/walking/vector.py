@@ -37,7 +37,8 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
     Args:
       num_envs: N.
       disturbance: one Disturbance (or None) copied into every env, or a sequence of N.
-      max_episode_steps: truncation (10,000 when made by ``make_vec``); None = never.
+      max_episode_steps: truncation (⌈10 s / dt⌉ when made by ``make_vec``: ``episode_duration``,
+        ``biped_env.registration``); None = never.
       autoreset_mode, render_mode, width, height, camera, render_fast: as
         :class:`biped_env.pinned.vector.Biped5AFCVectorEnv` (camera default "track").
       backend: "loop" or "auto" (the walking core steps each copy's MjData in turn).
