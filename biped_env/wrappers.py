@@ -13,6 +13,7 @@ A typical learner's stack (what :func:`biped_env.rl.make_rl_env` builds)::
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import gymnasium as gym
@@ -22,7 +23,8 @@ from gymnasium.utils import RecordConstructorArgs
 
 from biped_env.sim import OBS_LAYOUT, OBS_SLICES
 
-__all__ = ["FlattenObservation", "NormalizedAction", "RL_KEYS", "SubsampledRecordVideo", "flat_layout"]
+__all__ = ["FlattenObservation", "NormalizedAction", "RL_KEYS", "ScaleObservation", "SubsampledRecordVideo",
+           "flat_layout"]
 
 # The observation keys a learner usually wants: everything but the raw (5, 2, 3) accelerometer
 # block (SB3 calls it "image-like"; ``theta_ddot_meas`` already is the angular acceleration it gives).
@@ -89,12 +91,53 @@ class FlattenObservation(gym.ObservationWrapper, RecordConstructorArgs):
             raise TypeError(f"env: FlattenObservation needs a Dict observation space of Boxes, got {space}")
         known = [key for key in OBS_LAYOUT if key in subs] + [key for key in subs if key not in OBS_LAYOUT]
         self.keys = _keys(keys, known)
+        extra = [key for key in known if key not in OBS_LAYOUT]  # e.g. the walking env's phase, stance
+        if keys is not None and extra and not any(key in extra for key in self.keys):
+            warnings.warn(f"keys: {list(self.keys)} are all Biped5AFC-v0 keys, so this env's own keys "
+                          f"{extra} are dropped; for Biped5Walk-v0 use biped_env.rl.WALK_RL_KEYS "
+                          f"(or biped_env.rl.make_walk_rl_env)", UserWarning, stacklevel=2)
         self.layout = _layout(self.keys, {key: int(np.prod(subs[key].shape)) for key in known})
         size = max(s.stop for s in self.layout.values())
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64)
 
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         return np.concatenate([np.ravel(observation[key]) for key in self.keys])
+
+
+class ScaleObservation(gym.ObservationWrapper, RecordConstructorArgs):
+    """A flat observation divided by fixed scales and clipped: x′ = clip(x / scale, −clip, clip).
+
+    Unlike a running normalisation (``gymnasium.wrappers.NormalizeObservation``, SB3's
+    ``VecNormalize``) it is deterministic and stateless, so it passes ``check_env``'s determinism
+    test and a policy sees the same numbers in training and evaluation; the clip bounds the rare
+    impact spikes (the walking env's ground force and measured θ̈ at a touchdown) that would
+    otherwise dominate a running variance. :func:`biped_env.rl.make_walk_rl_env` uses it with the
+    walking env's measured scales (:func:`biped_env.rl.walk_obs_scales`).
+
+    Args:
+      env: an env with a flat ``Box`` observation (e.g. :class:`FlattenObservation`'s).
+      scale: one number per observation entry (or one for all), > 0, in the entry's unit.
+      clip: > 0, the bound of the scaled values (the observation space is ``Box(−clip, clip)``).
+    """
+
+    def __init__(self, env: gym.Env, scale: Sequence[float] | float, clip: float = 5.0) -> None:
+        space = env.observation_space
+        if not isinstance(space, spaces.Box) or len(space.shape) != 1:
+            raise TypeError(f"env: ScaleObservation needs a flat Box observation space, got {space}")
+        values = np.broadcast_to(np.asarray(scale, dtype=np.float64), space.shape).copy()
+        if not (np.all(np.isfinite(values)) and np.all(values > 0)):
+            raise ValueError(f"scale must be finite and > 0 for each of the {space.shape[0]} entries, "
+                             f"got {scale!r}")
+        if isinstance(clip, bool) or not isinstance(clip, (int, float)) or not 0 < clip < np.inf:
+            raise ValueError(f"clip must be a finite number > 0, got {clip!r}")
+        RecordConstructorArgs.__init__(self, scale=values.tolist(), clip=float(clip))
+        gym.ObservationWrapper.__init__(self, env)
+        self.scale, self.clip = values, float(clip)
+        self._inv = 1.0 / values
+        self.observation_space = spaces.Box(-self.clip, self.clip, shape=space.shape, dtype=np.float64)
+
+    def observation(self, observation: np.ndarray) -> np.ndarray:
+        return np.clip(np.asarray(observation, dtype=np.float64) * self._inv, -self.clip, self.clip)
 
 
 class NormalizedAction(gym.ActionWrapper, RecordConstructorArgs):
