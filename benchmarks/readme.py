@@ -11,6 +11,7 @@ docs/results/.
     python -m benchmarks.render_speed --out docs/results/render_speed.json
     python -m benchmarks.soak --out docs/results/soak.json
     python -m benchmarks.rl.obs_scales; python -m benchmarks.rl.recording; python -m benchmarks.rl
+    python -m benchmarks.rl.walk_rl
     python -m benchmarks.readme
 
 Each block between ``<!-- BEGIN name -->`` and ``<!-- END name -->`` in README.md,
@@ -199,6 +200,51 @@ def _rl_block(rl: dict[str, Any]) -> str:
     return head + "\n\n" + "\n".join(rows)
 
 
+def _walk_rl_block(w: dict[str, Any]) -> str:
+    """The RL-ready walking configuration (benchmarks/rl/walk_rl.py): control rates, start noise,
+    observation scales, and the returns of walking against falling."""
+    periods = sorted({row["control_period_s"] for row in w["rates"]})
+    names = list(dict.fromkeys(row["controller"] for row in w["rates"]))
+    cell = {(r["controller"], r["control_period_s"]): r for r in w["rates"]}
+
+    def up(r: dict[str, Any]) -> str:
+        return f"{r['time_up_s']:.2f} s, fell" if r["fell"] else f"10 s, {r['distance_m']:.2f} m"
+
+    rates = ["| controller | " + " | ".join(f"{p * 1e3:g} ms ({cell[names[0], p]['episode_steps']:,} steps)"
+                                           for p in periods) + " |", "|---|" + "---|" * len(periods)]
+    rates += [f"| {n} | " + " | ".join(up(cell[n, p]) for p in periods) + " |" for n in names]
+    levels = sorted({r["reset_noise_scale"] for r in w["noise"]})
+    noise = ["| controller | " + " | ".join(f"±{s:g}" for s in levels) + " |", "|---|" + "---|" * len(levels)]
+    for n in names:
+        rows = sorted((r for r in w["noise"] if r["controller"] == n), key=lambda r: r["reset_noise_scale"])
+        noise.append(f"| {n} | " + " | ".join(f"{r['walked_10s']}/{r['seeds']}" for r in rows) + " |")
+    sc = w["scales"]
+    scales = [r"| key | unit | in WALK_RL_KEYS | scale (p99 \|x\|) | max \|x\| | max / scale "
+              r"| clipped at ±5 |", "|---|---|---|---|---|---|---|"]
+    for key, v in sc["keys"].items():
+        scales.append(f"| `{key}` | {v['unit']} | {'yes' if v['in_rl_keys'] else 'no'} | "
+                      f"{v['scale']:.3g} | {v['max_abs']:.3g} | {v['max_over_scale']:.3g} | "
+                      f"{100 * v['clipped_share']:.2f} % |")
+    policies = list(dict.fromkeys(r["policy"] for r in w["returns"]))
+    ret = {(r["policy"], r["task"]): r for r in w["returns"]}
+    returns = ["| policy | time up [s] | distance [m] | WalkRLTask: return | per step | WalkTask: return "
+               "| per step |", "|---|---|---|---|---|---|---|"]
+    for p in policies:
+        a, b = ret[p, "WalkRLTask"], ret[p, "WalkTask"]
+        returns.append(f"| {p} | {a['time_up_s']:.2f}{' (fell)' if a['fell'] else ''} | "
+                       f"{a['distance_m']:.2f} | {a['return']:.1f} | {a['return_per_step']:.3f} | "
+                       f"{b['return']:.1f} | {b['return_per_step']:.3f} |")
+    return ("Generated from `docs/results/walk_rl.json` (`python -m benchmarks.rl.walk_rl`, "
+            f"{w['wall_s']:.0f} s on {w['machine'].get('cpu_count', '?')} CPUs).\n\n"
+            "Walking 10 s of simulated time at each control period (seed 0, no start noise):\n\n"
+            + "\n".join(rates) + "\n\nWalking 10 s at 5 ms from 20 seeds of start noise "
+            "(`reset_noise_scale`, rad and rad/s):\n\n" + "\n".join(noise)
+            + f"\n\nObservation scales (AFC-CA on the RL-ready configuration, {sc['seeds']} seeds, "
+            f"{sc['samples']:,} samples):\n\n" + "\n".join(scales)
+            + "\n\nReturns on the RL-ready configuration (5 ms, seed 0), under the RL task and "
+            "the default one:\n\n" + "\n".join(returns))
+
+
 def _atlas_block(atlas: dict[str, Any]) -> str:
     c, run = atlas["counts"], atlas["run"]
     rows = ["| motors | filter on Q′ | K_in ≥ 2× better than PD in every condition | K_in ≥ 2× better most "
@@ -301,7 +347,7 @@ def blocks(results_dir: Path) -> dict[str, str]:
             f"first episode, {soak['rss_end_mib']:.1f} MiB at the end; peak RSS "
             f"{soak['peak_rss_start_mib']:.1f} → {soak['peak_rss_end_mib']:.1f} MiB.")
     for name, builder in (("obs_scales", _obs_scales_block), ("recording", _recording_block),
-                          ("rl", _rl_block)):
+                          ("rl", _rl_block), ("walk_rl", _walk_rl_block)):
         path = results_dir / f"{name}.json"
         if path.exists():
             out[name] = builder(json.loads(path.read_text()))
@@ -341,6 +387,8 @@ def _runtime_rows(results_dir: Path) -> list[dict[str, Any]]:
          lambda d: d["wall_s"], lambda d: False),
         ("rl.json", "python -m benchmarks.rl", lambda d: "the training (its wall-time budget)",
          lambda d: d["training"]["wall_s"], lambda d: False),
+        ("walk_rl.json", "python -m benchmarks.rl.walk_rl", lambda d: "the whole run",
+         lambda d: d["wall_s"], lambda d: False),
     ]
     rows = []
     for name, command, what, wall, quick in specs:

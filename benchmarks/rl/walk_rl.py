@@ -12,8 +12,8 @@ and the returns of walking against every way of falling.
 * **Returns.** Per episode and per step, under the RL task (``WalkRLTask``) and the default
   ``WalkTask``, at 5 ms: AFC-CA, PD, CT walking; zero torque; full torque (+1 and −1 on every
   motor); :class:`ForwardLunge` (AFC-CA tracking the gait with the torso's reference leaned
-  forward by 0.2, 0.4, 0.7 rad: a lean of 0.7 rad falls after ≈ 1.2 s and 0.8 m, like the PPO
-  policy of issue 26).
+  forward by 0.2, 0.4, 0.7 rad: a lean of 0.7 rad falls after ≈ 2 s and 2 m, as a PPO policy
+  trained on the default reward learned to do).
 
     python -m benchmarks.rl.walk_rl
 """

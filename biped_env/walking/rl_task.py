@@ -15,9 +15,10 @@ nothing. :class:`WalkRLTask` (the task of :func:`biped_env.rl.make_walk_rl_env`)
 * ``reward_fall = −fall_penalty`` on the step that ends the episode in a fall (or a fault).
 
 The weights are per control step, chosen for the RL-ready control period of 5 ms (2,000 steps
-in the 10 s episode): walking the gait earns ≈ 1.9 per step; the fall penalty (100) is the pay of
-≈ 50 steps (0.25 s) of walking, so falling after 1 s costs half of the return earned up to then
-(``tests/test_rl_walk.py`` measures the returns of walking and of falling policies). Swap it
+in the 10 s episode): walking the gait earns ≈ 1.85 per step; the fall penalty (100) is the pay
+of ≈ 50 steps (0.25 s) of walking, so a fall after 1 s gives back over a quarter of the ≈ 370
+earned by then, and the falling policies of ``tests/test_rl_walk.py`` earn at most 1.01 per step
+(docs/rl.md has the table). Swap it
 like any task: ``gym.make("Biped5Walk-v0", task=WalkRLTask(fall_penalty=200.0))``.
 """
 
