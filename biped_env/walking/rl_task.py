@@ -28,6 +28,7 @@ import dataclasses
 import math
 from typing import Any
 
+from biped_env.model.checks import finite_number
 from biped_env.sim.task import check_fields
 from biped_env.walking.task import WalkTask
 
@@ -67,10 +68,7 @@ class WalkRLTask(WalkTask):
         super().__post_init__()
         check_fields(self, {"velocity_weight": False, "velocity_sigma": True, "posture_weight": False,
                             "fall_penalty": False})
-        pitch = self.gait_pitch
-        if isinstance(pitch, bool) or not isinstance(pitch, (int, float)) or not math.isfinite(pitch):
-            raise ValueError(f"gait_pitch must be a finite number (rad), got {pitch!r}")
-        object.__setattr__(self, "gait_pitch", float(pitch))
+        object.__setattr__(self, "gait_pitch", finite_number("gait_pitch", self.gait_pitch))
 
     # ------------------------------------------------------------------ reward terms
     def _reward_velocity(self, m: Any) -> Any:
