@@ -154,3 +154,18 @@ def test_walking_beats_every_way_of_falling():
     # A lean small enough to keep walking is not a fall, but pays less than the gait.
     leaning = evaluate_walk(ForwardLunge.from_env(env, lean=0.2), seed=0)
     assert not leaning["fell"] and leaning["return"] < 0.9 * walking["return"]
+
+
+@pytest.mark.parametrize("env_id, seconds", [("Biped5AFC-v0", 2.0), ("Biped5Walk-v0", 10.0)])
+def test_time_limit_is_in_simulated_seconds(env_id, seconds):
+    assert gym.make(env_id).spec.max_episode_steps == round(seconds / 0.001)
+    assert gym.make(env_id, control_period=0.01).spec.max_episode_steps == round(seconds / 0.01)
+    assert gym.make_vec(env_id, num_envs=2, control_period=0.002).max_episode_steps == round(seconds / 0.002)
+    env = gym.make(env_id, control_period=0.01, episode_duration=0.05, disturbance=None)
+    env.reset(seed=0)
+    n_act = env.action_space.shape[0]
+    flags = [env.step(np.zeros(n_act))[3] for _ in range(5)]
+    assert flags == [False] * 4 + [True] and env.unwrapped.data.time == pytest.approx(0.05)
+    assert gym.make(env_id, max_episode_steps=3).spec.max_episode_steps == 3  # gym.make's own shortens
+    with pytest.raises(ValueError, match="episode_duration"):
+        gym.make(env_id, episode_duration=-1.0)
