@@ -242,7 +242,18 @@ def _walk_rl_block(w: dict[str, Any]) -> str:
             + f"\n\nObservation scales (AFC-CA on the RL-ready configuration, {sc['seeds']} seeds, "
             f"{sc['samples']:,} samples):\n\n" + "\n".join(scales)
             + "\n\nReturns on the RL-ready configuration (5 ms, seed 0), under the RL task and "
-            "the default one:\n\n" + "\n".join(returns))
+            "the default one:\n\n" + "\n".join(returns) + _margins_line(w.get("margins")))
+
+
+def _margins_line(m: dict[str, Any] | None) -> str:
+    if m is None:
+        return ""
+    held = all(r["all_others_fell"] for r in m["rows"]) and not any(r["walking_fell"] for r in m["rows"])
+    what = ("AFC-CA walks from every seed and every falling policy falls" if held
+            else "not every seed separated walking from falling (see the JSON)")
+    return (f"\n\nOver seeds 0–{m['seeds'] - 1} of start noise, under the RL task: {what}; walking "
+            f"earns at least {m['min_episode_ratio']:.1f}× the best falling policy's return per episode "
+            f"and {m['min_step_ratio']:.2f}× (+{m['min_step_gap']:.2f}) its return per step.")
 
 
 def _atlas_block(atlas: dict[str, Any]) -> str:

@@ -13,7 +13,8 @@ and the returns of walking against every way of falling.
   ``WalkTask``, at 5 ms: AFC-CA, PD, CT walking; zero torque; full torque (+1 and −1 on every
   motor); :class:`ForwardLunge` (AFC-CA tracking the gait with the torso's reference leaned
   forward by 0.2, 0.4, 0.7 rad: a lean of 0.7 rad falls after ≈ 2 s and 2 m, as a PPO policy
-  trained on the default reward learned to do).
+  trained on the default reward learned to do); and over seeds 0–4 of start noise, walking's margin
+  over the best of the falling policies, per episode and per step.
 
     python -m benchmarks.rl.walk_rl
 """
@@ -172,6 +173,31 @@ def returns() -> list[dict[str, Any]]:
     return rows
 
 
+MARGIN_SEEDS = 5
+
+
+def margins() -> dict[str, Any]:
+    """Under WalkRLTask, per seed 0..MARGIN_SEEDS−1: AFC-CA's return against the best return and
+    the best return per step of the policies that fall (zero and full torque, the lunges of 0.4
+    and 0.7 rad); the smallest ratios over the seeds."""
+    env = gym.make("Biped5Walk-v0", **walk_rl_env_kwargs())
+    falling = [(ConstantTorque, {"level": level}) for level in (0.0, 1.0, -1.0)]
+    falling += [(ForwardLunge, {"lean": lean}) for lean in LEANS[1:]]
+    rows = []
+    for seed in range(MARGIN_SEEDS):
+        walk = evaluate_walk(AFCCAController.from_env(env), seed=seed)
+        outs = [evaluate_walk(cls.from_env(env, **params), seed=seed) for cls, params in falling]
+        rows.append({"seed": seed, "walking_fell": walk["fell"], "walking_return": walk["return"],
+                     "walking_per_step": walk["return_per_step"],
+                     "all_others_fell": all(o["fell"] for o in outs),
+                     "best_falling_return": max(o["return"] for o in outs),
+                     "best_falling_per_step": max(o["return_per_step"] for o in outs)})
+    return {"seeds": MARGIN_SEEDS, "rows": rows,
+            "min_episode_ratio": min(r["walking_return"] / r["best_falling_return"] for r in rows),
+            "min_step_ratio": min(r["walking_per_step"] / r["best_falling_per_step"] for r in rows),
+            "min_step_gap": min(r["walking_per_step"] - r["best_falling_per_step"] for r in rows)}
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = cli_parser("python -m benchmarks.rl.walk_rl",
                     "The RL-ready walking configuration measured: control rates, start noise,\n"
@@ -192,7 +218,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "clip": WALK_OBS_CLIP, "scales": {key: v["scale"] for key, v in measured["keys"].items()}},
         indent=2, ensure_ascii=False) + "\n")
     out = {"benchmark": "walk_rl", "rates": rates(), "noise": noise(), "scales": measured,
-           "returns": returns(), "versions": versions(), "machine": machine()}
+           "returns": returns(), "margins": margins(), "versions": versions(), "machine": machine()}
     out["wall_s"] = time.perf_counter() - start
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2, ensure_ascii=False) + "\n")
