@@ -25,7 +25,7 @@ return, and whether and when it fell.
 **Walking.** :func:`make_walk_rl_env` is the same for ``Biped5Walk-v0``: 5 ms control
 (:data:`WALK_RL_CONTROL_PERIOD`), 10 s episodes (2,000 steps), a start noise of ±0.01 rad, rad/s
 (:data:`WALK_RL_RESET_NOISE`), the reward of :class:`biped_env.walking.rl_task.WalkRLTask` (walking
-beats every way of falling), actions in [−1, 1] (τ = 150 N·m · a), and a flat 45-float
+beats every way of falling), actions in [−1, 1] (τ = 150 N·m · a), and a flat 46-float
 observation (:data:`WALK_RL_KEYS`) divided by measured scales and clipped to ±5
 (:func:`walk_obs_scales`). :func:`evaluate_walk` runs any actor on it.
 """
@@ -131,13 +131,14 @@ def evaluate(actor: Callable, seed: int = 0, **overrides: Any) -> dict[str, Any]
 
 
 # ------------------------------------------------------------------ walking
-# The walking observation a policy needs, in this order (45 floats): the pinned env's 35 (θ, θ̇,
+# The walking observation a policy needs, in this order (46 floats): the pinned env's 35 (θ, θ̇,
 # θ̈ measured, θ̄, θ̇̄, θ̈̄, currents) and the walking keys: stance, phase, time_in_step,
-# base_velocity (ẋ, ż), hip_height, foot_contact (stance, swing), ground_force (Fx, Fz). No raw
+# base_velocity (ẋ, ż), hip_height, foot_contact (stance, swing), ground_force (Fx, Fz),
+# speed_command (the commanded speed, m/s; the gait's without a command). No raw
 # accelerometer block: SB3 takes the (5, 2, 3) array for an image, and theta_ddot_meas is the
 # angular acceleration it gives.
 WALK_RL_KEYS: tuple[str, ...] = RL_KEYS + ("stance", "phase", "time_in_step", "base_velocity", "hip_height",
-                                           "foot_contact", "ground_force")
+                                           "foot_contact", "ground_force", "speed_command")
 
 # 5 ms (200 Hz): AFC-CA, PD and CT walk the 10 s at 1, 2 and 5 ms; at 10 ms PD and CT still walk
 # but AFC-CA falls after 5.87 s (its force estimate lags a touchdown by a whole period). With
@@ -197,7 +198,7 @@ def make_walk_rl_env(normalize_obs: bool = False, keys: Sequence[str] = WALK_RL_
     """``Biped5Walk-v0`` with :func:`walk_rl_env_kwargs` (``overrides`` win) for a learner.
 
     The stack: :class:`~biped_env.wrappers.NormalizedAction` (a ∈ [−1, 1]⁴ → τ = 150 N·m · a),
-    :class:`~biped_env.wrappers.FlattenObservation` with ``keys`` (:data:`WALK_RL_KEYS`: 45 floats;
+    :class:`~biped_env.wrappers.FlattenObservation` with ``keys`` (:data:`WALK_RL_KEYS`: 46 floats;
     :func:`walk_flat_layout` gives the slices), and unless ``scale_obs`` is False
     :class:`~biped_env.wrappers.ScaleObservation`: each key divided by its measured scale
     (:func:`walk_obs_scales`) and clipped to ±:data:`WALK_OBS_CLIP`, so the impact spikes (at a

@@ -45,10 +45,11 @@ def test_sb3_check_env_is_clean():
 def test_layout_actions_and_scaled_observation():
     env = make_walk_rl_env()
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
-    assert env.observation_space == gym.spaces.Box(-WALK_OBS_CLIP, WALK_OBS_CLIP, (45,), np.float64)
+    assert env.observation_space == gym.spaces.Box(-WALK_OBS_CLIP, WALK_OBS_CLIP, (46,), np.float64)
     layout = walk_flat_layout()
     assert list(layout) == list(WALK_RL_KEYS) and "accelerometer" not in layout
     assert layout["phase"] == slice(36, 37) and layout["ground_force"] == slice(43, 45)
+    assert layout["speed_command"] == slice(45, 46)
     obs, _ = env.reset(seed=0)
     scale = walk_obs_scales()
     for _ in range(150):  # through the first touchdown (≈ 0.48 s = 96 steps)
