@@ -30,6 +30,7 @@ import importlib.util
 import os
 import sys
 import threading
+import types
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -59,7 +60,7 @@ _ENABLED = _jit_wanted()
 _LOCK = threading.RLock()
 _STUBS: list[_Kernel] = []
 _INLINE: dict[str, list[Callable]] = {}  # module name → its inlined helpers (Python functions)
-_ACTIVE_MODULES: set[str] = set()  # modules whose helpers are numba functions by now
+_NUMBA_HELPERS: dict[Callable, Any] = {}  # inlined helper (Python function) → its numba function
 _cache_usable = True  # False once numba found no place for its cache (warned once)
 
 
@@ -69,9 +70,9 @@ def enabled() -> bool:
 
 
 def inline(func: Callable) -> Callable:
-    """Declare ``func`` a helper that kernels inline (numba's ``inline="always"``): it stays the
-    Python function until a kernel of its module is compiled, then that module's name for it is
-    rebound to the numba function."""
+    """Declare ``func`` a helper that kernels inline (numba's ``inline="always"``), in its module or
+    imported into another: a kernel compiles over a copy of its module's namespace in which the
+    helpers are numba functions (:func:`_for_numba`); the module's own name stays ``func``."""
     if _ENABLED:
         _INLINE.setdefault(func.__module__, []).append(func)
     return func
@@ -155,17 +156,47 @@ def _types_namespace() -> dict[str, Any]:
     return namespace
 
 
-def _activate_helpers(module: str) -> None:
-    """Rebind ``module``'s inlined helpers to numba functions (before its first kernel compiles)."""
-    if module in _ACTIVE_MODULES:
-        return
-    import numba
+def _numba_helper(func: Callable) -> Any:
+    """The numba function (``inline="always"``) of the inlined helper ``func``, one per helper."""
+    compiled = _NUMBA_HELPERS.get(func)
+    if compiled is None:
+        import numba
 
-    space = sys.modules[module].__dict__
-    for func in _INLINE.get(module, ()):
-        if space.get(func.__name__) is func:
-            space[func.__name__] = numba.njit(inline="always", **_OPTIONS)(func)
-    _ACTIVE_MODULES.add(module)
+        space: dict[str, Any] = {}
+        compiled = _NUMBA_HELPERS[func] = numba.njit(inline="always", **_OPTIONS)(_clone(func, space))
+        _numba_namespace(func, space)  # after: helpers calling each other find this one
+    return compiled
+
+
+def _numba_namespace(func: Callable, space: dict[str, Any]) -> dict[str, Any]:
+    """Fill ``space`` with ``func``'s module namespace, every inlined helper in it (its module's
+    own, or one imported from another module: a task's laws, :mod:`biped_env.sim.task`'s) its
+    numba function (numba reads a function's globals when it compiles, not before)."""
+    helpers = {id(f): f for funcs in _INLINE.values() for f in funcs}
+    space.update(func.__globals__)
+    for name, value in func.__globals__.items():
+        if helpers.get(id(value)) is value:
+            space[name] = _numba_helper(value)
+    return space
+
+
+def _clone(func: Callable, space: dict[str, Any]) -> Callable:
+    """``func``'s code over the namespace ``space``."""
+    clone = types.FunctionType(func.__code__, space, func.__name__, func.__defaults__, func.__closure__)
+    clone.__qualname__, clone.__module__, clone.__doc__ = func.__qualname__, func.__module__, func.__doc__
+    clone.__kwdefaults__ = func.__kwdefaults__
+    return clone
+
+
+def _for_numba(func: Callable) -> Callable:
+    """``func`` as numba compiles it: the same code over a copy of its module's namespace in which
+    the inlined helpers are numba functions (:func:`_numba_namespace`). The modules' own names
+    stay the Python functions, so Python code (a task's methods, the single env's fast path)
+    calls the same helpers interpreted, whatever has been compiled."""
+    space: dict[str, Any] = {}
+    clone = _clone(func, space)
+    _numba_namespace(func, space)
+    return clone
 
 
 def _compile(func: Callable, signature: str) -> Any:
@@ -174,7 +205,7 @@ def _compile(func: Callable, signature: str) -> Any:
     global _cache_usable
     import numba
 
-    _activate_helpers(func.__module__)
+    func = _for_numba(func)
     sig = eval(signature, _types_namespace())  # noqa: S307  (the kernel modules' own texts)
     if _cache_usable:
         try:

@@ -141,8 +141,17 @@ def step_task(task: Any, sim: Any, *state: Any) -> tuple[Any, dict[str, Any], bo
     """The single env's task after the core's step of copy 0 (it stepped): (reward, terms,
     terminated), Python numbers from the core's :meth:`measurement_one` (``state``: what the env
     read of the core already, passed on to it). A termination ends the copy in the core (its
-    reason from the task); a fault of the core terminates too."""
+    reason from the task); a fault of the core terminates too.
+
+    An unmodified default task (its ``fast_params`` not None: the class exactly, see
+    :attr:`biped_env.walking.task.WalkTask.fast_params`) runs its fast path (``task.fast_one``:
+    the same laws, on Python numbers, no namespace); any other task its methods."""
     m = sim.measurement_one(*state)
+    if getattr(task, "fast_params", None) is not None:
+        reward, terms, code = task.fast_one(m)
+        if code and not sim.n_diverged:
+            sim.end((0,), (task.terminations[code - 1][0],))
+        return reward, terms, code != 0 or sim.n_diverged != 0
     terminated = task.get_termination(m)
     reward, terms = task.get_reward(m, terminated)
     if terminated and not sim.n_diverged:
@@ -153,22 +162,39 @@ def step_task(task: Any, sim: Any, *state: Any) -> tuple[Any, dict[str, Any], bo
 def step_task_batch(task: Any, sim: Any) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The vector env's task after the core's step: (reward, terms), fresh (N,) arrays (0 for the
     copies not stepped) from the core's :meth:`measurements`. Copies the task terminates that
-    stepped and had not ended are ended in the core, with the task's reasons."""
+    stepped and had not ended are ended in the core, with the task's reasons.
+
+    An unmodified default task (its ``fast_array`` not None) runs its compiled kernel
+    (``task.fast_batch``: the same laws per copy, into one fresh (1 + terms, N) array whose rows
+    are the reward and the terms); any other task its methods on the batch."""
     m = sim.measurements()
-    terminated = task.get_termination(m)
-    reward, terms = task.get_reward(m, terminated)
     all_stepped = sim.all_stepped
-    if terminated.dtype != np.bool_:
-        terminated = terminated.astype(bool)
-    if terminated.tobytes() != bytes(terminated.size):  # any (bytes: cheaper than .any() for small N)
-        newly = terminated & ~sim.diverged if all_stepped else terminated & sim.stepped & ~sim.diverged
-        rows = np.flatnonzero(newly)
-        if len(rows):
-            sim.end(rows, _reasons(task, m, rows))
+    if getattr(task, "fast_array", None) is not None:
+        names = task.reward_terms
+        out = np.empty((1 + len(names), sim.num))
+        codes = np.empty(sim.num, dtype=np.int64)
+        if task.fast_batch(m, out, codes):
+            newly = codes != 0
+            newly &= ~sim.diverged if all_stepped else sim.stepped & ~sim.diverged
+            rows = np.flatnonzero(newly)
+            if len(rows):
+                reasons = task.terminations
+                sim.end(rows, [reasons[code - 1][0] for code in codes[rows].tolist()])
+        reward, terms = out[0], dict(zip(names, out[1:], strict=True))
+    else:
+        terminated = task.get_termination(m)
+        reward, terms = task.get_reward(m, terminated)
+        if terminated.dtype != np.bool_:
+            terminated = terminated.astype(bool)
+        if terminated.tobytes() != bytes(terminated.size):  # any (bytes: cheaper than .any() for small N)
+            newly = terminated & ~sim.diverged if all_stepped else terminated & sim.stepped & ~sim.diverged
+            rows = np.flatnonzero(newly)
+            if len(rows):
+                sim.end(rows, _reasons(task, m, rows))
+        if all_stepped and any(reward is value for value in terms.values()):
+            reward = reward.copy()  # (a task whose reward is one of its terms)
     if not all_stepped:  # copies held, ended or being reset get nothing
         absent = ~sim.stepped
         reward = np.where(absent, 0.0, reward)
         terms = {key: np.where(absent, 0.0, value) for key, value in terms.items()}
-    elif any(reward is value for value in terms.values()):
-        reward = reward.copy()  # (a task whose reward is one of its terms)
     return reward, terms

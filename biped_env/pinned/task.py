@@ -21,10 +21,22 @@ Measurements read (N copies; one copy: floats and lists, ``m.xp`` the namespace)
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any
 
-from biped_env.sim.task import Task, check_fields, normalized_effort
+import numpy as np
+
+from biped_env.accel import inline
+from biped_env.sim.task import (
+    Task,
+    abs_sum_row,
+    check_fields,
+    ctrl_reward,
+    effort_row,
+    normalized_effort,
+    select,
+)
 
 __all__ = ["DEFAULT_FALL_PENALTY", "DEFAULT_HEALTHY_REWARD", "DEFAULT_THETA_LIMIT", "PinnedTask",
            "TRACKING_SCALE"]
@@ -41,6 +53,69 @@ DEFAULT_THETA_LIMIT = math.pi / 2
 DEFAULT_CTRL_COST_WEIGHT = 0.0
 # −1/5: the tracking term is minus the mean |θ̄ − θ| over the five axes (1/rad).
 TRACKING_SCALE = -0.2
+
+
+# ------------------------------------------------------------------ the laws (one copy, or broadcast)
+# Each default term once (the rules: biped_env.sim.task): PinnedTask's methods call them on the
+# measurements (``where`` = m.xp.where), the single env's fast path on one copy's Python numbers
+# and the compiled batch kernel (biped_env.pinned.task_kernel) per copy (``where`` = select).
+@inline
+def is_shaped(ctrl_cost_weight: float, healthy_reward: float, fall_penalty: float) -> bool:
+    """Whether the reward is more than ``reward_tracking`` alone: any weight non-zero."""
+    return ctrl_cost_weight != 0.0 or healthy_reward != 0.0 or fall_penalty != 0.0
+
+
+@inline
+def fall_theta_limit(theta_extent: Any, theta_limit: float) -> Any:
+    """A link beyond the sane range: maxₖ |θₖ| > theta_limit (rad)."""
+    return theta_extent > theta_limit
+
+
+@inline
+def tracking_reward(where: Any, abs_error_sum: Any, fault: Any) -> Any:
+    """r_track = −(1/5)·Σₖ |θ̄ₖ − θₖ| (``abs_error_sum`` the Σ, rad), 0 on a fault."""
+    return where(fault, 0.0, abs_error_sum * TRACKING_SCALE)
+
+
+@inline
+def pinned_ctrl_reward(where: Any, weight: float, effort: Any, count: int, fault: Any) -> Any:
+    """r_ctrl = −w·(1/nu)·Σⱼ (τⱼ/limitⱼ)² (:func:`biped_env.sim.task.ctrl_reward`), 0 for w = 0."""
+    return where(weight == 0.0, 0.0, ctrl_reward(where, weight, effort, count, fault))
+
+
+@inline
+def survive_reward(where: Any, shaped: bool, ended: Any, healthy_reward: float, fall_penalty: float) -> Any:
+    """r_survive = healthy_reward for a step that ends up, −fall_penalty for the step that ends the
+    episode (``ended``: the termination or a fault); 0 unless ``shaped`` (the tracking-only reward)."""
+    return where(shaped, where(ended, -fall_penalty, healthy_reward), 0.0)
+
+
+@inline
+def total_reward(track: Any, ctrl: Any, survive: Any, ctrl_cost_weight: float, shaped: bool) -> Any:
+    """reward = (r_track + r_ctrl) + r_survive, a term of weight 0 left out."""
+    reward = track
+    if ctrl_cost_weight != 0.0:
+        reward = reward + ctrl
+    if shaped:
+        reward = reward + survive
+    return reward
+
+
+@inline
+def task_row(where: Any, ctrl_cost_weight: float, healthy_reward: float, fall_penalty: float,
+             theta_limit: float, abs_error_sum: float, theta_extent: float, effort: float, count: int,
+             fault: bool) -> tuple[float, float, float, float, int]:
+    """The default task of one copy from its measurements (``abs_error_sum`` = Σₖ |θ̄ₖ − θₖ|,
+    ``effort`` = Σⱼ (τⱼ/limitⱼ)², ``count`` = nu): (reward, r_survive, r_tracking, r_ctrl, 1 if the
+    episode ends at the theta limit else 0) — :meth:`PinnedTask.get_termination` and
+    :meth:`PinnedTask.get_reward`, term by term."""
+    terminated = fall_theta_limit(theta_extent, theta_limit)
+    shaped = is_shaped(ctrl_cost_weight, healthy_reward, fall_penalty)
+    track = tracking_reward(where, abs_error_sum, fault)
+    ctrl = pinned_ctrl_reward(where, ctrl_cost_weight, effort, count, fault)
+    survive = survive_reward(where, shaped, terminated | fault, healthy_reward, fall_penalty)
+    reward = total_reward(track, ctrl, survive, ctrl_cost_weight, shaped)
+    return reward, survive, track, ctrl, 1 if terminated else 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,12 +147,50 @@ class PinnedTask(Task):
     def shaped(self) -> bool:
         """Whether the reward is more than ``reward_tracking`` alone: any weight non-zero (the
         survival term is then computed and added, ±0 where both its weights are 0)."""
-        return bool(self.ctrl_cost_weight or self.healthy_reward or self.fall_penalty)
+        return bool(is_shaped(self.ctrl_cost_weight, self.healthy_reward, self.fall_penalty))
+
+    # ------------------------------------------------------------------ the compiled fast path
+    @functools.cached_property
+    def fast_params(self) -> tuple[float, ...] | None:
+        """The default task's weights and limit, in :func:`task_row`'s order, when this task is an
+        unmodified PinnedTask (its class exactly, no attribute set on the instance beyond its
+        fields): the envs then run :func:`task_row` (the single env on Python numbers, the vector
+        env in the compiled :func:`biped_env.pinned.task_kernel.task_rows`), else None (the
+        methods, generic)."""
+        if type(self) is not PinnedTask or set(vars(self)) - _FIELDS:
+            return None
+        return (self.ctrl_cost_weight, self.healthy_reward, self.fall_penalty, self.theta_limit)
+
+    @functools.cached_property
+    def fast_array(self) -> np.ndarray | None:
+        """:attr:`fast_params` as the compiled kernel's (read-only) parameter array (all four)."""
+        if self.fast_params is None:
+            return None
+        values = np.array(self.fast_params[:4], dtype=float)
+        values.flags.writeable = False
+        return values
+
+    def fast_one(self, m: Any) -> tuple[float, dict[str, float], int]:
+        """The fast path of one copy (``m`` its Python numbers; :attr:`fast_params` not None):
+        (reward, the terms by name, 1 + the index in ``terminations`` of the first that holds, or
+        0) from :func:`task_row`."""
+        reward, first, second, third, code = step_one(self.fast_params, m)
+        return reward, {"reward_survive": first, "reward_tracking": second, "reward_ctrl": third}, code
+
+    def fast_batch(self, m: Any, out: np.ndarray, codes: np.ndarray) -> int:
+        """The fast path of a batch (``m`` its arrays; :attr:`fast_array` not None): the compiled
+        :func:`biped_env.pinned.task_kernel.task_rows` into ``out`` ((4, N): the reward, then the
+        terms in ``reward_terms``' order) and ``codes`` ((N,) int, as :meth:`fast_one`'s);
+        returns how many copies the task ends."""
+        from biped_env.pinned import task_kernel
+
+        return task_kernel.task_rows(self.fast_array, m.tracking_error, m.theta_extent, m.torque,
+                                     m.inv_torque_limit_sq, m.fault, out, codes)
 
     # ------------------------------------------------------------------ termination
     def _terminated_theta_limit(self, m: Any) -> Any:
         """A link beyond the sane range: maxₖ |θₖ| > theta_limit (rad)."""
-        return m.theta_extent > self.theta_limit
+        return fall_theta_limit(m.theta_extent, self.theta_limit)
 
     def get_termination(self, m: Any) -> Any:
         """(N,) bool: a link left the sane range (faults end a copy in the core, not here)."""
@@ -89,25 +202,23 @@ class PinnedTask(Task):
 
         The episode mean of −r_track is the paper's ATE."""
         xp = m.xp
-        track = xp.sum(xp.abs(m.tracking_error)) * TRACKING_SCALE  # Σ left to right, then × −1/5
-        return xp.where(m.fault, 0.0, track) if m.any_fault else track
+        return tracking_reward(xp.where, xp.sum(xp.abs(m.tracking_error)), _fault(m))  # Σ left to right
 
     def _reward_ctrl(self, m: Any) -> Any:
         """r_ctrl = −w·(1/nu)·Σⱼ (τⱼ/limitⱼ)² (dimensionless), 0 for w = 0 and on a fault."""
         xp = m.xp
-        if not self.ctrl_cost_weight:
+        if not self.ctrl_cost_weight:  # (the law's 0, without computing the Σ)
             return xp.zeros(m.num)
-        ctrl = normalized_effort(m) * (-self.ctrl_cost_weight / len(m.inv_torque_limit_sq))
-        return xp.where(m.fault, 0.0, ctrl) if m.any_fault else ctrl
+        return pinned_ctrl_reward(xp.where, self.ctrl_cost_weight, normalized_effort(m),
+                                  len(m.inv_torque_limit_sq), _fault(m))
 
     def _reward_survive(self, m: Any, terminated: Any) -> Any:
         """r_survive = healthy_reward for a step that ends up, −fall_penalty for the step that ends
         the episode (the termination, or a fault); 0 with every weight 0 (the tracking-only reward)."""
         xp = m.xp
-        if not self.shaped:
+        if not self.shaped:  # (the law's 0, as an array)
             return xp.zeros(m.num)
-        ended = (terminated | m.fault) if m.any_fault else terminated
-        return xp.where(ended, -self.fall_penalty, self.healthy_reward)
+        return survive_reward(xp.where, True, terminated | _fault(m), self.healthy_reward, self.fall_penalty)
 
     def get_reward(self, m: Any, terminated: Any = None) -> tuple[Any, dict[str, Any]]:
         """reward = (r_track + r_ctrl) + r_survive, a term of weight 0 left out; the terms by name."""
@@ -116,9 +227,24 @@ class PinnedTask(Task):
         track = self._reward_tracking(m)
         ctrl = self._reward_ctrl(m)
         survive = self._reward_survive(m, terminated)
-        reward = track
-        if self.ctrl_cost_weight:
-            reward = reward + ctrl
-        if self.shaped:
-            reward = reward + survive
+        reward = total_reward(track, ctrl, survive, self.ctrl_cost_weight, self.shaped)
         return reward, {"reward_survive": survive, "reward_tracking": track, "reward_ctrl": ctrl}
+
+
+# the fields of a PinnedTask and its cached fast-path properties (not a modification of the task)
+_FIELDS = {f.name for f in dataclasses.fields(PinnedTask)} | {"fast_params", "fast_array"}
+
+
+def _fault(m: Any) -> Any:
+    """The copies that faulted in this step, as the laws take them ((N,) bool, or False for
+    none: the batch then skips ``where``'s pass over the rows)."""
+    return m.fault if m.any_fault else False
+
+
+def step_one(params: tuple[float, ...], m: Any) -> tuple[float, float, float, float, int]:
+    """:func:`task_row` of one copy's measurements ``m`` (Python numbers) with a task's
+    :attr:`PinnedTask.fast_params`: (reward, r_survive, r_tracking, r_ctrl, 1 if it ends)."""
+    ctrl_w, healthy, fall, limit = params
+    inv = m.inv_torque_limit_sq
+    return task_row(select, ctrl_w, healthy, fall, limit, abs_sum_row(m.tracking_error), m.theta_extent,
+                    effort_row(m.torque, inv), len(inv), m.fault)

@@ -40,9 +40,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from biped_env.accel import inline
 from biped_env.sim.config import checked_number
 
-__all__ = ["BATCH", "ONE", "Task", "check_task", "normalized_effort", "task_from_kwargs", "UNSET"]
+__all__ = ["BATCH", "ONE", "Task", "abs_sum_row", "check_task", "ctrl_reward", "effort_row",
+           "normalized_effort", "select", "task_from_kwargs", "UNSET"]
 
 
 class _BatchOps:
@@ -128,9 +130,46 @@ ONE = _ScalarOps()
 
 def normalized_effort(m: Any) -> Any:
     """Σⱼ (τⱼ/limitⱼ)² of the applied torques τ (N·m), computed as Σⱼ τⱼ²·(1/limitⱼ²) from left to
-    right: the control cost of both worlds (dimensionless, (N,))."""
+    right: the control cost of both worlds (dimensionless, (N,)); :func:`effort_row` for one row."""
     xp = m.xp
     return xp.vecdot(xp.square(m.torque), m.inv_torque_limit_sq)
+
+
+# ------------------------------------------------------------------ the laws, on one copy
+# A default term is written once, as a function of one copy's numbers (Python floats and bools, or
+# numba's in a compiled kernel) that also broadcasts over (N,) arrays: its conditionals go through
+# ``where`` (the caller's: ``m.xp.where`` in a task's method, :func:`select` in a compiled kernel),
+# so a task's method, the single env's fast path and the compiled batch kernel all run this source.
+@inline
+def select(condition: Any, a: Any, b: Any) -> Any:
+    """``a`` where ``condition`` holds, else ``b``: :data:`ONE`'s ``where``, the kernels' (one copy)."""
+    return a if condition else b
+
+
+@inline
+def effort_row(torque: Any, inv_limit_sq: Any) -> float:
+    """Σⱼ τⱼ²·(1/limitⱼ²) of one copy's torques (N·m; a list or a 1-d array), left to right: the
+    order of :func:`normalized_effort` (NumPy's add.reduce of up to 7 numbers, Python's reduce)."""
+    total = torque[0] * torque[0] * inv_limit_sq[0]
+    for j in range(1, len(inv_limit_sq)):
+        total = total + torque[j] * torque[j] * inv_limit_sq[j]
+    return total
+
+
+@inline
+def abs_sum_row(row: Any) -> float:
+    """Σₖ |xₖ| of one copy's row (a list or a 1-d array), left to right: the order of
+    ``xp.sum(xp.abs(x))`` in either namespace."""
+    total = abs(row[0])
+    for k in range(1, len(row)):
+        total = total + abs(row[k])
+    return total
+
+
+@inline
+def ctrl_reward(where: Any, weight: float, effort: Any, count: int, fault: Any) -> Any:
+    """r_ctrl = −w·(1/nu)·Σⱼ (τⱼ/limitⱼ)² (``effort`` the Σ, ``count`` = nu), 0 on a fault."""
+    return where(fault, 0.0, effort * (-weight / count))
 
 
 class _Unset:

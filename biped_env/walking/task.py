@@ -23,9 +23,21 @@ Measurements read (N copies; one copy: floats and lists, ``m.xp`` the namespace)
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any
 
-from biped_env.sim.task import Task, check_fields, checked_weight, normalized_effort
+import numpy as np
+
+from biped_env.accel import inline
+from biped_env.sim.task import (
+    Task,
+    check_fields,
+    checked_weight,
+    ctrl_reward,
+    effort_row,
+    normalized_effort,
+    select,
+)
 
 __all__ = ["DEFAULT_FALL_HEIGHT", "DEFAULT_FALL_PITCH", "WalkTask"]
 
@@ -36,6 +48,68 @@ DEFAULT_FALL_PITCH = 1.0
 DEFAULT_FORWARD_REWARD_WEIGHT = 1.0  # reward per step at the gait's speed
 DEFAULT_HEALTHY_REWARD = 1.0  # reward per step alive
 DEFAULT_CTRL_COST_WEIGHT = 0.1  # dimensionless, on the mean squared torque over its limit
+
+
+# ------------------------------------------------------------------ the laws (one copy, or broadcast)
+# Each default term once (the rules: biped_env.sim.task): WalkTask's methods call them on the
+# measurements (``where`` = m.xp.where), the single env's fast path on one copy's Python numbers
+# and the compiled batch kernel (biped_env.walking.task_kernel) per copy (``where`` = select).
+@inline
+def fall_hip_height(hip_height: Any, fall_height: float) -> Any:
+    """The hip too low: hip height (m) < fall_height (m)."""
+    return hip_height < fall_height
+
+
+@inline
+def fall_torso_pitch(pitch: Any, fall_pitch: float) -> Any:
+    """The torso too far over: |pitch| > fall_pitch (rad)."""
+    return abs(pitch) > fall_pitch
+
+
+@inline
+def fall_body_contact(contacts: Any, foot_contacts: Any) -> Any:
+    """A body other than a foot on the floor: more contacts than the feet's."""
+    return contacts > foot_contacts
+
+
+@inline
+def forward_reward(where: Any, weight: float, velocity: Any, target: float, fault: Any) -> Any:
+    """r_forward = w · min(ẋ, v*) / v* (ẋ the hip's Δx/dt, v* the target speed, m/s), 0 on a fault."""
+    return where(fault, 0.0, weight * where(velocity < target, velocity, target) / target)
+
+
+@inline
+def survive_reward(where: Any, terminated: Any, fault: Any, healthy_reward: float) -> Any:
+    """r_survive = healthy_reward every step the robot has not fallen (0 on the fall, a fault)."""
+    return where(terminated | fault, 0.0, healthy_reward)
+
+
+@inline
+def total_reward(forward: Any, survive: Any, ctrl: Any) -> Any:
+    """reward = r_forward + r_survive + r_ctrl, left to right."""
+    return forward + survive + ctrl
+
+
+@inline
+def task_row(where: Any, forward_reward_weight: float, healthy_reward: float, ctrl_cost_weight: float,
+             fall_height: float, fall_pitch: float, target: float, velocity: float, hip_height: float,
+             pitch: float, contacts: float, foot_contacts: float, effort: float, count: int,
+             fault: bool) -> tuple[float, float, float, float, int]:
+    """The default task of one copy from its measurements (``effort`` = Σⱼ (τⱼ/limitⱼ)², ``count``
+    = nu): (reward, r_forward, r_survive, r_ctrl, the first fall that holds: 1 + its index in
+    :attr:`WalkTask.terminations`, 0 for none) — :meth:`WalkTask.get_termination` and
+    :meth:`WalkTask.get_reward`, term by term."""
+    code = 0
+    if fall_hip_height(hip_height, fall_height):
+        code = 1
+    elif fall_torso_pitch(pitch, fall_pitch):
+        code = 2
+    elif fall_body_contact(contacts, foot_contacts):
+        code = 3
+    forward = forward_reward(where, forward_reward_weight, velocity, target, fault)
+    survive = survive_reward(where, code != 0, fault, healthy_reward)
+    ctrl = ctrl_reward(where, ctrl_cost_weight, effort, count, fault)
+    return total_reward(forward, survive, ctrl), forward, survive, ctrl, code
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,18 +143,59 @@ class WalkTask(Task):
             object.__setattr__(self, "target_speed", checked_weight("target_speed", self.target_speed,
                                                                     strict=True))
 
+    # ------------------------------------------------------------------ the compiled fast path
+    @functools.cached_property
+    def fast_params(self) -> tuple[float, ...] | None:
+        """The default task's weights and limits, in :func:`task_row`'s order (the target speed
+        None: the gait's), when this task is an unmodified WalkTask (its class exactly, no
+        attribute set on the instance beyond its fields): the envs then run :func:`task_row`
+        (the single env on Python numbers, the vector env in the compiled
+        :func:`biped_env.walking.task_kernel.task_rows`), else None (the methods, generic)."""
+        if type(self) is not WalkTask or set(vars(self)) - _FIELDS:
+            return None
+        return (self.forward_reward_weight, self.healthy_reward, self.ctrl_cost_weight, self.fall_height,
+                self.fall_pitch, self.target_speed)
+
+    @functools.cached_property
+    def fast_array(self) -> np.ndarray | None:
+        """:attr:`fast_params` as the compiled kernel's (read-only) parameter array (the first five)."""
+        if self.fast_params is None:
+            return None
+        values = np.array(self.fast_params[:5], dtype=float)
+        values.flags.writeable = False
+        return values
+
+    def fast_one(self, m: Any) -> tuple[float, dict[str, float], int]:
+        """The fast path of one copy (``m`` its Python numbers; :attr:`fast_params` not None):
+        (reward, the terms by name, 1 + the index in ``terminations`` of the first that holds, or
+        0) from :func:`task_row`."""
+        reward, first, second, third, code = step_one(self.fast_params, m)
+        return reward, {"reward_forward": first, "reward_survive": second, "reward_ctrl": third}, code
+
+    def fast_batch(self, m: Any, out: np.ndarray, codes: np.ndarray) -> int:
+        """The fast path of a batch (``m`` its arrays; :attr:`fast_array` not None): the compiled
+        :func:`biped_env.walking.task_kernel.task_rows` into ``out`` ((4, N): the reward, then the
+        terms in ``reward_terms``' order) and ``codes`` ((N,) int, as :meth:`fast_one`'s);
+        returns how many copies the task ends."""
+        from biped_env.walking import task_kernel
+
+        target = m.target_speed if self.target_speed is None else self.target_speed
+        return task_kernel.task_rows(self.fast_array, target, m.forward_velocity, m.hip_height, m.pitch,
+                                     m.contacts, m.foot_contacts, m.torque, m.inv_torque_limit_sq, m.fault,
+                                     out, codes)
+
     # ------------------------------------------------------------------ falls (termination)
     def _fall_hip_height(self, m: Any) -> Any:
         """The hip too low: hip height < fall_height (m)."""
-        return m.hip_height < self.fall_height
+        return fall_hip_height(m.hip_height, self.fall_height)
 
     def _fall_torso_pitch(self, m: Any) -> Any:
         """The torso too far over: |pitch| > fall_pitch (rad)."""
-        return abs(m.pitch) > self.fall_pitch
+        return fall_torso_pitch(m.pitch, self.fall_pitch)
 
     def _fall_body_contact(self, m: Any) -> Any:
         """A body other than a foot on the floor: more contacts than the feet's."""
-        return m.contacts > m.foot_contacts
+        return fall_body_contact(m.contacts, m.foot_contacts)
 
     def get_termination(self, m: Any) -> Any:
         """(N,) bool: a fall (hip height, torso pitch or a body contact; faults end a copy in the
@@ -90,21 +205,18 @@ class WalkTask(Task):
     # ------------------------------------------------------------------ reward terms
     def _reward_forward(self, m: Any) -> Any:
         """r_forward = forward_reward_weight · min(ẋ, v*) / v* (ẋ = Δx/dt of the hip, m/s)."""
-        v = m.forward_velocity
         target = m.target_speed if self.target_speed is None else self.target_speed
-        forward = self.forward_reward_weight * m.xp.where(v < target, v, target) / target
-        return m.xp.where(m.fault, 0.0, forward) if m.any_fault else forward
+        return forward_reward(m.xp.where, self.forward_reward_weight, m.forward_velocity, target,
+                              _fault(m))
 
     def _reward_survive(self, m: Any, terminated: Any) -> Any:
         """r_survive = healthy_reward every step the robot has not fallen (0 on the fall, a fault)."""
-        xp = m.xp
-        ended = (terminated | m.fault) if m.any_fault else terminated
-        return xp.where(ended, 0.0, self.healthy_reward)
+        return survive_reward(m.xp.where, terminated, _fault(m), self.healthy_reward)
 
     def _reward_ctrl(self, m: Any) -> Any:
         """r_ctrl = −ctrl_cost_weight · (1/4) Σⱼ (τⱼ/limitⱼ)² (0 on a fault)."""
-        ctrl = normalized_effort(m) * (-self.ctrl_cost_weight / len(m.inv_torque_limit_sq))
-        return m.xp.where(m.fault, 0.0, ctrl) if m.any_fault else ctrl
+        return ctrl_reward(m.xp.where, self.ctrl_cost_weight, normalized_effort(m),
+                           len(m.inv_torque_limit_sq), _fault(m))
 
     def get_reward(self, m: Any, terminated: Any = None) -> tuple[Any, dict[str, Any]]:
         """reward = r_forward + r_survive + r_ctrl (left to right); the terms by name."""
@@ -113,5 +225,25 @@ class WalkTask(Task):
         forward = self._reward_forward(m)
         survive = self._reward_survive(m, terminated)
         ctrl = self._reward_ctrl(m)
-        return forward + survive + ctrl, {"reward_forward": forward, "reward_survive": survive,
-                                          "reward_ctrl": ctrl}
+        return total_reward(forward, survive, ctrl), {"reward_forward": forward, "reward_survive": survive,
+                                                      "reward_ctrl": ctrl}
+
+
+# the fields of a WalkTask and its cached fast-path properties (not a modification of the task)
+_FIELDS = {f.name for f in dataclasses.fields(WalkTask)} | {"fast_params", "fast_array"}
+
+
+def _fault(m: Any) -> Any:
+    """The copies that faulted in this step, as the laws take them ((N,) bool, or False for
+    none: the batch then skips ``where``'s pass over the rows)."""
+    return m.fault if m.any_fault else False
+
+
+def step_one(params: tuple[float, ...], m: Any) -> tuple[float, float, float, float, int]:
+    """:func:`task_row` of one copy's measurements ``m`` (Python numbers) with a task's
+    :attr:`WalkTask.fast_params`: (reward, r_forward, r_survive, r_ctrl, fall code)."""
+    forward_w, healthy, ctrl_w, fall_height, fall_pitch, target = params
+    inv = m.inv_torque_limit_sq
+    return task_row(select, forward_w, healthy, ctrl_w, fall_height, fall_pitch,
+                    m.target_speed if target is None else target, m.forward_velocity, m.hip_height, m.pitch,
+                    m.contacts, m.foot_contacts, effort_row(m.torque, inv), len(inv), m.fault)
