@@ -20,7 +20,8 @@ even imported, at ``import biped_env``:
   same source runs interpreted, slowly but with the same results (``tests/test_accel.py``
   checks an episode bit for bit against the compiled one).
 
-Kernel signatures use numba's type names (``float64[:, :]``, ``int64[::1]``, ``void(...)``) and
+Kernel signatures use numba's type names (``float64[:, :]``, ``int64[::1]``, ``void(...)``,
+``UniTuple(float64, 4)``, ``Tuple((float64, int64))``) and
 ``ro(t)``: the array type t, read-only (writable arrays are accepted too).
 """
 
@@ -151,7 +152,8 @@ def _types_namespace() -> dict[str, Any]:
     """numba's type names for the signature texts, and ``ro(t)``: t read-only."""
     from numba import types
 
-    namespace = {name: getattr(types, name) for name in ("void", "boolean", "int32", "int64", "float64")}
+    namespace = {name: getattr(types, name)
+                 for name in ("void", "boolean", "int32", "int64", "float64", "UniTuple", "Tuple")}
     namespace["ro"] = lambda array: array.copy(readonly=True)
     return namespace
 

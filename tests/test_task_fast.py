@@ -131,7 +131,7 @@ def test_walk_fast_path_equals_the_methods(kwargs, faults):
 
 def test_the_fast_path_is_the_unmodified_default_task_alone():
     assert PinnedTask().fast_params == (0.0, 1.0, 0.0, PinnedTask().theta_limit)
-    assert WalkTask(target_speed=0.4).fast_params[-1] == 0.4
+    assert WalkTask(target_speed=0.4).fast_params == (1.0, 1.0, 0.1, 0.55, 1.0)
     assert GenericPinned().fast_params is None and GenericWalk().fast_params is None
     patched = WalkTask()
     object.__setattr__(patched, "_reward_forward", lambda m: 0.0)  # a term overridden on the instance

@@ -30,10 +30,8 @@ import numpy as np
 from biped_env.accel import inline
 from biped_env.sim.task import (
     Task,
-    abs_sum_row,
     check_fields,
     ctrl_reward,
-    effort_row,
     normalized_effort,
     select,
 )
@@ -173,18 +171,20 @@ class PinnedTask(Task):
     def fast_one(self, m: Any) -> tuple[float, dict[str, float], int]:
         """The fast path of one copy (``m`` its Python numbers; :attr:`fast_params` not None):
         (reward, the terms by name, 1 + the index in ``terminations`` of the first that holds, or
-        0) from :func:`task_row`."""
-        reward, first, second, third, code = step_one(self.fast_params, m)
-        return reward, {"reward_survive": first, "reward_tracking": second, "reward_ctrl": third}, code
+        0) from :func:`task_row`, the Σ in ``m.xp`` (:data:`~biped_env.sim.task.ONE`)."""
+        ctrl_w, healthy, fall, limit = self.fast_params
+        xp = m.xp
+        reward, survive, track, ctrl, code = task_row(
+            select, ctrl_w, healthy, fall, limit, xp.sum(xp.abs(m.tracking_error)), m.theta_extent,
+            normalized_effort(m), len(m.inv_torque_limit_sq), m.fault)
+        return reward, {"reward_survive": survive, "reward_tracking": track, "reward_ctrl": ctrl}, code
 
     def fast_batch(self, m: Any, out: np.ndarray, codes: np.ndarray) -> int:
         """The fast path of a batch (``m`` its arrays; :attr:`fast_array` not None): the compiled
         :func:`biped_env.pinned.task_kernel.task_rows` into ``out`` ((4, N): the reward, then the
         terms in ``reward_terms``' order) and ``codes`` ((N,) int, as :meth:`fast_one`'s);
         returns how many copies the task ends."""
-        from biped_env.pinned import task_kernel
-
-        return task_kernel.task_rows(self.fast_array, m.tracking_error, m.theta_extent, m.torque,
+        return _task_kernel.task_rows(self.fast_array, m.tracking_error, m.theta_extent, m.torque,
                                      m.inv_torque_limit_sq, m.fault, out, codes)
 
     # ------------------------------------------------------------------ termination
@@ -241,10 +241,5 @@ def _fault(m: Any) -> Any:
     return m.fault if m.any_fault else False
 
 
-def step_one(params: tuple[float, ...], m: Any) -> tuple[float, float, float, float, int]:
-    """:func:`task_row` of one copy's measurements ``m`` (Python numbers) with a task's
-    :attr:`PinnedTask.fast_params`: (reward, r_survive, r_tracking, r_ctrl, 1 if it ends)."""
-    ctrl_w, healthy, fall, limit = params
-    inv = m.inv_torque_limit_sq
-    return task_row(select, ctrl_w, healthy, fall, limit, abs_sum_row(m.tracking_error), m.theta_extent,
-                    effort_row(m.torque, inv), len(inv), m.fault)
+# the compiled fast path (it imports this module's laws, defined above)
+from biped_env.pinned import task_kernel as _task_kernel  # noqa: E402

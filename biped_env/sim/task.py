@@ -148,8 +148,9 @@ def select(condition: Any, a: Any, b: Any) -> Any:
 
 @inline
 def effort_row(torque: Any, inv_limit_sq: Any) -> float:
-    """Σⱼ τⱼ²·(1/limitⱼ²) of one copy's torques (N·m; a list or a 1-d array), left to right: the
-    order of :func:`normalized_effort` (NumPy's add.reduce of up to 7 numbers, Python's reduce)."""
+    """Σⱼ τⱼ²·(1/limitⱼ²) of one copy's torques (N·m, a 1-d array), left to right: :func:`normalized_effort`
+    in a compiled kernel (the same operations in its order: NumPy's add.reduce of up to 7
+    numbers, :data:`ONE`'s reduce)."""
     total = torque[0] * torque[0] * inv_limit_sq[0]
     for j in range(1, len(inv_limit_sq)):
         total = total + torque[j] * torque[j] * inv_limit_sq[j]
@@ -158,8 +159,8 @@ def effort_row(torque: Any, inv_limit_sq: Any) -> float:
 
 @inline
 def abs_sum_row(row: Any) -> float:
-    """Σₖ |xₖ| of one copy's row (a list or a 1-d array), left to right: the order of
-    ``xp.sum(xp.abs(x))`` in either namespace."""
+    """Σₖ |xₖ| of one copy's row (a 1-d array), left to right: ``xp.sum(xp.abs(x))`` in a compiled
+    kernel (the same operations in the order of either namespace)."""
     total = abs(row[0])
     for k in range(1, len(row)):
         total = total + abs(row[k])

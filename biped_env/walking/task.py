@@ -34,9 +34,7 @@ from biped_env.sim.task import (
     check_fields,
     checked_weight,
     ctrl_reward,
-    effort_row,
     normalized_effort,
-    select,
 )
 
 __all__ = ["DEFAULT_FALL_HEIGHT", "DEFAULT_FALL_PITCH", "WalkTask"]
@@ -147,40 +145,42 @@ class WalkTask(Task):
     @functools.cached_property
     def fast_params(self) -> tuple[float, ...] | None:
         """The default task's weights and limits, in :func:`task_row`'s order (the target speed
-        None: the gait's), when this task is an unmodified WalkTask (its class exactly, no
-        attribute set on the instance beyond its fields): the envs then run :func:`task_row`
-        (the single env on Python numbers, the vector env in the compiled
-        :func:`biped_env.walking.task_kernel.task_rows`), else None (the methods, generic)."""
+        apart: ``target_speed``, None for the gait's), when this task is an unmodified WalkTask
+        (its class exactly, no attribute set on the instance beyond its fields): the envs then run
+        :func:`task_row` compiled (:mod:`biped_env.walking.task_kernel`: ``task_one`` for the
+        single env, ``task_rows`` for the vector env), else None (the methods, generic)."""
         if type(self) is not WalkTask or set(vars(self)) - _FIELDS:
             return None
         return (self.forward_reward_weight, self.healthy_reward, self.ctrl_cost_weight, self.fall_height,
-                self.fall_pitch, self.target_speed)
+                self.fall_pitch)
 
     @functools.cached_property
     def fast_array(self) -> np.ndarray | None:
-        """:attr:`fast_params` as the compiled kernel's (read-only) parameter array (the first five)."""
+        """:attr:`fast_params` as the compiled kernel's (read-only) parameter array."""
         if self.fast_params is None:
             return None
-        values = np.array(self.fast_params[:5], dtype=float)
+        values = np.array(self.fast_params, dtype=float)
         values.flags.writeable = False
         return values
 
     def fast_one(self, m: Any) -> tuple[float, dict[str, float], int]:
         """The fast path of one copy (``m`` its Python numbers; :attr:`fast_params` not None):
         (reward, the terms by name, 1 + the index in ``terminations`` of the first that holds, or
-        0) from :func:`task_row`."""
-        reward, first, second, third, code = step_one(self.fast_params, m)
-        return reward, {"reward_forward": first, "reward_survive": second, "reward_ctrl": third}, code
+        0) from :func:`task_row`, in the compiled :func:`biped_env.walking.task_kernel.task_one`
+        (interpreted with ``BIPED5AFC_JIT=0``)."""
+        reward, forward, survive, ctrl, code = _task_kernel.task_one(
+            self.fast_params, m.target_speed if self.target_speed is None else self.target_speed,
+            m.forward_velocity, m.hip_height, m.pitch, m.contacts, m.foot_contacts, tuple(m.torque),
+            tuple(m.inv_torque_limit_sq), m.fault)
+        return reward, {"reward_forward": forward, "reward_survive": survive, "reward_ctrl": ctrl}, code
 
     def fast_batch(self, m: Any, out: np.ndarray, codes: np.ndarray) -> int:
         """The fast path of a batch (``m`` its arrays; :attr:`fast_array` not None): the compiled
         :func:`biped_env.walking.task_kernel.task_rows` into ``out`` ((4, N): the reward, then the
         terms in ``reward_terms``' order) and ``codes`` ((N,) int, as :meth:`fast_one`'s);
         returns how many copies the task ends."""
-        from biped_env.walking import task_kernel
-
         target = m.target_speed if self.target_speed is None else self.target_speed
-        return task_kernel.task_rows(self.fast_array, target, m.forward_velocity, m.hip_height, m.pitch,
+        return _task_kernel.task_rows(self.fast_array, target, m.forward_velocity, m.hip_height, m.pitch,
                                      m.contacts, m.foot_contacts, m.torque, m.inv_torque_limit_sq, m.fault,
                                      out, codes)
 
@@ -239,11 +239,5 @@ def _fault(m: Any) -> Any:
     return m.fault if m.any_fault else False
 
 
-def step_one(params: tuple[float, ...], m: Any) -> tuple[float, float, float, float, int]:
-    """:func:`task_row` of one copy's measurements ``m`` (Python numbers) with a task's
-    :attr:`WalkTask.fast_params`: (reward, r_forward, r_survive, r_ctrl, fall code)."""
-    forward_w, healthy, ctrl_w, fall_height, fall_pitch, target = params
-    inv = m.inv_torque_limit_sq
-    return task_row(select, forward_w, healthy, ctrl_w, fall_height, fall_pitch,
-                    m.target_speed if target is None else target, m.forward_velocity, m.hip_height, m.pitch,
-                    m.contacts, m.foot_contacts, effort_row(m.torque, inv), len(inv), m.fault)
+# the compiled fast path (it imports this module's laws, defined above)
+from biped_env.walking import task_kernel as _task_kernel  # noqa: E402

@@ -16,9 +16,22 @@ from biped_env.accel import signature as _sig
 from biped_env.sim.task import effort_row, select
 from biped_env.walking.task import task_row
 
-__all__ = ["task_rows"]
+__all__ = ["task_one", "task_rows"]
 
 _V = "ro(float64[:])"
+_T4 = "UniTuple(float64, 4)"
+
+
+@kernel(_sig("Tuple((float64, float64, float64, float64, int64))", "UniTuple(float64, 5)", "float64",
+             "float64", "float64", "float64", "float64", "float64", _T4, _T4, "boolean"))
+def task_one(params: tuple, target: float, velocity: float, hip_height: float, pitch: float, contacts: float,
+             foot_contacts: float, torque: tuple, inv_limit_sq: tuple, fault: bool) -> tuple:
+    """:func:`task_row` of one copy (the single env: its Python numbers, the four torques and
+    1/limit² as tuples; one call of a compiled function costs less than the laws interpreted):
+    (reward, r_forward, r_survive, r_ctrl, fall code); ``params`` as :func:`task_rows`'."""
+    return task_row(select, params[0], params[1], params[2], params[3], params[4], target, velocity,
+                    hip_height, pitch, contacts, foot_contacts, effort_row(torque, inv_limit_sq),
+                    len(inv_limit_sq), fault)
 
 
 @kernel(_sig("int64", "ro(float64[::1])", "float64", _V, _V, _V, _V, _V, "ro(float64[:, :])",
