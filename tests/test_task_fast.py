@@ -81,15 +81,16 @@ def _interpreted(kernel, task, m, out, codes):
 @pytest.mark.parametrize("weights", [(1e-3, 1.0, 10.0), (0.0, 1.0, 10.0), (0.0, 0.0, 0.0), (0.5, 0.0, 0.0),
                                      (0.0, 1.0, 0.0)])
 @pytest.mark.parametrize("faults", [False, True])
-def test_pinned_fast_path_equals_the_methods(weights, faults):
+@pytest.mark.parametrize("nu", [5, 4])  # 4: actuated_ankle=False (the single env's laws interpreted)
+def test_pinned_fast_path_equals_the_methods(weights, faults, nu):
     w, healthy, fall = weights
     rng = np.random.default_rng(5)
     n = 48
     ref, theta = rng.normal(0.0, 1.0, (n, 5)), rng.normal(0.0, 1.5, (n, 5))
     theta[::5] = ref[::5]  # rows of zero error
-    u = rng.normal(0.0, 60.0, (n, 5))
+    u = rng.normal(0.0, 60.0, (n, 5))[:, :nu].copy()
     u[::9] = 0.0
-    inv_sq = 1.0 / np.array([150.0, 120.0, 150.0, 90.0, 150.0]) ** 2
+    inv_sq = 1.0 / np.array([150.0, 120.0, 150.0, 90.0, 150.0])[:nu] ** 2
     fault = (rng.random(n) < 0.15) if faults else np.zeros(n, dtype=bool)
     extent = np.abs(theta).max(axis=1)
     batch = PinnedMeasurements(BATCH, n, ref - theta, theta, extent, u, inv_sq, fault, bool(fault.any()))

@@ -170,13 +170,20 @@ class PinnedTask(Task):
 
     def fast_one(self, m: Any) -> tuple[float, dict[str, float], int]:
         """The fast path of one copy (``m`` its Python numbers; :attr:`fast_params` not None):
-        (reward, the terms by name, 1 + the index in ``terminations`` of the first that holds, or
-        0) from :func:`task_row`, the Σ in ``m.xp`` (:data:`~biped_env.sim.task.ONE`)."""
-        ctrl_w, healthy, fall, limit = self.fast_params
-        xp = m.xp
-        reward, survive, track, ctrl, code = task_row(
-            select, ctrl_w, healthy, fall, limit, xp.sum(xp.abs(m.tracking_error)), m.theta_extent,
-            normalized_effort(m), len(m.inv_torque_limit_sq), m.fault)
+        (reward, the terms by name, 1 if the episode ends else 0) from :func:`task_row`: compiled
+        (:func:`biped_env.pinned.task_kernel.task_one`) for five motors, else interpreted with
+        the Σ in ``m.xp`` (:data:`~biped_env.sim.task.ONE`)."""
+        inv = m.inv_torque_limit_sq
+        if len(inv) == 5:
+            reward, survive, track, ctrl, code = _task_kernel.task_one(
+                self.fast_params, tuple(m.tracking_error), m.theta_extent, tuple(m.torque), tuple(inv),
+                m.fault)
+        else:
+            ctrl_w, healthy, fall, limit = self.fast_params
+            xp = m.xp
+            reward, survive, track, ctrl, code = task_row(
+                select, ctrl_w, healthy, fall, limit, xp.sum(xp.abs(m.tracking_error)), m.theta_extent,
+                normalized_effort(m), len(inv), m.fault)
         return reward, {"reward_survive": survive, "reward_tracking": track, "reward_ctrl": ctrl}, code
 
     def fast_batch(self, m: Any, out: np.ndarray, codes: np.ndarray) -> int:

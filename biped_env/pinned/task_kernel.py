@@ -16,7 +16,20 @@ from biped_env.accel import signature as _sig
 from biped_env.pinned.task import task_row
 from biped_env.sim.task import abs_sum_row, effort_row, select
 
-__all__ = ["task_rows"]
+__all__ = ["task_one", "task_rows"]
+
+_T5 = "UniTuple(float64, 5)"
+
+
+@kernel(_sig("Tuple((float64, float64, float64, float64, int64))", "UniTuple(float64, 4)", _T5, "float64",
+             _T5, _T5, "boolean"))
+def task_one(params: tuple, tracking_error: tuple, theta_extent: float, torque: tuple, inv_limit_sq: tuple,
+             fault: bool) -> tuple:
+    """:func:`task_row` of one copy with five motors (the single env: its Python numbers, the rows
+    as tuples; one call of a compiled function costs less than the laws interpreted): (reward,
+    r_survive, r_tracking, r_ctrl, 1 if it ends); ``params`` as :func:`task_rows`'."""
+    return task_row(select, params[0], params[1], params[2], params[3], abs_sum_row(tracking_error),
+                    theta_extent, effort_row(torque, inv_limit_sq), len(inv_limit_sq), fault)
 
 
 @kernel(_sig("int64", "ro(float64[::1])", "ro(float64[:, :])", "ro(float64[:])", "ro(float64[:, :])",
