@@ -25,6 +25,18 @@ them against each other bit for bit): :func:`~_BatchOps.sum` adds a row from lef
 operators (``+ - * / < > |``, ``abs``) and ``xp``'s functions only; not ``~`` (on a Python bool
 it is −2: use ``xp.logical_not``), nor ``and``/``or`` (they do not broadcast).
 
+**The default terms, written once; a fast path.** Each term of the default tasks is a small
+function of one copy's numbers, declared ``@inline`` (:func:`ctrl_reward` here, the others beside
+their task), whose conditionals go through a ``where`` it is given, so that it also broadcasts:
+the task's methods call it with ``m.xp.where`` (the generic path above, for any task), the
+compiled kernels of :mod:`biped_env.pinned.task_kernel` and :mod:`biped_env.walking.task_kernel`
+with :func:`select`, per copy (the Σ over a row there: :func:`abs_sum_row`, :func:`effort_row`,
+the namespaces' order). The envs run those kernels (``task.fast_one`` for one copy,
+``task.fast_batch`` for a batch; interpreted with ``BIPED5AFC_JIT=0``) where the task's
+``fast_params`` is not None: an unmodified default task, its class exactly (a subclass, even one
+overriding nothing, takes the generic path) and no attribute set on the instance beyond its
+fields. ``tests/test_task_fast.py`` checks both paths bit for bit.
+
 **Faults.** A MuJoCo warning (an unstable, reset state) or a non-finite observation is the
 core's business, not the task's: the core ends the copy itself (``termination_reason``
 "mujoco_warning" or "nonfinite_observation") whatever the task says, and its measurements are the
