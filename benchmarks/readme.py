@@ -52,7 +52,7 @@ def _paper_block(results: dict[str, Any], report: str) -> str:
     head = (f"Generated from `docs/results/results.json` (seed {results['seed']}, "
             f"{results['machine']['platform']}, {results['machine']['cpu_count']} CPUs, "
             f"wall time {results['wall_time_s']:.1f} s; scenario: {cfg['scenario']}). "
-            "ATE = mean over time and over the five axes of |θ̄ᵢ − θᵢ| (rad).")
+            "ATE = mean over the episode's control steps and over the five axes of |θ̄ᵢ − θᵢ| (rad).")
     return "\n\n".join([head, _section(report, "Paper vs ours (section 5)")])
 
 

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "ATE_DEFINITION",
     "ate",
     "ate_per_axis",
     "rmse",
@@ -52,6 +53,11 @@ __all__ = [
     "PAPER_BAND",
     "STANDARD_BAND",
 ]
+
+# The one ATE's definition, as results files and reports state it (:func:`ate`).
+ATE_DEFINITION = ("ATE = mean over the episode's control steps (t = dt, 2 dt, ..., the end; not the "
+                  "reset's t = 0) and over the 5 axes of |theta_ref_i - theta_i|, rad "
+                  "(biped_env.metrics.ate)")
 
 # The paper's settling band (section 5.2): within 0.16 % of the desired value.
 PAPER_BAND = 0.0016

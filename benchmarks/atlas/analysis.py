@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from biped_env.metrics import ATE_DEFINITION
+
 __all__ = ["summarize_atlas", "filter_label", "CONDITIONS", "WIN_RATIO"]
 
 # AFC-CA "beats PD by ≥ 2×": its DIE at most this fraction of PD's.
@@ -203,7 +205,7 @@ def summarize_atlas(frame, axes: dict[str, Any]) -> dict[str, Any]:
         "beats_pd_2x": f"AFC-CA does not fail and its DIE ≤ {WIN_RATIO:g} × PD's in the same condition "
                        "(or PD fails there)",
         "die": "disturbance-induced error: mean over time and axes of |θ_disturbed − θ_undisturbed|, rad",
-        "ate": "mean over time and axes of |θ̄ − θ|, rad",
+        "ate": ATE_DEFINITION,
         "robust_best": "the K_in that fails in the fewest conditions and, among those, has the least worst "
                        "DIE over the conditions it survives"},
         "k_in": kins, "mass_scale": masses, "filters": filters, "actuators": actuators,

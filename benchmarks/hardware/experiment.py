@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.common import cli_parser, jsonable
+from biped_env.metrics import ATE_DEFINITION
 from biped_env.model.actuators import RABBIT_ACTUATORS
 from biped_env.model.foot import DEFAULT_FOOT, FootParams
 from biped_env.model.params import GRAVITY as RABBIT_GRAVITY
@@ -312,8 +313,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         },
         "description": "The paper's experiment on hardware: rabbit geared motors with limits, a "
                        "minimum-jerk reference, realistic sensors, a stance foot that can tip.",
-        "ate_definition": "ATE = mean over time (t = 0, dt, ..., duration) and over the 5 axes of "
-                          "|theta_ref_i - theta_i|, rad",
+        "ate_definition": ATE_DEFINITION,
         "controllers": rows,
         "config": {
             "duration_s": DURATION, "dt_s": DT, "move_time_s": MOVE_TIME, "target": list(PAPER_TARGET),

@@ -60,8 +60,9 @@ def table(res: dict[str, Any]) -> str:
             f"{_f(p['fell'])} | {_amplitude(row['largest_amplitude'])} |")
     note = (f"Pulses of {amp:g} N·m on every axis (period {cfg['pulse_period_s']:g} s, "
             f"{100 * cfg['pulse_duty']:g} % on), {cfg['duration_s']:g} s, seed {res['seed']}. "
-            "ATE = mean over time and the five axes of |θ̄ᵢ − θᵢ|; the disturbance-induced error is the "
-            "same mean of |θ_pulses − θ_no pulses| (same controller, seed and sensor noise); pulse peaks "
+            "ATE = mean over the control steps and the five axes of |θ̄ᵢ − θᵢ|; the disturbance-induced "
+            "error is the same mean of |θ_pulses − θ_no pulses| (same controller, seed and sensor noise); "
+            "pulse peaks "
             f"and recovery (back within {1000 * cfg['recovery_band_rad']:g} mrad of the undisturbed run) "
             "are of that deviation. Peak current: the motor's (joint torque / N·Km; the sensor reads it with "
             "its noise, `peak_current` in the JSON); time at limit: steps whose "

@@ -62,6 +62,7 @@ from benchmarks.paper.robust import (
 from benchmarks.tuning.experiment import dob_vs_afc
 from biped_env.experiments import Job, Scenario, job, run_batch, run_episode, run_jobs
 from biped_env.experiments.provenance import machine, versions
+from biped_env.metrics import ATE_DEFINITION
 
 # Per-step trajectories stay out of the JSON (figures are drawn from them).
 _DROP = ("trajectory",)
@@ -278,7 +279,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ok = all(ours[k] is not None for k in ("ate_pd_inertia", "ate_pd_direct", "ate_afc"))
     ours["afc_over_pd_inertia"] = ours["ate_afc"] / ours["ate_pd_inertia"] if ok else None
     ours["afc_over_pd_direct"] = ours["ate_afc"] / ours["ate_pd_direct"] if ok else None
-    sweep_json = {"scenario": paper.describe(), "ate_definition": "mean over t and 5 axes of |θ̄−θ|, rad",
+    sweep_json = {"scenario": paper.describe(), "ate_definition": ATE_DEFINITION,
                   "main": sweep, "others": other_sweeps, "mismatch": mismatch, "robust": robust_k}
     (out / "kin_sweep.json").write_text(json.dumps(jsonable(sweep_json, drop=_DROP), indent=1))
     # §5 for the robustness and variety tables: each job rerun beside its undisturbed twin.
@@ -291,8 +292,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
                                                   "max_error_after_t0": r.get("max_error_after_t0"),
                                                   **_dist_fields(d)}
     res: dict[str, Any] = {
-        "ate_definition": "ATE = mean over time (t = 0, dt, ..., 2 s) and over the 5 axes of "
-                          "|theta_ref_i - theta_i|, rad",
+        "ate_definition": ATE_DEFINITION,
         "paper": PAPER,
         "ours": ours,
         "runs": {k: jsonable(v, drop=_DROP) for k, v in runs.items()},

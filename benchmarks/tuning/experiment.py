@@ -47,6 +47,7 @@ import numpy as np
 from benchmarks.common import cli_parser, jsonable
 from biped_env.experiments import Scenario, job, run_jobs
 from biped_env.experiments.provenance import machine, versions
+from biped_env.metrics import ATE_DEFINITION
 
 __all__ = ["CHATTER_LIMIT", "GRIDS", "MISMATCH", "torque_reversals", "admissible", "choose",
            "disturbance_bound", "tune", "dob_vs_afc", "main"]
@@ -268,7 +269,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     res = {
         "procedure": __doc__.split("**The procedure**")[1].strip(),
         "chatter_limit_per_s": CHATTER_LIMIT, "mismatch": list(MISMATCH),
-        "scenario": Scenario().describe(), "ate_definition": "mean over t and 5 axes of |θ̄−θ|, rad",
+        "scenario": Scenario().describe(), "ate_definition": ATE_DEFINITION,
         "controllers": tuned,
         "dob_vs_afc": dob_vs_afc(args.seed),
         "quick": args.quick, "seed": args.seed, "versions": versions(),
