@@ -114,9 +114,8 @@ def test_walk_benchmark_quick_writes_json_report_and_figure(tmp_path):
         assert 0.0 < row["poincare"]["eigenvalue"] < 1.0  # a stable gait, measured
         assert row["walk"]["cost_of_transport"] > 0
         for push in row["pushes"].values():
-            low, high = push["bracket"]
-            assert 0.0 <= low <= walk.PUSH_MAX and (high is None or high > low)
-            assert [x for x, _ in push["below"]] == [f * low for f in walk.PUSH_CHECKS_QUICK if low > 0]
+            assert 0.0 <= push["walked"] <= push["value"] <= walk.PUSH_MAX
+            assert set(push["marks"]) <= set("WSF") and len(push["marks"]) == push["evaluations"]
         pulses = row["stress"]["paper_pulses"]
         assert pulses["at_upper"] or abs(pulses["first_failure"] - pulses["value"] - pulses["step"]) < 1e-9
     report = (tmp_path / "REPORT.md").read_text()

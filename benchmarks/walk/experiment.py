@@ -11,16 +11,31 @@ For each controller, built with ``from_env`` at its defaults and reset with seed
   transport CoT = ∫ Σⱼ |τⱼ·q̇ⱼ| dt / (m·g·distance) (absolute mechanical power of the four
   motors);
 * **stability**: the Poincaré return map's dominant eigenvalue, from perturbed starts (the
-  start velocity scaled by 0.9 … 1.1): the post-touchdown phase rate θ̇_p⁺ of step k + 1 against
-  step k, a least-squares slope of the deviations from the unperturbed run's; against the data's
-  0.60;
-* **pushes**: the largest forward and backward torso impulse (N·s, over 20 ms) survived, at 25,
-  50 and 75 % of the phase of step 2, by bisection (survived = no fall in the 3 s after the push
-  and still walking: at least half the orbit's number of steps in that time);
-* **stress**: the largest amplitude of the paper's pulses (period 0.5 s, 10 % duty, all five
-  axes) survived for 10 s (no fall, at least half the orbit's steps), by bisection; 10 s with
-  the realistic sensor noise (``biped_env.sim.sensors.REALISTIC_NOISE``); 10 s with the robot's
-  masses and inertias ±10 % off the controllers' model (controllers built from the nominal env).
+  start velocity scaled by 0.9 … 1.1), on the **mid-step section** s = 0.5: the phase rate θ̇_p
+  where the phase s crosses 0.5 (linear interpolation between the two control steps around the
+  crossing), of step k + 1 against step k, a least-squares slope of the deviations from the
+  unperturbed run's; at 1 ms and 0.5 ms physics (control at 1 ms), against the data's 0.60.
+  Beside it the old section just after the touchdown (θ̇_p⁺), which the impact's one-step
+  resolution corrupts (its reading jitters by 0.01 rad/s from the penetration of the step);
+* **outcomes**: every run ends **walked** (no fall, and no interval of ``STALL_GAP`` = 1.5 s,
+  about three orbit steps, without a touchdown: from the start, between touchdowns, or from the
+  last one to the end), **stalled** (no fall, but such an interval: upright in double support or
+  standing; ``resumed`` says whether it walked on after it) or **fell** (the env terminated);
+* **pushes**: forward and backward torso impulses (N·s, over 20 ms) at 25, 50 and 75 % of the
+  phase of step 2, scanned on a grid from below (3 s of walking after the push);
+* **stress**: the paper's pulses (period 0.5 s, 10 % duty, all five axes) for 10 s, scanned on
+  a grid; 10 s with the realistic sensor noise (``biped_env.sim.sensors.REALISTIC_NOISE``); 10 s
+  with the robot's masses and inertias ±10 % off the controllers' model (controllers built from
+  the nominal env);
+* **terrain** (when ``Biped5Walk-v0`` takes ``terrain=``; PD, AFC-CA and computed torque by
+  default): slopes uphill and downhill walked for 10 s with the flat gait; an unexpected step down
+  and up at x = 1.5 m (6 s); rough ground of a given amplitude (peak to peak, wavelength 0.5 m)
+  for 10 s over 10 seeds (a cell's outcome is the worst of its seeds).
+
+Every scan (:func:`scan_outcomes`) goes up its grid from below and reports the largest value with
+every smaller grid value walked, the largest with every smaller one upright (walked or stalled),
+the first fall, the values past the first fall (up to a lookahead) that were survived anyway, and
+the outcome of every cell tried (``marks``: W walked, S stalled, F fell).
 
 Writes ``walk.json`` (every number, seed, versions, machine), ``walk.png``, the "Walking" section
 of ``REPORT.md`` (between ``<!-- BEGIN walking -->`` markers) and, unless ``--no-video``,
@@ -42,7 +57,8 @@ import numpy as np
 
 from benchmarks.common import cli_parser, jsonable, versions
 
-__all__ = ["main", "run", "walk_once", "largest_survived", "scan_survived", "poincare_eigenvalue"]
+__all__ = ["main", "run", "walk_once", "largest_survived", "scan_survived", "scan_outcomes", "classify",
+           "poincare_eigenvalue", "orbit_cost_of_transport", "source_cost_of_transport"]
 
 CONTROLLERS = ("pd", "afc", "ct", "smc", "dob", "adrc", "tdc")
 NAMES = {"pd": "PD", "afc": "AFC-CA", "ct": "computed torque", "smc": "sliding mode", "dob": "DOB",
@@ -50,15 +66,30 @@ NAMES = {"pd": "PD", "afc": "AFC-CA", "ct": "computed torque", "smc": "sliding m
 PUSH_PHASES = (0.25, 0.5, 0.75)
 PUSH_STEP = 2  # the push comes in step 2 (after two touchdowns: a settled gait)
 PUSH_DURATION = 0.02  # s
-PUSH_MAX = 40.0  # N·s, the bisection's upper bracket
-PUSH_AFTER = 3.0  # s of walking after the push that count as "survived"
-# Fractions of each push result at which survival is checked again (a bisection assumes monotone).
-PUSH_CHECKS, PUSH_CHECKS_QUICK = (0.25, 0.5, 0.75), (0.5,)
+PUSH_MAX = 40.0  # N·s, the top of the push grid
+PUSH_AFTER = 3.0  # s of walking after the push
+# The push grid's spacing (N·s) and the grid points scanned past the first fall.
+PUSH_GRID, PUSH_GRID_QUICK = 4.0, 20.0
+PUSH_LOOKAHEAD, PUSH_LOOKAHEAD_QUICK = 2, 0
 PULSE_MAX = 50.0  # N·m, the paper's amplitude
-# Grid points scanned past the first failing pulse amplitude, for survivals above it.
-PULSE_LOOKAHEAD, PULSE_LOOKAHEAD_QUICK = 8, 1
+PULSE_GRID, PULSE_GRID_QUICK = 50.0 / 32, 12.5  # N·m
+# Grid points scanned past the first fall in the pulse amplitude, for survivals above it.
+PULSE_LOOKAHEAD, PULSE_LOOKAHEAD_QUICK = 4, 0
 QVEL_SCALES = (0.9, 0.95, 1.05, 1.1)
 MASS_SCALES = (0.9, 1.1)
+# An interval this long without a touchdown, upright, is a stall (s; ≈ 3 orbit steps of 0.482 s).
+STALL_GAP = 1.5
+OUTCOMES = ("walked", "stalled", "fell")
+MARKS = {"walked": "W", "stalled": "S", "fell": "F"}
+# The Poincaré section (phase s) and the physics timesteps it is measured at (control at 1 ms).
+SECTION_PHASE = 0.5
+POINCARE_TIMESTEPS = (0.001, 0.0005)
+# Terrain envelopes: controllers, grids (spacing, top), run lengths, the step's position.
+TERRAIN_CONTROLLERS = ("pd", "afc", "ct")
+SLOPE_GRID, SLOPE_MAX = 0.5, 8.0  # degrees
+STEP_GRID, STEP_MAX, STEP_AT, STEP_SECONDS = 0.01, 0.10, 1.5, 6.0  # m, m, m, s
+ROUGH_GRID, ROUGH_MAX, ROUGH_WAVELENGTH, ROUGH_SEEDS = 0.005, 0.06, 0.5, 10  # m, m, m, -
+TERRAIN_LOOKAHEAD = 1
 
 
 def _controller(kind: str, env: Any) -> Any:
@@ -77,7 +108,8 @@ def walk_once(kind: str, seconds: float, *, env_kwargs: dict | None = None, plan
     obs, _ = env.reset(seed=seed, options={"qvel_scale": qvel_scale})
     ctrl.reset()
     steps = int(round(seconds / env.dt))
-    lengths, durations, rates_plus = [], [], []
+    lengths, durations, rates_plus, rates_mid, touchdowns = [], [], [], [], []
+    prev_s, prev_rate, prev_stance = None, 0.0, None
     peak = np.zeros(4)
     work = 0.0
     trace: dict[str, list] = {"t": [], "vx": [], "phase": [], "stance": [], "tau": []}
@@ -91,10 +123,18 @@ def walk_once(kind: str, seconds: float, *, env_kwargs: dict | None = None, plan
         td = obs["theta_dot"]
         joint_rates = td[1:] - td[:-1]  # the chain's joint rates (stance knee, stance hip, …)
         work += float(np.abs(tau * joint_rates).sum()) * env.dt
+        rate = 0.5 * (td[0] + td[1])  # θ̇_p = (θ̇1 + θ̇2)/2, rad/s
+        s_now, stance = float(obs["phase"][0]), int(obs["stance"][0])
+        if prev_s is not None and stance == prev_stance and prev_s < SECTION_PHASE <= s_now:
+            # the mid-step section: θ̇_p at s = 0.5, linear in s between the two control steps
+            w = (SECTION_PHASE - prev_s) / (s_now - prev_s)
+            rates_mid.append(prev_rate + w * (rate - prev_rate))
+        prev_s, prev_rate, prev_stance = s_now, rate, stance
         if info["touchdown"]:
             lengths.append(info["step_length"])
             durations.append(info["step_duration"])
-            rates_plus.append(0.5 * (td[0] + td[1]))  # θ̇_p just after the touchdown
+            rates_plus.append(rate)  # θ̇_p just after the touchdown
+            touchdowns.append(float(info["time"]))
         if record:
             trace["t"].append(info["time"])
             trace["vx"].append(float(obs["base_velocity"][0]))
@@ -116,14 +156,31 @@ def walk_once(kind: str, seconds: float, *, env_kwargs: dict | None = None, plan
         "step_period_s": float(np.mean(durations[settled])) if durations else None,
         "peak_torque_nm": peak.tolist(), "torque_limit_nm": env.plant.torque_limit.tolist(),
         "cost_of_transport": work / (mass * env.plant.gravity * distance) if distance > 0 else None,
-        "rates_plus": rates_plus, "trace": trace if record else None,
+        "rates_plus": rates_plus, "rates_mid": rates_mid, "touchdown_times": touchdowns,
+        "trace": trace if record else None,
     }
 
 
-def _survives(kind: str, env_kwargs: dict, seconds: float, min_steps: int) -> bool:
-    """No fall in ``seconds`` s, and still walking: at least ``min_steps`` touchdowns."""
-    res = walk_once(kind, seconds, env_kwargs=env_kwargs)
-    return not res["fell"] and res["steps"] >= min_steps
+def classify(res: dict[str, Any], gap: float = STALL_GAP) -> dict[str, Any]:
+    """The outcome of a run of :func:`walk_once`: "fell" (terminated), "stalled" (no fall, but an
+    interval ≥ ``gap`` s without a touchdown: from the start, between two touchdowns, or from the
+    last one to the end of the run) or "walked"; ``longest_gap_s`` that interval (s), ``resumed``
+    whether touchdowns followed it (the robot stood, then walked on)."""
+    times = [0.0, *res["touchdown_times"], float(res["time_s"])]
+    gaps = np.diff(times)
+    k = int(np.argmax(gaps))
+    longest = float(gaps[k])
+    if res["fell"]:
+        outcome = "fell"
+    else:
+        outcome = "stalled" if longest >= gap else "walked"
+    return {"outcome": outcome, "longest_gap_s": longest, "resumed": bool(k < len(gaps) - 1),
+            "fell_at_s": res["fell_at_s"], "steps": res["steps"]}
+
+
+def _outcome(kind: str, env_kwargs: dict, seconds: float, seed: int = 0) -> dict[str, Any]:
+    """:func:`classify` of one :func:`walk_once`."""
+    return classify(walk_once(kind, seconds, env_kwargs=env_kwargs, seed=seed))
 
 
 def largest_survived(survives, upper: float, iterations: int) -> dict[str, Any]:
@@ -138,6 +195,46 @@ def largest_survived(survives, upper: float, iterations: int) -> dict[str, Any]:
         else:
             high = mid
     return {"value": low, "bracket": [low, high], "at_upper": False, "iterations": iterations + 1}
+
+
+def scan_outcomes(outcome, grid: Any, lookahead: int) -> dict[str, Any]:
+    """Outcomes on ``grid`` (increasing values), from below. ``outcome(x)`` gives a dict with an
+    "outcome" of :data:`OUTCOMES`. ``walked`` is the largest grid value with it and every smaller
+    one walked, ``value`` the largest with every smaller one upright (walked or stalled; 0 if the
+    first falls), ``first_failure`` the first fall (None: none), ``first_stall`` the first stall,
+    ``survived_above`` the values among the ``lookahead`` grid points past the first fall that were
+    survived anyway, ``cells`` [value, outcome] of every value tried, ``marks`` their letters
+    (W walked, S stalled, F fell)."""
+    walked, value, first_fall, first_stall, above, left = 0.0, 0.0, None, None, [], lookahead
+    cells, details = [], []
+    walking = True
+    for x in [float(v) for v in grid]:
+        got = outcome(x)
+        o = got["outcome"]
+        if o not in OUTCOMES:
+            raise ValueError(f"outcome: must be one of {OUTCOMES}, got {o!r}")
+        cells.append([x, o])
+        details.append(got)
+        if first_fall is None:
+            if o == "fell":
+                first_fall = x
+            else:
+                value = x
+                if o == "stalled" and first_stall is None:
+                    first_stall = x
+                walking = walking and o == "walked"
+                if walking:
+                    walked = x
+        else:
+            if o != "fell":
+                above.append(x)
+            left -= 1
+        if first_fall is not None and left <= 0:
+            break
+    return {"value": value, "walked": walked, "first_failure": first_fall, "first_stall": first_stall,
+            "survived_above": above, "lookahead": lookahead, "at_upper": first_fall is None,
+            "evaluations": len(cells), "cells": cells, "marks": "".join(MARKS[o] for _, o in cells),
+            "details": details}
 
 
 def scan_survived(survives, upper: float, step: float, lookahead: int) -> dict[str, Any]:
@@ -166,26 +263,112 @@ def scan_survived(survives, upper: float, step: float, lookahead: int) -> dict[s
             "lookahead": lookahead, "at_upper": first_failure is None, "evaluations": evaluations}
 
 
-def poincare_eigenvalue(kind: str, seconds: float) -> dict[str, Any]:
-    """Dominant eigenvalue of the return map from perturbed starts (see the module doc)."""
-    nominal = walk_once(kind, seconds)["rates_plus"]
-    fixed = float(np.mean(nominal[-4:]))  # the settled post-touchdown phase rate, rad/s
-    xs, ys, runs = [], [], {}
-    for scale in QVEL_SCALES:
-        rates = walk_once(kind, seconds, qvel_scale=scale)["rates_plus"]
-        runs[str(scale)] = rates
+def _slope(runs: dict[str, list[float]], fixed: float) -> tuple[float | None, int]:
+    """Least-squares slope through the origin of deviation k + 1 against deviation k (the first
+    six steps of each perturbed run, deviations above 2e-3 rad/s: the settled gait's noise)."""
+    xs, ys = [], []
+    for rates in runs.values():
         dev = np.array(rates) - fixed
         for k in range(min(len(dev) - 1, 6)):
-            if abs(dev[k]) > 2e-3:  # above the noise of the settled gait
+            if abs(dev[k]) > 2e-3:
                 xs.append(dev[k])
                 ys.append(dev[k + 1])
     xs_a, ys_a = np.array(xs), np.array(ys)
-    slope = float(xs_a @ ys_a / (xs_a @ xs_a)) if len(xs_a) else None
-    return {"eigenvalue": slope, "fixed_rate_plus": fixed, "pairs": len(xs), "runs": runs,
-            "nominal": nominal}
+    return (float(xs_a @ ys_a / (xs_a @ xs_a)) if len(xs_a) else None), len(xs)
 
 
-def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
+def poincare_eigenvalue(kind: str, seconds: float, env_kwargs: dict | None = None) -> dict[str, Any]:
+    """Dominant eigenvalue of the return map from perturbed starts (see the module doc), on the
+    mid-step section (``mid_step``: θ̇_p at s = 0.5) and just after the touchdown (``impact``:
+    θ̇_p⁺); ``eigenvalue`` is the mid-step one."""
+    nominal = walk_once(kind, seconds, env_kwargs=env_kwargs)
+    perturbed = {str(scale): walk_once(kind, seconds, env_kwargs=env_kwargs, qvel_scale=scale)
+                 for scale in QVEL_SCALES}
+    out: dict[str, Any] = {}
+    for section, key in (("mid_step", "rates_mid"), ("impact", "rates_plus")):
+        fixed = float(np.mean(nominal[key][-4:]))  # the settled rate on the section, rad/s
+        runs = {scale: res[key] for scale, res in perturbed.items()}
+        slope, pairs = _slope(runs, fixed)
+        out[section] = {"eigenvalue": slope, "fixed_rate": fixed, "pairs": pairs, "runs": runs,
+                        "nominal": nominal[key]}
+    out["eigenvalue"] = out["mid_step"]["eigenvalue"]
+    return out
+
+
+def orbit_cost_of_transport(gait: Any, mass: float, gravity: float) -> float:
+    """CoT of the tracked orbit (``hzd_orbit_full_dynamics``) by the benchmark's formula:
+    ∫ Σⱼ |τⱼ·q̇ⱼ| dt / (m·g·L) over one step (trapezoid on the orbit's samples; τ in N·m, q̇ of the
+    four joints in rad/s, m in kg, g in m/s², L the step length in m)."""
+    power = np.abs(gait.orbit_tau * gait.orbit_dq[:, 3:]).sum(axis=1)  # Σⱼ |τⱼ·q̇ⱼ|, W
+    return float(np.trapezoid(power, gait.orbit_t) / (mass * gravity * gait.step_length))
+
+
+def source_cost_of_transport(mass: float, gravity: float) -> float:
+    """The same CoT of the gait file's FROST source step (its top-level t, dq, tau and
+    step length)."""
+    from biped_env.model.mjcf import asset_path
+    from biped_env.world.gait import GAIT_FILE
+
+    data = json.loads(Path(asset_path(GAIT_FILE)).read_text(encoding="utf-8"))
+    power = np.abs(np.array(data["tau"]) * np.array(data["dq"])[:, 3:]).sum(axis=1)
+    return float(np.trapezoid(power, np.array(data["t"])) / (mass * gravity * data["step"]["length_m"]))
+
+
+def terrain_available() -> bool:
+    """Whether ``Biped5Walk-v0`` takes ``terrain=`` (the terrain envelopes need it)."""
+    import inspect
+
+    from biped_env.walking.env import Biped5WalkEnv
+
+    return "terrain" in inspect.signature(Biped5WalkEnv.__init__).parameters
+
+
+def _grid(step: float, top: float) -> list[float]:
+    return (step * np.arange(1, int(round(top / step)) + 1)).tolist()
+
+
+def terrain_envelope(kind: str, quick: bool = False) -> dict[str, Any]:
+    """Slopes up and down, a step down and up at x = STEP_AT, rough ground over ROUGH_SEEDS seeds
+    (see the module doc), each a :func:`scan_outcomes`."""
+    from biped_env.world.terrain import Rough, Slope, Steps
+
+    seconds = 3.0 if quick else 10.0
+    step_seconds = 3.0 if quick else STEP_SECONDS
+    seeds = 2 if quick else ROUGH_SEEDS
+    scale = 4 if quick else 1  # quick: a coarser grid
+    out: dict[str, Any] = {}
+    for sign, name in ((1.0, "uphill_deg"), (-1.0, "downhill_deg")):
+        out[name] = scan_outcomes(
+            lambda d, sign=sign: _outcome(kind, {"terrain": Slope(sign * d)}, seconds),
+            _grid(scale * SLOPE_GRID, SLOPE_MAX), TERRAIN_LOOKAHEAD)
+    for sign, name in ((-1.0, "step_down_m"), (1.0, "step_up_m")):
+        out[name] = scan_outcomes(
+            lambda h, sign=sign: _outcome(kind, {"terrain": Steps([sign * h], [STEP_AT])}, step_seconds),
+            _grid(scale * STEP_GRID, STEP_MAX), TERRAIN_LOOKAHEAD)
+
+    def rough(amplitude: float) -> dict[str, Any]:
+        """The worst outcome over the seeds (stops at the first fall)."""
+        per_seed = []
+        for seed in range(seeds):
+            per_seed.append(_outcome(kind, {"terrain": Rough(amplitude, ROUGH_WAVELENGTH)}, seconds, seed))
+            if per_seed[-1]["outcome"] == "fell":
+                break
+        worst = max((r["outcome"] for r in per_seed), key=OUTCOMES.index)
+        return {"outcome": worst, "seeds": [r["outcome"] for r in per_seed]}
+
+    out["rough_m"] = scan_outcomes(rough, _grid(scale * ROUGH_GRID, ROUGH_MAX), TERRAIN_LOOKAHEAD)
+    out["rough_m"]["seeds"] = seeds
+    out["seconds"], out["step_seconds"] = seconds, step_seconds
+    return out
+
+
+def _timestep_key(timestep: float) -> str:
+    return f"{timestep * 1e3:g}ms"
+
+
+def run(quick: bool = False, seed: int = 0, terrain: bool = True,
+        terrain_controllers: tuple[str, ...] = TERRAIN_CONTROLLERS,
+        controllers: tuple[str, ...] = CONTROLLERS) -> dict[str, Any]:
     from biped_env.model.params import RABBIT
     from biped_env.sim.sensors import REALISTIC_NOISE
     from biped_env.walking.env import Biped5WalkEnv
@@ -195,41 +378,41 @@ def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
     t0 = time.perf_counter()
     gait = load_gait()
     seconds = 3.0 if quick else 10.0
-    iterations = 2 if quick else 6
-    pulse_step = PULSE_MAX / 2 ** iterations  # the pulse scan's grid: the bisection's resolution
     push_after = 1.0 if quick else PUSH_AFTER
+    push_grid = _grid(PUSH_GRID_QUICK if quick else PUSH_GRID, PUSH_MAX)
+    push_lookahead = PUSH_LOOKAHEAD_QUICK if quick else PUSH_LOOKAHEAD
+    pulse_grid = _grid(PULSE_GRID_QUICK if quick else PULSE_GRID, PULSE_MAX)
+    pulse_lookahead = PULSE_LOOKAHEAD_QUICK if quick else PULSE_LOOKAHEAD
+    phases = PUSH_PHASES[1:2] if quick else PUSH_PHASES
+    with_terrain = terrain and terrain_available()
     results: dict[str, Any] = {}
-    for kind in CONTROLLERS:
+    for kind in controllers:
         row: dict[str, Any] = {"name": NAMES[kind]}
         row["walk"] = walk_once(kind, seconds, seed=seed, record=True)
-        row["poincare"] = poincare_eigenvalue(kind, 3.0 if quick else 6.0)
+        row["walk"].update(classify(row["walk"]))
+        poincare_seconds = 3.0 if quick else 6.0
+        sections = {_timestep_key(ts): poincare_eigenvalue(
+            kind, poincare_seconds, None if ts == 0.001 else {"timestep": ts, "control_period": 0.001})
+            for ts in POINCARE_TIMESTEPS}
+        row["poincare"] = {"eigenvalue": sections[_timestep_key(POINCARE_TIMESTEPS[0])]["eigenvalue"],
+                           "section_phase": SECTION_PHASE, "by_timestep": sections}
         pushes: dict[str, Any] = {}
-        for phase in PUSH_PHASES[1:2] if quick else PUSH_PHASES:
+        # A push in step 2 lands about 1 s in; then push_after s of walking follow.
+        horizon = 1.0 + push_after + gait.step_duration
+        for phase in phases:
             for sign, direction in ((1.0, "forward"), (-1.0, "backward")):
-                # A push in step 2 lands about 1 s in; then push_after s must pass without a fall.
-                horizon = 1.0 + push_after + gait.step_duration
-                # ... and the robot must still be walking: half the orbit's steps after the push.
-                min_steps = PUSH_STEP + 1 + int(0.5 * push_after / gait.step_duration)
-
-                def survives(j: float, kind=kind, phase=phase, sign=sign, horizon=horizon,
-                             min_steps=min_steps) -> bool:
+                def pushed(j: float, kind=kind, phase=phase, sign=sign, horizon=horizon) -> dict[str, Any]:
                     push = TorsoImpulse(impulse=sign * j, duration=PUSH_DURATION, phase=phase, step=PUSH_STEP)
-                    return _survives(kind, {"disturbance": push}, horizon, min_steps)
+                    return _outcome(kind, {"disturbance": push}, horizon)
 
-                found = largest_survived(survives, PUSH_MAX, iterations)
-                # the bisection assumes survival is monotone in the impulse: check below its result
-                checks = PUSH_CHECKS_QUICK if quick else PUSH_CHECKS
-                found["below"] = [[f * found["value"], survives(f * found["value"])]
-                                  for f in checks if found["value"] > 0]
-                pushes[f"{direction}@{phase:g}"] = found
+                pushes[f"{direction}@{phase:g}"] = scan_outcomes(pushed, push_grid, push_lookahead)
         row["pushes"] = pushes
 
-        def pulses_survive(amplitude: float, kind=kind) -> bool:
-            return _survives(kind, {"disturbance": PulseTrain(amplitude=amplitude)}, seconds,
-                             int(0.5 * seconds / gait.step_duration))
+        def pulsed(amplitude: float, kind=kind) -> dict[str, Any]:
+            return _outcome(kind, {"disturbance": PulseTrain(amplitude=amplitude)}, seconds)
 
-        lookahead = PULSE_LOOKAHEAD_QUICK if quick else PULSE_LOOKAHEAD
-        pulses = scan_survived(pulses_survive, PULSE_MAX, pulse_step, lookahead)
+        pulses = scan_outcomes(pulsed, pulse_grid, pulse_lookahead)
+        pulses["step"] = pulse_grid[0]
         stress: dict[str, Any] = {"paper_pulses": pulses}
         stress["realistic_noise"] = _summary(walk_once(kind, seconds, seed=seed,
                                                        env_kwargs={"sensor_noise": REALISTIC_NOISE}))
@@ -238,21 +421,38 @@ def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
             stress[f"mass_x{scale:g}"] = _summary(walk_once(
                 kind, seconds, seed=seed, env_kwargs={"params": RABBIT.scaled(scale)}, plant_env=nominal_env))
         row["stress"] = stress
+        if with_terrain and kind in terrain_controllers:
+            row["terrain"] = terrain_envelope(kind, quick)
         results[kind] = row
         print(f"{NAMES[kind]}: {row['walk']['steps']} steps, {row['walk']['mean_speed_mps']:.3f} m/s, "
-              f"λ = {row['poincare']['eigenvalue']}", file=sys.stderr)
+              f"λ(s = 0.5) = {row['poincare']['eigenvalue']} ({time.perf_counter() - t0:.0f} s)",
+              file=sys.stderr)
+    mass, gravity = RABBIT.total_mass, float(Biped5WalkEnv().plant.gravity)
     return {
         "what": "Biped5Walk-v0 with each controller at its defaults (from_env), from reset(seed=0)",
-        "seed": seed, "quick": quick, "seconds": seconds, "bisection_iterations": iterations,
+        "seed": seed, "quick": quick, "seconds": seconds,
+        "outcomes": {"stall_gap_s": STALL_GAP, "marks": MARKS},
+        "poincare": {"section_phase": SECTION_PHASE, "timesteps_s": list(POINCARE_TIMESTEPS),
+                     "control_period_s": 0.001, "qvel_scales": list(QVEL_SCALES),
+                     "seconds": 3.0 if quick else 6.0},
         "push": {"duration_s": PUSH_DURATION, "step": PUSH_STEP, "max_Ns": PUSH_MAX,
-                 "checks": list(PUSH_CHECKS_QUICK if quick else PUSH_CHECKS),
-                 "survive_after_s": push_after, "phases": list(PUSH_PHASES[1:2] if quick else PUSH_PHASES)},
+                 "grid_Ns": push_grid[0], "lookahead": push_lookahead,
+                 "after_s": push_after, "phases": list(phases)},
         "pulses": {"period_s": 0.5, "duty": 0.1, "max_Nm": PULSE_MAX, "axes": "all five",
-                   "grid_Nm": PULSE_MAX / 2 ** iterations,
-                   "lookahead": PULSE_LOOKAHEAD_QUICK if quick else PULSE_LOOKAHEAD},
+                   "grid_Nm": pulse_grid[0], "lookahead": pulse_lookahead},
+        "terrain": {"available": terrain_available(), "run": with_terrain,
+                    "controllers": list(terrain_controllers) if with_terrain else [],
+                    "slope_grid_deg": SLOPE_GRID * (4 if quick else 1), "slope_max_deg": SLOPE_MAX,
+                    "step_grid_m": STEP_GRID * (4 if quick else 1), "step_max_m": STEP_MAX,
+                    "step_at_m": STEP_AT, "step_seconds": 3.0 if quick else STEP_SECONDS,
+                    "rough_grid_m": ROUGH_GRID * (4 if quick else 1), "rough_max_m": ROUGH_MAX,
+                    "rough_wavelength_m": ROUGH_WAVELENGTH, "rough_seeds": 2 if quick else ROUGH_SEEDS,
+                    "lookahead": TERRAIN_LOOKAHEAD},
         "orbit": {"step_length_m": gait.step_length, "step_period_s": gait.step_duration,
                   "speed_mps": gait.speed, "poincare_slope": gait.poincare_slope,
-                  "peak_torque_nm": gait.peak_torque.tolist(), "cost_of_transport_source": 0.246},
+                  "peak_torque_nm": gait.peak_torque.tolist(),
+                  "cost_of_transport": orbit_cost_of_transport(gait, mass, gravity),
+                  "cost_of_transport_source": source_cost_of_transport(mass, gravity)},
         "controllers": results,
         "versions": versions(),
         "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
@@ -264,7 +464,7 @@ def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
 def _summary(res: dict[str, Any]) -> dict[str, Any]:
     keys = ("fell", "fell_at_s", "reason", "time_s", "steps", "mean_speed_mps", "step_length_m",
             "step_period_s", "peak_torque_nm", "cost_of_transport")
-    return {k: res[k] for k in keys}
+    return {**{k: res[k] for k in keys}, **classify(res)}
 
 
 
@@ -274,24 +474,44 @@ def _summary(res: dict[str, Any]) -> dict[str, Any]:
 def build_parser() -> argparse.ArgumentParser:
     ap = cli_parser("python -m benchmarks.walk",
                 "The walking benchmark: Biped5Walk-v0 under PD, AFC-CA, computed torque, sliding mode,\n"
-                "DOB, ADRC and TDC: 10 s of walking, the Poincaré map's eigenvalue, the largest push\n"
-                "survived by phase, the paper's pulses, sensor noise and mass mismatch. Writes walk.json,\n"
+                "DOB, ADRC and TDC: 10 s of walking, the Poincaré map's eigenvalue at mid-step (1 and\n"
+                "0.5 ms physics), push and pulse grid scans and (with terrain=) terrain envelopes, each\n"
+                "run marked walked, stalled or fell, sensor noise and mass mismatch. Writes walk.json,\n"
                 "walk.png, the walking section of REPORT.md, walk.mp4 and walk_still.png into --out.")
-    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder")
-    ap.add_argument("--quick", action="store_true", help="3 s runs and coarse bisections (for CI)")
-    ap.add_argument("--no-video", action="store_true", help="do not write walk.mp4 and walk_still.png")
-    ap.add_argument("--seed", type=int, default=0, help="seed of every run (reset noise, sensor noise)")
+    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
+    ap.add_argument("--quick", action="store_true",
+                    help="3 s runs and coarse grids, for tests (default: off, the full grids)")
+    ap.add_argument("--no-video", action="store_true",
+                    help="do not write walk.mp4 and walk_still.png (default: off, they are written)")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="seed of every run (reset noise, sensor noise) (default: 0)")
+    ap.add_argument("--no-terrain", action="store_true",
+                    help="skip the terrain envelopes (default: off: they run when Biped5Walk-v0 "
+                         "takes terrain=)")
+    ap.add_argument("--controllers", default=",".join(CONTROLLERS),
+                    help=f"comma-separated controllers to run, of {','.join(CONTROLLERS)} (default: all)")
+    ap.add_argument("--terrain-controllers", default=",".join(TERRAIN_CONTROLLERS),
+                    help="comma-separated controllers of the terrain envelopes, of "
+                         f"{','.join(CONTROLLERS)} (default: {','.join(TERRAIN_CONTROLLERS)})")
     return ap
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap = build_parser()
     args = ap.parse_args(argv)
+    chosen = {}
+    for flag in ("controllers", "terrain_controllers"):
+        chosen[flag] = tuple(k for k in getattr(args, flag).split(",") if k)
+        unknown = [k for k in chosen[flag] if k not in CONTROLLERS]
+        if unknown or not chosen[flag]:
+            ap.error(f"--{flag.replace('_', '-')}: unknown {unknown or 'empty'}, "
+                     f"choose from {','.join(CONTROLLERS)}")
     from benchmarks.walk.report import plot, update_report
 
-    res = jsonable(run(args.quick, args.seed))
+    res = jsonable(run(args.quick, args.seed, not args.no_terrain, chosen["terrain_controllers"],
+                       chosen["controllers"]))
     args.out.mkdir(parents=True, exist_ok=True)
-    traces = {kind: res["controllers"][kind]["walk"].pop("trace") for kind in CONTROLLERS}
+    traces = {kind: row["walk"].pop("trace") for kind, row in res["controllers"].items()}
     (args.out / "walk.json").write_text(json.dumps(res, indent=1))
     plot(res, traces, args.out / "walk.png")
     update_report(res, args.out / "REPORT.md")

@@ -9,7 +9,8 @@ import numpy as np
 
 from benchmarks.common import write_block
 
-__all__ = ["plot", "section", "table", "update_report", "readme_block", "BEGIN", "END"]
+__all__ = ["plot", "section", "table", "push_table", "stress_table", "terrain_table", "scan_cell",
+           "update_report", "readme_block", "BEGIN", "END"]
 
 BEGIN, END = "<!-- BEGIN walking -->", "<!-- END walking -->"
 
@@ -18,26 +19,63 @@ def _f(value: Any, digits: int = 3) -> str:
     return "—" if value is None else f"{value:.{digits}f}"
 
 
+def _poincare(row: dict[str, Any], section: str, timestep: str) -> Any:
+    by = row["poincare"].get("by_timestep", {}).get(timestep)
+    return None if by is None else by[section]["eigenvalue"]
+
+
+def _outcome_text(s: dict[str, Any]) -> str:
+    """A run's outcome in words (walked / stalled / fell)."""
+    if s["fell"]:
+        return f"fell at {s['fell_at_s']:.2f} s ({s['reason']})"
+    if s.get("outcome") == "stalled":
+        then = ", then walked on" if s.get("resumed") else ""
+        return f"stalled ({s['longest_gap_s']:.1f} s without a step{then}; {s['steps']} steps)"
+    return f"{s['steps']} steps, {s['mean_speed_mps']:.3f} m/s"
+
+
 def table(res: dict[str, Any]) -> str:
     """Walking, stability and stress, one row per controller."""
     orbit = res["orbit"]
+    ts = [f"{t * 1e3:g}ms" for t in res["poincare"]["timesteps_s"]]
     lines = [
         f"| controller | steps in {res['seconds']:g} s | mean speed (m/s) | step length (m) "
-        "| step period (s) | peak torque / limit (N·m) | cost of transport | Poincaré eigenvalue |",
-        "|---|---|---|---|---|---|---|---|",
+        "| step period (s) | peak torque / limit (N·m) | cost of transport "
+        f"| Poincaré λ, mid-step ({ts[0]}) | mid-step ({ts[1]}) | at the impact ({ts[0]} / {ts[1]}) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
         f"| orbit (data) | {res['seconds'] / orbit['step_period_s']:.1f} | {orbit['speed_mps']:.3f} | "
         f"{orbit['step_length_m']:.3f} | {orbit['step_period_s']:.3f} | "
-        f"{max(orbit['peak_torque_nm']):.1f} | {orbit['cost_of_transport_source']:.3f} (source gait) | "
-        f"{orbit['poincare_slope']:.2f} |",
+        f"{max(orbit['peak_torque_nm']):.1f} | {orbit['cost_of_transport']:.3f} "
+        f"(source gait {orbit['cost_of_transport_source']:.3f}) | {orbit['poincare_slope']:.2f} | | |",
     ]
     for row in res["controllers"].values():
         w = row["walk"]
-        fell = f" (fell at {w['fell_at_s']:.2f} s)" if w["fell"] else ""
+        fell = f" (fell at {w['fell_at_s']:.2f} s)" if w["fell"] else (
+            " (stalled)" if w.get("outcome") == "stalled" else "")
+        impact = " / ".join(_f(_poincare(row, "impact", t), 2) for t in ts)
         lines.append(
             f"| {row['name']} | {w['steps']}{fell} | {_f(w['mean_speed_mps'])} | {_f(w['step_length_m'])} | "
             f"{_f(w['step_period_s'])} | {max(w['peak_torque_nm']):.1f} / {max(w['torque_limit_nm']):.0f} | "
-            f"{_f(w['cost_of_transport'])} | {_f(row['poincare']['eigenvalue'], 2)} |")
+            f"{_f(w['cost_of_transport'])} | {_f(_poincare(row, 'mid_step', ts[0]), 3)} | "
+            f"{_f(_poincare(row, 'mid_step', ts[1]), 3)} | {impact} |")
     return "\n".join(lines)
+
+
+def scan_cell(scan: dict[str, Any], scale: float = 1.0, digits: int = 1) -> str:
+    """A grid scan as a table cell: the largest value with every smaller one upright (≥ when the
+    whole grid was), the largest walked when smaller, survivals past the first fall, and the
+    outcome of each grid value tried (W walked, S stalled, F fell), in grid order."""
+    def v(x: float) -> str:
+        return f"{x * scale:.{digits}f}"
+
+    cell = f"≥ {v(scan['value'])}" if scan["at_upper"] else v(scan["value"])
+    if scan.get("walked") is not None and scan["walked"] < scan["value"]:
+        cell += f" (walks ≤ {v(scan['walked'])})"
+    if scan.get("survived_above"):
+        cell += " (also " + ", ".join(v(x) for x in scan["survived_above"]) + ")"
+    if scan.get("marks"):
+        cell += f" `{scan['marks']}`"
+    return cell
 
 
 def push_table(res: dict[str, Any]) -> str:
@@ -45,14 +83,7 @@ def push_table(res: dict[str, Any]) -> str:
     head = " | ".join(k.replace("@", " at ") for k in keys)
     lines = [f"| controller | {head} |", "|---|" + "---|" * len(keys)]
     for row in res["controllers"].values():
-        cells = []
-        for k in keys:
-            p = row["pushes"][k]
-            cell = f"≥ {p['value']:.1f}" if p["at_upper"] else f"{p['value']:.1f}"
-            failed = [x for x, ok in p.get("below", []) if not ok]
-            if failed:
-                cell += " (fell at " + ", ".join(f"{x:.1f}" for x in failed) + ")"
-            cells.append(cell)
+        cells = [scan_cell(row["pushes"][k]) for k in keys]
         lines.append(f"| {row['name']} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -60,21 +91,46 @@ def push_table(res: dict[str, Any]) -> str:
 def stress_table(res: dict[str, Any]) -> str:
     lines = ["| controller | paper pulses survived (N·m) | realistic noise | mass ×0.9 | mass ×1.1 |",
              "|---|---|---|---|---|"]
-
-    def walked(s: dict[str, Any]) -> str:
-        if s["fell"]:
-            return f"fell at {s['fell_at_s']:.2f} s ({s['reason']})"
-        return f"{s['steps']} steps, {s['mean_speed_mps']:.3f} m/s"
-
     for row in res["controllers"].values():
         st = row["stress"]
-        p = st["paper_pulses"]
-        pulse = f"≥ {p['value']:.1f}" if p["at_upper"] else f"{p['value']:.1f}"
-        if p.get("survived_above"):
-            pulse += " (also " + ", ".join(f"{x:.1f}" for x in p["survived_above"]) + ")"
-        lines.append(f"| {row['name']} | {pulse} | {walked(st['realistic_noise'])} | "
-                     f"{walked(st['mass_x0.9'])} | {walked(st['mass_x1.1'])} |")
+        lines.append(f"| {row['name']} | {scan_cell(st['paper_pulses'])} | "
+                     f"{_outcome_text(st['realistic_noise'])} | "
+                     f"{_outcome_text(st['mass_x0.9'])} | {_outcome_text(st['mass_x1.1'])} |")
     return "\n".join(lines)
+
+
+TERRAIN_COLUMNS = (("uphill_deg", "uphill (°)", 1.0, 1), ("downhill_deg", "downhill (°)", 1.0, 1),
+                   ("step_down_m", "step down (cm)", 100.0, 0), ("step_up_m", "step up (cm)", 100.0, 0),
+                   ("rough_m", "rough, peak to peak (cm)", 100.0, 1))
+
+
+def terrain_table(res: dict[str, Any]) -> str:
+    """The terrain envelopes, one row per controller that ran them ("" when none did)."""
+    rows = [row for row in res["controllers"].values() if row.get("terrain")]
+    if not rows:
+        return ""
+    lines = ["| controller | " + " | ".join(c[1] for c in TERRAIN_COLUMNS) + " |",
+             "|---|" + "---|" * len(TERRAIN_COLUMNS)]
+    for row in rows:
+        cells = [scan_cell(row["terrain"][key], scale, digits) for key, _, scale, digits in TERRAIN_COLUMNS]
+        lines.append(f"| {row['name']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def terrain_text(res: dict[str, Any]) -> str:
+    """What the terrain table measured, or why there is none."""
+    t = res.get("terrain", {})
+    if not t.get("run"):
+        why = ("`Biped5Walk-v0` has no `terrain=` yet" if not t.get("available")
+               else "the run skipped them (`--no-terrain`)")
+        return f"**Terrain**: not measured in this run ({why})."
+    return (f"**Terrain** (the flat gait, each scan from below): a slope uphill and downhill "
+            f"({t['slope_grid_deg']:g}° grid, {res['seconds']:g} s); an unexpected step down and up at "
+            f"x = {t['step_at_m']:g} m ({t['step_grid_m'] * 100:g} cm grid, {t['step_seconds']:g} s); rough "
+            f"ground ({t['rough_grid_m'] * 100:g} cm grid of the peak-to-peak amplitude, wavelength "
+            f"{t['rough_wavelength_m']:g} m, {res['seconds']:g} s on each of {t['rough_seeds']} seeds; "
+            "a cell is the worst outcome of its seeds, and stops at the first seed that falls). Marks and "
+            "values as in the push table.")
 
 
 def summary(res: dict[str, Any]) -> str:
@@ -91,63 +147,80 @@ def summary(res: dict[str, Any]) -> str:
            if r["poincare"]["eigenvalue"] is not None}
     if eig:
         stable = all(abs(v) < 1 for v in eig.values())
-        parts.append("Measured Poincaré eigenvalues: " + ", ".join(f"{k} {v:.2f}" for k, v in eig.items())
-                     + f" (data: {orbit['poincare_slope']:.2f}); "
+        spread = max(eig.values()) - min(eig.values())
+        parts.append("Poincaré eigenvalues at mid-step: " + ", ".join(f"{k} {v:.3f}" for k, v in eig.items())
+                     + f" (data: {orbit['poincare_slope']:.3f}; spread {spread:.3f}); "
                      + ("all inside the unit circle: the gait is stable for every controller."
                         if stable else "not all inside the unit circle."))
+        ts = [f"{t * 1e3:g}ms" for t in res["poincare"]["timesteps_s"]]
+        moved = {}
+        for section in ("mid_step", "impact"):
+            pairs = [(_poincare(r, section, ts[0]), _poincare(r, section, ts[1])) for r in rows.values()]
+            moved[section] = max((abs(a - b) for a, b in pairs if a is not None and b is not None),
+                                 default=0.0)
+        parts.append(f"Halving the physics timestep moves the mid-step eigenvalues by at most "
+                     f"{moved['mid_step']:.3f}, the impact section's by up to {moved['impact']:.3f}.")
+    cot = [r["walk"]["cost_of_transport"] for r in rows.values() if r["walk"]["cost_of_transport"]]
+    if cot:
+        parts.append(f"Cost of transport {min(cot):.3f}–{max(cot):.3f}, against the tracked orbit's "
+                     f"{orbit['cost_of_transport']:.3f} (same formula).")
     best = {}
     for r in rows.values():
         for key, p in r["pushes"].items():
             if key not in best or p["value"] > best[key][1]:
                 best[key] = (r["name"], p["value"])
-    checks = [ok for r in rows.values() for p in r["pushes"].values() for _, ok in p.get("below", [])]
-    if checks:
-        parts.append(f"Re-checks of the push results at smaller impulses: {sum(checks)} of {len(checks)} "
-                     "survived" + ("." if all(checks) else " (the others are marked in the push table)."))
+    stalls = [f"{r['name']} {k.replace('@', ' at ')}" for r in rows.values() for k, p in r["pushes"].items()
+              if p.get("first_stall") is not None]
+    if stalls:
+        parts.append(f"Pushes that stalled before any fall: {len(stalls)} of "
+                     f"{sum(len(r['pushes']) for r in rows.values())} scans ({'; '.join(stalls)}).")
     if best:
-        parts.append("Largest push survived: " + "; ".join(
+        parts.append("Largest push without a fall: " + "; ".join(
             f"{k.replace('@', ' at ')} phase: {v[0]} ({v[1]:.1f} N·s)" for k, v in best.items()) + ".")
     return " ".join(parts)
 
 
-def push_checks(res: dict[str, Any]) -> str:
-    """The fractions at which the push results were re-checked, as text."""
-    fractions = [f"{f:g}" for f in res["push"].get("checks", [])]
-    if len(fractions) > 1:
-        return ", ".join(fractions[:-1]) + " and " + fractions[-1] + " times its value"
-    return f"{fractions[0]} times its value" if fractions else "no fraction"
-
-
 def section(res: dict[str, Any]) -> str:
-    mode = " (quick mode: short runs, coarse bisections)" if res["quick"] else ""
-    push = res["push"]
-    return "\n\n".join([
+    mode = " (quick mode: short runs, coarse grids)" if res["quick"] else ""
+    push, pc = res["push"], res["poincare"]
+    stall = res["outcomes"]["stall_gap_s"]
+    blocks = [
         f"## Walking (Biped5Walk-v0){mode}",
         "Generated by `python -m benchmarks.walk` from `walk.json` "
         f"(seed {res['seed']}, {res['machine']['platform']}, wall time {res['wall_time_s']:.0f} s). "
         "Each controller at its defaults through `from_env`; cost of transport = ∫ Σ|τ·q̇| dt / "
-        "(m·g·distance). Poincaré eigenvalue: slope of the post-touchdown phase rate's deviation, "
-        "step k + 1 against step k, from starts with the velocity scaled by 0.9 … 1.1.",
+        "(m·g·distance), the orbit's by the same formula over its samples. Poincaré eigenvalue: slope "
+        f"of the phase rate θ̇_p's deviation, step k + 1 against step k, on the section s = "
+        f"{pc['section_phase']:g} (θ̇_p interpolated linearly in s between the two control steps around "
+        f"the crossing), from starts with the velocity scaled by {min(pc['qvel_scales']):g} … "
+        f"{max(pc['qvel_scales']):g} ({pc['seconds']:g} s each), at two physics timesteps (control at "
+        f"{pc['control_period_s'] * 1e3:g} ms); the last column is the old section just after the "
+        "touchdown, which the one-step impact corrupts.",
         table(res),
-        f"**Pushes**: largest torso impulse survived (N·s over {push['duration_s'] * 1e3:.0f} ms, "
-        f"in step {push['step']}, at a phase of that step; survived = no fall in the "
-        f"{push['survive_after_s']:g} s after it and still walking (at least half the orbit's steps in "
-        f"that time); bisection, {res['bisection_iterations']} halvings "
-        f"of [0, {push['max_Ns']:g}]; a bisection assumes that every smaller impulse is survived too, "
-        f"so each result was checked again at {push_checks(res)}: in brackets, the impulses among "
-        "those where the robot fell).",
+        f"**Outcomes**: a run **walked** (W) when it did not fall and never went {stall:g} s without a "
+        f"touchdown (from the start, between touchdowns, or from the last touchdown to the end); it "
+        f"**stalled** (S) when it did not fall but had such an interval (standing in double support, "
+        "whether or not it walked on later); it **fell** (F) when the env terminated. Each scan goes up "
+        "its grid from below: the number is the largest value with every smaller grid value upright "
+        "(walked or stalled; ≥ when the whole grid was), \"walks ≤\" the largest with every smaller "
+        "one walked, \"also\" the values past the first fall survived anyway, and the letters the "
+        "outcome of each grid value tried, in order.",
+        f"**Pushes**: torso impulses (N·s over {push['duration_s'] * 1e3:.0f} ms, in step {push['step']}, "
+        f"at a phase of that step) on a {push['grid_Ns']:g} N·s grid up to {push['max_Ns']:g} N·s "
+        f"({push['lookahead']} grid values past the first fall); each run lasts {push['after_s']:g} s "
+        "after the push.",
         push_table(res),
         f"**Stress** (each {res['seconds']:g} s): the paper's pulses (period 0.5 s, 10 % duty, all "
-        f"five axes): the largest amplitude A such that every amplitude on a "
-        f"{res['pulses']['grid_Nm']:.2f} N·m grid up to A was survived; in brackets, amplitudes among "
-        f"the next {res['pulses']['lookahead']} grid points past the first failure that were survived "
-        "too (survival is not monotone in the amplitude: a bisection would land on either side of "
-        "such a gap); realistic sensor noise; the robot's masses and inertias scaled by 0.9 / 1.1 "
-        "with the controllers built for the nominal robot.",
+        f"five axes) on a {res['pulses']['grid_Nm']:.4g} N·m grid ({res['pulses']['lookahead']} grid values "
+        "past the first fall); realistic sensor noise; the robot's masses and inertias scaled by "
+        "0.9 / 1.1 with the controllers built for the nominal robot.",
         stress_table(res),
-        summary(res),
-        "![walking](walk.png)",
-    ])
+        terrain_text(res),
+    ]
+    if terrain_table(res):
+        blocks.append(terrain_table(res))
+    blocks += [summary(res), "![walking](walk.png)"]
+    return "\n\n".join(blocks)
 
 
 def update_report(res: dict[str, Any], path: Path) -> None:
@@ -161,7 +234,8 @@ def readme_block(res: dict[str, Any]) -> str:
         "--out docs/results`; details in REPORT.md).",
         "![AFC-CA (left) and PD (right) walking; the pale ghost is the reference pose]"
         "(docs/results/walk_still.png)",
-        table(res), push_table(res), stress_table(res), summary(res),
+        table(res), push_table(res), stress_table(res), terrain_text(res),
+        *([terrain_table(res)] if terrain_table(res) else []), summary(res),
         "Video: `docs/results/walk.mp4` (AFC-CA vs PD, tracking camera, reference ghost).",
     ])
 
