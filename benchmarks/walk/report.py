@@ -38,15 +38,16 @@ def table(res: dict[str, Any]) -> str:
     """Walking, stability and stress, one row per controller."""
     orbit = res["orbit"]
     ts = [f"{t * 1e3:g}ms" for t in res["poincare"]["timesteps_s"]]
+    ms = [f"{t * 1e3:g} ms" for t in res["poincare"]["timesteps_s"]]
     lines = [
         f"| controller | steps in {res['seconds']:g} s | mean speed (m/s) | step length (m) "
         "| step period (s) | peak torque / limit (N·m) | cost of transport "
-        f"| Poincaré λ, mid-step ({ts[0]}) | mid-step ({ts[1]}) | at the impact ({ts[0]} / {ts[1]}) |",
+        f"| Poincaré λ, mid-step ({ms[0]}) | mid-step ({ms[1]}) | at the impact ({ms[0]} / {ms[1]}) |",
         "|---|---|---|---|---|---|---|---|---|---|",
         f"| orbit (data) | {res['seconds'] / orbit['step_period_s']:.1f} | {orbit['speed_mps']:.3f} | "
         f"{orbit['step_length_m']:.3f} | {orbit['step_period_s']:.3f} | "
         f"{max(orbit['peak_torque_nm']):.1f} | {orbit['cost_of_transport']:.3f} "
-        f"(source gait {orbit['cost_of_transport_source']:.3f}) | {orbit['poincare_slope']:.2f} | | |",
+        f"(source gait {orbit['cost_of_transport_source']:.3f}) | {orbit['poincare_slope']:.3f} | | |",
     ]
     for row in res["controllers"].values():
         w = row["walk"]
@@ -68,7 +69,12 @@ def scan_cell(scan: dict[str, Any], scale: float = 1.0, digits: int = 1) -> str:
     def v(x: float) -> str:
         return f"{x * scale:.{digits}f}"
 
-    cell = f"≥ {v(scan['value'])}" if scan["at_upper"] else v(scan["value"])
+    if scan["at_upper"]:
+        cell = f"≥ {v(scan['value'])}"
+    elif scan["value"] == 0 and scan["first_failure"] is not None:
+        cell = f"< {v(scan['first_failure'])}"  # the first grid value fell
+    else:
+        cell = v(scan["value"])
     if scan.get("walked") is not None and scan["walked"] < scan["value"]:
         cell += f" (walks ≤ {v(scan['walked'])})"
     if scan.get("survived_above"):
