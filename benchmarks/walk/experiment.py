@@ -17,10 +17,11 @@ For each controller, built with ``from_env`` at its defaults and reset with seed
   unperturbed run's; at 1 ms and 0.5 ms physics (control at 1 ms), against the data's 0.60.
   Beside it the old section just after the touchdown (θ̇_p⁺), which the impact's one-step
   resolution corrupts (its reading jitters by 0.01 rad/s from the penetration of the step);
-* **outcomes**: every run ends **walked** (no fall, and no interval of ``STALL_GAP`` = 1.5 s,
-  about three orbit steps, without a touchdown: from the start, between touchdowns, or from the
-  last one to the end), **stalled** (no fall, but such an interval: upright in double support or
-  standing; ``resumed`` says whether it walked on after it) or **fell** (the env terminated);
+* **outcomes**: every run ends **walked** (no fall, and no interval of ``STALL_GAP`` = 2 s,
+  about four orbit steps, without a touchdown: from the start, between touchdowns, or from the
+  last one to the end; the stepping benchmark's ``STALL_TIME``), **stalled** (no fall, but such
+  an interval: upright in double support or standing; ``resumed`` says whether it walked on
+  after it) or **fell** (the env terminated);
 * **pushes**: forward and backward torso impulses (N·s, over 20 ms) at 25, 50 and 75 % of the
   phase of step 2, scanned on a grid from below (3 s of walking after the push);
 * **stress**: the paper's pulses (period 0.5 s, 10 % duty, all five axes) for 10 s, scanned on
@@ -77,8 +78,9 @@ PULSE_GRID, PULSE_GRID_QUICK = 50.0 / 32, 12.5  # N·m
 PULSE_LOOKAHEAD, PULSE_LOOKAHEAD_QUICK = 4, 0
 QVEL_SCALES = (0.9, 0.95, 1.05, 1.1)
 MASS_SCALES = (0.9, 1.1)
-# An interval this long without a touchdown, upright, is a stall (s; ≈ 3 orbit steps of 0.482 s).
-STALL_GAP = 1.5
+# An interval this long without a touchdown, upright, is a stall (s; ≈ 4 orbit steps of 0.482 s;
+# benchmarks.stepping.STALL_TIME).
+STALL_GAP = 2.0
 OUTCOMES = ("walked", "stalled", "fell")
 MARKS = {"walked": "W", "stalled": "S", "fell": "F"}
 # The Poincaré section (phase s) and the physics timesteps it is measured at (control at 1 ms).
@@ -86,9 +88,9 @@ SECTION_PHASE = 0.5
 POINCARE_TIMESTEPS = (0.001, 0.0005)
 # Terrain envelopes: controllers, grids (spacing, top), run lengths, the step's position.
 TERRAIN_CONTROLLERS = ("pd", "afc", "ct")
-SLOPE_GRID, SLOPE_MAX = 0.5, 8.0  # degrees
-STEP_GRID, STEP_MAX, STEP_AT, STEP_SECONDS = 0.01, 0.10, 1.5, 6.0  # m, m, m, s
-ROUGH_GRID, ROUGH_MAX, ROUGH_WAVELENGTH, ROUGH_SEEDS = 0.005, 0.06, 0.5, 10  # m, m, m, -
+SLOPE_GRID, SLOPE_MAX = 1.0, 10.0  # degrees
+STEP_GRID, STEP_MAX, STEP_AT, STEP_SECONDS = 0.01, 0.08, 1.5, 6.0  # m, m, m, s
+ROUGH_GRID, ROUGH_MAX, ROUGH_WAVELENGTH, ROUGH_SEEDS = 0.005, 0.04, 0.5, 10  # m, m, m, -
 TERRAIN_LOOKAHEAD = 1
 
 
