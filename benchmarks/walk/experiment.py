@@ -2,7 +2,7 @@
 (sliding mode, DOB, ADRC, TDC).
 
     python -m benchmarks.walk --out docs/results            # full run (JSON, figure, report, video)
-    python -m benchmarks.walk --out /tmp/walk --quick       # CI: short runs, coarse bisections
+    python -m benchmarks.walk --out /tmp/walk --quick       # tests: short runs, coarse grids
 
 For each controller, built with ``from_env`` at its defaults and reset with seed 0:
 
