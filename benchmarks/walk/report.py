@@ -175,11 +175,15 @@ def summary(res: dict[str, Any]) -> str:
         for key, p in r["pushes"].items():
             if key not in best or p["value"] > best[key][1]:
                 best[key] = (r["name"], p["value"])
-    stalls = [f"{r['name']} {k.replace('@', ' at ')}" for r in rows.values() for k, p in r["pushes"].items()
-              if p.get("first_stall") is not None]
-    if stalls:
-        parts.append(f"Pushes that stalled before any fall: {len(stalls)} of "
-                     f"{sum(len(r['pushes']) for r in rows.values())} scans ({'; '.join(stalls)}).")
+    by_direction = {}
+    for r in rows.values():
+        for k, p in r["pushes"].items():
+            direction = k.split("@")[0]
+            stalled, total = by_direction.get(direction, (0, 0))
+            by_direction[direction] = (stalled + (p.get("first_stall") is not None), total + 1)
+    if by_direction:
+        parts.append("Push scans that stalled before any fall: " + ", ".join(
+            f"{s} of {n} {d}" for d, (s, n) in by_direction.items()) + ".")
     if best:
         parts.append("Largest push without a fall: " + "; ".join(
             f"{k.replace('@', ' at ')} phase: {v[0]} ({v[1]:.1f} N·s)" for k, v in best.items()) + ".")
