@@ -137,3 +137,20 @@ def test_quick_walk_benchmark_writes_the_new_fields_consistently(tmp_path):
     assert "terrain" not in saved["controllers"]["pd"] and saved["terrain"]["run"] is False
     report = (tmp_path / "REPORT.md").read_text()
     assert "mid-step" in report and "`W" in report
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not walk.terrain_available(), reason="Biped5Walk-v0 has no terrain= yet")
+def test_terrain_envelope_quick_scans_every_terrain_with_marked_cells():
+    env = walk.terrain_envelope("pd", quick=True)
+    assert {"uphill_deg", "downhill_deg", "step_down_m", "step_up_m", "rough_m"} <= set(env)
+    for key in ("uphill_deg", "downhill_deg", "step_down_m", "step_up_m", "rough_m"):
+        scan = env[key]
+        assert len(scan["marks"]) == scan["evaluations"] > 0 and set(scan["marks"]) <= set("WSF")
+        assert 0.0 <= scan["walked"] <= scan["value"]
+    # a rough cell is the worst of its seeds, and stops at the first seed that falls
+    for (_, outcome), detail in zip(env["rough_m"]["cells"], env["rough_m"]["details"], strict=True):
+        assert outcome == max(detail["seeds"], key=walk.OUTCOMES.index)
+        assert "fell" not in detail["seeds"][:-1]
+    # the flat gait walks the quick grid's first slope, 4°, up and down (measured: PD to 5° up, 9° down)
+    assert env["uphill_deg"]["cells"][0][1] != "fell" and env["downhill_deg"]["cells"][0][1] != "fell"
