@@ -127,7 +127,7 @@ def terrain_text(res: dict[str, Any]) -> str:
     """What the terrain table measured, or why there is none."""
     t = res.get("terrain", {})
     if not t.get("run"):
-        why = ("`Biped5Walk-v0` has no `terrain=` yet" if not t.get("available")
+        why = ("the `Biped5Walk-v0` it ran had no `terrain=`" if not t.get("available")
                else "the run skipped them (`--no-terrain`)")
         return f"**Terrain**: not measured in this run ({why})."
     return (f"**Terrain** (the flat gait, each scan from below): a slope uphill and downhill "
