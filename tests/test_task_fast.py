@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 import biped_env  # noqa: F401  (registers the envs)
-from biped_env.pinned import task_kernel as pinned_kernel
+from biped_env.pinned import task as pinned_kernel
 from biped_env.pinned.core import PinnedMeasurements
 from biped_env.pinned.task import PinnedTask
 from biped_env.sim.task import BATCH, ONE
-from biped_env.walking import task_kernel as walk_kernel
+from biped_env.walking import task as walk_kernel
 from biped_env.walking.core import WalkMeasurements
 from biped_env.walking.task import WalkTask
 from biped_env.world.disturbances import StepDisturbance

@@ -34,11 +34,10 @@ from typing import Any
 import numpy as np
 
 from benchmarks.common import cli_parser, jsonable, machine, versions
+from benchmarks.gaits import CONTROLLERS, NAMES
 
 __all__ = ["build_parser", "main", "run", "walk_gait", "speed_change"]
 
-CONTROLLERS = ("pd", "afc", "ct")
-NAMES = {"pd": "PD", "afc": "AFC-CA", "ct": "computed torque"}
 QVEL_SCALES = (0.9, 0.95, 1.05, 1.1)
 SETTLE_BAND = 0.05  # a step is settled within 5 % of the command
 CHANGE_PLAN = ((0.0, 0.5), (4.0, 1.0), (16.0, 0.5))  # (time s, speed m/s)

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.gaits.experiment import CONTROLLERS, NAMES
+from benchmarks.gaits import CONTROLLERS, NAMES
 
 
 def _f(value: Any, digits: int = 3) -> str:

@@ -27,11 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from biped_env.accel import inline
+from biped_env.accel import inline, kernel
+from biped_env.accel import signature as _sig
 from biped_env.sim.task import (
     Task,
+    abs_sum_row,
     check_fields,
     ctrl_reward,
+    effort_row,
     normalized_effort,
     select,
 )
@@ -153,7 +156,7 @@ class PinnedTask(Task):
         """The default task's weights and limit, in :func:`task_row`'s order, when this task is an
         unmodified PinnedTask (its class exactly, no attribute set on the instance beyond its
         fields): the envs then run :func:`task_row` (the single env on Python numbers, the vector
-        env in the compiled :func:`biped_env.pinned.task_kernel.task_rows`), else None (the
+        env in the compiled :func:`task_rows`), else None (the
         methods, generic)."""
         if type(self) is not PinnedTask or set(vars(self)) - _FIELDS:
             return None
@@ -171,11 +174,11 @@ class PinnedTask(Task):
     def fast_one(self, m: Any) -> tuple[float, dict[str, float], int]:
         """The fast path of one copy (``m`` its Python numbers; :attr:`fast_params` not None):
         (reward, the terms by name, 1 if the episode ends else 0) from :func:`task_row`: compiled
-        (:func:`biped_env.pinned.task_kernel.task_one`) for five motors, else interpreted with
+        (:func:`task_one`) for five motors, else interpreted with
         the Σ in ``m.xp`` (:data:`~biped_env.sim.task.ONE`)."""
         inv = m.inv_torque_limit_sq
         if len(inv) == 5:
-            reward, survive, track, ctrl, code = _task_kernel.task_one(
+            reward, survive, track, ctrl, code = task_one(
                 self.fast_params, tuple(m.tracking_error), m.theta_extent, tuple(m.torque), tuple(inv),
                 m.fault)
         else:
@@ -188,10 +191,10 @@ class PinnedTask(Task):
 
     def fast_batch(self, m: Any, out: np.ndarray, codes: np.ndarray) -> int:
         """The fast path of a batch (``m`` its arrays; :attr:`fast_array` not None): the compiled
-        :func:`biped_env.pinned.task_kernel.task_rows` into ``out`` ((4, N): the reward, then the
+        :func:`task_rows` into ``out`` ((4, N): the reward, then the
         terms in ``reward_terms``' order) and ``codes`` ((N,) int, as :meth:`fast_one`'s);
         returns how many copies the task ends."""
-        return _task_kernel.task_rows(self.fast_array, m.tracking_error, m.theta_extent, m.torque,
+        return task_rows(self.fast_array, m.tracking_error, m.theta_extent, m.torque,
                                      m.inv_torque_limit_sq, m.fault, out, codes)
 
     # ------------------------------------------------------------------ termination
@@ -249,4 +252,40 @@ def _fault(m: Any) -> Any:
 
 
 # the compiled fast path (it imports this module's laws, defined above)
-from biped_env.pinned import task_kernel as _task_kernel  # noqa: E402
+
+
+# ---------------------------------------------------------------------------- compiled
+# The default task's fast path: task_row for every copy in one kernel, and for one copy.
+
+_T5 = "UniTuple(float64, 5)"
+
+
+@kernel(_sig("Tuple((float64, float64, float64, float64, int64))", "UniTuple(float64, 4)", _T5, "float64",
+             _T5, _T5, "boolean"))
+def task_one(params: tuple, tracking_error: tuple, theta_extent: float, torque: tuple, inv_limit_sq: tuple,
+             fault: bool) -> tuple:
+    """:func:`task_row` of one copy with five motors (the single env: its Python numbers, the rows
+    as tuples; one call of a compiled function costs less than the laws interpreted): (reward,
+    r_survive, r_tracking, r_ctrl, 1 if it ends); ``params`` as :func:`task_rows`'."""
+    return task_row(select, params[0], params[1], params[2], params[3], abs_sum_row(tracking_error),
+                    theta_extent, effort_row(torque, inv_limit_sq), len(inv_limit_sq), fault)
+
+
+@kernel(_sig("int64", "ro(float64[::1])", "ro(float64[:, :])", "ro(float64[:])", "ro(float64[:, :])",
+             "ro(float64[:])", "ro(boolean[::1])", "float64[:, ::1]", "int64[::1]"))
+def task_rows(params: np.ndarray, tracking_error: np.ndarray, theta_extent: np.ndarray, torque: np.ndarray,
+              inv_limit_sq: np.ndarray, fault: np.ndarray, out: np.ndarray, codes: np.ndarray) -> int:
+    """:func:`task_row` of every copy: ``out[:, i]`` = (reward, r_survive, r_tracking, r_ctrl) of
+    copy i, ``codes[i]`` 1 if its episode ends at the theta limit (else 0); returns how many end.
+    ``params``: (ctrl_cost_weight, healthy_reward, fall_penalty, theta_limit); the measurements
+    ``tracking_error`` (N, 5) rad, ``theta_extent`` (N,) rad, ``torque`` (N, nu) N·m."""
+    count = len(inv_limit_sq)
+    ended = 0
+    for i in range(theta_extent.shape[0]):
+        reward, survive, track, ctrl, code = task_row(
+            select, params[0], params[1], params[2], params[3], abs_sum_row(tracking_error[i]),
+            theta_extent[i], effort_row(torque[i], inv_limit_sq), count, fault[i])
+        out[0, i], out[1, i], out[2, i], out[3, i] = reward, survive, track, ctrl
+        codes[i] = code
+        ended += code
+    return ended

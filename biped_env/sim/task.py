@@ -29,7 +29,7 @@ it is −2: use ``xp.logical_not``), nor ``and``/``or`` (they do not broadcast).
 function of one copy's numbers, declared ``@inline`` (:func:`ctrl_reward` here, the others beside
 their task), whose conditionals go through a ``where`` it is given, so that it also broadcasts:
 the task's methods call it with ``m.xp.where`` (the generic path above, for any task), the
-compiled kernels of :mod:`biped_env.pinned.task_kernel` and :mod:`biped_env.walking.task_kernel`
+compiled kernels ``task_rows``, ``task_one`` of :mod:`biped_env.pinned.task` and :mod:`biped_env.walking.task`
 with :func:`select`, per copy (the Σ over a row there: :func:`abs_sum_row`, :func:`effort_row`,
 the namespaces' order). The envs run those kernels (``task.fast_one`` for one copy,
 ``task.fast_batch`` for a batch; interpreted with ``BIPED5AFC_JIT=0``) where the task's

@@ -28,13 +28,16 @@ from typing import Any
 
 import numpy as np
 
-from biped_env.accel import inline
+from biped_env.accel import inline, kernel
+from biped_env.accel import signature as _sig
 from biped_env.sim.task import (
     Task,
     check_fields,
     checked_weight,
     ctrl_reward,
+    effort_row,
     normalized_effort,
+    select,
 )
 
 __all__ = ["DEFAULT_FALL_HEIGHT", "DEFAULT_FALL_PITCH", "WalkTask"]
@@ -166,9 +169,9 @@ class WalkTask(Task):
     def fast_one(self, m: Any) -> tuple[float, dict[str, float], int]:
         """The fast path of one copy (``m`` its Python numbers; :attr:`fast_params` not None):
         (reward, the terms by name, 1 + the index in ``terminations`` of the first that holds, or
-        0) from :func:`task_row`, in the compiled :func:`biped_env.walking.task_kernel.task_one`
+        0) from :func:`task_row`, in the compiled :func:`task_one`
         (interpreted with ``BIPED5AFC_JIT=0``)."""
-        reward, forward, survive, ctrl, code = _task_kernel.task_one(
+        reward, forward, survive, ctrl, code = task_one(
             self.fast_params, m.target_speed if self.target_speed is None else self.target_speed,
             m.forward_velocity, m.hip_height, m.pitch, m.contacts, m.foot_contacts, tuple(m.torque),
             tuple(m.inv_torque_limit_sq), m.fault)
@@ -176,11 +179,11 @@ class WalkTask(Task):
 
     def fast_batch(self, m: Any, out: np.ndarray, codes: np.ndarray) -> int:
         """The fast path of a batch (``m`` its arrays; :attr:`fast_array` not None): the compiled
-        :func:`biped_env.walking.task_kernel.task_rows` into ``out`` ((4, N): the reward, then the
+        :func:`task_rows` into ``out`` ((4, N): the reward, then the
         terms in ``reward_terms``' order) and ``codes`` ((N,) int, as :meth:`fast_one`'s);
         returns how many copies the task ends."""
         target = m.target_speed if self.target_speed is None else self.target_speed
-        return _task_kernel.task_rows(self.fast_array, target, m.forward_velocity, m.hip_height, m.pitch,
+        return task_rows(self.fast_array, target, m.forward_velocity, m.hip_height, m.pitch,
                                      m.contacts, m.foot_contacts, m.torque, m.inv_torque_limit_sq, m.fault,
                                      out, codes)
 
@@ -240,4 +243,43 @@ def _fault(m: Any) -> Any:
 
 
 # the compiled fast path (it imports this module's laws, defined above)
-from biped_env.walking import task_kernel as _task_kernel  # noqa: E402
+
+
+# ---------------------------------------------------------------------------- compiled
+# The default task's fast path: task_row for every copy in one kernel, and for one copy.
+
+_V = "ro(float64[:])"
+_T4 = "UniTuple(float64, 4)"
+
+
+@kernel(_sig("Tuple((float64, float64, float64, float64, int64))", "UniTuple(float64, 5)", "float64",
+             "float64", "float64", "float64", "float64", "float64", _T4, _T4, "boolean"))
+def task_one(params: tuple, target: float, velocity: float, hip_height: float, pitch: float, contacts: float,
+             foot_contacts: float, torque: tuple, inv_limit_sq: tuple, fault: bool) -> tuple:
+    """:func:`task_row` of one copy (the single env: its Python numbers, the four torques and
+    1/limit² as tuples; one call of a compiled function costs less than the laws interpreted):
+    (reward, r_forward, r_survive, r_ctrl, fall code); ``params`` as :func:`task_rows`'."""
+    return task_row(select, params[0], params[1], params[2], params[3], params[4], target, velocity,
+                    hip_height, pitch, contacts, foot_contacts, effort_row(torque, inv_limit_sq),
+                    len(inv_limit_sq), fault)
+
+
+@kernel(_sig("int64", "ro(float64[::1])", "float64", _V, _V, _V, _V, _V, "ro(float64[:, :])",
+             "ro(float64[:])", "ro(boolean[::1])", "float64[:, ::1]", "int64[::1]"))
+def task_rows(params: np.ndarray, target: float, velocity: np.ndarray, hip_height: np.ndarray,
+              pitch: np.ndarray, contacts: np.ndarray, foot_contacts: np.ndarray, torque: np.ndarray,
+              inv_limit_sq: np.ndarray, fault: np.ndarray, out: np.ndarray, codes: np.ndarray) -> int:
+    """:func:`task_row` of every copy: ``out[:, i]`` = (reward, r_forward, r_survive, r_ctrl) of copy
+    i, ``codes[i]`` its fall (1 + index in ``WalkTask.terminations``, 0 for none); returns how many
+    copies fell. ``params``: (forward_reward_weight, healthy_reward, ctrl_cost_weight, fall_height,
+    fall_pitch); ``target`` the speed v*, m/s; the measurements (N,) (``torque`` (N, nu), N·m)."""
+    count = len(inv_limit_sq)
+    fallen = 0
+    for i in range(velocity.shape[0]):
+        reward, forward, survive, ctrl, code = task_row(
+            select, params[0], params[1], params[2], params[3], params[4], target, velocity[i], hip_height[i],
+            pitch[i], contacts[i], foot_contacts[i], effort_row(torque[i], inv_limit_sq), count, fault[i])
+        out[0, i], out[1, i], out[2, i], out[3, i] = reward, forward, survive, ctrl
+        codes[i] = code
+        fallen += code != 0
+    return fallen
