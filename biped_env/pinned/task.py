@@ -59,7 +59,7 @@ TRACKING_SCALE = -0.2
 # ------------------------------------------------------------------ the laws (one copy, or broadcast)
 # Each default term once (the rules: biped_env.sim.task): PinnedTask's methods call them on the
 # measurements (``where`` = m.xp.where), the single env's fast path on one copy's Python numbers
-# and the compiled batch kernel (biped_env.pinned.task_kernel) per copy (``where`` = select).
+# and the compiled batch kernel (task_rows, below) per copy (``where`` = select).
 @inline
 def is_shaped(ctrl_cost_weight: float, healthy_reward: float, fall_penalty: float) -> bool:
     """Whether the reward is more than ``reward_tracking`` alone: any weight non-zero."""

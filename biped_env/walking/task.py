@@ -54,7 +54,7 @@ DEFAULT_CTRL_COST_WEIGHT = 0.1  # dimensionless, on the mean squared torque over
 # ------------------------------------------------------------------ the laws (one copy, or broadcast)
 # Each default term once (the rules: biped_env.sim.task): WalkTask's methods call them on the
 # measurements (``where`` = m.xp.where), the single env's fast path on one copy's Python numbers
-# and the compiled batch kernel (biped_env.walking.task_kernel) per copy (``where`` = select).
+# and the compiled batch kernel (task_rows, below) per copy (``where`` = select).
 @inline
 def fall_hip_height(hip_height: Any, fall_height: float) -> Any:
     """The hip too low: hip height (m) < fall_height (m)."""
@@ -150,7 +150,7 @@ class WalkTask(Task):
         """The default task's weights and limits, in :func:`task_row`'s order (the target speed
         apart: ``target_speed``, None for the gait's), when this task is an unmodified WalkTask
         (its class exactly, no attribute set on the instance beyond its fields): the envs then run
-        :func:`task_row` compiled (:mod:`biped_env.walking.task_kernel`: ``task_one`` for the
+        :func:`task_row` compiled (below: ``task_one`` for the
         single env, ``task_rows`` for the vector env), else None (the methods, generic)."""
         if type(self) is not WalkTask or set(vars(self)) - _FIELDS:
             return None
