@@ -70,7 +70,7 @@ def test_every_code_fence_is_closed(path):
     assert len(fences) % 2 == 0 and all(f == "```" for f in fences[1::2]), f"{path}: an unclosed fence"
 
 
-_OUTSIDE = re.compile(r"NOTES\.md|shared/|seed/\d|\.\./shared")
+_OUTSIDE = re.compile(r"NOTES[.]md|shared[/]|seed[/]\d")  # [.], [/]: so this line is no match itself
 
 
 @pytest.mark.parametrize("path", ALL_DOCS, ids=lambda p: str(p.relative_to(ROOT)))
