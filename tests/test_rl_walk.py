@@ -137,7 +137,7 @@ def test_walking_beats_every_way_of_falling():
         "zero torque": ConstantTorque.from_env(env, level=0.0),
         "full torque +1": ConstantTorque.from_env(env, level=1.0),
         "full torque -1": ConstantTorque.from_env(env, level=-1.0),
-        "lunge 0.4 rad": ForwardLunge.from_env(env, lean=0.4),
+        "lunge 0.6 rad": ForwardLunge.from_env(env, lean=0.6),
         "lunge 0.7 rad": ForwardLunge.from_env(env, lean=0.7),
     }
     for name, actor in falls.items():
@@ -148,13 +148,15 @@ def test_walking_beats_every_way_of_falling():
         assert walking["return_per_step"] >= STEP_RATIO * out["return_per_step"], name
         assert walking["return_per_step"] >= out["return_per_step"] + STEP_GAP, name
     # The lunges move forward before they fall: the velocity bell, not progress, pays.
-    lunge = evaluate_walk(falls["lunge 0.4 rad"], seed=0)
+    lunge = evaluate_walk(falls["lunge 0.6 rad"], seed=0)
     assert lunge["distance_m"] > 1.0
     pay = lunge["terms"]["reward_velocity"] / lunge["steps"]
     assert pay < 0.8 * walking["terms"]["reward_velocity"] / walking["steps"]
-    # A lean small enough to keep walking is not a fall, but pays less than the gait.
-    leaning = evaluate_walk(ForwardLunge.from_env(env, lean=0.2), seed=0)
-    assert not leaning["fell"] and leaning["return"] < 0.9 * walking["return"]
+    # A lean small enough to keep walking (0.2 and 0.4 rad on the chatter-free contact) is not a
+    # fall, but pays less than the gait.
+    for lean in (0.2, 0.4):
+        leaning = evaluate_walk(ForwardLunge.from_env(env, lean=lean), seed=0)
+        assert not leaning["fell"] and leaning["return"] < 0.9 * walking["return"], lean
 
 
 @pytest.mark.parametrize("env_id, seconds", [("Biped5AFC-v0", 2.0), ("Biped5Walk-v0", 10.0)])

@@ -51,7 +51,7 @@ from biped_env.sim.config import checked_number, frame_skip, torque_limits
 from biped_env.sim.sensors import SensorChain, SensorConfig
 from biped_env.sim.task import BATCH, ONE
 from biped_env.walking import kernels as wk
-from biped_env.walking.model import FootPad, as_foot_pad, load_floor_model
+from biped_env.walking.model import SWITCH_PAD, FootPad, as_foot_pad, load_floor_model
 from biped_env.walking.row import (
     MOTOR_OF,
     QPOS_OF,
@@ -89,7 +89,7 @@ DEFAULT_MIN_STEP_TIME = 0.15
 # The feet's contact switches (biped_env/walking/kernels.py, _switch) on the touch sensor's normal
 # force, as fractions of the body weight W = m·|g| (313.9 N for RABBIT): a switch closes above
 # F_on = 0.1·W (31.4 N) and opens below F_off = 0.03·W (9.4 N).
-# The rigid default contact's switch reads the foot's contact count: open below this (the smallest
+# The rigid contact's switch reads the foot's contact count: open below this (the smallest
 # positive float: open exactly when the foot has no contact), closed above 0; a foot pad brings
 # its own thresholds on the normal force.
 RIGID_SWITCH_OFF = 5e-324
@@ -138,7 +138,7 @@ class WalkConfig:
     gait: Any = None  # a Gait, or None: the shipped one (biped_env.gaits.command.resolve_gait)
     speed_command: Any = None  # a SpeedCommand or None (biped_env.gaits.command)
     terrain: Terrain = dataclasses.field(default_factory=Flat)
-    foot_pad: FootPad | None = None
+    foot_pad: FootPad | None = SWITCH_PAD  # None: the rigid contact
 
 
 def make_walk_config(
@@ -157,7 +157,7 @@ def make_walk_config(
     gait: Any = None,
     speed_command: Any = None,
     terrain: Terrain | None = None,
-    foot_pad: FootPad | str | None = None,
+    foot_pad: FootPad | str | None = "switch",
 ) -> WalkConfig:
     """Check every setting and name the offending parameter (TypeError / ValueError): ``terrain``
     first (None = :class:`~biped_env.world.terrain.Flat`; anything but a Terrain raises TypeError
@@ -498,13 +498,13 @@ class WalkSim(SimCore):
         consts[wk.C_LENGTH: wk.C_LENGTH + 5] = self._lengths
         weight = self.body_weight
         pad = cfg.foot_pad
-        if pad is None:  # the rigid default: the switch closed exactly while the foot has a contact
+        if pad is None:  # the rigid contact: the switch closed exactly while the foot has a contact
             consts[wk.C_F_ON], consts[wk.C_F_OFF] = 0.0, RIGID_SWITCH_OFF
         else:
             consts[wk.C_F_ON], consts[wk.C_F_OFF] = pad.switch_on * weight, pad.switch_off * weight
         iconsts = np.zeros(wk.N_ICONSTS, dtype=np.int64)
         iconsts[wk.I_CONTACT: wk.I_CONTACT + 2] = self.index.contact_adr[:2]
-        # The switch's input: the touch sensor's normal force (N) with a pad; for the rigid default
+        # The switch's input: the touch sensor's normal force (N) with a pad; for the rigid contact
         # the contact sensor's count of contacts (the switch closed exactly while the foot has one).
         switch_input = self.index.contact_adr if pad is None else self.index.touch_adr
         iconsts[wk.I_TOUCH: wk.I_TOUCH + 2] = switch_input[:2]

@@ -15,7 +15,7 @@ Contact settings (docs/walking.md; chosen and checked in ``tests/test_walk.py``)
   torque; r ≤ 5 mm keeps the step period within 1 % of the gait's;
 * friction μ = 0.9 (the gait's impact needs 0.55, its stance ≤ 0.5), elliptic cone with
   ``impratio`` 10: the stance foot does not creep;
-* the rigid default (``foot_pad=None``): ``solref = (0.002 s, 1)``, a critically damped contact
+* ``foot_pad="rigid"`` (or None): ``solref = (0.002 s, 1)``, a critically damped contact
   with a time constant of two timesteps (MuJoCo's stability bound), so the impact is over in one
   or two steps, as the rigid impact map assumes; ``solimp = (0.95, 0.99, 0.001 m)``: stiff at once.
   Measured (10 s from reset(seed=0), AFC-CA, PD and computed torque): in mid-stance the foot sits
@@ -23,7 +23,7 @@ Contact settings (docs/walking.md; chosen and checked in ``tests/test_walk.py``)
   step; at the end of every stance the contact breaks for single 1 ms steps every 6–11 ms (105–142
   times in 10 s), the force alternating between 0 and about twice its value. ``foot_contact`` and
   the touchdown read whether the foot has a contact;
-* ``foot_pad="switch"`` (:data:`SWITCH_PAD`): the chatter-free contact (no loss in 10 s outside
+* the default, ``foot_pad="switch"`` (:data:`SWITCH_PAD`): the chatter-free contact (no loss in 10 s outside
   the 15 ms after touchdowns, mid-stance sink 0.125 mm, impacts ≤ 0.67 mm and 22.8–23.3 kN) with
   the feet's **contact switches**: the ``touch`` sensor's normal force with hysteresis, closed
   above 0.1·m·g and open below 0.03·m·g (:class:`FootPad`'s ``switch_on``, ``switch_off``);
@@ -73,7 +73,7 @@ class FootPad:
     """A compliant foot pad: the feet's contact as a spring-damper of ``timeconst`` s and damping
     ratio ``dampratio`` (MuJoCo's solref in its time-constant form), with impedance ``solimp``
     (d0, d_width, width m), used for every contact of a foot (the feet take priority over the
-    ground's own settings). The rigid default (no pad) is solref (0.002 s, 1), solimp
+    ground's own settings). The rigid contact (foot_pad="rigid") is solref (0.002 s, 1), solimp
     (0.95, 0.99, 0.001 m), the ground's; :data:`SWITCH_PAD` is the chatter-free contact.
 
     MuJoCo's reference acceleration of a contact, a_ref = −b·v − k·r with k = 1/(d_width²·τ²·ζ²)
@@ -117,28 +117,29 @@ class FootPad:
 # no stance-foot contact loss; speeds AFC-CA 0.751, PD 0.786, CT 0.754 m/s.
 COMPLIANT_PAD = FootPad(timeconst=0.02, dampratio=1.0, solimp=(0.5, 0.9, 0.003))
 
-# The chatter-free contact: as stiff as the rigid default's time constant (2 ms), damping ratio 2,
+# The chatter-free contact: as stiff as the rigid contact's time constant (2 ms), damping ratio 2,
 # impedance 0.7 at first touch rising to 0.95 at 0.5 mm, with the contact switch (0.1·m·g on,
 # 0.03·m·g off). Measured (10 s from reset(seed=0), AFC-CA, PD, CT): no stance-foot contact loss
-# outside 15 ms after a touchdown (the rigid default: 106, 142 and 105 single-step losses at the
+# outside 15 ms after a touchdown (the rigid contact: 106, 142 and 105 single-step losses at the
 # end of stances), mid-stance sink 0.125 mm (the default: 2.5 µm), deepest ≤ 0.67 mm, impact peaks
 # 22.8-23.3 kN (25.8-26.3), peak commands 120.5 / 139.8 / 86.1 N·m (93.6 / 139.9 / 73.6), speeds
-# 0.7968 / 0.8347 / 0.8021 m/s (0.7941 / 0.8282 / 0.8002). Not yet the default: the walking
-# studies' committed results were measured on the rigid contact.
+# 0.7968 / 0.8347 / 0.8021 m/s (0.7941 / 0.8282 / 0.8002). The default of Biped5Walk-v0.
 SWITCH_PAD = FootPad(timeconst=0.002, dampratio=2.0, solimp=(0.7, 0.95, 0.0005))
 
 
 def as_foot_pad(value) -> FootPad | None:
-    """``foot_pad`` checked: None (the rigid default), "switch" (:data:`SWITCH_PAD`), "compliant"
-    (:data:`COMPLIANT_PAD`) or a
-    :class:`FootPad`; TypeError naming ``foot_pad`` otherwise."""
-    if value is None or isinstance(value, FootPad):
+    """``foot_pad`` checked: "switch" (:data:`SWITCH_PAD`, the default), "rigid" or None (the ground's
+    stiff contact, whose switch reads the contact count), "compliant" (:data:`COMPLIANT_PAD`) or a
+    :class:`FootPad`; TypeError naming ``foot_pad`` otherwise. Returns the FootPad, or None for rigid."""
+    if value is None or value == "rigid":
+        return None
+    if isinstance(value, FootPad):
         return value
     if value == "compliant":
         return COMPLIANT_PAD
     if value == "switch":
         return SWITCH_PAD
-    raise TypeError(f"foot_pad must be None, 'switch', 'compliant' or a FootPad, got {value!r}")
+    raise TypeError(f"foot_pad must be 'switch', 'rigid', 'compliant', None or a FootPad, got {value!r}")
 
 
 @dataclasses.dataclass(frozen=True)
