@@ -234,7 +234,7 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     | ``speed_command`` | callable, list or None | None | t ↦ m/s or (time s, m/s) pairs (docs/gaits.md) |
     | ``terrain`` | Terrain or None | None (flat) | the ground (``biped_env.terrain``; see Terrain) |
     | ``privileged_obs`` | bool | True | False: no ``base_velocity``, ``hip_height`` in the observation |
-    | ``foot_pad`` | FootPad, str or None | "switch" | chatter-free; "rigid" (or None: chatters), "compliant" |
+    | ``foot_pad`` | FootPad, str or None | "switch" | chatter-free; "rigid" (None): chatters; "compliant" |
     | ``width``, ``height`` | int | 640, 480 | render size, px |
     | ``camera`` | str or int | "track" | "track" follows the hip; "side" is fixed |
     | ``render_fast`` | bool | False | shadows, reflections, skybox off |
