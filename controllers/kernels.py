@@ -26,6 +26,7 @@ import numpy as np
 
 from biped_env.accel import inline, kernel
 from biped_env.accel import signature as _sig
+from biped_env.model.axes import reverse_running_sum
 
 __all__ = ["FILTER_NONE", "FILTER_PRIME", "FILTER_RUN", "OK", "SHAPE_MISMATCH", "WALK_FIRST", "WALK_OFF",
            "WALK_TRACK", "afc_step", "afc_step_one", "outer_loop", "pd_step", "pd_step_one", "walk_mode"]
@@ -72,11 +73,7 @@ def _write_action(torque, i, maps, actuated, joint, action):
     axis (``AxisMap.joint_torque``); any other A: u_j = Σ_k T_k·A[k, j], k ascending."""
     n = joint.shape[0]
     if maps.shape[0] == 0:
-        acc = torque[i, n - 1]
-        joint[n - 1] = acc
-        for k in range(n - 2, -1, -1):
-            acc = acc + torque[i, k]
-            joint[k] = acc
+        reverse_running_sum(torque[i], joint)
     else:
         for j in range(n):
             acc = 0.0

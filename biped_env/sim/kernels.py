@@ -21,6 +21,7 @@ import numpy as np
 
 from biped_env.accel import inline, kernel
 from biped_env.accel import signature as _sig
+from biped_env.model.axes import running_sum
 
 __all__ = ["ACTIONS_WITHIN", "ACTIONS_BEYOND", "ACTIONS_NONFINITE", "scan_actions", "clip_actions",
            "foot_constants", "foot_reaction", "ground_reaction_law", "measure_rows", "link_acceleration",
@@ -171,18 +172,6 @@ def foot_reaction(wrench: np.ndarray, applied: np.ndarray, ankle_row: np.ndarray
 
 
 @inline
-def _encoders(q, theta):
-    """θ = A·q (rad, or rad/s for rates) of a serial chain, one copy's (5,): the running sum
-    θ_k = q_1 + … + q_k from the first joint, as ``np.add.accumulate``. The encoders of every
-    kernel and of :class:`biped_env.sim.measure.Measurement`'s other cases."""
-    acc = q[0]
-    theta[0] = acc
-    for k in range(1, 5):
-        acc = acc + q[k]
-        theta[k] = acc
-
-
-@inline
 def _motor_torque(current, km):
     """τ = Km·I (N·m; eq. 9) of a motor's measured current I (A) and its Km (N·m/A)."""
     return current * km
@@ -193,7 +182,7 @@ def _measure_row(i, qv, sensors, km, theta_pair, readings, joint_torque):
     """Row i of :func:`measure_rows`."""
     n_accel = sensors.shape[1] - 5
     for r in range(2):
-        _encoders(qv[i, r], theta_pair[i, r])
+        running_sum(qv[i, r], theta_pair[i, r])
     for j in range(sensors.shape[1]):
         readings[i, j] = sensors[i, j]
     for k in range(5):
@@ -218,7 +207,7 @@ def measure_rows(rows: np.ndarray, qv: np.ndarray, sensors: np.ndarray, km: np.n
       sensors: (N, 30 + 5) MuJoCo's accelerometer readings (m/s²) then motor currents (A).
       km: (5,) Km per joint, N·m/A.
 
-    Writes θ = A·q and θ̇ = A·q̇ (running sums over the chain, as ``np.add.accumulate``) into
+    Writes θ = A·q and θ̇ = A·q̇ (running sums over the chain, :func:`biped_env.model.axes.running_sum`) into
     ``theta_pair`` (N, 2, 5), the readings into ``readings`` (N, 35) and τ = Km·I (eq. 9) into
     ``joint_torque`` (N, 5).
     """
@@ -231,11 +220,11 @@ def measure_split(qpos: np.ndarray, qvel: np.ndarray, sensors: np.ndarray, theta
                   theta_dot: np.ndarray, readings: np.ndarray) -> None:
     """:func:`measure_rows` for joint angles and rates in separate arrays (the single env reads
     them straight from MjData) and without τ: θ = A·q and θ̇ = A·q̇ (running sums over the chain,
-    as ``np.add.accumulate``) into ``theta``, ``theta_dot`` (N, 5), the accelerometer and current
-    readings ``sensors`` (N, 35) copied into ``readings``."""
+    :func:`biped_env.model.axes.running_sum`) into ``theta``, ``theta_dot`` (N, 5), the
+    accelerometer and current readings ``sensors`` (N, 35) copied into ``readings``."""
     for i in range(qpos.shape[0]):
-        _encoders(qpos[i], theta[i])
-        _encoders(qvel[i], theta_dot[i])
+        running_sum(qpos[i], theta[i])
+        running_sum(qvel[i], theta_dot[i])
         for j in range(sensors.shape[1]):
             readings[i, j] = sensors[i, j]
 
@@ -261,8 +250,8 @@ def measure_any(q: np.ndarray, qdot: np.ndarray, sens_accel: np.ndarray, sens_cu
     torques = joint_torque.shape[0] > 0
     for i in range(sens_accel.shape[0]):
         if encoders:
-            _encoders(q[i], theta[i])
-            _encoders(qdot[i], theta_dot[i])
+            running_sum(q[i], theta[i])
+            running_sum(qdot[i], theta_dot[i])
         for j in range(sens_accel.shape[1]):
             accel[i, j] = sens_accel[i, j]
         for j in range(actuated.shape[0]):
