@@ -60,7 +60,7 @@ def test_readme_is_short_and_its_commands_are_what_ci_runs():
     readme = (ROOT / "README.md").read_text()
     assert len(readme.splitlines()) <= 250
     ci = (ROOT / ".ci" / "run").read_text().strip().splitlines()[-1]
-    assert ci in readme and 'pip install ".[dev]"' in ci and "MUJOCO_GL=egl python -m pytest -q" in ci
+    assert ci in readme and 'pip install ".[dev]"' in ci and "MUJOCO_GL=egl python -m pytest -q -n 2" in ci
     assert "pip install . && python -m benchmarks.paper" in readme
 
 
