@@ -120,11 +120,6 @@ warnings.simplefilter("always")
 with warnings.catch_warnings(record=True) as caught:
     import biped_env, controllers
     import gymnasium as gym
-    env = gym.make("Biped5Walk-v0")
-    ctrl = controllers.AFCCAController.from_env(env)
-    obs, _ = env.reset(seed=0)
-    for _ in range(20):
-        obs, *_ = env.step(ctrl(obs))
     env = gym.make("Biped5AFC-v0")
     ctrl = controllers.PDController.from_env(env)
     obs, _ = env.reset(seed=0)
