@@ -33,6 +33,7 @@ def test_sensor_column_is_what_the_controller_reads(label) -> None:
             probe({k: obs[k] for k in (*keys, *REFERENCES) if k != missing})
 
 
+@pytest.mark.slow
 def test_table_rows_are_computed_from_the_runs() -> None:
     scen = Scenario(duration=0.6)
     afc = {"k_in": 1.0, "filter_tau": 0.02}

@@ -205,7 +205,7 @@ def _vector_rollout(vec, steps: int = 6) -> list:
 # Not "fork": a worker forked from a process that already holds an EGL context (as this pytest
 # process does after the rendering tests) hangs in Mesa when it renders. That is a property of
 # fork + GL, documented in docs/guarantees.md; "spawn" and "forkserver" start clean interpreters.
-@pytest.mark.parametrize("context", ["spawn", "forkserver"])
+@pytest.mark.parametrize("context", [pytest.param("spawn", marks=pytest.mark.slow), "forkserver"])
 def test_async_vector_env_matches_sync(context):
     """AsyncVectorEnv pickles the env fns and runs each env in a worker process; the renderer is
     lazy, so an rgb_array env crosses the process boundary and renders in the worker."""

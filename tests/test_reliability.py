@@ -492,6 +492,7 @@ def _rss_mib() -> float:
     return psutil.Process().memory_info().rss / 2**20
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/fd").is_dir(), reason="needs /proc")
 def test_render_close_cycles_leak_no_gl_contexts():
     env = Biped5AFCEnv(render_mode="rgb_array", width=64, height=48, render_fast=True)
@@ -521,6 +522,7 @@ def test_render_close_cycles_leak_no_gl_contexts():
     env.close()
 
 
+@pytest.mark.slow
 def test_many_envs_rendering_then_closing():
     fds = None
     for k in range(8):

@@ -17,6 +17,7 @@ def test_projection_arithmetic() -> None:
     assert p["overhead_fraction"] == pytest.approx(0.01 / 0.61)
 
 
+@pytest.mark.slow
 def test_quick_scaling_measures_both_worker_counts(tmp_path) -> None:
     res = scaling.main(["--quick", "--out", str(tmp_path)])
     saved = json.loads((tmp_path / "scaling.json").read_text())
