@@ -40,15 +40,19 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.utils import RecordConstructorArgs
 
 from biped_env import metrics
 from biped_env.walking.env import WALK_REWARD_KWARGS
 from biped_env.walking.rl_task import WalkRLTask
+from biped_env.world.disturbances import TorsoImpulse
 from biped_env.wrappers import RL_KEYS, FlattenObservation, NormalizedAction, ScaleObservation
 
 __all__ = ["RL_ENV_KWARGS", "make_rl_env", "evaluate", "FlatPolicyActor", "WALK_RL_KEYS",
            "WALK_RL_CONTROL_PERIOD", "WALK_RL_RESET_NOISE", "WALK_OBS_CLIP", "walk_rl_env_kwargs",
-           "make_walk_rl_env", "walk_obs_scales", "walk_flat_layout", "evaluate_walk"]
+           "make_walk_rl_env", "walk_obs_scales", "walk_flat_layout", "evaluate_walk", "RESIDUAL_FRACTION",
+           "ResidualAction", "residual_torque", "make_walk_residual_env", "RandomTorsoImpulse",
+           "stack_observation", "WalkPolicyActor", "ResidualPolicyActor"]
 
 RL_ENV_KWARGS: dict[str, Any] = {"actuators": "rabbit"}
 
@@ -214,13 +218,23 @@ def make_walk_rl_env(normalize_obs: bool = False, keys: Sequence[str] = WALK_RL_
     The episode is 10 s of simulated time (``episode_duration``, ``biped_env.registration``):
     ⌈10 s / control_period⌉ = 2,000 steps at 5 ms.
     """
+    keys = _walk_keys(keys)
+    env = gym.make("Biped5Walk-v0", **walk_rl_env_kwargs(**overrides))
+    return _walk_observation(NormalizedAction(env), keys, scale_obs, normalize_obs)
+
+
+def _walk_keys(keys: Sequence[str]) -> tuple[str, ...]:
     keys = tuple(keys)
     dropped = [key for key in WALK_RL_KEYS if key not in keys]
     if dropped:
         warnings.warn(f"keys: the walking observation without {dropped}; a walking policy needs them "
-                      f"(biped_env.rl.WALK_RL_KEYS)", UserWarning, stacklevel=2)
-    env = gym.make("Biped5Walk-v0", **walk_rl_env_kwargs(**overrides))
-    env = FlattenObservation(NormalizedAction(env), keys=keys)
+                      f"(biped_env.rl.WALK_RL_KEYS)", UserWarning, stacklevel=3)
+    return keys
+
+
+def _walk_observation(env: gym.Env, keys: tuple[str, ...], scale_obs: bool, normalize_obs: bool) -> gym.Env:
+    """The observation half of the walking stacks: flatten ``keys``, scale and clip, normalise."""
+    env = FlattenObservation(env, keys=keys)
     if env.observation_space.shape != (sum(s.stop - s.start for s in walk_flat_layout(keys).values()),):
         raise ValueError(f"keys: the flat observation {env.observation_space.shape} does not match the keys")
     if scale_obs:
@@ -254,3 +268,174 @@ def evaluate_walk(actor: Callable, seed: int = 0, **overrides: Any) -> dict[str,
     return {"return": float(total), "steps": steps, "return_per_step": float(total) / steps,
             "fell": bool(terminated), "time_up_s": float(info["time"]), "distance_m": distance,
             "termination_reason": info["termination_reason"], "terms": terms}
+
+
+# ------------------------------------------------------------------ residual RL and policy actors
+# The residual's bound, a fraction of the motor limit: |Δτ| ≤ 0.2 · 150 N·m = 30 N·m per motor.
+RESIDUAL_FRACTION = 0.2
+
+
+def residual_torque(base: np.ndarray, action: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """τ = τ_base + bound · clip(a, −1, 1) (N·m): the base controller's torques plus a correction of at
+    most ``bound`` N·m per motor; a = 0 gives the base controller's torques bit for bit."""
+    return base + bound * np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+
+
+class ResidualAction(gym.Wrapper, RecordConstructorArgs):
+    """A residual policy's action space over a classical controller on the walking env.
+
+    The action a ∈ [−1, 1]⁴ is a correction added to the torques of ``base`` (a controller of
+    ``controllers/`` by its registry name, built with ``from_env`` on this env and fed the env's
+    Dict observation as usual): τ = τ_base(obs) + fraction · torque_limit · a (N·m,
+    :func:`residual_torque`), so a = 0 is the base controller alone. The env clips τ to its
+    limit as it clips any action. ``info["residual_torque"]`` is the correction (N·m).
+
+    Args:
+      env: ``Biped5Walk-v0`` (Dict observation, torque action with a finite limit).
+      base: the controller's registry name (``"afc"``: AFC-CA).
+      fraction: in (0, 1], the correction's bound as a fraction of the torque limit.
+    """
+
+    def __init__(self, env: gym.Env, base: str = "afc", fraction: float = RESIDUAL_FRACTION) -> None:
+        from controllers import controller_class
+
+        fraction = float(fraction)
+        if not (np.isfinite(fraction) and 0.0 < fraction <= 1.0):
+            raise ValueError(f"fraction must be in (0, 1], got {fraction!r}")
+        RecordConstructorArgs.__init__(self, base=base, fraction=fraction)
+        gym.Wrapper.__init__(self, env)
+        high = np.asarray(env.action_space.high, dtype=np.float64)
+        if not np.all(np.isfinite(high)):
+            raise ValueError(f"torque_limit: ResidualAction needs a finite limit, got {env.action_space}")
+        self.base = controller_class(base).from_env(env)
+        self.fraction = fraction
+        self.bound = fraction * high  # N·m
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=high.shape, dtype=np.float32)
+        self._obs: dict[str, np.ndarray] | None = None
+
+    def reset(self, **kwargs: Any):
+        obs, info = self.env.reset(**kwargs)
+        self.base.reset()
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):
+        if self._obs is None:
+            raise RuntimeError("ResidualAction: call reset() before step()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.bound.shape or not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite with shape {self.bound.shape}, got {a!r}")
+        base = np.asarray(self.base(self._obs), dtype=np.float64)
+        tau = residual_torque(base, a, self.bound)
+        obs, reward, terminated, truncated, info = self.env.step(tau)
+        self._obs = obs
+        info["residual_torque"] = tau - base
+        return obs, reward, terminated, truncated, info
+
+
+def make_walk_residual_env(base: str = "afc", fraction: float = RESIDUAL_FRACTION,
+                           normalize_obs: bool = False, keys: Sequence[str] = WALK_RL_KEYS,
+                           scale_obs: bool = True, **overrides: Any) -> gym.Env:
+    """:func:`make_walk_rl_env` with :class:`ResidualAction` in place of ``NormalizedAction``: the
+    policy's a ∈ [−1, 1]⁴ corrects ``base``'s torques by at most ``fraction`` of the motor limit
+    (0.2: ±30 N·m); the observation is the same 46 floats (:data:`WALK_RL_KEYS`, scaled, clipped).
+    ``disturbance=RandomTorsoImpulse(...)`` trains against random pushes."""
+    keys = _walk_keys(keys)
+    env = gym.make("Biped5Walk-v0", **walk_rl_env_kwargs(**overrides))
+    env = ResidualAction(env, base=base, fraction=fraction)
+    return _walk_observation(env, keys, scale_obs, normalize_obs)
+
+
+class RandomTorsoImpulse(TorsoImpulse):
+    """A torso push drawn anew at each reset from the env's seeded generator: impulse uniform in
+    [−max_impulse, max_impulse] N·s (+ forward), phase uniform in [0, 1], in a step drawn uniformly
+    from ``steps`` (touchdowns after the reset), over ``duration`` s (:class:`TorsoImpulse`).
+
+    Args:
+      max_impulse: N·s (> 0).
+      steps: the steps a push may come in (non-negative integers).
+      duration: s (> 0).
+    """
+
+    def __init__(self, max_impulse: float = 30.0, steps: Sequence[int] = (1, 2, 3, 4, 5, 6),
+                 duration: float = 0.02) -> None:
+        from biped_env.model.checks import finite_number
+
+        max_impulse = finite_number("max_impulse", max_impulse, positive=True)
+        steps = tuple(steps)
+        if not steps or any(isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0
+                            for k in steps):
+            raise ValueError(f"steps must be non-negative integers, got {steps!r}")
+        super().__init__(impulse=max_impulse, duration=duration, phase=0.5, step=int(steps[0]))
+        self.max_impulse, self.steps = max_impulse, tuple(int(k) for k in steps)
+
+    def reset(self, rng: np.random.Generator, dt: float) -> None:
+        self.impulse = float(rng.uniform(-self.max_impulse, self.max_impulse))  # N·s
+        self.phase = float(rng.uniform(0.0, 1.0))
+        self.step = self.steps[int(rng.integers(len(self.steps)))]
+        super().reset(rng, dt)
+
+
+def stack_observation(stack: gym.Env, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The observation ``stack`` (a wrapped env) gives for the raw env's Dict observation ``obs``:
+    the stack's observation wrappers applied innermost first (flatten, scale and clip, …)."""
+    wrappers, env = [], stack
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, gym.ObservationWrapper):
+            wrappers.append(env)
+        env = env.env
+    out: Any = obs
+    for wrapper in reversed(wrappers):
+        out = wrapper.observation(out)
+    return out
+
+
+class WalkPolicyActor:
+    """A policy on :func:`make_walk_rl_env`'s flat observation and [−1, 1] actions as an actor on the
+    walking env's Dict observation (N·m), for :func:`evaluate_walk` and the walking benchmark.
+
+    Args:
+      predict: flat observation (46,) → action in [−1, 1] (4,), e.g. a trained SB3 model's
+        ``lambda o: model.predict(vecnormalize.normalize_obs(o), deterministic=True)[0]``.
+      stack: the RL stack the policy was trained on (its observation wrappers give the flat vector).
+      scale: N·m per unit action (the torque limit).
+    """
+
+    def __init__(self, predict: Callable[[np.ndarray], np.ndarray], stack: gym.Env,
+                 scale: np.ndarray) -> None:
+        self.predict, self.stack = predict, stack
+        self.scale = np.asarray(scale, dtype=np.float64)
+
+    def reset(self) -> None:
+        """Stateless."""
+
+    def __call__(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        a = np.asarray(self.predict(stack_observation(self.stack, obs)), dtype=np.float64)
+        return np.clip(a, -1.0, 1.0) * self.scale
+
+
+class ResidualPolicyActor:
+    """A residual policy over a controller (:class:`ResidualAction`) as one actor on the Dict
+    observation: τ = τ_base(obs) + bound · a, a = ``predict`` (the stack's flat observation); with
+    ``predict`` None, the base controller alone.
+
+    Args:
+      base: the controller (``from_env`` on the env it runs on; reset with the actor).
+      predict: flat observation → a ∈ [−1, 1]⁴, or None.
+      stack: the residual RL stack (:func:`make_walk_residual_env`) the policy was trained on.
+      bound: N·m, the correction's bound per motor (``ResidualAction.bound``).
+    """
+
+    def __init__(self, base: Any, predict: Callable[[np.ndarray], np.ndarray] | None, stack: gym.Env | None,
+                 bound: np.ndarray) -> None:
+        self.base, self.predict, self.stack = base, predict, stack
+        self.bound = np.asarray(bound, dtype=np.float64)
+
+    def reset(self) -> None:
+        self.base.reset()
+
+    def __call__(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        tau = np.asarray(self.base(obs), dtype=np.float64)
+        if self.predict is None:
+            return tau
+        return residual_torque(tau, self.predict(stack_observation(self.stack, obs)), self.bound)

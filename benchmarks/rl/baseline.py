@@ -21,6 +21,9 @@ Run::
 
     python -m benchmarks.rl                          # the committed run (see --steps/--wall)
     python -m benchmarks.rl --steps 4096 --wall 60 --out /tmp/rl.json --model /tmp/ppo
+
+``python -m benchmarks.rl walk-ppo``, ``walk-residual`` and ``walk-eval`` run the walking baselines
+(:mod:`benchmarks.rl.walk_baselines`).
 """
 
 from __future__ import annotations
@@ -147,6 +150,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
+    import sys
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in ("walk-ppo", "walk-residual", "walk-eval"):  # the walking baselines
+        from benchmarks.rl.walk_baselines import main as walk_main
+
+        return walk_main(argv)
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.steps < 1 or args.wall <= 0 or args.n_envs < 1:

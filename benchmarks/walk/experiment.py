@@ -94,9 +94,12 @@ ROUGH_GRID, ROUGH_MAX, ROUGH_WAVELENGTH, ROUGH_SEEDS = 0.01, 0.10, 0.5, 10  # m,
 TERRAIN_LOOKAHEAD = 1
 
 
-def _controller(kind: str, env: Any) -> Any:
+def _controller(kind: Any, env: Any) -> Any:
+    """``kind``: a registry name, or a factory env → controller (benchmarks.rl's trained policies)."""
     from controllers import controller_class
 
+    if callable(kind):
+        return kind(env)
     return controller_class(kind).from_env(env)  # the registry: pd, afc, ct and the comparators
 
 
