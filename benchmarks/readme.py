@@ -245,6 +245,75 @@ def _walk_rl_block(w: dict[str, Any]) -> str:
             "the default one:\n\n" + "\n".join(returns) + _margins_line(w.get("margins")))
 
 
+def _rl_walk_block(r: dict[str, Any]) -> str:
+    """The walking RL baselines (benchmarks/rl/walk_baselines.py): budgets, curves, the table beside
+    the classical controllers on the same seeds, the push envelopes."""
+    lines = []
+    for which, label in (("ppo", "PPO"), ("residual", "Residual over AFC-CA")):
+        t = r.get("training", {}).get(which)
+        if t is None:
+            lines.append(f"- **{label}**: not trained.")
+            continue
+        b, curve = t["budget"], t["curve"]
+        text = (f"- **{label}** (stable-baselines3 {t['versions'].get('stable_baselines3', '?')}, torch "
+                f"{t['versions'].get('torch', '?')}): budget {b['steps']:,} steps or {b['wall_s']:.0f} s, "
+                f"{b['n_envs']} envs in a {b['vec_env']}, {b['torch_threads']} torch thread, "
+                f"{b['cores']} cores; "
+                f"it did {t['steps_done']:,} steps in {t['wall_s']:.0f} s ({t['steps_per_s']:.0f} steps/s, "
+                f"stopped by the {'wall-time' if t['stopped_by'] == 'wall' else 'step'} budget)")
+        if t.get("push_max_Ns") is not None:
+            text += (f"; correction ≤ ±{100 * t['residual_fraction']:.0f} % of the motor limit, one random "
+                     f"push of up to ±{t['push_max_Ns']:g} N·s per training episode")
+        if curve:
+            first, last = curve[0], curve[-1]
+            best = max(curve, key=lambda c: c["mean_return"])
+            text += (f". Training episodes: mean return {first['mean_return']:.0f} (up "
+                     f"{first['mean_time_up_s']:.2f} s) after {first['steps']:,} steps, "
+                     f"{last['mean_return']:.0f} (up {last['mean_time_up_s']:.2f} s, {last['full_episodes']} "
+                     f"of {last['episodes']} to 10 s) at the end, best {best['mean_return']:.0f} at "
+                     f"{best['steps']:,} steps")
+        lines.append(text + ".")
+    head = "Generated from `docs/results/rl_walk.json` (`python -m benchmarks.rl walk-ppo`, `walk-residual`, "
+    head += "`walk-eval`).\n\n" + "\n".join(lines)
+    if "table" not in r:
+        return head
+    e, g = r["episodes"], r["push_grid"]
+    phases = g["phases"]
+    rows = ["| policy | walked 10 s | return | time up [s] | distance [m] | speed error [m/s] | CoT "
+            "| largest push upright, forward / backward [N·s] |", "|---|---|---|---|---|---|---|---|"]
+    for name, row in r["table"].items():
+        scans = r["pushes"].get(name, {})
+        if scans:
+            fwd = "/".join(f"{scans[f'forward@{p:g}']['value']:g}" for p in phases)
+            back = "/".join(f"{scans[f'backward@{p:g}']['value']:g}" for p in phases)
+            push = f"{fwd} · {back}"
+        else:
+            push = "not scanned (falls unpushed)"
+        cot = "—" if row["mean_cost_of_transport"] is None else f"{row['mean_cost_of_transport']:.3f}"
+        rows.append(f"| {name} | {row['walked_10s']}/{len(row['episodes'])} | {row['mean_return']:.1f} | "
+                    f"{row['mean_time_up_s']:.2f} | {row['mean_distance_m']:.2f} | "
+                    f"{row['mean_speed_error_mps']:.3f} | {cot} | {push} |")
+    cols = [f"{d} @ {100 * p:g} %" for p in phases for d in ("forward", "backward")]
+    marks = ["| policy | " + " | ".join(cols) + " |", "|---|" + "---|" * (2 * len(phases))]
+    for name, scans in r["pushes"].items():
+        if scans:
+            marks.append(f"| {name} | " + " | ".join(
+                f"{scans[f'{d}@{p:g}']['value']:g} ({scans[f'{d}@{p:g}']['marks']})"
+                for p in phases for d in ("forward", "backward")) + " |")
+    grid, at = g["impulses_Ns"], ", ".join(f"{100 * p:g}" for p in phases)
+    return (head + f"\n\nThe same episodes for every row: seeds {e['seeds'][0]}–{e['seeds'][-1]} of start "
+            f"noise (±{e['reset_noise_scale']:g}), {e['seconds']:g} s at {1e3 * e['control_period_s']:g} ms, "
+            f"return under {e['task']}, means over the seeds (CoT over the walks that stayed up; speed error "
+            f"|mean speed − {e['target_speed_mps']:.3f} m/s|). Pushes: the walking benchmark's grid "
+            f"({grid[0]:g}, {grid[1] if len(grid) > 1 else grid[0]:g}, … {grid[-1]:g} N·s over "
+            f"{1e3 * g['duration_s']:g} ms at {at} % of step {g['step']}, "
+            f"{g['after_s']:g} s after, from below, {g['lookahead']} past the first fall) on "
+            f"{g['configuration']}, seed {g['seed']}; the value at {at} % "
+            "(every smaller push walked or stalled upright).\n\n" + "\n".join(rows)
+            + "\n\nEach scan's cells (W walked, S stalled, F fell), from the smallest push:\n\n"
+            + "\n".join(marks))
+
+
 def _margins_line(m: dict[str, Any] | None) -> str:
     if m is None:
         return ""
@@ -358,7 +427,7 @@ def blocks(results_dir: Path) -> dict[str, str]:
             f"first episode, {soak['rss_end_mib']:.1f} MiB at the end; peak RSS "
             f"{soak['peak_rss_start_mib']:.1f} → {soak['peak_rss_end_mib']:.1f} MiB.")
     for name, builder in (("obs_scales", _obs_scales_block), ("recording", _recording_block),
-                          ("rl", _rl_block), ("walk_rl", _walk_rl_block)):
+                          ("rl", _rl_block), ("walk_rl", _walk_rl_block), ("rl_walk", _rl_walk_block)):
         path = results_dir / f"{name}.json"
         if path.exists():
             out[name] = builder(json.loads(path.read_text()))

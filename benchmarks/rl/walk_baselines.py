@@ -352,17 +352,17 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         parser.error("--steps, --wall and --n-envs must be positive")
     if not args.push_max > 0:
         parser.error("--push-max must be positive")
-    out = _read(args.out)
-    out.update({"benchmark": "rl_walk", "env_id": "Biped5Walk-v0",
-                "configuration": {"control_period_s": WALK_RL_CONTROL_PERIOD,
-                                  "reset_noise_scale": WALK_RL_RESET_NOISE, "task": "WalkRLTask",
-                                  "episode_s": 10.0, "residual_fraction": RESIDUAL_FRACTION}})
+    header = {"benchmark": "rl_walk", "env_id": "Biped5Walk-v0",
+              "configuration": {"control_period_s": WALK_RL_CONTROL_PERIOD,
+                                "reset_noise_scale": WALK_RL_RESET_NOISE, "task": "WalkRLTask",
+                                "episode_s": 10.0, "residual_fraction": RESIDUAL_FRACTION}}
     if args.command in ("walk-ppo", "walk-residual"):
         which = "ppo" if args.command == "walk-ppo" else "residual"
         steps, wall = DEFAULT_BUDGETS[which]
         record = train(which, args.steps or steps, args.wall or wall, args.n_envs, args.seed,
                        args.model or DEFAULT_MODELS[which], args.push_max, args.log)
         record.update({"versions": _versions(), "machine": machine()})
+        out = {**_read(args.out), **header}  # read after the training: the other one may have written
         out.setdefault("training", {})[which] = record
         _write(args.out, out)
         last = record["curve"][-1] if record["curve"] else {}
@@ -370,6 +370,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
               f"(stopped by {record['stopped_by']}); "
               f"last rollout: return {last.get('mean_return')}, up {last.get('mean_time_up_s')} s")
         return out
+    out = {**_read(args.out), **header}
     started = time.perf_counter()
     quick = {"seeds": 1, "push_grid": [20.0], "lookahead": 0} if args.quick else {}
     out.update(evaluate({"ppo": args.ppo_model, "residual": args.residual_model}, **quick))
