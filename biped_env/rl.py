@@ -144,13 +144,14 @@ def evaluate(actor: Callable, seed: int = 0, **overrides: Any) -> dict[str, Any]
 WALK_RL_KEYS: tuple[str, ...] = RL_KEYS + ("stance", "phase", "time_in_step", "base_velocity", "hip_height",
                                            "foot_contact", "ground_force", "speed_command")
 
-# 5 ms (200 Hz): AFC-CA, PD and CT walk the 10 s at 1, 2 and 5 ms; at 10 ms PD and CT still walk
-# but AFC-CA falls after 5.87 s (its force estimate lags a touchdown by a whole period). With
-# SB3's γ = 0.99 the horizon 1/(1 − γ) = 100 steps is 0.5 s, one gait step (0.482 s); at 1 kHz it
-# was 0.1 s. Measured by ``python -m benchmarks.rl.walk_rl`` (docs/results/walk_rl.json).
+# 5 ms (200 Hz): with SB3's γ = 0.99 the horizon 1/(1 − γ) = 100 steps is 0.5 s, one gait step
+# (0.482 s); at 1 kHz it was 0.1 s. AFC-CA, PD and CT walk the 10 s at 1, 2, 5 and 10 ms on the
+# default contact (foot_pad="switch"; on the old rigid one AFC-CA fell at 10 ms, its force estimate
+# lagging a touchdown by a whole period), so 5 ms keeps a margin for AFC-CA's estimate. Measured by
+# ``python -m benchmarks.rl.walk_rl`` (docs/results/walk_rl.json).
 WALK_RL_CONTROL_PERIOD = 0.005  # s
 # Uniform start noise on the joint angles (rad) and rates (rad/s) around the orbit's fixed point:
-# AFC-CA, PD and CT walk from 20 of 20 seeds at 0.01; at 0.02 all three fall from seed 1.
+# AFC-CA, PD and CT walk from 20 of 20 seeds at 0.01 and at 0.02 (docs/results/walk_rl.json).
 WALK_RL_RESET_NOISE = 0.01
 WALK_OBS_CLIP = 5.0  # the scaled observation's bound: 5× the key's 99th percentile |x|
 

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -375,7 +376,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     quick = {"seeds": 1, "push_grid": [20.0], "lookahead": 0} if args.quick else {}
     out.update(evaluate({"ppo": args.ppo_model, "residual": args.residual_model}, **quick))
     out["evaluation"] = {"wall_s": round(time.perf_counter() - started, 1), "quick": args.quick,
-                         "versions": _versions(), "machine": machine()}
+                         "versions": _versions(), "machine": machine(),
+                         "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
     _write(args.out, out)
     return out
 

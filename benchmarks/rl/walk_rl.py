@@ -12,7 +12,8 @@ and the returns of walking against every way of falling.
 * **Returns.** Per episode and per step, under the RL task (``WalkRLTask``) and the default
   ``WalkTask``, at 5 ms: AFC-CA, PD, CT walking; zero torque; full torque (+1 and −1 on every
   motor); :class:`ForwardLunge` (AFC-CA tracking the gait with the torso's reference leaned
-  forward by 0.2, 0.4, 0.7 rad: a lean of 0.7 rad falls after ≈ 2 s and 2 m, as a PPO policy
+  forward by 0.2, 0.4, 0.6, 0.7 rad: on the contact with switches (``foot_pad="switch"``, the
+  default) leans of 0.2 and 0.4 rad walk; 0.6 and 0.7 rad fall forward, as a PPO policy
   trained on the default reward learned to do); and over seeds 0–4 of start noise, walking's margin
   over the best of the falling policies, per episode and per step.
 
@@ -45,7 +46,8 @@ PERIODS = (0.001, 0.002, 0.005, 0.01)  # s
 NOISES = (0.01, 0.02)  # rad, rad/s
 NOISE_SEEDS = 20
 SCALE_SEEDS = 5
-LEANS = (0.2, 0.4, 0.7)  # rad
+LEANS = (0.2, 0.4, 0.6, 0.7)  # rad
+FALLING_LEANS = (0.6, 0.7)  # rad: the lunges that fall (0.4 rad walks the 10 s at 1.16 m/s)
 
 
 class ConstantTorque:
@@ -178,11 +180,11 @@ MARGIN_SEEDS = 5
 
 def margins() -> dict[str, Any]:
     """Under WalkRLTask, per seed 0..MARGIN_SEEDS−1: AFC-CA's return against the best return and
-    the best return per step of the policies that fall (zero and full torque, the lunges of 0.4
+    the best return per step of the policies that fall (zero and full torque, the lunges of 0.6
     and 0.7 rad); the smallest ratios over the seeds."""
     env = gym.make("Biped5Walk-v0", **walk_rl_env_kwargs())
     falling = [(ConstantTorque, {"level": level}) for level in (0.0, 1.0, -1.0)]
-    falling += [(ForwardLunge, {"lean": lean}) for lean in LEANS[1:]]
+    falling += [(ForwardLunge, {"lean": lean}) for lean in FALLING_LEANS]
     rows = []
     for seed in range(MARGIN_SEEDS):
         walk = evaluate_walk(AFCCAController.from_env(env), seed=seed)
