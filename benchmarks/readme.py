@@ -12,6 +12,7 @@ docs/results/.
     python -m benchmarks.soak --out docs/results/soak.json
     python -m benchmarks.rl.obs_scales; python -m benchmarks.rl.recording; python -m benchmarks.rl
     python -m benchmarks.rl.walk_rl
+    python -m benchmarks.rl walk-ppo; python -m benchmarks.rl walk-residual; python -m benchmarks.rl walk-eval
     python -m benchmarks.readme
 
 Each block between ``<!-- BEGIN name -->`` and ``<!-- END name -->`` in README.md,
@@ -301,7 +302,8 @@ def _rl_walk_block(r: dict[str, Any]) -> str:
                 f"{scans[f'{d}@{p:g}']['value']:g} ({scans[f'{d}@{p:g}']['marks']})"
                 for p in phases for d in ("forward", "backward")) + " |")
     grid, at = g["impulses_Ns"], ", ".join(f"{100 * p:g}" for p in phases)
-    return (head + f"\n\nThe same episodes for every row: seeds {e['seeds'][0]}–{e['seeds'][-1]} of start "
+    seeds = f"{e['seeds'][0]}–{e['seeds'][-1]}" if len(e["seeds"]) > 1 else f"{e['seeds'][0]}"
+    return (head + f"\n\nThe same episodes for every row: seeds {seeds} of start "
             f"noise (±{e['reset_noise_scale']:g}), {e['seconds']:g} s at {1e3 * e['control_period_s']:g} ms, "
             f"return under {e['task']}, means over the seeds (CoT over the walks that stayed up; speed error "
             f"|mean speed − {e['target_speed_mps']:.3f} m/s|). Pushes: the walking benchmark's grid "
@@ -469,6 +471,9 @@ def _runtime_rows(results_dir: Path) -> list[dict[str, Any]]:
          lambda d: d["training"]["wall_s"], lambda d: False),
         ("walk_rl.json", "python -m benchmarks.rl.walk_rl", lambda d: "the whole run",
          lambda d: d["wall_s"], lambda d: False),
+        ("rl_walk.json", "python -m benchmarks.rl walk-eval",
+         lambda d: "the evaluation (training: its budgets)", lambda d: d["evaluation"]["wall_s"],
+         lambda d: d["evaluation"]["quick"]),
     ]
     rows = []
     for name, command, what, wall, quick in specs:
