@@ -27,6 +27,7 @@ CLIS = {
     "benchmarks.rl.recording": "python -m benchmarks.rl.recording",
     "benchmarks.rl.obs_scales": "python -m benchmarks.rl.obs_scales",
     "benchmarks.rl.walk_rl": "python -m benchmarks.rl.walk_rl",
+    "benchmarks.rl.walk_baselines": "python -m benchmarks.rl",
     "benchmarks.scaling": "python -m benchmarks.scaling",
     "benchmarks.soak": "python -m benchmarks.soak",
     "benchmarks.render_speed": "python -m benchmarks.render_speed",
