@@ -207,7 +207,7 @@ def make_walk_rl_env(normalize_obs: bool = False, keys: Sequence[str] = WALK_RL_
     :func:`walk_flat_layout` gives the slices), and unless ``scale_obs`` is False
     :class:`~biped_env.wrappers.ScaleObservation`: each key divided by its measured scale
     (:func:`walk_obs_scales`) and clipped to ±:data:`WALK_OBS_CLIP`, so the impact spikes (at a
-    touchdown the ground force reaches 77× its 99th percentile, θ̈ 152×: docs/results/walk_rl.json)
+    touchdown the ground force reaches 70× its 99th percentile, θ̈ 177×: docs/results/walk_rl.json)
     stay bounded;
     ``normalize_obs`` adds ``gymnasium.wrappers.NormalizeObservation`` (running statistics, so not
     for ``check_env``'s determinism test).

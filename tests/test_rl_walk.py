@@ -62,7 +62,7 @@ def test_layout_actions_and_scaled_observation():
     np.testing.assert_allclose(info["joint_torque"], 0.0)
     assert env.unwrapped.dt == WALK_RL_CONTROL_PERIOD
     # Each key's scale is its measured 99th percentile: the orbit's θ reaches 0.79 rad, the
-    # ground force at a touchdown reaches 77× its scale and is clipped.
+    # ground force at a touchdown reaches 70× its scale and is clipped.
     assert 0.5 < scale[layout["theta"]][0] < 1.0 and 100.0 < scale[layout["ground_force"]][0] < 1000.0
     assert np.all(scale[layout["stance"]] == 1.0)
 
