@@ -301,6 +301,26 @@ def _rl_walk_block(r: dict[str, Any]) -> str:
             marks.append(f"| {name} | " + " | ".join(
                 f"{scans[f'{d}@{p:g}']['value']:g} ({scans[f'{d}@{p:g}']['marks']})"
                 for p in phases for d in ("forward", "backward")) + " |")
+    verdicts = []
+    ppo = r["table"].get("PPO")
+    if ppo is not None:
+        best = max(ppo["episodes"], key=lambda x: x["time_up_s"])
+        verdicts.append(f"PPO walks the 10 s from {ppo['walked_10s']} of {len(ppo['episodes'])} seeds"
+                        + ("" if ppo["walked_10s"] else f" (longest up: {best['time_up_s']:.2f} s, "
+                           f"{best['distance_m']:.2f} m)"))
+    res, afc = r["table"].get("AFC-CA + residual"), r["table"].get("AFC-CA")
+    if res is not None and afc is not None:
+        verdicts.append(f"the residual policy walks from {res['walked_10s']} of {len(res['episodes'])} seeds "
+                        f"(AFC-CA alone: {afc['walked_10s']})")
+        a, b = r["pushes"].get("AFC-CA", {}), r["pushes"].get("AFC-CA + residual", {})
+        if a and b:
+            up = [k for k in a if b[k]["value"] > a[k]["value"]]
+            down = [k for k in a if b[k]["value"] < a[k]["value"]]
+            verdicts.append(f"against pushes it holds a larger push than AFC-CA alone in {len(up)} of "
+                            f"{len(a)} scans{' (' + ', '.join(up) + ')' if up else ''}, a smaller one in {len(down)}"
+                            f"{' (' + ', '.join(down) + ')' if down else ''}")
+    if verdicts:
+        head += "\n\n" + "; ".join(verdicts)[0].upper() + "; ".join(verdicts)[1:] + "."
     grid, at = g["impulses_Ns"], ", ".join(f"{100 * p:g}" for p in phases)
     seeds = f"{e['seeds'][0]}–{e['seeds'][-1]}" if len(e["seeds"]) > 1 else f"{e['seeds'][0]}"
     return (head + f"\n\nThe same episodes for every row: seeds {seeds} of start "
