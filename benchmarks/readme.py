@@ -316,9 +316,9 @@ def _rl_walk_block(r: dict[str, Any]) -> str:
         if a and b:
             up = [k for k in a if b[k]["value"] > a[k]["value"]]
             down = [k for k in a if b[k]["value"] < a[k]["value"]]
+            named = {key: f" ({', '.join(v)})" if v else "" for key, v in (("up", up), ("down", down))}
             verdicts.append(f"against pushes it holds a larger push than AFC-CA alone in {len(up)} of "
-                            f"{len(a)} scans{' (' + ', '.join(up) + ')' if up else ''}, a smaller one in {len(down)}"
-                            f"{' (' + ', '.join(down) + ')' if down else ''}")
+                            f"{len(a)} scans{named['up']}, a smaller one in {len(down)}{named['down']}")
     if verdicts:
         head += "\n\n" + "; ".join(verdicts)[0].upper() + "; ".join(verdicts)[1:] + "."
     grid, at = g["impulses_Ns"], ", ".join(f"{100 * p:g}" for p in phases)
