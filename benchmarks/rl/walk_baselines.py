@@ -183,28 +183,33 @@ def load_predict(model_path: Path, residual: bool) -> Callable[[np.ndarray], np.
     return predict
 
 
-def _factories(models: dict[str, Path]) -> dict[str, Callable[[Any], Any]]:
+ROWS = ("AFC-CA", "PD", "CT", "PPO", "AFC-CA + residual")
+
+
+def _rows(models: dict[str, Path]) -> list[str]:
+    """The rows to evaluate: the classical controllers, and each policy that has been saved."""
+    saved = {"PPO": models["ppo"], "AFC-CA + residual": models["residual"]}
+    return [name for name in ROWS if name not in saved or Path(f"{saved[name]}.zip").exists()]
+
+
+def _factory(name: str, models: dict[str, Path]) -> Callable[[Any], Any]:
     """Row name → factory env → actor (Dict observation → N·m)."""
     from controllers import AFCCAController, ComputedTorqueController, PDController
 
-    out: dict[str, Callable[[Any], Any]] = {
-        "AFC-CA": AFCCAController.from_env, "PD": PDController.from_env,
-        "CT": ComputedTorqueController.from_env}
-    if Path(f"{models['ppo']}.zip").exists():
+    classical = {"AFC-CA": AFCCAController.from_env, "PD": PDController.from_env,
+                 "CT": ComputedTorqueController.from_env}
+    if name in classical:
+        return classical[name]
+    if name == "PPO":
         stack, predict = make_walk_rl_env(), load_predict(models["ppo"], residual=False)
         scale = stack.get_wrapper_attr("scale")
-        out["PPO"] = lambda env: WalkPolicyActor(predict, stack, scale)
-    if Path(f"{models['residual']}.zip").exists():
-        rstack, rpredict = make_walk_residual_env(), load_predict(models["residual"], residual=True)
-        bound = rstack.get_wrapper_attr("bound")
-        out["AFC-CA + residual"] = lambda env: ResidualPolicyActor(AFCCAController.from_env(env), rpredict,
-                                                                   rstack, bound)
-    return out
+        return lambda env: WalkPolicyActor(predict, stack, scale)
+    rstack, rpredict = make_walk_residual_env(), load_predict(models["residual"], residual=True)
+    bound = rstack.get_wrapper_attr("bound")
+    return lambda env: ResidualPolicyActor(AFCCAController.from_env(env), rpredict, rstack, bound)
 
 
-def evaluate(models: dict[str, Path], seeds: int = EVAL_SEEDS, push_grid: list[float] | None = None,
-             lookahead: int | None = None) -> dict[str, Any]:
-    """Every row on the same episodes: ``seeds`` seeds of 10 s, and the push scans from seed 0."""
+def _push_setup(push_grid: list[float] | None, lookahead: int | None) -> dict[str, Any]:
     from benchmarks.walk.experiment import (
         PUSH_AFTER,
         PUSH_DURATION,
@@ -214,64 +219,84 @@ def evaluate(models: dict[str, Path], seeds: int = EVAL_SEEDS, push_grid: list[f
         PUSH_PHASES,
         PUSH_STEP,
         _grid,
-        _outcome,
-        scan_outcomes,
-        walk_once,
     )
+    from biped_env.world.gait import load_gait
+
+    return {"impulses_Ns": _grid(PUSH_GRID, PUSH_MAX) if push_grid is None else list(push_grid),
+            "lookahead": PUSH_LOOKAHEAD if lookahead is None else lookahead, "phases": list(PUSH_PHASES),
+            "step": PUSH_STEP, "duration_s": PUSH_DURATION, "after_s": PUSH_AFTER,
+            # as benchmarks.walk: the push lands ≈ 1 s in, then PUSH_AFTER s and one step follow
+            "horizon_s": 1.0 + PUSH_AFTER + load_gait().step_duration, "seed": 0,
+            "configuration": "the RL-ready walking configuration (5 ms, start noise ±0.01)"}
+
+
+def _evaluate_row(name: str, models: dict[str, Path], seeds: int, grid: dict[str, Any]) -> dict[str, Any]:
+    """One row: ``seeds`` episodes of 10 s, and (if it walked once) the push scans from seed 0."""
+    from benchmarks.walk.experiment import _outcome, scan_outcomes, walk_once
     from biped_env.world.disturbances import TorsoImpulse
     from biped_env.world.gait import load_gait
 
-    gait = load_gait()
+    t0 = time.perf_counter()
+    factory = _factory(name, models)
+    target = load_gait().speed
     kwargs = walk_rl_env_kwargs()
-    grid = _grid(PUSH_GRID, PUSH_MAX) if push_grid is None else push_grid
-    ahead = PUSH_LOOKAHEAD if lookahead is None else lookahead
-    horizon = 1.0 + PUSH_AFTER + gait.step_duration  # as benchmarks.walk: the push lands ≈ 1 s in
-    table, pushes = {}, {}
-    for name, factory in _factories(models).items():
-        t0 = time.perf_counter()
-        episodes = []
-        for seed in range(seeds):
-            r = evaluate_walk(_Built(factory), seed=seed)
-            w = walk_once(factory, 10.0, env_kwargs=kwargs, seed=seed)
-            speed = w["mean_speed_mps"]
-            episodes.append({"seed": seed, "return": r["return"], "return_per_step": r["return_per_step"],
-                             "fell": r["fell"], "time_up_s": r["time_up_s"], "distance_m": r["distance_m"],
-                             "mean_speed_mps": speed, "speed_error_mps": abs(speed - gait.speed),
-                             "cost_of_transport": w["cost_of_transport"], "steps_walked": w["steps"]})
-        cots = [e["cost_of_transport"] for e in episodes
-                if e["cost_of_transport"] is not None and not e["fell"]]
-        table[name] = {
-            "episodes": episodes, "walked_10s": sum(not e["fell"] for e in episodes),
-            "mean_return": float(np.mean([e["return"] for e in episodes])),
-            "mean_time_up_s": float(np.mean([e["time_up_s"] for e in episodes])),
-            "mean_distance_m": float(np.mean([e["distance_m"] for e in episodes])),
-            "mean_speed_error_mps": float(np.mean([e["speed_error_mps"] for e in episodes])),
-            "mean_cost_of_transport": float(np.mean(cots)) if cots else None}
-        scans = {}
-        if table[name]["walked_10s"] > 0:
-            for phase in PUSH_PHASES:
-                for sign, direction in ((1.0, "forward"), (-1.0, "backward")):
-                    def pushed(j: float, factory=factory, phase=phase, sign=sign) -> dict[str, Any]:
-                        push = TorsoImpulse(impulse=sign * j, duration=PUSH_DURATION, phase=phase,
-                                            step=PUSH_STEP)
-                        return _outcome(factory, {**kwargs, "disturbance": push}, horizon)
+    episodes = []
+    for seed in range(seeds):
+        r = evaluate_walk(_Built(factory), seed=seed)
+        w = walk_once(factory, 10.0, env_kwargs=kwargs, seed=seed)
+        speed = w["mean_speed_mps"]
+        episodes.append({"seed": seed, "return": r["return"], "return_per_step": r["return_per_step"],
+                         "fell": r["fell"], "time_up_s": r["time_up_s"], "distance_m": r["distance_m"],
+                         "mean_speed_mps": speed, "speed_error_mps": abs(speed - target),
+                         "cost_of_transport": w["cost_of_transport"], "steps_walked": w["steps"]})
+    cots = [e["cost_of_transport"] for e in episodes
+            if e["cost_of_transport"] is not None and not e["fell"]]
+    row = {"episodes": episodes, "walked_10s": sum(not e["fell"] for e in episodes),
+           "mean_return": float(np.mean([e["return"] for e in episodes])),
+           "mean_time_up_s": float(np.mean([e["time_up_s"] for e in episodes])),
+           "mean_distance_m": float(np.mean([e["distance_m"] for e in episodes])),
+           "mean_speed_error_mps": float(np.mean([e["speed_error_mps"] for e in episodes])),
+           "mean_cost_of_transport": float(np.mean(cots)) if cots else None}
+    scans = {}
+    if row["walked_10s"] > 0:
+        for phase in grid["phases"]:
+            for sign, direction in ((1.0, "forward"), (-1.0, "backward")):
+                def pushed(j: float, phase=phase, sign=sign) -> dict[str, Any]:
+                    push = TorsoImpulse(impulse=sign * j, duration=grid["duration_s"], phase=phase,
+                                        step=grid["step"])
+                    return _outcome(factory, {**kwargs, "disturbance": push}, grid["horizon_s"])
 
-                    scan = scan_outcomes(pushed, grid, ahead)
-                    scan.pop("details")
-                    scans[f"{direction}@{phase:g}"] = scan
-        pushes[name] = scans
-        print(f"{name}: walked {table[name]['walked_10s']}/{seeds}, return {table[name]['mean_return']:.1f}, "
-              f"pushes {[(k, s['value'], s['marks']) for k, s in scans.items()]} "
-              f"({time.perf_counter() - t0:.0f} s)", flush=True)
-    return {"table": table, "pushes": pushes,
+                scan = scan_outcomes(pushed, grid["impulses_Ns"], grid["lookahead"])
+                scan.pop("details")
+                scans[f"{direction}@{phase:g}"] = scan
+    print(f"{name}: walked {row['walked_10s']}/{seeds}, return {row['mean_return']:.1f}, "
+          f"pushes {[(k, v['value'], v['marks']) for k, v in scans.items()]} "
+          f"({time.perf_counter() - t0:.0f} s)", flush=True)
+    return {"row": row, "pushes": scans}
+
+
+def evaluate(models: dict[str, Path], seeds: int = EVAL_SEEDS, push_grid: list[float] | None = None,
+             lookahead: int | None = None, workers: int = 1) -> dict[str, Any]:
+    """Every row on the same episodes (``seeds`` seeds of 10 s; the push scans from seed 0), the
+    rows spread over ``workers`` processes."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from biped_env.world.gait import load_gait
+
+    grid = _push_setup(push_grid, lookahead)
+    names = _rows(models)
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            done = list(pool.map(_evaluate_row, names, [models] * len(names), [seeds] * len(names),
+                                 [grid] * len(names)))
+    else:
+        done = [_evaluate_row(name, models, seeds, grid) for name in names]
+    return {"table": {n: d["row"] for n, d in zip(names, done, strict=True)},
+            "pushes": {n: d["pushes"] for n, d in zip(names, done, strict=True)},
             "episodes": {"seeds": list(range(seeds)), "seconds": 10.0,
                          "control_period_s": WALK_RL_CONTROL_PERIOD, "reset_noise_scale": WALK_RL_RESET_NOISE,
-                         "task": "WalkRLTask",
-                         "target_speed_mps": gait.speed},
-            "push_grid": {"impulses_Ns": grid, "lookahead": ahead, "phases": list(PUSH_PHASES),
-                          "step": PUSH_STEP, "duration_s": PUSH_DURATION, "after_s": PUSH_AFTER,
-                          "horizon_s": horizon, "seed": 0,
-                          "configuration": "the RL-ready walking configuration (5 ms, start noise ±0.01)"}}
+                         "task": "WalkRLTask", "target_speed_mps": load_gait().speed},
+            "push_grid": grid}
 
 
 class _Built:
@@ -340,6 +365,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="walk-eval: the residual policy (default: %(default)s)")
     ap.add_argument("--log", type=Path, default=None,
                     help="training: append each rollout's curve point to this file (default: none)")
+    ap.add_argument("--workers", type=int, default=2,
+                    help="walk-eval: processes the rows are spread over (default: 2)")
     ap.add_argument("--quick", action="store_true",
                     help="walk-eval: 1 seed and a 20 N·s push grid, for tests (default: off)")
     return ap
@@ -351,8 +378,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if args.n_envs < 1 or (args.steps is not None and args.steps < 1) or (args.wall is not None
                                                                            and args.wall <= 0):
         parser.error("--steps, --wall and --n-envs must be positive")
-    if not args.push_max > 0:
-        parser.error("--push-max must be positive")
+    if not args.push_max > 0 or args.workers < 1:
+        parser.error("--push-max and --workers must be positive")
     header = {"benchmark": "rl_walk", "env_id": "Biped5Walk-v0",
               "configuration": {"control_period_s": WALK_RL_CONTROL_PERIOD,
                                 "reset_noise_scale": WALK_RL_RESET_NOISE, "task": "WalkRLTask",
@@ -374,7 +401,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     out = {**_read(args.out), **header}
     started = time.perf_counter()
     quick = {"seeds": 1, "push_grid": [20.0], "lookahead": 0} if args.quick else {}
-    out.update(evaluate({"ppo": args.ppo_model, "residual": args.residual_model}, **quick))
+    models = {"ppo": args.ppo_model, "residual": args.residual_model}
+    out.update(evaluate(models, workers=args.workers, **quick))
     out["evaluation"] = {"wall_s": round(time.perf_counter() - started, 1), "quick": args.quick,
                          "versions": _versions(), "machine": machine(),
                          "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
