@@ -90,12 +90,26 @@ def _env_factory(which: str, push_max: float) -> Callable[[], Any]:
     return lambda: make_walk_residual_env(disturbance=RandomTorsoImpulse(push_max))
 
 
+def build_model(which: str, venv: Any, seed: int) -> Any:
+    """The untrained PPO model of ``which`` on ``venv``; for the residual, the mean action's last
+    layer is zeroed, so the untrained policy's deterministic action is exactly 0 (AFC-CA alone)."""
+    import torch
+    from stable_baselines3 import PPO
+
+    settings = PPO_SETTINGS if which == "ppo" else RESIDUAL_SETTINGS
+    model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **settings)
+    if which == "residual":
+        with torch.no_grad():
+            model.policy.action_net.weight.zero_()
+            model.policy.action_net.bias.zero_()
+    return model
+
+
 def train(which: str, steps: int, wall_s: float, n_envs: int, seed: int, model_path: Path,
           push_max: float = DEFAULT_PUSH_MAX, log: Path | None = None) -> dict[str, Any]:
     """Train PPO (``which`` = "ppo") or the residual ("residual") within the budget; save the policy
     and its VecNormalize statistics; return the training record."""
     import torch
-    from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
@@ -140,11 +154,7 @@ def train(which: str, steps: int, wall_s: float, n_envs: int, seed: int, model_p
 
     venv = make_vec_env(_env_factory(which, push_max), n_envs=n_envs, seed=seed)
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=settings["gamma"])
-    model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **settings)
-    if which == "residual":  # the mean action starts at exactly zero: the untrained policy is AFC-CA
-        with torch.no_grad():
-            model.policy.action_net.weight.zero_()
-            model.policy.action_net.bias.zero_()
+    model = build_model(which, venv, seed)
     budget = Budget()
     started = time.perf_counter()
     model.learn(total_timesteps=steps, callback=budget)
