@@ -286,15 +286,15 @@ def _evaluate_row(name: str, models: dict[str, Path], seeds: int, grid: dict[str
 
 
 def evaluate(models: dict[str, Path], seeds: int = EVAL_SEEDS, push_grid: list[float] | None = None,
-             lookahead: int | None = None, workers: int = 1) -> dict[str, Any]:
-    """Every row on the same episodes (``seeds`` seeds of 10 s; the push scans from seed 0), the
-    rows spread over ``workers`` processes."""
+             lookahead: int | None = None, workers: int = 1, rows: tuple[str, ...] = ROWS) -> dict[str, Any]:
+    """Every row of ``rows`` on the same episodes (``seeds`` seeds of 10 s; the push scans from seed
+    0), the rows spread over ``workers`` processes."""
     from concurrent.futures import ProcessPoolExecutor
 
     from biped_env.world.gait import load_gait
 
     grid = _push_setup(push_grid, lookahead)
-    names = _rows(models)
+    names = [name for name in _rows(models) if name in rows]
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
             done = list(pool.map(_evaluate_row, names, [models] * len(names), [seeds] * len(names),
@@ -377,6 +377,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="training: append each rollout's curve point to this file (default: none)")
     ap.add_argument("--workers", type=int, default=2,
                     help="walk-eval: processes the rows are spread over (default: 2)")
+    ap.add_argument("--rows", default="",
+                    help="walk-eval: comma-separated rows to (re)run, merged into --out's table, of "
+                         f"{', '.join(ROWS)} (default: all)")
     ap.add_argument("--quick", action="store_true",
                     help="walk-eval: 1 seed and a 20 N·s push grid, for tests (default: off)")
     return ap
@@ -408,14 +411,26 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
               f"(stopped by {record['stopped_by']}); "
               f"last rollout: return {last.get('mean_return')}, up {last.get('mean_time_up_s')} s")
         return out
-    out = {**_read(args.out), **header}
     started = time.perf_counter()
     quick = {"seeds": 1, "push_grid": [20.0], "lookahead": 0} if args.quick else {}
     models = {"ppo": args.ppo_model, "residual": args.residual_model}
-    out.update(evaluate(models, workers=args.workers, **quick))
-    out["evaluation"] = {"wall_s": round(time.perf_counter() - started, 1), "quick": args.quick,
-                         "versions": _versions(), "machine": machine(),
-                         "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
+    rows = tuple(name.strip() for name in args.rows.split(",")) if args.rows else ROWS
+    unknown = [name for name in rows if name not in ROWS]
+    if unknown:
+        parser.error(f"--rows: unknown {unknown}, choose from {', '.join(ROWS)}")
+    got = evaluate(models, workers=args.workers, rows=rows, **quick)
+    out = {**_read(args.out), **header}  # read after the evaluation: a training may have written
+    if args.rows:  # merge into the rows evaluated before, on the same episodes and grid
+        for key in ("table", "pushes"):
+            merged = {**out.get(key, {}), **got[key]}
+            got[key] = {name: merged[name] for name in ROWS if name in merged}
+    out.update(got)
+    runs = out.get("evaluation", {}).get("runs", []) if args.rows else []
+    runs.append({"rows": list(got["table"]) if not args.rows else list(rows), "workers": args.workers,
+                 "wall_s": round(time.perf_counter() - started, 1),
+                 "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None})
+    out["evaluation"] = {"wall_s": round(sum(r["wall_s"] for r in runs), 1), "runs": runs,
+                         "quick": args.quick, "versions": _versions(), "machine": machine()}
     _write(args.out, out)
     return out
 
