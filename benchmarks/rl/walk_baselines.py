@@ -25,7 +25,8 @@ the budget go into ``--out`` (``training.ppo`` / ``training.residual``); the pol
   walking benchmark's push grid (``benchmarks.walk.experiment``: forward and backward torso
   impulses of 4, 8, … 40 N·s over 20 ms at 25, 50 and 75 % of step 2, scanned from below with
   ``scan_outcomes``, 3 s of walking after the push) on the RL-ready configuration from seed 0.
-  Writes ``table`` and ``pushes`` into ``--out`` (keeps ``training``).
+  Writes ``table`` and ``pushes`` into ``--out`` (keeps ``training``) and the learning curves
+  beside it (``rl_walk.png``).
 
 Run::
 
@@ -324,6 +325,35 @@ class _Built:
         return self.actor(obs)
 
 
+def plot_curves(out: dict[str, Any], path: Path) -> None:
+    """The learning curves (mean return and time up of each rollout's training episodes against the
+    steps) of the trainings in ``out``, written to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_r, ax_t) = plt.subplots(1, 2, figsize=(10, 3.6))
+    for which, label in (("ppo", "PPO"), ("residual", "AFC-CA + residual")):
+        curve = out.get("training", {}).get(which, {}).get("curve", [])
+        if curve:
+            steps = np.array([c["steps"] for c in curve])
+            weights = np.array([c["episodes"] for c in curve], dtype=float)
+            for ax, key in ((ax_r, "mean_return"), (ax_t, "mean_time_up_s")):
+                y = np.array([c[key] for c in curve])
+                line, = ax.plot(steps, y, alpha=0.3, lw=0.8)
+                # the mean over the episodes of the last 10 rollouts
+                k = np.ones(min(10, len(y)))
+                smooth = np.convolve(y * weights, k, "valid") / np.convolve(weights, k, "valid")
+                ax.plot(steps[len(k) - 1:], smooth, color=line.get_color(), lw=2, label=label)
+    ax_r.set(xlabel="environment steps", ylabel="mean training return (WalkRLTask)")
+    ax_t.set(xlabel="environment steps", ylabel="mean time up [s] (10 s = walked)", ylim=(0, 10.5))
+    ax_r.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def _read(path: Path) -> dict[str, Any]:
     return json.loads(path.read_text()) if path.exists() else {}
 
@@ -432,6 +462,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     out["evaluation"] = {"wall_s": round(sum(r["wall_s"] for r in runs), 1), "runs": runs,
                          "quick": args.quick, "versions": _versions(), "machine": machine()}
     _write(args.out, out)
+    if not args.quick:
+        plot_curves(out, args.out.with_suffix(".png"))
     return out
 
 
