@@ -134,6 +134,14 @@ def test_trained_policies_load_and_a_fresh_residual_is_afc_ca(tmp_path):
     ppo = load_predict(tmp_path / "ppo", residual=False)
     a = ppo(make_walk_rl_env().reset(seed=0)[0])
     assert a.shape == (4,) and np.all(np.isfinite(a))
+    from benchmarks.rl.walk_baselines import _factory
+
+    models = {"ppo": tmp_path / "ppo", "residual": tmp_path / "res"}
+    env = gym.make("Biped5Walk-v0", **walk_rl_env_kwargs())
+    obs, _ = env.reset(seed=0)
+    for name in ("PPO", "AFC-CA + residual"):  # the evaluation's actors: Dict observation → N·m
+        tau = _factory(name, models)(env)(obs)
+        assert tau.shape == (4,) and np.all(np.isfinite(tau)), name
     residual = load_predict(tmp_path / "res", residual=True)
     assert np.all(np.abs(residual(make_walk_residual_env().reset(seed=0)[0])) <= 1.0)
     # Untrained, the residual's deterministic action is exactly 0: the policy starts as AFC-CA.

@@ -212,8 +212,13 @@ def _factory(name: str, models: dict[str, Path]) -> Callable[[Any], Any]:
     if name in classical:
         return classical[name]
     if name == "PPO":
+        from biped_env.wrappers import NormalizedAction
+
         stack, predict = make_walk_rl_env(), load_predict(models["ppo"], residual=False)
-        scale = stack.get_wrapper_attr("scale")
+        env = stack
+        while not isinstance(env, NormalizedAction):  # its scale (N·m per unit), not ScaleObservation's
+            env = env.env
+        scale = env.scale
         return lambda env: WalkPolicyActor(predict, stack, scale)
     rstack, rpredict = make_walk_residual_env(), load_predict(models["residual"], residual=True)
     bound = rstack.get_wrapper_attr("bound")
