@@ -259,7 +259,7 @@ def _rl_walk_block(r: dict[str, Any]) -> str:
         text = (f"- **{label}** (stable-baselines3 {t['versions'].get('stable_baselines3', '?')}, torch "
                 f"{t['versions'].get('torch', '?')}): budget {b['steps']:,} steps or {b['wall_s']:.0f} s, "
                 f"{b['n_envs']} envs in a {b['vec_env']}, {b['torch_threads']} torch thread, "
-                f"{b['cores']} cores; "
+                f"CPU cores: {b['cores']}; "
                 f"it did {t['steps_done']:,} steps in {t['wall_s']:.0f} s ({t['steps_per_s']:.0f} steps/s, "
                 f"stopped by the {'wall-time' if t['stopped_by'] == 'wall' else 'step'} budget)")
         if t.get("push_max_Ns") is not None:

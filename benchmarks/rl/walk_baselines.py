@@ -431,7 +431,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     header = {"benchmark": "rl_walk", "env_id": "Biped5Walk-v0",
               "configuration": {"control_period_s": WALK_RL_CONTROL_PERIOD,
                                 "reset_noise_scale": WALK_RL_RESET_NOISE, "task": "WalkRLTask",
-                                "episode_s": 10.0, "residual_fraction": RESIDUAL_FRACTION}}
+                                "episode_s": 10.0, "residual_fraction": RESIDUAL_FRACTION},
+              "versions": _versions(), "machine": machine()}
     if args.command in ("walk-ppo", "walk-residual"):
         which = "ppo" if args.command == "walk-ppo" else "residual"
         steps, wall = DEFAULT_BUDGETS[which]
