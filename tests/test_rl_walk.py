@@ -35,10 +35,12 @@ def test_gymnasium_check_env_is_clean():
 
 
 def test_sb3_check_env_is_clean():
-    sb3 = pytest.importorskip("stable_baselines3")
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        sb3.common.env_checker.check_env(make_walk_rl_env(), warn=True)
+        sb3_check_env(make_walk_rl_env(), warn=True)
     assert [str(w.message) for w in caught] == []
 
 

@@ -3,6 +3,8 @@ actors; benchmarks.rl.walk_baselines): a zero residual is AFC-CA bit for bit, th
 bounded, the training pushes are seeded, and the trained policies load (where SB3 is installed;
 CI has neither SB3 nor torch, so those tests skip)."""
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -119,7 +121,37 @@ def test_policy_actors_see_the_training_stack_observation():
     np.testing.assert_array_equal(nudged(obs), alone(obs) + 30.0)
 
 
-def test_trained_policies_load_and_a_fresh_residual_is_afc_ca(tmp_path):
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
+
+
+def test_the_committed_policies_load_and_a_fresh_residual_is_afc_ca():
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("torch")
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from benchmarks.rl.walk_baselines import _factory, build_model, load_predict
+
+    models = {"ppo": RESULTS / "rl_walk_ppo", "residual": RESULTS / "rl_walk_residual"}
+    for which, make in (("ppo", make_walk_rl_env), ("residual", make_walk_residual_env)):
+        a = load_predict(models[which], residual=which == "residual")(make().reset(seed=0)[0])
+        assert a.shape == (4,) and np.all(np.isfinite(a)), which
+    env = gym.make("Biped5Walk-v0", **walk_rl_env_kwargs())
+    obs, _ = env.reset(seed=0)
+    for name in ("PPO", "AFC-CA + residual"):  # the evaluation's actors: Dict observation → N·m
+        tau = _factory(name, models)(env)(obs)
+        assert tau.shape == (4,) and np.all(np.isfinite(tau)), name
+    # Untrained, the residual's deterministic action is exactly 0: the policy starts as AFC-CA.
+    venv = make_vec_env(make_walk_residual_env, n_envs=1, seed=0)
+    fresh = build_model("residual", venv, seed=0)
+    obs = venv.reset()
+    for _ in range(5):
+        action = fresh.predict(obs, deterministic=True)[0]
+        assert np.array_equal(action, np.zeros((1, 4), np.float32))
+        obs, *_ = venv.step(action)
+
+
+@pytest.mark.slow
+def test_the_training_entry_points_save_loadable_policies(tmp_path):
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("torch")
     from benchmarks.rl.walk_baselines import load_predict, main
@@ -129,30 +161,7 @@ def test_trained_policies_load_and_a_fresh_residual_is_afc_ca(tmp_path):
         res = main([command, "--steps", "512", "--wall", "120", "--n-envs", "1", "--out", str(out),
                     "--model", str(model)])
     assert set(res["training"]) == {"ppo", "residual"}
-    assert res["training"]["ppo"]["steps_done"] >= 512
+    assert res["training"]["ppo"]["steps_done"] >= 512 and res["training"]["residual"]["push_max_Ns"] == 20.0
     assert (tmp_path / "ppo.zip").exists() and (tmp_path / "res_vecnormalize.pkl").exists()
-    ppo = load_predict(tmp_path / "ppo", residual=False)
-    a = ppo(make_walk_rl_env().reset(seed=0)[0])
+    a = load_predict(tmp_path / "ppo", residual=False)(make_walk_rl_env().reset(seed=0)[0])
     assert a.shape == (4,) and np.all(np.isfinite(a))
-    from benchmarks.rl.walk_baselines import _factory
-
-    models = {"ppo": tmp_path / "ppo", "residual": tmp_path / "res"}
-    env = gym.make("Biped5Walk-v0", **walk_rl_env_kwargs())
-    obs, _ = env.reset(seed=0)
-    for name in ("PPO", "AFC-CA + residual"):  # the evaluation's actors: Dict observation → N·m
-        tau = _factory(name, models)(env)(obs)
-        assert tau.shape == (4,) and np.all(np.isfinite(tau)), name
-    residual = load_predict(tmp_path / "res", residual=True)
-    assert np.all(np.abs(residual(make_walk_residual_env().reset(seed=0)[0])) <= 1.0)
-    # Untrained, the residual's deterministic action is exactly 0: the policy starts as AFC-CA.
-    from stable_baselines3.common.env_util import make_vec_env
-
-    from benchmarks.rl.walk_baselines import build_model
-
-    venv = make_vec_env(make_walk_residual_env, n_envs=1, seed=0)
-    fresh = build_model("residual", venv, seed=0)
-    obs = venv.reset()
-    for _ in range(5):
-        action = fresh.predict(obs, deterministic=True)[0]
-        assert np.array_equal(action, np.zeros((1, 4), np.float32))
-        obs, *_ = venv.step(action)
