@@ -28,6 +28,13 @@ return, and whether and when it fell.
 beats every way of falling), actions in [−1, 1] (τ = 150 N·m · a), and a flat 46-float
 observation (:data:`WALK_RL_KEYS`) divided by measured scales and clipped to ±5
 (:func:`walk_obs_scales`). :func:`evaluate_walk` runs any actor on it.
+
+**Residual RL.** :func:`make_walk_residual_env` is the same configuration with
+:class:`ResidualAction` in place of the normalised action: the policy's a ∈ [−1, 1]⁴ corrects
+AFC-CA's torques by at most :data:`RESIDUAL_FRACTION` of the motor limit (τ = τ_AFC-CA + 0.2 · 150 N·m
+· a, :func:`residual_torque`); :class:`RandomTorsoImpulse` draws a torso push per episode from the
+env's seeded generator; :class:`WalkPolicyActor` and :class:`ResidualPolicyActor` run trained
+policies on the Dict env (``benchmarks/rl/walk_baselines.py``, docs/rl.md).
 """
 
 from __future__ import annotations
