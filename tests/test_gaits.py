@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+import warnings
 
 import gymnasium as gym
 import mujoco
@@ -19,6 +20,7 @@ from biped_env.gaits.command import SpeedCommand
 from biped_env.model.mjcf import ModelConfig
 from biped_env.walking.model import load_floor_model
 from biped_env.world.gait import load_gait
+from biped_env.world.terrain import Slope
 
 
 @pytest.fixture(scope="module")
@@ -265,9 +267,19 @@ def test_cli_optimizes_from_the_library_and_refuses_an_infeasible_speed(tmp_path
 
 
 @pytest.mark.parametrize("slope", [4.0, -4.0])
-def test_afc_walks_a_slope_gait_on_tilted_gravity(slope):
-    """A slope gait runs in its slope's frame: the env tilts gravity and shifts the gait's absolute
-    angles by the slope (a flat-frame gait on tilted gravity runs away and falls)."""
+def test_afc_walks_a_slope_gait_on_its_real_slope(slope):
+    """A slope gait walks the real Slope terrain (gravity vertical, the floor tilted), at its speed
+    along x, with no warning; the gravity of the model stays vertical."""
     path = next(e.path for e in gait_library() if e.speed == 0.5 and e.slope_deg == slope)
-    speed, _ = _walk({"gait": str(path)}, 4.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = gym.make("Biped5Walk-v0", gait=str(path), terrain=Slope(slope)).unwrapped
+    assert env.model.opt.gravity[0] == 0.0
+    speed, _ = _walk({"gait": str(path), "terrain": Slope(slope)}, 4.0)
     assert speed == pytest.approx(0.5, rel=0.1)
+
+
+def test_a_slope_gait_on_flat_ground_warns():
+    path = next(e.path for e in gait_library() if e.slope_deg == 4.0)
+    with pytest.warns(UserWarning, match="made for a 4° slope"):
+        gym.make("Biped5Walk-v0", gait=str(path))

@@ -144,13 +144,16 @@ def test_step_geometry_is_in_the_model():
     assert model.geom("terrain_step_0").type == mujoco.mjtGeom.mjGEOM_BOX
 
 
-def test_a_slope_gait_on_a_terrain_warns():
-    """A slope gait tilts gravity by its slope: on any terrain but flat ground that adds up."""
-    with pytest.warns(UserWarning, match="tilts gravity"):
-        check_gait_slope(types.SimpleNamespace(slope_deg=2.0), Slope(2.0))
+def test_a_slope_gait_warns_off_its_slope():
+    """A slope gait expects its real slope: on another terrain slope (flat ground included) it warns;
+    on its own slope, and a flat-ground gait on any terrain, it does not."""
+    with pytest.warns(UserWarning, match="made for a 2° slope"):
+        check_gait_slope(types.SimpleNamespace(slope_deg=2.0), Flat())
+    with pytest.warns(UserWarning, match="slope of -2°"):
+        check_gait_slope(types.SimpleNamespace(slope_deg=2.0), Slope(-2.0))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_gait_slope(types.SimpleNamespace(slope_deg=2.0), Flat())
+        check_gait_slope(types.SimpleNamespace(slope_deg=2.0), Slope(2.0))
         check_gait_slope(types.SimpleNamespace(slope_deg=0.0), Slope(2.0))  # a flat-ground gait: any terrain
         check_gait_slope(types.SimpleNamespace(), Steps([0.02], [1.0]))
 

@@ -44,20 +44,45 @@ CHANGE_PLAN = ((0.0, 0.5), (4.0, 1.0), (16.0, 0.5))  # (time s, speed m/s)
 CHANGE_SECONDS = 28.0
 
 
-def _controller(kind: str, env: Any) -> Any:
+# The PD diagnostic: the same law at twice the paper's bandwidth (Kp × 4), 1/s.
+PD_DIAGNOSTIC_BANDWIDTH = 60.0
+# The steady part of a walk for the step statistics: its last this many steps.
+STEADY_STEPS = 6
+
+
+def _controller(kind: str, env: Any, params: dict | None = None) -> Any:
     from controllers import controller_class
 
-    return controller_class(kind).from_env(env)
+    return controller_class(kind).from_env(env, **(params or {}))
+
+
+def _env_kwargs(entry: Any) -> dict[str, Any]:
+    """A library gait's env: its file, on its real slope (``terrain=Slope``) where it has one."""
+    from biped_env.world.terrain import Slope
+
+    kwargs: dict[str, Any] = {"gait": str(entry.path)}
+    if entry.slope_deg:
+        kwargs["terrain"] = Slope(entry.slope_deg)
+    return kwargs
 
 
 def walk_gait(
-    kind: str, env_kwargs: dict, seconds: float, *, seed: int = 0, qvel_scale: float = 1.0
+    kind: str,
+    env_kwargs: dict,
+    seconds: float,
+    *,
+    seed: int = 0,
+    qvel_scale: float = 1.0,
+    params: dict | None = None,
 ) -> dict[str, Any]:
-    """One walk; the phase rate at each mid-step crossing (s = 0.5) and each step's speed."""
+    """One walk; the phase rate at each mid-step crossing (s = 0.5) and each step's speed; over the
+    last :data:`STEADY_STEPS` steps, the mean step length and period against the orbit's, the phase
+    rate just after touchdown, and the walk's mean stance-knee tracking error e = (θ̄1 − θ̄2) − (θ1 − θ2)
+    (rad; < 0: the stance knee more bent than the reference)."""
     from biped_env.walking.env import Biped5WalkEnv
 
     env = Biped5WalkEnv(**env_kwargs)
-    ctrl = _controller(kind, env)
+    ctrl = _controller(kind, env, params)
     obs, _ = env.reset(seed=seed, options={"qvel_scale": qvel_scale})
     ctrl.reset()
     peak = np.zeros(4)
@@ -65,14 +90,18 @@ def walk_gait(
     mid_rates, steps = [], []
     info: dict[str, Any] = {"termination_reason": None, "time": 0.0}
     fell_at, past_mid = None, False
+    knee_error, post_rates = 0.0, []
     for _ in range(int(round(seconds / env.dt))):
         obs, _, terminated, _, info = env.step(ctrl(obs))
         tau = info["joint_torque"]
         np.maximum(peak, np.abs(tau), out=peak)
         td = obs["theta_dot"]
         work += float(np.abs(tau * (td[1:] - td[:-1])).sum()) * env.dt
+        err = obs["theta_ref"] - obs["theta"]
+        knee_error += float(err[0] - err[1])
         if info["touchdown"]:
             past_mid = False
+            post_rates.append(0.5 * float(td[0] + td[1]))
             steps.append(
                 {
                     "t": info["time"],
@@ -90,7 +119,22 @@ def walk_gait(
     distance = float(env.data.qpos[0] - env.sim.start_qpos[0])
     elapsed = float(info["time"])
     mass = env.plant.params.total_mass
+    steady = steps[-STEADY_STEPS:]
+    gait = env.gait
+    length = float(np.mean([s["length"] for s in steady])) if steady else None
+    period = float(np.mean([s["duration"] for s in steady])) if steady else None
     return {
+        "steady_steps": {
+            "steps": len(steady),
+            "step_length_m": length,
+            "step_period_s": period,
+            "orbit_step_length_m": gait.step_length,
+            "orbit_step_period_s": gait.step_duration,
+            "length_error": None if length is None else length / gait.step_length - 1.0,
+            "period_error": None if period is None else period / gait.step_duration - 1.0,
+            "post_impact_rate_radps": float(np.mean(post_rates[-STEADY_STEPS:])) if post_rates else None,
+        },
+        "stance_knee_error_rad": knee_error / max(int(round(elapsed / env.dt)), 1),
         "fell": fell_at is not None,
         "fell_at_s": fell_at,
         "reason": info["termination_reason"],
@@ -274,6 +318,27 @@ def _probe(low: float, high: float) -> dict[str, Any]:
     return result
 
 
+def _static_sag(gaits: list[dict[str, Any]], entries) -> None:
+    """Whether PD's speed error is a static sag: each gait's constraints with the stance knee row
+    offset by PD's mean stance-knee error (α_knee_st − e, the knee bent by −e), their exact orbit
+    under the full dynamics (:func:`biped_env.gaits.optimize.exact_orbit`): its speed against the
+    gait's, stored as ``pd_diagnostic["static_sag_speed_error"]``."""
+    from biped_env.gaits.model import walker_model
+    from biped_env.gaits.optimize import exact_orbit
+    from biped_env.world.gait import read_gait
+
+    model = walker_model()
+    for row, e in zip(gaits, entries, strict=True):
+        g = read_gait(e.path)
+        alpha = np.array(g.alpha, dtype=np.float64)
+        alpha[1, :] -= row["controllers"]["pd"]["stance_knee_error_rad"]
+        base = exact_orbit(model, g.alpha, g.theta_plus, g.theta_minus, samples=None, slope=0.0)
+        sag = exact_orbit(model, alpha, g.theta_plus, g.theta_minus, samples=None)
+        row["pd_diagnostic"]["static_sag_speed_error"] = (
+            sag["speed_mps"] / base["speed_mps"] - 1.0 if "speed_mps" in sag and "speed_mps" in base else None
+        )
+
+
 def _frost_anchor() -> dict[str, Any]:
     """The shipped FROST gait's constraints under this objective and model, against the library's
     0.75 m/s gait."""
@@ -339,8 +404,8 @@ def run(
             "slope_deg": e.slope_deg,
             "controllers": {},
         }
+        kwargs = _env_kwargs(e)
         for kind in CONTROLLERS:
-            kwargs = {"gait": str(e.path)}
             res = walk_gait(kind, kwargs, seconds, seed=seed)
             nominal = res.pop("mid_rates")
             res.pop("step_log")
@@ -358,6 +423,15 @@ def run(
                 file=sys.stderr,
                 flush=True,
             )
+        # The cause of PD's speed error (docs/gaits.md): the same law with Kp four times larger.
+        diag = walk_gait("pd", kwargs, seconds, seed=seed, params={"bandwidth": PD_DIAGNOSTIC_BANDWIDTH})
+        diag.pop("mid_rates")
+        diag.pop("step_log")
+        diag["speed_error"] = diag["mean_speed_mps"] / e.speed - 1.0
+        diag["bandwidth"] = PD_DIAGNOSTIC_BANDWIDTH
+        row["pd_diagnostic"] = diag
+        print(f"{e.path.name} PD λ={PD_DIAGNOSTIC_BANDWIDTH:g}: {diag['mean_speed_mps']:.3f} m/s "
+              f"({100 * diag['speed_error']:+.1f} %)", file=sys.stderr, flush=True)
         gaits.append(row)
     changes = {kind: speed_change(kind, seed, 12.0 if quick else CHANGE_SECONDS) for kind in CONTROLLERS}
     result: dict[str, Any] = {
@@ -377,6 +451,7 @@ def run(
     except ImportError:
         have_casadi = False
     if have_casadi:
+        _static_sag(gaits, entries)
         result["optimizer"]["anchor"] = _frost_anchor()
         if solve_speeds:
             result["optimizer"]["fresh_solves"] = _fresh_solves(list(solve_speeds))

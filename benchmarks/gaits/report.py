@@ -34,6 +34,73 @@ def walk_table(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def pd_table(res: dict[str, Any]) -> str:
+    """PD's speed error per gait and its measured parts (docs/gaits.md, "Why PD walks fast")."""
+    lines = [
+        "| gait | PD speed error | step length error | step period error | θ̇_p after touchdown, "
+        "PD / AFC-CA | stance-knee error PD, AFC-CA (mrad) | PD at λ = "
+        f"{_bandwidth(res)}/s: speed error (knee error, mrad) | "
+        "the knee offset as a static sag: orbit speed error |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in res["gaits"]:
+        pd, afc = row["controllers"]["pd"], row["controllers"]["afc"]
+        diag = row.get("pd_diagnostic")
+        st, sa = pd["steady_steps"], afc["steady_steps"]
+        ratio = (
+            st["post_impact_rate_radps"] / sa["post_impact_rate_radps"]
+            if st["post_impact_rate_radps"] and sa["post_impact_rate_radps"]
+            else None
+        )
+        lines.append(
+            f"| {row['file']} | {100 * pd['speed_error']:+.1f} % | {_pct(st['length_error'])} | "
+            f"{_pct(st['period_error'])} | {_f(ratio)} | {1e3 * pd['stance_knee_error_rad']:+.1f}, "
+            f"{1e3 * afc['stance_knee_error_rad']:+.1f} | "
+            + ("–" if diag is None else
+               f"{100 * diag['speed_error']:+.1f} % ({1e3 * diag['stance_knee_error_rad']:+.1f})"
+               + ("" if not diag["fell"] else " (fell)"))
+            + f" | {_pct(None if diag is None else diag.get('static_sag_speed_error'))} |"
+        )
+    return "\n".join(lines)
+
+
+def _pct(value: float | None) -> str:
+    return "–" if value is None else f"{100 * value:+.1f} %"
+
+
+def _bandwidth(res: dict[str, Any]) -> str:
+    diag = next((g["pd_diagnostic"] for g in res["gaits"] if g.get("pd_diagnostic")), None)
+    return "–" if diag is None else f"{diag['bandwidth']:g}"
+
+
+def pd_summary(res: dict[str, Any]) -> str:
+    rows = res["gaits"]
+    errs = np.array([g["controllers"]["pd"]["speed_error"] for g in rows])
+    periods = np.array([g["controllers"]["pd"]["steady_steps"]["period_error"] for g in rows], dtype=float)
+    lengths = np.array([g["controllers"]["pd"]["steady_steps"]["length_error"] for g in rows], dtype=float)
+    knees = np.array([g["controllers"]["pd"]["stance_knee_error_rad"] for g in rows])
+    diags = [g["pd_diagnostic"] for g in rows if g.get("pd_diagnostic")]
+    text = (
+        f"Over the {len(rows)} gaits PD walks {100 * errs.min():+.1f} … {100 * errs.max():+.1f} % off the "
+        f"gait's speed ({int(np.sum(np.abs(errs) <= 0.10))} within 10 %). Its steady steps are "
+        f"{100 * np.nanmin(lengths):+.1f} … {100 * np.nanmax(lengths):+.1f} % off the orbit's length but "
+        f"{100 * np.nanmin(periods):+.1f} … {100 * np.nanmax(periods):+.1f} % off its period; its stance "
+        f"knee is {1e3 * np.abs(knees).min():.1f} … {1e3 * np.abs(knees).max():.1f} mrad more bent than "
+        "the reference on average."
+    )
+    if diags:
+        d = np.array([x["speed_error"] for x in diags])
+        fell = sum(x["fell"] for x in diags)
+        text += (
+            f" The same law at λ = {diags[0]['bandwidth']:g}/s (Kp four times larger) walks "
+            f"{100 * d.min():+.1f} … {100 * d.max():+.1f} % off ({int(np.sum(np.abs(d) <= 0.10))} of "
+            f"{len(d)} within 10 %, {int(np.sum(np.abs(d) <= 0.05))} within 5 %"
+            + (f", {fell} fell" if fell else "")
+            + ")."
+        )
+    return text
+
+
 def summary_counts(res: dict[str, Any]) -> str:
     lines = []
     for kind in CONTROLLERS:
@@ -238,6 +305,8 @@ def write_doc(res: dict[str, Any], path: Path) -> None:
     fields = {
         "WALK_TABLE": walk_table(res),
         "WALK_SUMMARY": summary_counts(res),
+        "PD_SUMMARY": pd_summary(res),
+        "PD_TABLE": pd_table(res),
         "OPTIMIZER_TABLE": optimizer_table(res),
         "SOLVE_TIMES": solve_time_summary(res),
         "CHANGE_TABLE": change_table(res),

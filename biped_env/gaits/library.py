@@ -27,8 +27,7 @@ import numpy as np
 
 from biped_env.world.gait import Gait, read_gait
 
-__all__ = ["LibraryEntry", "blend", "gait_library", "in_slope_frame", "library_dir", "library_gait",
-           "speed_range"]
+__all__ = ["LibraryEntry", "blend", "gait_library", "library_dir", "library_gait", "speed_range"]
 
 # Two library gaits are "the same slope" within this, degrees.
 _SLOPE_TOL = 1e-6
@@ -134,30 +133,3 @@ def blend(first: Gait, second: Gait, weight: float, speed: float | None = None) 
         name=f"blend of {first.name!r} and {second.name!r} ({w:.3f})",
         source=f"interpolated {label:.4g} m/s",
     )
-
-
-def in_slope_frame(gait: Gait) -> Gait:
-    """The gait in the frame of its slope γ (x along the ground uphill, z normal to it), where the
-    walking env runs it (a flat floor, gravity tilted by γ). An absolute angle measured from the
-    world's vertical is γ larger there (a link along the vertical leans forward by γ, the hinge
-    axes being +y), so θ⁺, θ⁻ and the pitch shift by +γ, the relative joint angles (α) stay, and the
-    orbit's hip positions, velocities, accelerations and ground forces rotate:
-    (x′, z′) = (x cos γ + z sin γ, −x sin γ + z cos γ). A flat gait comes back unchanged."""
-    if not gait.slope_deg:
-        return gait
-    g = math.radians(gait.slope_deg)
-    c, s = math.cos(g), math.sin(g)
-
-    def rotate(rows: np.ndarray, shift: float) -> np.ndarray:
-        out = np.array(rows, dtype=np.float64)
-        x, z = out[..., 0].copy(), out[..., 1].copy()
-        out[..., 0], out[..., 1] = c * x + s * z, -s * x + c * z
-        if out.shape[-1] > 2:
-            out[..., 2] += shift
-        return out
-
-    return dataclasses.replace(
-        gait, theta_plus=gait.theta_plus + g, theta_minus=gait.theta_minus + g,
-        q_start=rotate(gait.q_start, g), dq_start=rotate(gait.dq_start, 0.0), orbit_q=rotate(gait.orbit_q, g),
-        orbit_dq=rotate(gait.orbit_dq, 0.0), orbit_ddq=rotate(gait.orbit_ddq, 0.0),
-        orbit_grf=rotate(gait.orbit_grf, 0.0), source=f"{gait.source} (in its slope's frame)")

@@ -195,15 +195,17 @@ def terrain_slope(terrain: Terrain) -> float:
 
 
 def check_gait_slope(gait: Any, terrain: Terrain) -> None:
-    """A slope gait (``slope_deg`` ≠ 0, :mod:`biped_env.gaits`) walks its slope by tilting gravity
-    over the flat floor (the idealisation the gait library uses today); on a terrain that is not
-    flat the two would add up, so that warns (a UserWarning naming both). A flat-ground gait walks
-    any terrain without a warning."""
+    """A gait is made for a ground slope (``slope_deg``, degrees, 0 for flat ground; the optimizer's
+    swing-foot clearance and touchdown are over the inclined ground, :mod:`biped_env.gaits`) and
+    walks it on the real terrain: a slope gait expects ``terrain=Slope(slope_deg)``. Where the
+    gait's slope and the terrain's planar slope (:func:`terrain_slope`) differ by more than 0.01°,
+    this warns (a UserWarning naming both). A flat-ground gait walks any terrain without a warning
+    (uneven ground is a disturbance for it)."""
     slope = float(getattr(gait, "slope_deg", 0.0) or 0.0)
-    if slope and not isinstance(terrain, Flat):
-        _warnings.warn(f"terrain: the gait was made for a {slope:g}° slope and tilts gravity by it; the "
-                       f"terrain {terrain!r} (slope {terrain_slope(terrain):g}°) comes on top", UserWarning,
-                       stacklevel=3)
+    ground = terrain_slope(terrain)
+    if slope and abs(slope - ground) > 0.01:
+        _warnings.warn(f"terrain: the gait was made for a {slope:g}° slope (terrain=Slope({slope:g})), "
+                       f"but the terrain {terrain!r} has a slope of {ground:g}°", UserWarning, stacklevel=3)
 
 
 class _Ground:
@@ -399,17 +401,10 @@ class WalkSim(SimCore):
             self._speed_range = speed_range(0.0)
             gait = self._library_gait(min(max(self.speed_command(0.0), self._speed_range[0]),
                                           self._speed_range[1]))
-        if gait is not None and gait.slope_deg:  # a slope: the floor stays the plane z = 0, gravity tilts
-            from biped_env.gaits.library import in_slope_frame
-
-            gait = in_slope_frame(gait)
         self.constraints = VirtualConstraints(gait)
         self.gait = self.constraints.gait
         check_gait_slope(self.gait, self.terrain)
         self.target_speed = self.gait.speed
-        if self.gait.slope_deg:
-            g, slope = -float(self.model.opt.gravity[2]), math.radians(self.gait.slope_deg)
-            self.model.opt.gravity[:] = (-g * math.sin(slope), 0.0, -g * math.cos(slope))
         idx = self.index
         self._lengths = np.array([link.length for link in self.params.links])
         # The measurement: row i = maps[stance] · z_i (biped_env/walking/row.py), summed by the

@@ -240,11 +240,11 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     | ``render_fast`` | bool | False | shadows, reflections, skybox off |
 
     ``gait`` also takes a gait JSON's path or a :class:`~biped_env.world.gait.Gait`; a speed picks
-    the flat-ground library gait of that speed or blends its two neighbours; a slope gait tilts
-    gravity by its slope (the floor stays the plane z = 0). ``speed_command``: at each touchdown
-    the next step's gait moves through the library toward the command, by ≤ 0.05 m/s per step
-    (:mod:`biped_env.gaits.command`); give ``gait`` or ``speed_command``, not both. The task's
-    target speed is the first gait's.
+    the flat-ground library gait of that speed or blends its two neighbours; a slope gait (the
+    library's ±2°, ±4°) walks its real slope: give it ``terrain=Slope(degrees)``.
+    ``speed_command``: at each touchdown the next step's gait moves through the library toward the
+    command, by ≤ 0.05 m/s per step (:mod:`biped_env.gaits.command`); give ``gait`` or
+    ``speed_command``, not both. The task's target speed is the first gait's.
 
     ## Terrain
     ``terrain=`` takes ``biped_env.terrain``'s ``Flat()``, ``Slope(degrees)`` (uphill positive),
@@ -255,8 +255,8 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     so a body contact fall is any other contact with the floor or the terrain. Where the ground
     behind the start is higher than at x = 0 (downhill), the start pose is lifted until the
     trailing foot is clear (``sim.start_lift``, m). Anything but a Terrain raises TypeError naming
-    ``terrain``, before a model is built. A gait with a ``slope`` attribute (degrees) that differs
-    from the terrain's slope warns (the hook for slope gaits).
+    ``terrain``, before a model is built. A slope gait (``slope_deg`` ≠ 0) on a terrain of another
+    slope warns (``biped_env.walking.core.check_gait_slope``).
 
     ## Version History
     * v0: initial version.
