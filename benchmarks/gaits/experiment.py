@@ -46,6 +46,8 @@ CHANGE_SECONDS = 28.0
 
 # The PD diagnostic: the same law at twice the paper's bandwidth (Kp × 4), 1/s.
 PD_DIAGNOSTIC_BANDWIDTH = 60.0
+# The phase rate "just after touchdown" is read this long after it (the soft impact is over), s.
+POST_IMPACT_DELAY = 0.01
 # The steady part of a walk for the step statistics: its last this many steps.
 STEADY_STEPS = 6
 
@@ -66,6 +68,23 @@ def _env_kwargs(entry: Any) -> dict[str, Any]:
     return kwargs
 
 
+def _momentum(env: Any, obs: dict) -> tuple[float, float]:
+    """σ, the robot's angular momentum about its stance foot (kg·m²/s, about +y: forward rotation
+    positive), and the centre of mass's x ahead of that foot (m), from the simulation's state:
+
+        σ = L_c + M·((z_c − z_f)·ẋ_c − (x_c − x_f)·ż_c),   dσ/dt = M·g·(x_c − x_f)  (ankle unactuated)
+    """
+    import mujoco
+
+    model, data = env.model, env.data
+    mujoco.mj_subtreeVel(model, data)
+    foot = data.site_xpos[env.sim.index.foot_site_ids[int(np.ravel(obs["stance"])[0])]]
+    mass = float(model.body_subtreemass[1])
+    r = data.subtree_com[1] - foot
+    v = data.subtree_linvel[1]
+    return float(data.subtree_angmom[1][1] + mass * (r[2] * v[0] - r[0] * v[2])), float(r[0])
+
+
 def walk_gait(
     kind: str,
     env_kwargs: dict,
@@ -77,8 +96,9 @@ def walk_gait(
 ) -> dict[str, Any]:
     """One walk; the phase rate at each mid-step crossing (s = 0.5) and each step's speed; over the
     last :data:`STEADY_STEPS` steps, the mean step length and period against the orbit's, the phase
-    rate just after touchdown, and the walk's mean stance-knee tracking error e = (θ̄1 − θ̄2) − (θ1 − θ2)
-    (rad; < 0: the stance knee more bent than the reference)."""
+    rate θ̇_p = (θ̇1 + θ̇2)/2 :data:`POST_IMPACT_DELAY` after touchdown (rad/s), and the walk's mean
+    stance-knee tracking error e = (θ̄1 − θ̄2) − (θ1 − θ2) (rad; < 0: the stance knee more bent than
+    the reference)."""
     from biped_env.walking.env import Biped5WalkEnv
 
     env = Biped5WalkEnv(**env_kwargs)
@@ -90,7 +110,7 @@ def walk_gait(
     mid_rates, steps = [], []
     info: dict[str, Any] = {"termination_reason": None, "time": 0.0}
     fell_at, past_mid = None, False
-    knee_error, post_rates = 0.0, []
+    knee_error, post_rates, waiting_rate, post_sigma, mid_sigma = 0.0, [], False, [], []
     for _ in range(int(round(seconds / env.dt))):
         obs, _, terminated, _, info = env.step(ctrl(obs))
         tau = info["joint_torque"]
@@ -99,9 +119,13 @@ def walk_gait(
         work += float(np.abs(tau * (td[1:] - td[:-1])).sum()) * env.dt
         err = obs["theta_ref"] - obs["theta"]
         knee_error += float(err[0] - err[1])
+        if waiting_rate and float(obs["time_in_step"][0]) >= POST_IMPACT_DELAY:
+            waiting_rate = False  # the phase rate once the impact is over
+            post_rates.append(0.5 * float(td[0] + td[1]))
+            post_sigma.append(_momentum(env, obs)[0])
         if info["touchdown"]:
             past_mid = False
-            post_rates.append(0.5 * float(td[0] + td[1]))
+            waiting_rate = True
             steps.append(
                 {
                     "t": info["time"],
@@ -113,6 +137,7 @@ def walk_gait(
         elif not past_mid and info["phase"] >= 0.5:
             past_mid = True
             mid_rates.append(0.5 * float(td[0] + td[1]))
+            mid_sigma.append(_momentum(env, obs))
         if terminated:
             fell_at = info["time"]
             break
@@ -133,6 +158,12 @@ def walk_gait(
             "length_error": None if length is None else length / gait.step_length - 1.0,
             "period_error": None if period is None else period / gait.step_duration - 1.0,
             "post_impact_rate_radps": float(np.mean(post_rates[-STEADY_STEPS:])) if post_rates else None,
+            "post_impact_momentum": float(np.mean(post_sigma[-STEADY_STEPS:])) if post_sigma else None,
+            "mid_step_momentum": float(np.mean([m[0] for m in mid_sigma[-STEADY_STEPS:]])) if mid_sigma
+            else None,
+            "mid_step_com_offset_m": float(np.mean([m[1] for m in mid_sigma[-STEADY_STEPS:]])) if mid_sigma
+            else None,
+            "mid_step_rate_radps": float(np.mean(mid_rates[-STEADY_STEPS:])) if mid_rates else None,
         },
         "stance_knee_error_rad": knee_error / max(int(round(elapsed / env.dt)), 1),
         "fell": fell_at is not None,
@@ -332,7 +363,7 @@ def _static_sag(gaits: list[dict[str, Any]], entries) -> None:
         g = read_gait(e.path)
         alpha = np.array(g.alpha, dtype=np.float64)
         alpha[1, :] -= row["controllers"]["pd"]["stance_knee_error_rad"]
-        base = exact_orbit(model, g.alpha, g.theta_plus, g.theta_minus, samples=None, slope=0.0)
+        base = exact_orbit(model, g.alpha, g.theta_plus, g.theta_minus, samples=None)
         sag = exact_orbit(model, alpha, g.theta_plus, g.theta_minus, samples=None)
         row["pd_diagnostic"]["static_sag_speed_error"] = (
             sag["speed_mps"] / base["speed_mps"] - 1.0 if "speed_mps" in sag and "speed_mps" in base else None

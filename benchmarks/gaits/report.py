@@ -37,24 +37,27 @@ def walk_table(res: dict[str, Any]) -> str:
 def pd_table(res: dict[str, Any]) -> str:
     """PD's speed error per gait and its measured parts (docs/gaits.md, "Why PD walks fast")."""
     lines = [
-        "| gait | PD speed error | step length error | step period error | θ̇_p after touchdown, "
-        "PD / AFC-CA | stance-knee error PD, AFC-CA (mrad) | PD at λ = "
+        "| gait | PD speed error | step length error | step period error | σ after touchdown, PD / AFC-CA "
+        "(kg·m²/s) | σ at mid-step, PD / AFC-CA | CoM ahead of the foot at mid-step, PD / AFC-CA (mm) | "
+        "stance-knee error, PD / AFC-CA (mrad) | PD at λ = "
         f"{_bandwidth(res)}/s: speed error (knee error, mrad) | "
         "the knee offset as a static sag: orbit speed error |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in res["gaits"]:
         pd, afc = row["controllers"]["pd"], row["controllers"]["afc"]
         diag = row.get("pd_diagnostic")
         st, sa = pd["steady_steps"], afc["steady_steps"]
-        ratio = (
-            st["post_impact_rate_radps"] / sa["post_impact_rate_radps"]
-            if st["post_impact_rate_radps"] and sa["post_impact_rate_radps"]
-            else None
+        com = (
+            f"{1e3 * st['mid_step_com_offset_m']:+.1f} / {1e3 * sa['mid_step_com_offset_m']:+.1f}"
+            if st["mid_step_com_offset_m"] is not None and sa["mid_step_com_offset_m"] is not None
+            else "–"
         )
         lines.append(
             f"| {row['file']} | {100 * pd['speed_error']:+.1f} % | {_pct(st['length_error'])} | "
-            f"{_pct(st['period_error'])} | {_f(ratio)} | {1e3 * pd['stance_knee_error_rad']:+.1f}, "
+            f"{_pct(st['period_error'])} | {_f(st['post_impact_momentum'], 2)} / "
+            f"{_f(sa['post_impact_momentum'], 2)} | {_f(st['mid_step_momentum'], 2)} / "
+            f"{_f(sa['mid_step_momentum'], 2)} | {com} | {1e3 * pd['stance_knee_error_rad']:+.1f} / "
             f"{1e3 * afc['stance_knee_error_rad']:+.1f} | "
             + ("–" if diag is None else
                f"{100 * diag['speed_error']:+.1f} % ({1e3 * diag['stance_knee_error_rad']:+.1f})"
