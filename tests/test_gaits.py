@@ -283,3 +283,23 @@ def test_a_slope_gait_on_flat_ground_warns():
     path = next(e.path for e in gait_library() if e.slope_deg == 4.0)
     with pytest.warns(UserWarning, match="made for a 4° slope"):
         gym.make("Biped5Walk-v0", gait=str(path))
+
+
+@pytest.mark.slow
+def test_pd_walks_a_library_gait_fast_by_a_shorter_period_that_shrinks_with_kp():
+    """PD (eq. 2–4, λ = 30/s) walks the 0.5 m/s gait fast: its steps are nearly the orbit's length
+    but shorter in time; with Kp four times larger (λ = 60/s) the error shrinks by more than half
+    (the lag of the feedback behind an uncompensated load, docs/gaits.md "Why PD walks fast")."""
+    from benchmarks.gaits.experiment import walk_gait
+
+    errors = {}
+    for bandwidth in (30.0, 60.0):
+        res = walk_gait("pd", {"gait": 0.5}, 6.0, params={"bandwidth": bandwidth})
+        assert not res["fell"]
+        steady = res["steady_steps"]
+        assert abs(steady["length_error"]) < 0.03
+        errors[bandwidth] = res["mean_speed_mps"] / 0.5 - 1.0
+        if bandwidth == 30.0:
+            assert steady["period_error"] < -0.05
+    assert errors[30.0] > 0.05
+    assert abs(errors[60.0]) < 0.5 * errors[30.0]
