@@ -69,6 +69,12 @@ def _parser() -> argparse.ArgumentParser:
     lib.add_argument("--report", type=Path, default=None,
                      help="also write the solve log (times, costs, failures) to this JSON")
     _settings_args(lib)
+    stop = sub.add_parser("stop", help="optimise the stop step from a gait to standing and write its JSON",
+                          formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    stop.add_argument("--gait", type=Path, default=Path("assets/gaits/gait_v0.50_s+0.0.json"),
+                      help="the flat-ground gait JSON the stop step leaves")
+    stop.add_argument("--out", type=Path, default=Path("assets/gaits/transitions/stop_v0.50.json"),
+                      help="the stop step's JSON to write")
     return parser
 
 
@@ -235,7 +241,36 @@ def main(argv: list[str] | None = None) -> int:
         parser.error('the optimizer needs CasADi: pip install "biped5afc[gaits]" (or pip install casadi)')
     if args.command == "optimize":
         return _optimize(parser, args)
+    if args.command == "stop":
+        return _stop(parser, args)
     return _library(parser, args)
+
+
+def _stop(parser, args) -> int:
+    """The stop step (:mod:`biped_env.gaits.transition`) after ``--gait``, written to ``--out``."""
+    from biped_env.gaits.model import walker_model
+    from biped_env.gaits.transition import optimize_stop, stop_document
+    from biped_env.world.gait import read_gait
+
+    try:
+        gait = read_gait(args.gait)
+    except ValueError as err:
+        parser.error(f"argument --gait: {err}")
+    if not args.out.parent.is_dir():
+        parser.error(f"argument --out: the folder {str(args.out.parent)!r} does not exist")
+    model = walker_model()
+    result = optimize_stop(gait, model=model)
+    if not result["success"]:
+        worst = sorted(result["violations"].items(), key=lambda kv: -kv[1])[:3]
+        print(f"error: no stop step after {str(args.gait)!r} (IPOPT: {result['status']}; worst constraints: "
+              + ", ".join(f"{k} {v:.3g}" for k, v in worst) + "); nothing written", file=sys.stderr)
+        return 1
+    document = stop_document(gait, result, model, gait_label=args.gait.name)
+    _write(args.out, document)
+    print(f"wrote {args.out}: cost {result['cost']:.1f} N²·m²·s, stance {result['stance_m']:.3f} m, landing "
+          f"energy {result['landing_energy_J']:.2f} J of {result['vault_energy_J']:.2f} J to vault; IPOPT "
+          f"{result['iterations']} iterations, {result['solve_time_s']:.1f} s", file=sys.stderr)
+    return 0
 
 
 if __name__ == "__main__":

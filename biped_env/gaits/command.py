@@ -8,7 +8,10 @@
   reads the command at that time and moves the virtual constraints through the flat-ground
   library: the next step's gait is the library's blend for a speed that approaches the command
   by at most ``max_change`` m/s per step (gait-library switching, Westervelt & Grizzle), clipped
-  to the library's range.
+  to the library's range. A command of 0 m/s is a stop: the gaits move to the library's stop
+  speed (:func:`biped_env.gaits.library.stop_transition`, 0.5 m/s), then one stop step
+  (:mod:`biped_env.gaits.transition`) ends in double support and a constant standing reference
+  holds the pose; a stopped walker stays stopped (there is no start from standing yet).
 """
 
 from __future__ import annotations
@@ -93,25 +96,28 @@ class SpeedCommand:
             if t < 0 or t <= previous:
                 raise ValueError(f"speed_command: times must be ≥ 0 and increasing, "
                                  f"got {t!r} after {previous!r}")
-            if v <= 0:
-                raise ValueError(f"speed_command: speeds must be positive, got {v!r} m/s at t = {t!r} s")
+            if v < 0:
+                raise ValueError(f"speed_command: speeds must be ≥ 0 (0: stop), got {v!r} m/s at t = {t!r} s")
             previous = t
             out.append((float(t), float(v)))
         return out
 
     def __call__(self, t: float) -> float:
-        """The commanded speed at t (s), m/s; ValueError naming ``speed_command`` if not a positive
-        finite number."""
+        """The commanded speed at t (s), m/s (0: stop); ValueError naming ``speed_command`` if not a
+        finite number ≥ 0."""
         value = self._fn(t)
-        if not _is_number(value) or not math.isfinite(value) or value <= 0:
-            raise ValueError(f"speed_command returned {value!r} at t = {t:g} s: it must be a positive finite "
-                             "number of m/s")
+        if not _is_number(value) or not math.isfinite(value) or value < 0:
+            raise ValueError(f"speed_command returned {value!r} at t = {t:g} s: it must be a finite number "
+                             "of m/s, ≥ 0 (0: stop)")
         return float(value)
 
-    def next_speed(self, current: float, t: float, low: float, high: float) -> float:
+    def next_speed(self, current: float, t: float, low: float, high: float,
+                   stop: float | None = None) -> float:
         """The next step's gait speed: toward the command at t, by at most ``max_change``, within
-        [low, high] (m/s)."""
-        target = min(max(self(t), low), high)
+        [low, high] (m/s); a command of 0 (stop) heads for ``stop`` (the stop step's gait speed)
+        where given."""
+        command = self(t)
+        target = stop if command == 0.0 and stop is not None else min(max(command, low), high)
         return current + max(-self.max_change, min(self.max_change, target - current))
 
 

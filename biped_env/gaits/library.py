@@ -25,9 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from biped_env.world.gait import Gait, read_gait
+from biped_env.world.gait import Gait, gait_from_data, read_gait
 
-__all__ = ["LibraryEntry", "blend", "gait_library", "library_dir", "library_gait", "speed_range"]
+__all__ = ["LibraryEntry", "StopTransition", "blend", "gait_library", "library_dir", "library_gait",
+           "speed_range", "standing_gait", "stop_transition"]
 
 # Two library gaits are "the same slope" within this, degrees.
 _SLOPE_TOL = 1e-6
@@ -133,3 +134,52 @@ def blend(first: Gait, second: Gait, weight: float, speed: float | None = None) 
         name=f"blend of {first.name!r} and {second.name!r} ({w:.3f})",
         source=f"interpolated {label:.4g} m/s",
     )
+
+
+@dataclasses.dataclass(frozen=True)
+class StopTransition:
+    """The stop (``assets/gaits/transitions/stop_v*.json``, :mod:`biped_env.gaits.transition`).
+
+    Attributes:
+      speed: the flat library gait's speed it leaves, m/s.
+      step: the stop step, a Gait (its orbit block: the one step from that gait's touchdown).
+      standing: the constant reference held after it (:func:`standing_gait`).
+      path: its file.
+    """
+
+    speed: float
+    step: Gait
+    standing: Gait
+    path: Path
+
+
+def standing_gait(standing_q: np.ndarray, theta_p: float, samples: int = 41) -> Gait:
+    """A constant reference: the outputs y = standing_q[3:7] (hip_st, knee_st, hip_sw, knee_sw, rad)
+    for every phase (α_k = y for all k, so B(s) = y and B′ = B″ = 0), θ⁺ = ``theta_p`` (the pose's
+    θ_p, rad) and θ⁻ = θ⁺ + 1 rad, so a standing robot sits at s = 0 and no touchdown (s > 0.5)
+    comes; its "orbit" is the pose at rest (``standing_q``: the floor model's q, m and rad)."""
+    q = np.asarray(standing_q, dtype=np.float64)
+    y = q[3:7]
+    zeros7, zeros4 = np.zeros((samples, 7)), np.zeros((samples, 4))
+    return Gait(alpha=np.tile(y[:, None], (1, 6)), theta_plus=float(theta_p),
+                theta_minus=float(theta_p) + 1.0, step_duration=1.0, step_length=0.0, speed=0.0,
+                poincare_slope=0.0, q_start=q.copy(), dq_start=np.zeros(7),
+                orbit_t=np.linspace(0.0, 1.0, samples), orbit_q=np.tile(q, (samples, 1)), orbit_dq=zeros7,
+                orbit_ddq=zeros7.copy(), orbit_tau=zeros4, orbit_grf=np.zeros((samples, 2)),
+                name="standing", source="standing pose")
+
+
+@functools.lru_cache(maxsize=4)
+def stop_transition(directory: str | None = None) -> StopTransition | None:
+    """The library's stop (the first ``stop_v*.json`` of ``transitions/``), or None if it has none."""
+    folder = library_dir() / "transitions" if directory is None else Path(directory)
+    files = sorted(folder.glob("stop_v*.json")) if folder.is_dir() else []
+    if not files:
+        return None
+    path = files[0]
+    with open(path, encoding="utf-8") as handle:
+        data = json.load(handle)
+    info = data["transition"]
+    step = gait_from_data(data, source=f"library transitions/{path.name}")
+    standing = standing_gait(np.array(info["standing_q"]), float(info["standing_theta_p"]))
+    return StopTransition(speed=float(info["from_speed_mps"]), step=step, standing=standing, path=path)

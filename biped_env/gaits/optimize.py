@@ -318,7 +318,8 @@ def optimize_gait(settings: OptimizerSettings, seed_alpha: np.ndarray, seed_thet
 
 def exact_orbit(model: WalkerModel, alpha: np.ndarray, theta_plus: float, theta_minus: float, *,
                 node: ca.Function | None = None, impact: ca.Function | None = None,
-                fine: int = 2000, samples: int | None = 41, slope: float = 0.0) -> dict[str, Any]:
+                fine: int = 2000, samples: int | None = 41, slope: float = 0.0,
+                w_start: float | None = None) -> dict[str, Any]:
     """The periodic orbit of the constraints (α, θ⁺, θ⁻) under the full dynamics, by integrating
     the zero dynamics dw/ds = Δ(2A + 2Bw) with RK4 on ``fine`` steps in s (the hzd_orbit block of
     the gait data is computed this way):
@@ -328,7 +329,10 @@ def exact_orbit(model: WalkerModel, alpha: np.ndarray, theta_plus: float, theta_
 
     then the orbit sampled at ``samples`` uniform times: t, θ_p, q and q̇, q̈ in the floor model's
     coordinates (stance foot at the origin), τ (N·m), the ground force (N), and the impulse (N·s).
-    ``w_fine`` is None when there is no orbit (λ ≥ 1 or w ≤ 0 somewhere)."""
+    ``w_fine`` is None when there is no orbit (λ ≥ 1 or w ≤ 0 somewhere).
+
+    ``w_start`` (rad²/s²): instead of the fixed point, the one step that starts with w⁺ = w_start
+    (a non-periodic transition step, :mod:`biped_env.gaits.transition`); λ is still reported."""
     node = node_function(model) if node is None else node
     impact = impact_function(model) if impact is None else impact
     alpha = np.asarray(alpha, dtype=np.float64)
@@ -365,10 +369,14 @@ def exact_orbit(model: WalkerModel, alpha: np.ndarray, theta_plus: float, theta_
     eigen = delta**2 * phi
     result: dict[str, Any] = {"poincare_slope": float(eigen), "delta": delta, "w_fine": None,
                               "s_fine": np.linspace(0.0, 1.0, fine + 1)}
-    if eigen >= 1.0 or not math.isfinite(eigen):
+    if w_start is None and (eigen >= 1.0 or not math.isfinite(eigen)):
         return result
-    w_minus = k_const / (1.0 - eigen)
-    w_plus = delta**2 * w_minus
+    if w_start is None:
+        w_minus = k_const / (1.0 - eigen)
+        w_plus = delta**2 * w_minus
+    else:
+        w_plus = float(w_start)
+        w_minus = phi * w_plus + k_const  # w⁻ = Φ·w⁺ + K
     ws = rk4(w_plus, False)
     if ws.min() <= 0:
         return result

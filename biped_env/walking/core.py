@@ -184,6 +184,10 @@ def make_walk_config(
     )
 
 
+# A copy's place in a speed command's stop (biped_env.gaits.command): walking, on the stop step, standing.
+_WALKING, _STOPPING, _STANDING = 0, 1, 2
+
+
 def terrain_slope(terrain: Terrain) -> float:
     """The slope of ``terrain``'s planar part, degrees (uphill positive): a :class:`Slope`'s, the sum
     of a Composite's Slope parts, 0 for any other."""
@@ -394,11 +398,13 @@ class WalkSim(SimCore):
         self.sensors = SensorChain(config.sensor, self.dt, shape=(n, 30))
         # The gait: the shipped one, the one asked for, or the library's for the speed command at t = 0.
         self.speed_command = config.speed_command
+        self._stop = None  # the library's stop (with a speed command)
         gait = config.gait
         if self.speed_command is not None:
-            from biped_env.gaits.library import speed_range
+            from biped_env.gaits.library import speed_range, stop_transition
 
             self._speed_range = speed_range(0.0)
+            self._stop = stop_transition()  # None: no stop in the library, a command of 0 holds its slowest
             gait = self._library_gait(min(max(self.speed_command(0.0), self._speed_range[0]),
                                           self._speed_range[1]))
         self.constraints = VirtualConstraints(gait)
@@ -444,7 +450,8 @@ class WalkSim(SimCore):
         # Per copy, the kernels' constants of its current gait (a speed command switches them).
         self._copy_consts = [(self._consts, self._iconsts)] * n
         self._copy_speed = [self._command0] * n
-        self._switch_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._switch_cache: dict[float | str, tuple[np.ndarray, np.ndarray]] = {}
+        self._copy_mode = [_WALKING] * n  # per copy: walking, on the stop step, standing
         self._bind_views()
 
     # ------------------------------------------------------------------ gaits
@@ -462,8 +469,22 @@ class WalkSim(SimCore):
 
     def _switch_gait(self, i: int, t: float) -> None:
         """At copy i's touchdown: the next step's gait from the speed command (biped_env.gaits.command).
-        The task's target speed stays the first gait's."""
-        speed = self.speed_command.next_speed(self._copy_speed[i], t, *self._speed_range)
+        The task's target speed stays the first gait's. A command of 0 with the library's stop: at the
+        stop's gait speed the next step is the stop step, after it the standing reference for good
+        (``speed_command`` observation 0 on both)."""
+        mode = self._copy_mode[i]
+        if mode == _STANDING:
+            return
+        stop = self._stop
+        if mode == _STOPPING:  # the stop step's touchdown: stand
+            self._copy_consts[i], self._copy_mode[i] = self._transition_constants("standing"), _STANDING
+            return
+        if stop is not None and self.speed_command(t) == 0.0 and abs(self._copy_speed[i] - stop.speed) < 1e-6:
+            self._copy_consts[i], self._copy_mode[i] = self._transition_constants("stop"), _STOPPING
+            self._copy_speed[i] = 0.0
+            return
+        speed = self.speed_command.next_speed(self._copy_speed[i], t, *self._speed_range,
+                                              stop=None if stop is None else stop.speed)
         key = round(speed, 9)
         if key == round(self._copy_speed[i], 9):
             return
@@ -476,6 +497,19 @@ class WalkSim(SimCore):
             self.constraints, self._maps = saved
         self._copy_consts[i] = self._switch_cache[key]
         self._copy_speed[i] = speed
+
+    def _transition_constants(self, which: str) -> tuple[np.ndarray, np.ndarray]:
+        """The kernels' constants of the stop step (``"stop"``) or the standing reference
+        (``"standing"``), cached; their ``speed_command`` row is 0."""
+        key = f"transition {which}"
+        if key not in self._switch_cache:
+            gait = self._stop.step if which == "stop" else self._stop.standing
+            saved = self.constraints, self._maps
+            self.constraints = VirtualConstraints(gait)
+            self._maps = self._speed_maps(self.constraints, 0.0)
+            self._switch_cache[key] = self._kernel_constants()
+            self.constraints, self._maps = saved
+        return self._switch_cache[key]
 
     def commanded_speed(self, i: int = 0) -> float:
         """The speed of copy i's current gait, m/s (the ``speed_command`` observation)."""
@@ -620,6 +654,7 @@ class WalkSim(SimCore):
         self.copies[i].clear()
         self._copy_consts[i] = (self._consts, self._iconsts)
         self._copy_speed[i] = self._command0
+        self._copy_mode[i] = _WALKING
         self.dist[i] = 0.0
         disturbance = self.disturbances[i]
         if disturbance is not None:
