@@ -303,3 +303,57 @@ def test_pd_walks_a_library_gait_fast_by_a_shorter_period_that_shrinks_with_kp()
             assert steady["period_error"] < -0.05
     assert errors[30.0] > 0.05
     assert abs(errors[60.0]) < 0.5 * errors[30.0]
+
+
+def test_the_stop_step_ends_standing_on_both_feet_with_the_centre_of_mass_between_them():
+    """The library's stop (no CasADi): its standing pose, put into the floor model (MuJoCo's own
+    kinematics), has both feet on the floor and the centre of mass inside them; the stop step
+    begins on its gait's constraint surface (α₀, α₁, θ⁺ the 0.5 m/s gait's)."""
+    from biped_env.gaits.library import stop_transition
+
+    stop = stop_transition()
+    assert stop is not None and stop.speed == 0.5
+    gait = library_gait(stop.speed)
+    np.testing.assert_allclose(stop.step.alpha[:, :2], gait.alpha[:, :2], atol=1e-12)
+    assert stop.step.theta_plus == pytest.approx(gait.theta_plus, abs=1e-12)
+    model, index = load_floor_model(ModelConfig(base="floor"))
+    data = mujoco.MjData(model)
+    data.qpos[:7] = stop.standing.q_start
+    data.qpos[1] += index.foot_radius
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    feet = data.site_xpos[index.foot_site_ids]
+    np.testing.assert_allclose(feet[:, 2], index.foot_radius, atol=1e-6)  # both on the floor
+    com_x = data.subtree_com[1][0]
+    rear, front = sorted(feet[:, 0])
+    assert front - rear > 0.25
+    assert rear + 0.05 < com_x < front - 0.05
+    # The standing reference is constant: the same outputs at every phase.
+    np.testing.assert_allclose(stop.standing.alpha, stop.standing.alpha[:, :1] * np.ones((1, 6)))
+
+
+@pytest.mark.slow
+def test_computed_torque_stops_to_standing_when_the_command_reaches_zero():
+    from controllers import ComputedTorqueController
+
+    env = gym.make("Biped5Walk-v0", speed_command=[(0.0, 0.5), (2.0, 0.0)]).unwrapped
+    ctrl = ComputedTorqueController.from_env(env)
+    obs, _ = env.reset(seed=0)
+    ctrl.reset()
+    for _ in range(7000):
+        obs, _, terminated, _, info = env.step(ctrl(obs))
+        assert not terminated, info["termination_reason"]
+    assert obs["speed_command"][0] == 0.0
+    np.testing.assert_array_equal(obs["foot_contact"], [1.0, 1.0])
+    assert np.abs(env.data.qvel).max() < 1e-2
+
+
+@pytest.mark.slow
+def test_the_stop_optimizer_finds_a_landing_too_slow_to_vault_the_front_foot():
+    pytest.importorskip("casadi")
+    from biped_env.gaits.transition import StopSettings, optimize_stop
+
+    result = optimize_stop(library_gait(0.5), StopSettings())
+    assert result["success"], result["violations"]
+    assert result["landing_energy_J"] <= 0.5 * result["vault_energy_J"] + 1e-6
+    assert result["stance_m"] >= 0.3 - 1e-6

@@ -234,6 +234,73 @@ def speed_change(kind: str, seed: int = 0, seconds: float = CHANGE_SECONDS) -> d
     }
 
 
+STOP_PLAN = ((0.0, 0.5), (3.0, 0.0))  # (time s, speed m/s): walk at 0.5 m/s, then stop
+STOP_SECONDS = 10.0
+STOP_REST_SPEED = 1e-2  # at rest: every joint and the base slower than this, m/s and rad/s
+
+
+def stop_walk(kind: str, seed: int = 0, seconds: float = STOP_SECONDS) -> dict[str, Any]:
+    """``speed_command`` 0.5 m/s, then 0 at 3 s (the library's stop, docs/gaits.md): the time of the
+    stop step's touchdown, the last 2 s of standing (the hip's travel, the largest |q̇| and how
+    often a foot's switch opened), whether it came to rest (|q̇| < :data:`STOP_REST_SPEED` over the
+    last 0.5 s), or the fall."""
+    from biped_env.walking.env import Biped5WalkEnv
+
+    env = Biped5WalkEnv(speed_command=list(STOP_PLAN))
+    ctrl = _controller(kind, env)
+    obs, _ = env.reset(seed=seed)
+    ctrl.reset()
+    stood_at, fell_at, info = None, None, {"termination_reason": None}
+    n = int(round(seconds / env.dt))
+    tail = int(round(2.0 / env.dt))
+    xs, speeds, openings, last = [], [], 0, None
+    for k in range(n):
+        obs, _, terminated, _, info = env.step(ctrl(obs))
+        if stood_at is None and info["touchdown"] and float(obs["speed_command"][0]) == 0.0:
+            stood_at = info["time"]
+        if k >= n - tail:
+            xs.append(float(env.data.qpos[0]))
+            speeds.append(float(np.abs(env.data.qvel).max()))
+            contact = tuple(np.ravel(obs["foot_contact"]).tolist())
+            if last is not None and sum(contact) < sum(last):
+                openings += 1
+            last = contact
+        if terminated:
+            fell_at = info["time"]
+            break
+    rest = speeds[-int(round(0.5 / env.dt)):] if speeds else []
+    return {
+        "fell": fell_at is not None,
+        "fell_at_s": fell_at,
+        "reason": info["termination_reason"],
+        "stop_touchdown_s": stood_at,
+        "hip_travel_last_2s_m": float(np.ptp(xs)) if xs else None,
+        "max_qvel_last_2s": float(max(speeds)) if speeds else None,
+        "switch_openings_last_2s": openings,
+        "at_rest": bool(rest) and fell_at is None and max(rest) < STOP_REST_SPEED,
+    }
+
+
+def stop_study(seed: int = 0) -> dict[str, Any]:
+    """The stop walked by each controller, and the stop step's record (its file's optimizer block)."""
+    from biped_env.gaits.library import stop_transition
+
+    stop = stop_transition()
+    if stop is None:
+        return {"note": "the library has no stop"}
+    data = json.loads(stop.path.read_text())
+    return {
+        "plan": STOP_PLAN,
+        "seconds": STOP_SECONDS,
+        "rest_speed": STOP_REST_SPEED,
+        "file": f"transitions/{stop.path.name}",
+        "transition": {k: v for k, v in data["transition"].items() if k != "note"},
+        "optimizer": {k: data["optimizer"][k] for k in ("cost", "status", "iterations", "solve_time_s")},
+        "step": {k: data["hzd_orbit_full_dynamics"][k] for k in ("duration_s", "length_m")},
+        "controllers": {kind: stop_walk(kind, seed) for kind in CONTROLLERS},
+    }
+
+
 def _optimizer_rows(entries) -> list[dict[str, Any]]:
     rows = []
     for e in entries:
@@ -465,6 +532,7 @@ def run(
               f"({100 * diag['speed_error']:+.1f} %)", file=sys.stderr, flush=True)
         gaits.append(row)
     changes = {kind: speed_change(kind, seed, 12.0 if quick else CHANGE_SECONDS) for kind in CONTROLLERS}
+    stop = stop_study(seed)
     result: dict[str, Any] = {
         "seed": seed,
         "seconds": seconds,
@@ -473,6 +541,7 @@ def run(
         "machine": machine(),
         "gaits": gaits,
         "speed_change": {"plan": CHANGE_PLAN, "settle_band": SETTLE_BAND, "controllers": changes},
+        "stop": stop,
         "optimizer": {"files": _optimizer_rows(entries)},
     }
     try:
@@ -519,6 +588,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--no-probe", action="store_true", help="do not probe the optimizer past the library's speeds"
     )
+    ap.add_argument(
+        "--stop-only",
+        action="store_true",
+        help="measure only the stop, into the existing gaits.json of --out, and rewrite the page",
+    )
     return ap
 
 
@@ -526,6 +600,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = build_parser().parse_args(argv)
     from benchmarks.gaits.report import plot, write_doc
 
+    if args.stop_only:
+        res = json.loads((args.out / "gaits.json").read_text(encoding="utf-8"))
+        res["stop"] = jsonable(stop_study(args.seed))
+        (args.out / "gaits.json").write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
+        write_doc(res, args.doc)
+        return res
     res = jsonable(run(args.quick, args.seed, args.seconds, tuple(args.solve_speeds), not args.no_probe))
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "gaits.json").write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")

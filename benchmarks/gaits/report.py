@@ -188,6 +188,36 @@ def change_table(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def stop_text(res: dict[str, Any]) -> str:
+    """The stop step and each controller's stop (docs/gaits.md, "Stop")."""
+    stop = res.get("stop")
+    if not stop or "controllers" not in stop:
+        return "(not measured in this run)"
+    t, o, step = stop["transition"], stop["optimizer"], stop["step"]
+    text = (
+        f"The stop step (`assets/gaits/{stop['file']}`, from {t['from']}): {step['length_m']:.3f} m in "
+        f"{step['duration_s']:.3f} s, the feet {t['stance_m']:.3f} m apart at its end, the centre of mass "
+        f"{t['com_ahead_of_rear_m']:.3f} m ahead of the rear foot; landing with the pose held, "
+        f"{t['landing_energy_J']:.2f} J of kinetic energy against the {t['vault_energy_J']:.2f} J it "
+        f"would take to vault the front foot. IPOPT: {o['iterations']} iterations, "
+        f"{o['solve_time_s']:.1f} s (cost {o['cost']:.1f} N²·m²·s, from the gait itself).\n\n"
+        f"`speed_command` {stop['plan'][0][1]:g} m/s, then 0 at {stop['plan'][1][0]:g} s; "
+        f"{stop['seconds']:g} s; the last 2 s:\n\n"
+        "| controller | stop step's touchdown (s) | hip travel (mm) | max \\|q̇\\| (m/s, rad/s) | "
+        "a foot's switch opened | at rest (\\|q̇\\| < "
+        f"{stop['rest_speed']:g} over the last 0.5 s) | result |\n|---|---|---|---|---|---|---|\n"
+    )
+    for kind in CONTROLLERS:
+        c = stop["controllers"][kind]
+        result = "stood" if not c["fell"] else f"fell at {c['fell_at_s']:.2f} s ({c['reason']})"
+        travel = "–" if c["hip_travel_last_2s_m"] is None else f"{1e3 * c['hip_travel_last_2s_m']:.1f}"
+        text += (
+            f"| {NAMES[kind]} | {_f(c['stop_touchdown_s'], 2)} | {travel} | {_f(c['max_qvel_last_2s'], 4)} | "
+            f"{c['switch_openings_last_2s']} times | {'yes' if c['at_rest'] else 'no'} | {result} |\n"
+        )
+    return text
+
+
 def anchor_text(res: dict[str, Any]) -> str:
     a = res["optimizer"].get("anchor")
     new = next(
@@ -313,6 +343,7 @@ def write_doc(res: dict[str, Any], path: Path) -> None:
         "OPTIMIZER_TABLE": optimizer_table(res),
         "SOLVE_TIMES": solve_time_summary(res),
         "CHANGE_TABLE": change_table(res),
+        "STOP": stop_text(res),
         "ANCHOR": anchor_text(res),
         "PROBE": probe_text(res),
         "PROVENANCE": (

@@ -265,7 +265,8 @@ def _stop(parser, args) -> int:
         print(f"error: no stop step after {str(args.gait)!r} (IPOPT: {result['status']}; worst constraints: "
               + ", ".join(f"{k} {v:.3g}" for k, v in worst) + "); nothing written", file=sys.stderr)
         return 1
-    document = stop_document(gait, result, model, gait_label=args.gait.name)
+    target = json.loads(args.gait.read_text(encoding="utf-8")).get("target", {}).get("speed_mps")
+    document = stop_document(gait, result, model, gait_label=args.gait.name, gait_speed=target)
     _write(args.out, document)
     print(f"wrote {args.out}: cost {result['cost']:.1f} N²·m²·s, stance {result['stance_m']:.3f} m, landing "
           f"energy {result['landing_energy_J']:.2f} J of {result['vault_energy_J']:.2f} J to vault; IPOPT "

@@ -205,10 +205,11 @@ def optimize_stop(gait: Gait, settings: StopSettings | None = None, model: Walke
 
 
 def stop_document(gait: Gait, result: dict[str, Any], model: WalkerModel | None = None,
-                  gait_label: str = "") -> dict[str, Any]:
+                  gait_label: str = "", gait_speed: float | None = None) -> dict[str, Any]:
     """The stop step as a gait JSON (module doc): its one step from the gait's w⁺* (the orbit block),
     the standing pose it ends in (the floor model's q, the new stance foot = the front foot at the
-    origin, relabelled: leg 0 the front leg), the landing's energies and the optimizer's record."""
+    origin, relabelled: leg 0 the front leg), the landing's energies and the optimizer's record.
+    ``gait_speed``: the gait's library speed (its file's target, m/s; default its orbit's)."""
     model = walker_model() if model is None else model
     alpha = np.asarray(result["alpha"], dtype=np.float64)
     orbit = exact_orbit(model, alpha, result["theta_plus"], result["theta_minus"], w_start=result["w_start"])
@@ -227,7 +228,8 @@ def stop_document(gait: Gait, result: dict[str, Any], model: WalkerModel | None 
         "format": "rabbit_gait/1",
         "name": f"RABBIT stop step after {gait.name or gait_label}",
         "transition": {
-            "kind": "stop", "from": gait_label, "from_speed_mps": float(gait.speed),
+            "kind": "stop", "from": gait_label,
+            "from_speed_mps": float(gait.speed if gait_speed is None else gait_speed),
             "standing_q": standing_q.tolist(),
             "standing_theta_p": pitch + float(y_stand[0] + 0.5 * y_stand[1]),
             "stance_m": result["stance_m"], "com_ahead_of_rear_m": result["com_ahead_of_rear_m"],

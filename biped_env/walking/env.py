@@ -244,7 +244,8 @@ class Biped5WalkEnv(SimEnvMixin, gym.Env):
     library's ±2°, ±4°) walks its real slope: give it ``terrain=Slope(degrees)``.
     ``speed_command``: at each touchdown the next step's gait moves through the library toward the
     command, by ≤ 0.05 m/s per step (:mod:`biped_env.gaits.command`); give ``gait`` or
-    ``speed_command``, not both. The task's target speed is the first gait's.
+    ``speed_command``, not both. The task's target speed is the first gait's. A command of 0 m/s
+    stops: one optimised stop step from the 0.5 m/s gait into double support, then the pose held.
 
     ## Terrain
     ``terrain=`` takes ``biped_env.terrain``'s ``Flat()``, ``Slope(degrees)`` (uphill positive),
