@@ -240,9 +240,10 @@ STOP_REST_SPEED = 1e-2  # at rest: every joint and the base slower than this, m/
 
 
 def stop_walk(kind: str, seed: int = 0, seconds: float = STOP_SECONDS) -> dict[str, Any]:
-    """``speed_command`` 0.5 m/s, then 0 at 3 s (the library's stop, docs/gaits.md): the time of the
-    stop step's touchdown, the last 2 s of standing (the hip's travel, the largest |q̇| and how
-    often a foot's switch opened), whether it came to rest (|q̇| < :data:`STOP_REST_SPEED` over the
+    """``speed_command`` 0.5 m/s, then 0 at 3 s (the library's stop, docs/gaits.md): when the stop
+    step begins (the touchdown from which the ``speed_command`` observation is 0), the last 2 s
+    (the hip's travel, the largest |q̇|, the fraction of the time both feet's switches are closed),
+    whether it came to rest (|q̇| < :data:`STOP_REST_SPEED` over the
     last 0.5 s), or the fall."""
     from biped_env.walking.env import Biped5WalkEnv
 
@@ -253,7 +254,7 @@ def stop_walk(kind: str, seed: int = 0, seconds: float = STOP_SECONDS) -> dict[s
     stood_at, fell_at, info = None, None, {"termination_reason": None}
     n = int(round(seconds / env.dt))
     tail = int(round(2.0 / env.dt))
-    xs, speeds, openings, last = [], [], 0, None
+    xs, speeds, both = [], [], 0
     for k in range(n):
         obs, _, terminated, _, info = env.step(ctrl(obs))
         if stood_at is None and info["touchdown"] and float(obs["speed_command"][0]) == 0.0:
@@ -261,10 +262,7 @@ def stop_walk(kind: str, seed: int = 0, seconds: float = STOP_SECONDS) -> dict[s
         if k >= n - tail:
             xs.append(float(env.data.qpos[0]))
             speeds.append(float(np.abs(env.data.qvel).max()))
-            contact = tuple(np.ravel(obs["foot_contact"]).tolist())
-            if last is not None and sum(contact) < sum(last):
-                openings += 1
-            last = contact
+            both += int(np.all(np.ravel(obs["foot_contact"]) > 0.5))
         if terminated:
             fell_at = info["time"]
             break
@@ -273,10 +271,10 @@ def stop_walk(kind: str, seed: int = 0, seconds: float = STOP_SECONDS) -> dict[s
         "fell": fell_at is not None,
         "fell_at_s": fell_at,
         "reason": info["termination_reason"],
-        "stop_touchdown_s": stood_at,
+        "stop_step_begins_s": stood_at,
         "hip_travel_last_2s_m": float(np.ptp(xs)) if xs else None,
         "max_qvel_last_2s": float(max(speeds)) if speeds else None,
-        "switch_openings_last_2s": openings,
+        "double_support_last_2s": both / len(xs) if xs else None,
         "at_rest": bool(rest) and fell_at is None and max(rest) < STOP_REST_SPEED,
     }
 

@@ -67,6 +67,10 @@ def pd_table(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _pct_plain(value: float | None) -> str:
+    return "–" if value is None else f"{100 * value:.0f} %"
+
+
 def _pct(value: float | None) -> str:
     return "–" if value is None else f"{100 * value:+.1f} %"
 
@@ -203,8 +207,8 @@ def stop_text(res: dict[str, Any]) -> str:
         f"{o['solve_time_s']:.1f} s (cost {o['cost']:.1f} N²·m²·s, from the gait itself).\n\n"
         f"`speed_command` {stop['plan'][0][1]:g} m/s, then 0 at {stop['plan'][1][0]:g} s; "
         f"{stop['seconds']:g} s; the last 2 s:\n\n"
-        "| controller | stop step's touchdown (s) | hip travel (mm) | max \\|q̇\\| (m/s, rad/s) | "
-        "a foot's switch opened | at rest (\\|q̇\\| < "
+        "| controller | stop step begins (s) | hip travel (mm) | max \\|q̇\\| (m/s, rad/s) | "
+        "both feet's switches closed | at rest (\\|q̇\\| < "
         f"{stop['rest_speed']:g} over the last 0.5 s) | result |\n|---|---|---|---|---|---|---|\n"
     )
     for kind in CONTROLLERS:
@@ -212,8 +216,10 @@ def stop_text(res: dict[str, Any]) -> str:
         result = "stood" if not c["fell"] else f"fell at {c['fell_at_s']:.2f} s ({c['reason']})"
         travel = "–" if c["hip_travel_last_2s_m"] is None else f"{1e3 * c['hip_travel_last_2s_m']:.1f}"
         text += (
-            f"| {NAMES[kind]} | {_f(c['stop_touchdown_s'], 2)} | {travel} | {_f(c['max_qvel_last_2s'], 4)} | "
-            f"{c['switch_openings_last_2s']} times | {'yes' if c['at_rest'] else 'no'} | {result} |\n"
+            f"| {NAMES[kind]} | {_f(c['stop_step_begins_s'], 2)} | {travel} | "
+            f"{_f(c['max_qvel_last_2s'], 4)} | "
+            f"{_pct_plain(c['double_support_last_2s'])} of the time | {'yes' if c['at_rest'] else 'no'} | "
+            f"{result} |\n"
         )
     return text
 
