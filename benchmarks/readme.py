@@ -428,9 +428,10 @@ def blocks(results_dir: Path) -> dict[str, str]:
         out["hardware"] = _hardware_block(json.loads(hardware_file.read_text()))
     walk_file = results_dir / "walk.json"
     if walk_file.exists():
-        from benchmarks.walk.report import readme_block
+        from benchmarks.walk.report import gait_terrain_block, readme_block
 
         out["walking"] = readme_block(json.loads(walk_file.read_text()))
+        out["walking_terrain"] = gait_terrain_block(json.loads(walk_file.read_text()))
     speed_file = results_dir / "speed.json"
     if speed_file.exists():
         out["speed"] = _speed_block((results_dir / "SPEED.md").read_text(),

@@ -59,7 +59,8 @@ import numpy as np
 from benchmarks.common import cli_parser, jsonable, versions
 
 __all__ = ["main", "run", "walk_once", "largest_survived", "scan_survived", "scan_outcomes", "classify",
-           "poincare_eigenvalue", "orbit_cost_of_transport", "source_cost_of_transport"]
+           "poincare_eigenvalue", "orbit_cost_of_transport", "source_cost_of_transport", "kinetic_energy",
+           "tilt_gravity", "impact_summary", "gait_on_terrain"]
 
 CONTROLLERS = ("pd", "afc", "ct", "smc", "dob", "adrc", "tdc")
 NAMES = {"pd": "PD", "afc": "AFC-CA", "ct": "computed torque", "smc": "sliding mode", "dob": "DOB",
@@ -88,10 +89,15 @@ SECTION_PHASE = 0.5
 POINCARE_TIMESTEPS = (0.001, 0.0005)
 # Terrain envelopes: controllers, grids (spacing, top), run lengths, the step's position.
 TERRAIN_CONTROLLERS = ("pd", "afc", "ct")
-SLOPE_GRID, SLOPE_MAX = 1.0, 10.0  # degrees
-STEP_GRID, STEP_MAX, STEP_AT, STEP_SECONDS = 0.01, 0.08, 1.5, 6.0  # m, m, m, s
+SLOPE_GRID, SLOPE_MAX = 1.0, 15.0  # degrees
+STEP_GRID, STEP_MAX, STEP_AT, STEP_SECONDS = 0.01, 0.15, 1.5, 6.0  # m, m, m, s
 ROUGH_GRID, ROUGH_MAX, ROUGH_WAVELENGTH, ROUGH_SEEDS = 0.01, 0.10, 0.5, 10  # m, m, m, -
 TERRAIN_LOOKAHEAD = 1
+# Today's flat gait on issue #21's terrains (key, kind, value): flat; real slopes (a tilted plane,
+# degrees, uphill positive); a step (m, at STEP_AT); the same slopes by tilting gravity over the
+# flat floor (the audit's probe; degrees).
+GAIT_TERRAINS = (("flat", "flat", 0.0), ("slope+1", "slope", 1.0), ("slope-2", "slope", -2.0),
+                 ("step-0.02", "step", -0.02), ("gravity+1", "gravity", 1.0), ("gravity-2", "gravity", -2.0))
 
 
 def _controller(kind: Any, env: Any) -> Any:
@@ -103,15 +109,51 @@ def _controller(kind: Any, env: Any) -> Any:
     return controller_class(kind).from_env(env)  # the registry: pd, afc, ct and the comparators
 
 
+def kinetic_energy(model: Any, scratch: Any, qpos: np.ndarray, qvel: np.ndarray) -> float:
+    """T = ½·q̇ᵀ·M(q)·q̇ (J) of the floating-base model at (qpos, qvel), M MuJoCo's joint-space
+    inertia with the motors' armature (the reflected rotor inertia is part of the robot's kinetic
+    energy); ``scratch`` is an MjData of ``model`` that this overwrites."""
+    import mujoco
+
+    scratch.qpos[:] = qpos
+    scratch.qvel[:] = qvel
+    mujoco.mj_fwdPosition(model, scratch)  # M(q) into scratch
+    mv = np.zeros(model.nv)
+    mujoco.mj_mulM(model, scratch, mv, scratch.qvel)  # M·q̇
+    return 0.5 * float(scratch.qvel @ mv)  # T = ½·q̇ᵀ·M·q̇
+
+
+def tilt_gravity(env: Any, degrees: float) -> None:
+    """Tilt the env's gravity by ``degrees`` in the sagittal plane (uphill positive), the floor
+    unchanged: g = (−g·sin a, 0, −g·cos a), the way ``biped_env.walking.core`` walks a slope gait
+    (and the outside audit's slope probe)."""
+    import math
+
+    g, a = float(np.linalg.norm(env.model.opt.gravity)), math.radians(degrees)
+    env.model.opt.gravity[:] = (-g * math.sin(a), 0.0, -g * math.cos(a))
+
+
 def walk_once(kind: str, seconds: float, *, env_kwargs: dict | None = None, plant_env: Any = None,
-              seed: int = 0, qvel_scale: float = 1.0, record: bool = False) -> dict[str, Any]:
-    """One walk of ``seconds`` s; the controller is built from ``plant_env`` (default: the env)."""
+              seed: int = 0, qvel_scale: float = 1.0, record: bool = False, impacts: bool = False,
+              gravity_tilt_deg: float = 0.0) -> dict[str, Any]:
+    """One walk of ``seconds`` s; the controller is built from ``plant_env`` (default: the env).
+    ``impacts``: also record each touchdown (``impacts`` of the result: time, step length and period,
+    the phase s before and after, the leg spread at impact, the kinetic energy :func:`kinetic_energy`
+    before the touchdown's step and one step after it);
+    ``gravity_tilt_deg``: tilt gravity by it (:func:`tilt_gravity`) after the env is built."""
+    import mujoco
+
     from biped_env.walking.env import Biped5WalkEnv
 
     env = Biped5WalkEnv(**(env_kwargs or {}))
+    if gravity_tilt_deg:
+        tilt_gravity(env, gravity_tilt_deg)
     ctrl = _controller(kind, plant_env if plant_env is not None else env)
     obs, _ = env.reset(seed=seed, options={"qvel_scale": qvel_scale})
     ctrl.reset()
+    scratch = mujoco.MjData(env.model) if impacts else None
+    before = (env.data.qpos.copy(), env.data.qvel.copy())  # the state before the current step
+    prev_phase, pending, impact_rows = None, None, []
     steps = int(round(seconds / env.dt))
     lengths, durations, rates_plus, rates_mid, touchdowns = [], [], [], [], []
     prev_s, prev_rate, prev_stance = None, 0.0, None
@@ -123,6 +165,24 @@ def walk_once(kind: str, seconds: float, *, env_kwargs: dict | None = None, plan
     for _ in range(steps):
         action = ctrl(obs)
         obs, _, terminated, _, info = env.step(action)
+        if impacts:
+            if pending is not None:  # one step after the touchdown's step: the impact is over
+                pending["ke_after_j"] = kinetic_energy(env.model, scratch, env.data.qpos, env.data.qvel)
+                impact_rows.append(pending)
+                pending = None
+            if info["touchdown"]:
+                th = obs["theta"]  # relabelled: θ1, θ2 the new stance leg's shank and thigh
+                pending = {
+                    "time_s": float(info["time"]), "step_length_m": float(info["step_length"]),
+                    "step_period_s": float(info["step_duration"]),
+                    "phase_before": prev_phase, "phase_after": float(info["phase"]),
+                    # the angle between the lines foot → hip of the two legs (femur = tibia:
+                    # a leg's line is at (θ_shank + θ_thigh)/2 from the vertical), rad
+                    "leg_spread_rad": abs(0.5 * float(th[0] + th[1]) - 0.5 * float(th[3] + th[4])),
+                    "ke_before_j": kinetic_energy(env.model, scratch, *before),
+                }
+            prev_phase = float(info["phase"])
+            before = (env.data.qpos.copy(), env.data.qvel.copy())
         tau = info["joint_torque"]
         np.maximum(peak, np.abs(tau), out=peak)
         td = obs["theta_dot"]
@@ -162,7 +222,7 @@ def walk_once(kind: str, seconds: float, *, env_kwargs: dict | None = None, plan
         "peak_torque_nm": peak.tolist(), "torque_limit_nm": env.plant.torque_limit.tolist(),
         "cost_of_transport": work / (mass * env.plant.gravity * distance) if distance > 0 else None,
         "rates_plus": rates_plus, "rates_mid": rates_mid, "touchdown_times": touchdowns,
-        "trace": trace if record else None,
+        "trace": trace if record else None, "impacts": impact_rows if impacts else None,
     }
 
 
@@ -367,6 +427,66 @@ def terrain_envelope(kind: str, quick: bool = False) -> dict[str, Any]:
     return out
 
 
+def _terrain_cases() -> list[tuple[str, dict[str, Any], float]]:
+    """(key, env_kwargs, gravity tilt in degrees) of :data:`GAIT_TERRAINS`."""
+    from biped_env.world.terrain import Slope, Steps
+
+    cases = []
+    for key, what, value in GAIT_TERRAINS:
+        if what == "flat":
+            cases.append((key, {}, 0.0))
+        elif what == "slope":
+            cases.append((key, {"terrain": Slope(value)}, 0.0))
+        elif what == "step":
+            cases.append((key, {"terrain": Steps([value], [STEP_AT])}, 0.0))
+        else:  # "gravity": the flat floor, gravity tilted by value degrees
+            cases.append((key, {}, value))
+    return cases
+
+
+def impact_summary(rows: list[dict[str, Any]], settled_from: int = 2) -> dict[str, Any]:
+    """Means over the touchdowns from the ``settled_from``-th on (the start's transient left out) of
+    :func:`walk_once`'s ``impacts``: step length L (m) and period T (s), the phase s just before
+    (``phase_before``) and just after (``phase_after``) each touchdown, the leg spread at impact (rad),
+    the kinetic energy just before (``ke_before_j``) and the loss over the impact
+    (``ke_loss_j`` = T⁻ − T⁺, J per step; T⁺ one 1 ms step after the touchdown's step), its fraction
+    of T⁻, and the loss per second (ΔT/T_step, W) and per metre (ΔT/L, J/m)."""
+    rows = rows[settled_from:] if len(rows) > settled_from + 2 else rows
+    if not rows:
+        return {"steps": 0}
+
+    def mean(key: str) -> float:
+        return float(np.mean([r[key] for r in rows]))
+
+    loss = np.array([r["ke_before_j"] - r["ke_after_j"] for r in rows])
+    out = {k: mean(k) for k in ("step_length_m", "step_period_s", "phase_before", "phase_after",
+                                "leg_spread_rad", "ke_before_j", "ke_after_j")}
+    out.update({
+        "steps": len(rows), "ke_loss_j": float(loss.mean()),
+        "ke_loss_fraction": float(np.mean(loss / np.array([r["ke_before_j"] for r in rows]))),
+        "ke_loss_per_s_w": float(loss.mean() / out["step_period_s"]),
+        "ke_loss_per_m_j": float(loss.mean() / out["step_length_m"]),
+        "speed_l_over_t_mps": out["step_length_m"] / out["step_period_s"],
+    })
+    return out
+
+
+def gait_on_terrain(kind: str, quick: bool = False) -> dict[str, Any]:
+    """Today's flat gait for 10 s from reset(seed=0) on each of :data:`GAIT_TERRAINS` (issue #21's
+    slopes and step-down, and the same slopes by tilting gravity over the flat floor): the outcome,
+    distance, touchdowns, speed, and :func:`impact_summary` of its steps."""
+    seconds = 3.0 if quick else 10.0
+    out: dict[str, Any] = {}
+    for key, env_kwargs, tilt in _terrain_cases():
+        res = walk_once(kind, seconds, env_kwargs=env_kwargs, impacts=True, gravity_tilt_deg=tilt)
+        mid = np.array(res["rates_mid"][2:] or res["rates_mid"] or [np.nan])
+        out[key] = {**classify(res), "distance_m": res["distance_m"], "mean_speed_mps": res["mean_speed_mps"],
+                    "time_s": res["time_s"], "mid_step_rate": float(np.mean(mid)),
+                    "cost_of_transport": res["cost_of_transport"],
+                    **{f"impact_{k}": v for k, v in impact_summary(res["impacts"]).items()}}
+    return out
+
+
 def _timestep_key(timestep: float) -> str:
     return f"{timestep * 1e3:g}ms"
 
@@ -427,6 +547,7 @@ def run(quick: bool = False, seed: int = 0, terrain: bool = True,
                 kind, seconds, seed=seed, env_kwargs={"params": RABBIT.scaled(scale)}, plant_env=nominal_env))
         row["stress"] = stress
         if with_terrain and kind in terrain_controllers:
+            row["gait_on_terrain"] = gait_on_terrain(kind, quick)
             row["terrain"] = terrain_envelope(kind, quick)
         results[kind] = row
         print(f"{NAMES[kind]}: {row['walk']['steps']} steps, {row['walk']['mean_speed_mps']:.3f} m/s, "
@@ -452,7 +573,9 @@ def run(quick: bool = False, seed: int = 0, terrain: bool = True,
                     "step_at_m": STEP_AT, "step_seconds": 3.0 if quick else STEP_SECONDS,
                     "rough_grid_m": ROUGH_GRID * (4 if quick else 1), "rough_max_m": ROUGH_MAX,
                     "rough_wavelength_m": ROUGH_WAVELENGTH, "rough_seeds": 2 if quick else ROUGH_SEEDS,
-                    "lookahead": TERRAIN_LOOKAHEAD},
+                    "lookahead": TERRAIN_LOOKAHEAD,
+                    "gait_terrains": [list(c) for c in GAIT_TERRAINS],
+                    "gait_seconds": 3.0 if quick else 10.0},
         "orbit": {"step_length_m": gait.step_length, "step_period_s": gait.step_duration,
                   "speed_mps": gait.speed, "poincare_slope": gait.poincare_slope,
                   "peak_torque_nm": gait.peak_torque.tolist(),

@@ -10,7 +10,8 @@ import numpy as np
 from benchmarks.common import write_block
 
 __all__ = ["plot", "section", "table", "push_table", "stress_table", "terrain_table", "scan_cell",
-           "update_report", "readme_block", "BEGIN", "END"]
+           "update_report", "readme_block", "gait_terrain_table", "gait_mechanism_table",
+           "gait_mechanism_text", "gait_terrain_block", "BEGIN", "END"]
 
 BEGIN, END = "<!-- BEGIN walking -->", "<!-- END walking -->"
 
@@ -139,6 +140,176 @@ def terrain_text(res: dict[str, Any]) -> str:
             "values as in the push table.")
 
 
+GAIT_TERRAIN_NAMES = {"flat": "flat", "slope+1": "`Slope(1.0)`", "slope-2": "`Slope(-2.0)`",
+                      "step-0.02": "`Steps([-0.02], [1.5])`", "gravity+1": "gravity tilted +1°",
+                      "gravity-2": "gravity tilted −2°"}
+
+
+def _gait_rows(res: dict[str, Any]) -> list[dict[str, Any]]:
+    return [row for row in res["controllers"].values() if row.get("gait_on_terrain")]
+
+
+def gait_terrain_table(res: dict[str, Any]) -> str:
+    """Today's flat gait on issue #21's terrains: outcome, distance (hip displacement, m) and
+    touchdowns per controller ("" when no controller ran them)."""
+    rows = _gait_rows(res)
+    if not rows:
+        return ""
+    keys = list(rows[0]["gait_on_terrain"])
+    lines = ["| terrain | " + " | ".join(r["name"] for r in rows) + " |", "|---|" + "---|" * len(rows)]
+    for key in keys:
+        cells = []
+        for r in rows:
+            g = r["gait_on_terrain"][key]
+            what = g["outcome"] if g["outcome"] != "fell" else f"fell at {g['fell_at_s']:.2f} s"
+            cells.append(f"{what}: {g['distance_m']:.2f} m, {g['steps']} steps, "
+                         f"{g['mean_speed_mps']:.3f} m/s")
+        lines.append(f"| {GAIT_TERRAIN_NAMES.get(key, key)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+MECHANISM_KEYS = ("flat", "slope+1", "slope-2", "gravity+1", "gravity-2")
+
+
+def gait_mechanism_table(res: dict[str, Any]) -> str:
+    """Per controller and terrain: the settled steps' length, period, phase before and after the
+    touchdown, leg spread at impact and the impact's kinetic-energy loss."""
+    rows = _gait_rows(res)
+    if not rows:
+        return ""
+    lines = ["| controller | ground | speed (m/s) | L (m) | T (s) | s⁻ → s⁺ | θ̇_p at s = 0.5 (rad/s) "
+             "| leg spread (rad) | KE⁻ → KE⁺ (J) | lost per step (J, %) | lost per s (W) "
+             "| lost per m (J/m) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        for key in MECHANISM_KEYS:
+            g = r["gait_on_terrain"].get(key)
+            if g is None or not g.get("impact_steps"):
+                continue
+            lines.append(
+                f"| {r['name']} | {GAIT_TERRAIN_NAMES[key]} | {g['mean_speed_mps']:.3f} | "
+                f"{g['impact_step_length_m']:.3f} | {g['impact_step_period_s']:.3f} | "
+                f"{g['impact_phase_before']:.3f} → {g['impact_phase_after']:.3f} | "
+                f"{g['mid_step_rate']:.3f} | {g['impact_leg_spread_rad']:.3f} | "
+                f"{g['impact_ke_before_j']:.1f} → {g['impact_ke_after_j']:.1f} | "
+                f"{g['impact_ke_loss_j']:.1f} ({100 * g['impact_ke_loss_fraction']:.1f} %) | "
+                f"{g['impact_ke_loss_per_s_w']:.1f} | {g['impact_ke_loss_per_m_j']:.1f} |")
+    return "\n".join(lines)
+
+
+def _num(value: float, fmt: str) -> str:
+    return format(value, fmt).replace("-", "−")
+
+
+def _range(values: list[float], fmt: str) -> str:
+    """min–max of ``values`` (one number when they agree to the format; "a to b" when signed)."""
+    lo, hi = _num(min(values), fmt), _num(max(values), fmt)
+    if lo == hi:
+        return lo
+    signed = any(c in lo + hi for c in "+−")
+    return f"{lo} to {hi}" if signed else f"{lo}–{hi}"
+
+
+def _direction(deltas: list[float], up: str, down: str, mixed: str) -> str:
+    return up if all(d > 0 for d in deltas) else down if all(d < 0 for d in deltas) else mixed
+
+
+def gait_mechanism_text(res: dict[str, Any]) -> str:
+    """The slope's effect on the flat gait in words, every claim computed from the numbers: on the
+    real slopes against flat ground, and the tilted-gravity probe ("" when not measured)."""
+    rows = [r for r in _gait_rows(res) if all(r["gait_on_terrain"].get(k, {}).get("impact_steps")
+                                               for k in MECHANISM_KEYS)]
+    if not rows:
+        return ""
+    names = ", ".join(r["name"] for r in rows)
+
+    def vals(key: str, field: str) -> list[float]:
+        return [r["gait_on_terrain"][key][field] for r in rows]
+
+    def span(key: str) -> list[float]:
+        return [a - b for a, b in zip(vals(key, "impact_phase_before"), vals(key, "impact_phase_after"),
+                                      strict=True)]
+
+    def rel(key: str, field: str) -> list[float]:
+        return [100 * (a / b - 1) for a, b in zip(vals(key, field), vals("flat", field), strict=True)]
+
+    def diff(key: str, field: str, scale: float = 1.0) -> list[float]:
+        return [scale * (a - b) for a, b in zip(vals(key, field), vals("flat", field), strict=True)]
+
+    def pct(values: list[float]) -> str:
+        return _range(values, "+.1f") + " %"
+
+    parts = []
+    for key, word in (("slope+1", "uphill"), ("slope-2", "downhill")):
+        dv, dl = rel(key, "mean_speed_mps"), rel(key, "impact_step_length_m")
+        dt = rel(key, "impact_step_period_s")
+        dspan = [100 * (a / b - 1) for a, b in zip(span(key), span("flat"), strict=True)]
+        drate = rel(key, "mid_step_rate")
+        dj, dw = rel(key, "impact_ke_loss_j"), rel(key, "impact_ke_loss_per_s_w")
+        dm = rel(key, "impact_ke_loss_per_m_j")
+        df = diff(key, "impact_ke_loss_fraction", 100.0)
+        when = _direction(diff(key, "impact_phase_before"), "late", "early",
+                          "neither early nor late throughout")
+        spread = _direction(diff(key, "impact_leg_spread_rad"), "larger", "smaller",
+                            "not consistently smaller or larger")
+        speed = _direction(dv, "faster", "slower", "not consistently faster or slower")
+        fraction = _direction(df, "a larger", "a smaller", "not consistently a smaller or larger")
+        joules = _direction(dm, "more", "less", "not consistently more or less")
+        period_rules = all(abs(t) > abs(length) for t, length in zip(dt, dl, strict=True))
+        parts.append(
+            f"**{GAIT_TERRAIN_NAMES[key]} ({word}) against flat ground** ({names}): the swing foot meets "
+            f"the ground {when}, at s⁻ = {_range(vals(key, 'impact_phase_before'), '.3f')} (flat "
+            f"{_range(vals('flat', 'impact_phase_before'), '.3f')}), with a {spread} leg spread, "
+            f"{_range(vals(key, 'impact_leg_spread_rad'), '.3f')} rad (flat "
+            f"{_range(vals('flat', 'impact_leg_spread_rad'), '.3f')}); the next step starts at s⁺ = "
+            f"{_range(vals(key, 'impact_phase_after'), '.3f')} (flat "
+            f"{_range(vals('flat', 'impact_phase_after'), '.3f')}), "
+            f"so the phase a step spans changes by {pct(dspan)} and the mid-step phase rate by {pct(drate)}. "
+            f"Step length {pct(dl)}, period {pct(dt)}: speed {pct(dv)} ({speed}"
+            + ("; the period changes more than the length, so the speed v = L/T follows the period"
+               if period_rules else "") + "). "
+            f"The impact loses {_range([100 * v for v in vals(key, 'impact_ke_loss_fraction')], '.1f')} % "
+            "of the "
+            f"kinetic energy before it ({_range(df, '+.1f')} points: {fraction} fraction than on flat "
+            f"ground); in joules {pct(dj)} per step, {pct(dw)} per second and {pct(dm)} per metre "
+            f"({joules} energy lost per metre walked).")
+    tilt = [(k, rel(k, "mean_speed_mps")) for k in ("gravity+1", "gravity-2")]
+    parts.append(
+        "**Gravity tilted instead** (the flat floor, the issue's probe): " + "; ".join(
+            f"{GAIT_TERRAIN_NAMES[k]}: speed {_range(vals(k, 'mean_speed_mps'), '.3f')} m/s ({pct(d)}), "
+            f"s⁻ = {_range(vals(k, 'impact_phase_before'), '.3f')}, spread "
+            f"{_range(vals(k, 'impact_leg_spread_rad'), '.3f')} rad, loss "
+            f"{_range([100 * v for v in vals(k, 'impact_ke_loss_fraction')], '.1f')} % per step"
+            for k, d in tilt) + (
+            ": the touchdown geometry stays the flat gait's, and the walk slows uphill and speeds up "
+            "downhill, the opposite of the real slopes." if all(x < 0 for x in tilt[0][1])
+            and all(x > 0 for x in tilt[1][1]) else "."))
+    return "\n\n".join(parts)
+
+
+def gait_terrain_block(res: dict[str, Any]) -> str:
+    """The ``walking_terrain`` block of docs/walking.md: today's gait on issue #21's terrains and the
+    slope's mechanism, from walk.json."""
+    if not _gait_rows(res):
+        return terrain_text(res)
+    t = res["terrain"]
+    return "\n\n".join(x for x in [
+        f"Generated from `docs/results/walk.json` (`python -m benchmarks.walk`): today's flat gait for "
+        f"{t.get('gait_seconds', res['seconds']):g} s from `reset(seed=0)` (the step at x = "
+        f"{t['step_at_m']:g} m; "
+        "hip displacement, touchdowns, mean speed; `test_today_gait_walks_ten_seconds_on`, slow, asserts "
+        "the real terrains):",
+        gait_terrain_table(res),
+        "The settled steps (touchdowns 3 on): L and T the step length and period, s⁻ the phase at the "
+        "last control step before the touchdown and s⁺ at the touchdown's step (after the swap), the "
+        "phase rate at mid-step, the spread between the legs' foot-to-hip lines at impact, the kinetic "
+        "energy ½·q̇ᵀ·M(q)·q̇ (armature included) before the touchdown's 1 ms step (KE⁻) and one step "
+        "after it (KE⁺), and the loss KE⁻ − KE⁺ per step, per second (÷ T) and per metre (÷ L):",
+        gait_mechanism_table(res),
+        gait_mechanism_text(res),
+    ] if x)
+
+
 def summary(res: dict[str, Any]) -> str:
     """Prose computed from the numbers."""
     rows = res["controllers"]
@@ -229,6 +400,8 @@ def section(res: dict[str, Any]) -> str:
     ]
     if terrain_table(res):
         blocks.append(terrain_table(res))
+    if _gait_rows(res):
+        blocks.append(gait_terrain_block(res))
     blocks += [summary(res), "![walking](walk.png)"]
     return "\n\n".join(blocks)
 
