@@ -260,13 +260,11 @@ def test_knee_stops_hold_the_knees_within_their_range(sign):
     assert knees.min() < lo + 0.05 or knees.max() > hi - 0.05  # a stop was reached and held
 
 
-@pytest.mark.parametrize("kind", sorted(CONTROLLERS))
-def test_the_stance_foot_never_loses_contact_outside_the_impact(kind):
-    """10 s of walking: the stance foot touches the floor (a MuJoCo contact) and its contact switch
-    reads 1 at every step except within 15 ms of a touchdown (the impact's rebound), and the foot
-    never sinks more than 1 mm, impacts included: the chatter-free contact (foot_pad="switch"; the
-    rigid default breaks contact 105-142 times in 10 s at the ends of stances)."""
-    env = gym.make("Biped5Walk-v0", foot_pad="switch")
+def _stance_contact(kind, **env_kwargs):
+    """10 s of ``kind`` walking from reset(seed=0): touchdowns, the times (s) outside the 15 ms after
+    a touchdown (the impact) when the stance foot had no MuJoCo contact, the times its contact switch
+    (``foot_contact[0]``) read open, and the deepest stance-foot penetration (m)."""
+    env = gym.make("Biped5Walk-v0", **env_kwargs)
     base = env.unwrapped
     feet = base.sim.index.foot_geom_ids
     ctrl = CONTROLLERS[kind].from_env(env)
@@ -288,9 +286,31 @@ def test_the_stance_foot_never_loses_contact_outside_the_impact(kind):
                 losses.append(round(data.time, 3))
             if obs["foot_contact"][0] != 1.0:
                 switch_open.append(round(data.time, 3))
+    return touchdowns, losses, switch_open, deepest
+
+
+@pytest.mark.parametrize("kind", sorted(CONTROLLERS))
+def test_the_stance_foot_never_loses_contact_outside_the_impact(kind):
+    """The DEFAULT Biped5Walk-v0 (the chatter-free contact, foot_pad="switch"), 10 s of walking: the
+    stance foot touches the floor (a MuJoCo contact) and its contact switch reads 1 at every step
+    except within 15 ms of a touchdown (the impact), and the foot never sinks more than 1 mm, impacts
+    included (measured: 0 losses, deepest 0.64-0.67 mm)."""
+    touchdowns, losses, switch_open, deepest = _stance_contact(kind)
     assert touchdowns >= 19
     assert losses == []
     assert switch_open == []
+    assert deepest <= 1e-3
+
+
+@pytest.mark.parametrize("kind", ["pd", "ct"])
+def test_the_rigid_contact_still_chatters(kind):
+    """foot_pad="rigid" is the old stiff contact, kept for comparison: at the end of every stance it
+    breaks for single 1 ms steps (measured in 10 s: PD 142, computed torque 105, AFC-CA 106 losses),
+    the chatter the default removes; its switch reads the contact count, so it flickers with it."""
+    touchdowns, losses, switch_open, deepest = _stance_contact(kind, foot_pad="rigid")
+    assert touchdowns >= 19
+    assert len(losses) >= 5 * touchdowns  # several per stance
+    assert len(switch_open) >= len(losses)
     assert deepest <= 1e-3
 
 

@@ -154,3 +154,102 @@ def test_terrain_envelope_quick_scans_every_terrain_with_marked_cells():
         assert "fell" not in detail["seeds"][:-1]
     # the flat gait walks the quick grid's first slope, 4°, up and down (measured: PD to 5° up, 9° down)
     assert env["uphill_deg"]["cells"][0][1] != "fell" and env["downhill_deg"]["cells"][0][1] != "fell"
+
+
+def test_kinetic_energy_is_mujocos_own():
+    """½·q̇ᵀ·M·q̇ of the helper against MuJoCo's energy (mjENBL_ENERGY: data.energy[1]) at a walking
+    state, an independent evaluation of the same quantity (armature included in both)."""
+    import mujoco
+
+    from biped_env.walking.env import Biped5WalkEnv
+
+    env = Biped5WalkEnv()
+    env.reset(seed=0)
+    for _ in range(120):
+        env.step(np.zeros(4))
+    model, data = env.model, env.data
+    ke = walk.kinetic_energy(model, mujoco.MjData(model), data.qpos, data.qvel)
+    probe = mujoco.MjData(model)
+    probe.qpos[:], probe.qvel[:] = data.qpos, data.qvel
+    model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    mujoco.mj_forward(model, probe)
+    assert ke > 1.0 and ke == pytest.approx(float(probe.energy[1]), rel=1e-9)
+
+
+def test_tilt_gravity_turns_it_in_the_sagittal_plane():
+    from biped_env.walking.env import Biped5WalkEnv
+
+    env = Biped5WalkEnv()
+    g = np.linalg.norm(env.model.opt.gravity)
+    walk.tilt_gravity(env, 2.0)
+    gx, gy, gz = env.model.opt.gravity
+    assert np.hypot(gx, gz) == pytest.approx(g) and gy == 0.0
+    assert gx < 0 and np.degrees(np.arctan2(-gx, -gz)) == pytest.approx(2.0)  # uphill: pulls back
+
+
+def _orbit_spread():
+    """The leg spread of the gait's pre-impact pose, from its data: each leg's foot-to-hip line is at
+    pitch + hip + knee/2 from the vertical (femur = tibia)."""
+    from biped_env.world.gait import load_gait
+
+    q = load_gait().orbit_q[-1]
+    return abs((q[2] + q[3] + 0.5 * q[4]) - (q[2] + q[5] + 0.5 * q[6]))
+
+
+def test_impacts_record_the_touchdown_geometry_and_the_energy_lost():
+    """Each touchdown of a 3 s walk: the impact takes kinetic energy (T⁻ > T⁺, a fraction in (0, 1)),
+    the leg spread on flat ground is the orbit's pre-impact spread, and on a real +1° slope the swing
+    foot meets the higher ground earlier in the phase, with a smaller spread."""
+    from biped_env.world.terrain import Slope
+
+    flat = walk.walk_once("ct", 3.0, impacts=True)
+    assert len(flat["impacts"]) >= flat["steps"] - 1 >= 4
+    for row in flat["impacts"]:
+        assert row["ke_before_j"] > row["ke_after_j"] > 0
+    summary = walk.impact_summary(flat["impacts"])
+    assert 0 < summary["ke_loss_fraction"] < 1
+    assert summary["ke_loss_j"] == pytest.approx(summary["ke_before_j"] - summary["ke_after_j"])
+    assert summary["leg_spread_rad"] == pytest.approx(_orbit_spread(), rel=0.03)
+    assert summary["phase_before"] < 1.0 < summary["phase_before"] + 0.01
+    up = walk.impact_summary(walk.walk_once("ct", 3.0, impacts=True, env_kwargs={"terrain": Slope(1.0)})
+                             ["impacts"])
+    assert up["phase_before"] < summary["phase_before"] - 0.01
+    assert up["leg_spread_rad"] < summary["leg_spread_rad"]
+
+
+def _fake_gait_result(uphill_speed):
+    """A walk.json with one controller on the mechanism's grounds (made-up numbers)."""
+    def ground(speed, s_before, spread, loss_fraction, length=0.36, period=None):
+        period = period or length / speed
+        ke = 37.0
+        return {"outcome": "walked", "fell_at_s": None, "steps": 20, "distance_m": 10 * speed,
+                "mean_speed_mps": speed, "mid_step_rate": 0.9, "impact_steps": 18,
+                "impact_step_length_m": length, "impact_step_period_s": period,
+                "impact_phase_before": s_before, "impact_phase_after": 0.01, "impact_leg_spread_rad": spread,
+                "impact_ke_before_j": ke, "impact_ke_after_j": ke * (1 - loss_fraction),
+                "impact_ke_loss_j": ke * loss_fraction, "impact_ke_loss_fraction": loss_fraction,
+                "impact_ke_loss_per_s_w": ke * loss_fraction / period,
+                "impact_ke_loss_per_m_j": ke * loss_fraction / length}
+
+    terrain = {"flat": ground(0.80, 0.995, 0.49, 0.67),
+               "slope+1": ground(uphill_speed, 0.97, 0.45, 0.65, 0.34),
+               "slope-2": ground(0.74, 1.07, 0.57, 0.66, 0.43), "step-0.02": ground(0.79, 1.0, 0.49, 0.67),
+               "gravity+1": ground(0.63, 0.995, 0.49, 0.67), "gravity-2": ground(1.06, 0.995, 0.49, 0.67)}
+    return {"seconds": 10.0, "terrain": {"step_at_m": 1.5, "gait_seconds": 10.0},
+            "controllers": {"pd": {"name": "PD", "gait_on_terrain": terrain}}}
+
+
+def test_the_slope_prose_follows_the_numbers():
+    """The generated mechanism text says faster or slower, early or late, a smaller or larger
+    fraction, from the numbers it is given, not from a fixed story."""
+    from benchmarks.walk import report
+
+    fast = report.gait_mechanism_text(_fake_gait_result(0.88))
+    slow = report.gait_mechanism_text(_fake_gait_result(0.70))
+    up_fast, up_slow = fast.split("\n\n")[0], slow.split("\n\n")[0]
+    assert "(faster" in up_fast and "(slower" in up_slow
+    assert "early" in up_fast and "smaller leg spread" in up_fast and "a smaller fraction" in up_fast
+    assert "the opposite of the real slopes" in fast and "the opposite of the real slopes" not in slow
+    block = report.gait_terrain_block(_fake_gait_result(0.88))
+    assert "`Slope(1.0)`" in block and "gravity tilted −2°" in block and "| PD |" in block
+    assert report.gait_terrain_block({"controllers": {}, "terrain": {"run": False}, "seconds": 10.0})

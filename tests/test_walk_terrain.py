@@ -202,9 +202,10 @@ def test_privileged_obs_must_be_a_bool():
         gym.make_vec("Biped5Walk-v0", num_envs=2, privileged_obs=0)
 
 
-def _contact_profile(foot_pad, steps=1500):
-    """(mid-stance sink m, mid-stance normal force N, peak normal force N) of a PD walk."""
-    env = gym.make("Biped5Walk-v0", foot_pad=foot_pad)
+def _contact_profile(foot_pad=None, steps=1500):
+    """(mid-stance sink m, mid-stance normal force N, peak normal force N) of a PD walk; foot_pad None:
+    the default env's contact."""
+    env = gym.make("Biped5Walk-v0", **({} if foot_pad is None else {"foot_pad": foot_pad}))
     base = env.unwrapped
     feet, touch = base.sim.index.foot_geom_ids, base.sim.index.touch_adr
     ctrl = PDController.from_env(env)
@@ -225,8 +226,21 @@ def _contact_profile(foot_pad, steps=1500):
     return float(np.mean(sinks)), float(np.mean(forces)), peak
 
 
+def test_the_default_contact_sinks_as_the_floor_docstring_says():
+    """biped_env/walking/model.py: on the default contact (foot_pad="switch") the stance foot sits
+    0.125 mm deep in mid-stance (≈ 2.2·10⁶ N/m under ≈ 280 N: measured 0.1250-0.1265 mm over 10 s
+    for PD, AFC-CA and CT) and impacts peak at 22.8-23.3 kN; the rigid contact sits 2-3 µm deep
+    (here 1.5 s of PD)."""
+    sink, force, peak = _contact_profile()
+    assert 0.11e-3 < sink < 0.14e-3  # m
+    assert 1.9e6 < force / sink < 2.5e6  # N/m
+    assert 21e3 < peak < 25e3  # N
+    rigid_sink, _, _ = _contact_profile("rigid")
+    assert 1e-6 < rigid_sink < 4e-6
+
+
 def test_the_compliant_pad_is_softer_and_lowers_the_impact():
-    stiff_sink, stiff_force, stiff_peak = _contact_profile(None)
+    stiff_sink, stiff_force, stiff_peak = _contact_profile()
     pad_sink, pad_force, pad_peak = _contact_profile("compliant")
     assert stiff_sink < 0.5e-3 and 1e-3 < pad_sink < 3e-3  # m
     assert pad_force / pad_sink < 0.2 * stiff_force / stiff_sink  # N/m

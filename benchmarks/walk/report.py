@@ -283,7 +283,8 @@ def gait_mechanism_text(res: dict[str, Any]) -> str:
             for k, d in tilt) + (
             ": the touchdown geometry stays the flat gait's, and the walk slows uphill and speeds up "
             "downhill, the opposite of the real slopes." if all(x < 0 for x in tilt[0][1])
-            and all(x > 0 for x in tilt[1][1]) else "."))
+            and all(x > 0 for x in tilt[1][1]) and all(x > 0 for x in rel("slope+1", "mean_speed_mps"))
+            and all(x < 0 for x in rel("slope-2", "mean_speed_mps")) else "."))
     return "\n\n".join(parts)
 
 

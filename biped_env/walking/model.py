@@ -24,7 +24,8 @@ Contact settings (docs/walking.md; chosen and checked in ``tests/test_walk.py``)
   times in 10 s), the force alternating between 0 and about twice its value. ``foot_contact`` and
   the touchdown read whether the foot has a contact;
 * the default, ``foot_pad="switch"`` (:data:`SWITCH_PAD`): the chatter-free contact (no loss in 10 s outside
-  the 15 ms after touchdowns, mid-stance sink 0.125 mm, impacts ≤ 0.67 mm and 22.8–23.3 kN) with
+  the 15 ms after touchdowns, mid-stance sink 0.125 mm under ≈ 280 N, ≈ 2.2·10⁶ N/m, impacts ≤ 0.67 mm
+  and 22.8–23.3 kN; ``tests/test_walk_terrain.py`` checks the sink and the peak) with
   the feet's **contact switches**: the ``touch`` sensor's normal force with hysteresis, closed
   above 0.1·m·g and open below 0.03·m·g (:class:`FootPad`'s ``switch_on``, ``switch_off``);
   speed and step length at 0.5 and 0.25 ms timesteps within 1 % and 0.2 % of 1 ms's;
@@ -111,7 +112,7 @@ class FootPad:
 # 0.5 at first touch rising to 0.9 at 3 mm. Measured (10 s from reset(seed=0), AFC-CA, PD and
 # computed torque; tests/test_walk_terrain.py test_the_compliant_pad_is_softer_and_lowers_the_impact):
 # in mid-stance the foot sinks 1.86-1.87 mm under 282-286 N, an effective stiffness of
-# 1.5·10⁵ N/m (the stiff default: 0.125 mm, 2.2·10⁶ N/m); impacts peak at 1.73-1.77 kN (5.6·m·g;
+# 1.5·10⁵ N/m (the default switch contact: 0.125 mm, 2.2·10⁶ N/m); impacts peak at 1.73-1.77 kN (5.6·m·g;
 # the default 22.8-23.3 kN) and sink the foot 5.9-6.1 mm, spread over ~10 ms, so the joint-level
 # controllers command up to 0.5-1.5 kN·m (clipped at the 150 N·m limit) in the impact's steps;
 # no stance-foot contact loss; speeds AFC-CA 0.751, PD 0.786, CT 0.754 m/s.
@@ -121,7 +122,7 @@ COMPLIANT_PAD = FootPad(timeconst=0.02, dampratio=1.0, solimp=(0.5, 0.9, 0.003))
 # impedance 0.7 at first touch rising to 0.95 at 0.5 mm, with the contact switch (0.1·m·g on,
 # 0.03·m·g off). Measured (10 s from reset(seed=0), AFC-CA, PD, CT): no stance-foot contact loss
 # outside 15 ms after a touchdown (the rigid contact: 106, 142 and 105 single-step losses at the
-# end of stances), mid-stance sink 0.125 mm (the default: 2.5 µm), deepest ≤ 0.67 mm, impact peaks
+# end of stances), mid-stance sink 0.125 mm (the rigid contact: 2.5 µm), deepest ≤ 0.67 mm, impact peaks
 # 22.8-23.3 kN (25.8-26.3), peak commands 120.5 / 139.8 / 86.1 N·m (93.6 / 139.9 / 73.6), speeds
 # 0.7968 / 0.8347 / 0.8021 m/s (0.7941 / 0.8282 / 0.8002). The default of Biped5Walk-v0.
 SWITCH_PAD = FootPad(timeconst=0.002, dampratio=2.0, solimp=(0.7, 0.95, 0.0005))
