@@ -31,7 +31,11 @@ For each controller, built with ``from_env`` at its defaults and reset with seed
 * **terrain** (when ``Biped5Walk-v0`` takes ``terrain=``; PD, AFC-CA and computed torque by
   default): slopes uphill and downhill walked for 10 s with the flat gait; an unexpected step down
   and up at x = 1.5 m (6 s); rough ground of a given amplitude (peak to peak, wavelength 0.5 m)
-  for 10 s over 10 seeds (a cell's outcome is the worst of its seeds).
+  for 10 s over 10 seeds (a cell's outcome is the worst of its seeds); and today's flat gait for
+  10 s on issue #21's terrains (flat, ``Slope(1.0)``, ``Slope(-2.0)``, a 2 cm step down at
+  x = 1.5 m, and gravity tilted by +1° and −2° over the flat floor): the outcome, and per settled
+  step the length and period, the phase before and after the touchdown, the leg spread at impact
+  and the impact's kinetic-energy loss (:func:`gait_on_terrain`).
 
 Every scan (:func:`scan_outcomes`) goes up its grid from below and reports the largest value with
 every smaller grid value walked, the largest with every smaller one upright (walked or stalled),
