@@ -302,7 +302,7 @@ def test_the_stance_foot_never_loses_contact_outside_the_impact(kind):
     assert deepest <= 1e-3
 
 
-@pytest.mark.parametrize("kind", ["pd", "ct"])
+@pytest.mark.parametrize("kind", ["pd", "afc"])
 def test_the_rigid_contact_still_chatters(kind):
     """foot_pad="rigid" is the old stiff contact, kept for comparison: at the end of every stance it
     breaks for single 1 ms steps (measured in 10 s: PD 142, computed torque 105, AFC-CA 106 losses),
