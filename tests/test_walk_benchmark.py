@@ -152,7 +152,7 @@ def test_terrain_envelope_quick_scans_every_terrain_with_marked_cells():
     for (_, outcome), detail in zip(env["rough_m"]["cells"], env["rough_m"]["details"], strict=True):
         assert outcome == max(detail["seeds"], key=walk.OUTCOMES.index)
         assert "fell" not in detail["seeds"][:-1]
-    # the flat gait walks the quick grid's first slope, 4°, up and down (measured: PD to 5° up, 9° down)
+    # the flat gait walks the quick grid's first slope, 4°, up and down (measured: PD to 5° up, 10° down)
     assert env["uphill_deg"]["cells"][0][1] != "fell" and env["downhill_deg"]["cells"][0][1] != "fell"
 
 
@@ -223,7 +223,7 @@ def _fake_gait_result(uphill_speed):
         period = period or length / speed
         ke = 37.0
         return {"outcome": "walked", "fell_at_s": None, "steps": 20, "distance_m": 10 * speed,
-                "mean_speed_mps": speed, "mid_step_rate": 0.9, "impact_steps": 18,
+                "mean_speed_mps": speed, "mid_step_rate": 0.9, "impact_steps": 18, "cost_of_transport": 0.33,
                 "impact_step_length_m": length, "impact_step_period_s": period,
                 "impact_phase_before": s_before, "impact_phase_after": 0.01, "impact_leg_spread_rad": spread,
                 "impact_ke_before_j": ke, "impact_ke_after_j": ke * (1 - loss_fraction),

@@ -272,7 +272,9 @@ def gait_mechanism_text(res: dict[str, Any]) -> str:
             "of the "
             f"kinetic energy before it ({_range(df, '+.1f')} points: {fraction} fraction than on flat "
             f"ground); in joules {pct(dj)} per step, {pct(dw)} per second and {pct(dm)} per metre "
-            f"({joules} energy lost per metre walked).")
+            f"({joules} energy lost per metre walked); cost of transport "
+            f"{_range(vals(key, 'cost_of_transport'), '.3f')} (flat "
+            f"{_range(vals('flat', 'cost_of_transport'), '.3f')}).")
     tilt = [(k, rel(k, "mean_speed_mps")) for k in ("gravity+1", "gravity-2")]
     parts.append(
         "**Gravity tilted instead** (the flat floor, the issue's probe): " + "; ".join(
