@@ -129,8 +129,8 @@ def kinetic_energy(model: Any, scratch: Any, qpos: np.ndarray, qvel: np.ndarray)
 
 def tilt_gravity(env: Any, degrees: float) -> None:
     """Tilt the env's gravity by ``degrees`` in the sagittal plane (uphill positive), the floor
-    unchanged: g = (−g·sin a, 0, −g·cos a), the way ``biped_env.walking.core`` walks a slope gait
-    (and the outside audit's slope probe)."""
+    unchanged: g = (−g·sin a, 0, −g·cos a): the outside audit's slope probe (the env itself walks
+    slopes, slope gaits included, on the real ``Slope`` terrain with gravity vertical)."""
     import math
 
     g, a = float(np.linalg.norm(env.model.opt.gravity)), math.radians(degrees)
