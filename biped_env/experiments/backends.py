@@ -1,8 +1,9 @@
 """Where the batches run: this process, a local process pool, or a Ray cluster.
 
 A backend maps a function over chunks and yields ``(chunk_index, result)`` as chunks finish (in
-any order). The results do not depend on the backend: each chunk is one batch whose composition
-is fixed before it is sent (``biped_env.experiments.sweep``), so every backend gives the same
+any order). It reads the chunks (any iterable) as it can send them, and holds only those in
+flight. The results do not depend on the backend: each chunk is one batch whose composition is
+fixed before it is sent (``biped_env.experiments.sweep``), so every backend gives the same
 records, bit for bit.
 
 Ray (``pip install "biped5afc[ray]"``), as its documentation recommends:
@@ -20,7 +21,7 @@ import signal
 import sys
 import threading
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 __all__ = ["BACKENDS", "MAX_RETRIES", "ChunkFailed", "make_backend", "SerialBackend", "ProcessBackend",
@@ -88,7 +89,7 @@ class SerialBackend:
     name = "serial"
     workers = 1
 
-    def map(self, fn: Callable[[Any], Any], chunks: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+    def map(self, fn: Callable[[Any], Any], chunks: Iterable[Any]) -> Iterator[tuple[int, Any]]:
         for index, chunk in enumerate(chunks):
             yield index, fn(chunk)
 
@@ -120,25 +121,41 @@ class ProcessBackend:
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker_init,
                                    initargs=(os.getpid(),))
 
-    def map(self, fn: Callable[[Any], Any], chunks: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+    def map(self, fn: Callable[[Any], Any], chunks: Iterable[Any]) -> Iterator[tuple[int, Any]]:
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
-        queue = deque(range(len(chunks)))  # not started yet
+        source = enumerate(chunks)  # read as workers free up: only the chunks in flight are held
+        held: dict[int, Any] = {}  # chunks sent and not finished, or waiting for a retry
         suspects: deque[int] = deque()  # running when a worker died: retried one at a time
-        deaths = dict.fromkeys(range(len(chunks)), 0)
+        deaths: dict[int, int] = {}
         limit = 2 * self.workers  # in flight: every worker busy, one queued behind each
+        exhausted = False
         pool = None
+
+        def take() -> int | None:
+            nonlocal exhausted
+            if exhausted:
+                return None
+            try:
+                index, chunk = next(source)
+            except StopIteration:
+                exhausted = True
+                return None
+            held[index] = chunk
+            return index
+
         try:
-            while queue or suspects:
+            while suspects or not exhausted:
                 if pool is None:
                     pool = self._pool()
                 alone = bool(suspects)
-                source = suspects if alone else queue
                 futures = {}
-                while source and len(futures) < (1 if alone else limit):
-                    index = source.popleft()
-                    futures[pool.submit(fn, chunks[index])] = index
+                while len(futures) < (1 if alone else limit):
+                    index = suspects.popleft() if alone else take()
+                    if index is None:
+                        break
+                    futures[pool.submit(fn, held[index])] = index
                 broken = False
                 while futures:
                     done, _ = wait(futures, return_when=FIRST_COMPLETED)
@@ -148,18 +165,22 @@ class ProcessBackend:
                             result = future.result()
                         except BrokenProcessPool:
                             broken = True
-                            deaths[index] += 1
+                            deaths[index] = deaths.get(index, 0) + 1
                             if deaths[index] <= self.retries:
                                 suspects.append(index)
                                 continue
                             result = ChunkFailed(f"the worker process died each of the {deaths[index]} "
                                                  f"times it ran this batch")
+                        del held[index]
+                        deaths.pop(index, None)
                         yield index, result
                     if broken:
                         continue  # the pool is gone: collect the other futures' failures
-                    while source and not alone and len(futures) < limit:
-                        index = source.popleft()
-                        futures[pool.submit(fn, chunks[index])] = index
+                    while not alone and len(futures) < limit:
+                        index = take()
+                        if index is None:
+                            break
+                        futures[pool.submit(fn, held[index])] = index
                 if broken:
                     _stop(pool)
                     pool = None
@@ -210,7 +231,7 @@ class RayBackend:
             self._started = True
         self.workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
 
-    def map(self, fn: Callable[[Any], Any], chunks: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+    def map(self, fn: Callable[[Any], Any], chunks: Iterable[Any]) -> Iterator[tuple[int, Any]]:
         ray = self._ray
         # A task whose worker dies is retried up to MAX_RETRIES times (Ray's default, explicit here).
         task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(fn)

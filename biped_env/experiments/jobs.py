@@ -20,7 +20,7 @@ import numpy as np
 from biped_env.experiments.scenario import Scenario
 
 __all__ = ["Job", "JobError", "job", "job_id", "batch_key", "model_key", "stacked_params", "validate_job",
-           "sweep_fingerprint", "BATCHED_PARAMS", "METRICS", "DEFAULT_METRICS"]
+           "sweep_fingerprint", "fingerprint_of_ids", "BATCHED_PARAMS", "METRICS", "DEFAULT_METRICS"]
 
 # Controller parameters that may differ across the copies of one batch ((N,) arrays); others,
 # such as computed torque's model scale or PD's mode, need a controller of their own.
@@ -96,14 +96,56 @@ def _canonical(value: Any) -> Any:
     return value
 
 
+class _IdentityCache:
+    """Values computed from an object, cached by the object's identity (the object is held, so
+    its id stays its own): the jobs of a grid share their scenario object, so a sweep computes
+    each scenario's part of its jobs' ids and keys once. ``size`` objects at most."""
+
+    def __init__(self, fn, size: int = 256) -> None:
+        self._fn, self._size, self._items = fn, size, {}
+
+    def __call__(self, obj: Any) -> Any:
+        item = self._items.get(id(obj))
+        if item is None or item[0] is not obj:
+            if len(self._items) >= self._size:
+                self._items.clear()
+            item = self._items[id(obj)] = (obj, self._fn(obj))
+        return item[1]
+
+
+def _json(value: Any) -> str:
+    return json.dumps(_canonical(value), sort_keys=True, separators=(",", ":"), default=repr)
+
+
+_scenario_json = _IdentityCache(lambda scenario: _json(dataclasses.asdict(scenario)))
+
+
 def job_id(spec: Job) -> str:
     """A stable id of what the job computes: a hash of its kind, parameters, scenario, seed and
-    metrics (not its label, nor whether trajectories are kept). 16 hex digits."""
-    payload = {"kind": spec.kind, "params": [[k, v] for k, v in spec.params],
-               "scenario": dataclasses.asdict(spec.scenario), "seed": int(spec.seed),
-               "metrics": sorted(spec.metrics)}
-    text = json.dumps(_canonical(payload), sort_keys=True, separators=(",", ":"), default=repr)
+    metrics (not its label, nor whether trajectories are kept). 16 hex digits.
+
+    The hashed text is the canonical JSON (sorted keys, no spaces) of {"kind", "metrics" (sorted),
+    "params" ([name, value] pairs), "scenario" (its fields), "seed"}, written key by key in that
+    (sorted) order so that a scenario's part is made once for all the jobs that share it."""
+    text = (f'{{"kind":{_head_json(spec.kind, spec.metrics)},"params":{_params_json(spec.params)},'
+            f'"scenario":{_scenario_json(spec.scenario)},"seed":{_json(int(spec.seed))}}}')
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=256)
+def _head_json(kind: str, metrics: tuple[str, ...]) -> str:
+    """The kind's value and the "metrics" entry of a job id's text."""
+    return f'{_json(kind)},"metrics":{_json(sorted(metrics))}'
+
+
+def _params_json(params: tuple[tuple[str, Any], ...]) -> str:
+    """The "params" entry of a job id's text: plain values (str, bool, int, finite float, None)
+    straight to JSON, any other through :func:`_canonical`."""
+    for _, value in params:
+        if not (value is None or type(value) in (str, bool, int)
+                or (type(value) is float and math.isfinite(value))):
+            return _json([[k, v] for k, v in params])
+    return json.dumps([[k, v] for k, v in params], separators=(",", ":"))
 
 
 def is_number(value: Any) -> bool:
@@ -124,7 +166,10 @@ def model_key(spec: Job) -> tuple:
     gains may differ per copy)."""
     fixed = tuple((k, v) for k, v in spec.params if not (k in BATCHED_PARAMS and is_number(v)))
     names = tuple(k for k, _ in spec.params)
-    return spec.kind, spec.scenario.model_key(), fixed, names
+    return spec.kind, _scenario_model_key(spec.scenario), fixed, names
+
+
+_scenario_model_key = _IdentityCache(lambda scenario: scenario.model_key())
 
 
 def stacked_params(specs: Sequence[Job]) -> dict[str, Any]:
@@ -232,8 +277,23 @@ def validate_job(spec: Job, index: int | None = None) -> None:
 
 
 def sweep_fingerprint(ids: Iterable[str]) -> str:
-    """A hash of a set of job ids (order and repeats do not matter). 16 hex digits."""
+    """A hash of a set of job ids (order and repeats do not matter): SHA-256 of the sorted distinct
+    ids, one per line; its first 16 hex digits."""
+    return _fingerprint(sorted(set(ids)))
+
+
+def fingerprint_of_ids(ids: np.ndarray) -> str:
+    """:func:`sweep_fingerprint` of job ids held as sorted, distinct uint64s (a job id is 16 hex
+    digits, so their numeric order is their text order), 65536 at a time."""
+    def blocks():
+        for start in range(0, len(ids), 65536):
+            yield from (f"{value:016x}" for value in ids[start: start + 65536].tolist())
+
+    return _fingerprint(blocks())
+
+
+def _fingerprint(sorted_ids: Iterable[str]) -> str:
     digest = hashlib.sha256()
-    for key in sorted(set(ids)):
+    for key in sorted_ids:
         digest.update(key.encode() + b"\n")
     return digest.hexdigest()[:16]

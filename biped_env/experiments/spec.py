@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,9 +40,10 @@ from biped_env.experiments.scenario import Scenario
 from biped_env.experiments.sweep import (
     DEFAULT_CHUNK_SIZE,
     DEFAULT_MAX_JOBS,
+    ChainedJobs,
+    GridJobs,
     _check_seeds,
     grid_size,
-    iter_grid,
     too_many_jobs,
 )
 
@@ -121,10 +122,14 @@ def _chunk_size(spec: Mapping[str, Any]) -> int:
 
 
 def jobs_from_spec(spec: Mapping[str, Any],
-                   max_jobs: int = DEFAULT_MAX_JOBS) -> tuple[list[Job], dict[str, Any]]:
+                   max_jobs: int = DEFAULT_MAX_JOBS) -> tuple[Sequence[Job], dict[str, Any]]:
     """The jobs of a parsed sweep spec, and its settings (``chunk_size``, ``n_jobs``). Every key is
     checked first, and the number of jobs is counted before any is made: more than ``max_jobs``
-    raise :class:`~biped_env.experiments.sweep.TooManyJobs`. Errors name the key."""
+    raise :class:`~biped_env.experiments.sweep.TooManyJobs`. Errors name the key.
+
+    The jobs are a lazy sequence (:class:`~biped_env.experiments.sweep.ChainedJobs` of one
+    :class:`~biped_env.experiments.sweep.GridJobs` per controller): indexing or iterating makes
+    them, so a sweep of 10⁶ jobs is never held as a list (``list(jobs)`` makes one)."""
     from controllers import controller_class
 
     unknown = set(spec) - _TOP_KEYS
@@ -174,14 +179,13 @@ def jobs_from_spec(spec: Mapping[str, Any],
     count = sum(grid_size(plan["seeds"], plan["param_grid"], scen_grid) for plan in plans)
     if count > max_jobs:
         raise too_many_jobs(count, max_jobs)
-    jobs: list[Job] = []
-    for plan in plans:
-        jobs.extend(iter_grid(scenario=scenario, scenario_grid=scen_grid, **plan))
+    jobs = ChainedJobs([GridJobs(scenario=scenario, scenario_grid=scen_grid, **plan) for plan in plans])
     settings["n_jobs"] = len(jobs)
     return jobs, settings
 
 
-def load_sweep(path: os.PathLike | str, max_jobs: int = DEFAULT_MAX_JOBS) -> tuple[list[Job], dict[str, Any]]:
+def load_sweep(path: os.PathLike | str,
+               max_jobs: int = DEFAULT_MAX_JOBS) -> tuple[Sequence[Job], dict[str, Any]]:
     """Parse the TOML file at ``path`` (:func:`jobs_from_spec`)."""
     with open(Path(path), "rb") as file:
         spec = tomllib.load(file)

@@ -33,6 +33,7 @@ What :func:`run` promises (docs/guarantees.md, "Sweeps"):
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import itertools
 import math
@@ -43,10 +44,13 @@ from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from biped_env.experiments.backends import BACKENDS, ChunkFailed, make_backend
 from biped_env.experiments.jobs import (
     DEFAULT_METRICS,
     Job,
+    fingerprint_of_ids,
     job,
     job_id,
     model_key,
@@ -68,7 +72,8 @@ from biped_env.experiments.table import (
     write_table,
 )
 
-__all__ = ["run", "grid", "iter_grid", "grid_size", "plan_jobs", "plan_chunks", "DEFAULT_CHUNK_SIZE",
+__all__ = ["run", "grid", "iter_grid", "grid_size", "GridJobs", "ChainedJobs", "Plan", "plan", "plan_jobs",
+           "plan_chunks", "DEFAULT_CHUNK_SIZE",
            "DEFAULT_MAX_JOBS", "JobListChanged", "SweepInterrupted", "TooManyJobs"]
 
 # Jobs per chunk (one vector-env batch, one task). With their undisturbed twins (one per four
@@ -139,34 +144,117 @@ def grid_size(seeds: Sequence[int], param_grid: Mapping[str, Sequence[Any]] | No
     return len(seeds) * math.prod(len(values) for values in axes)
 
 
+class GridJobs(Sequence):
+    """:func:`grid`'s jobs as a lazy sequence: job ``i`` is made when it is asked for (from the
+    mixed-radix digits of ``i``: seeds fastest, then the parameter axes, then the scenario axes,
+    each axis's last key fastest, as :func:`itertools.product` nests them), so a grid of 10⁶ jobs
+    takes the memory of its axes, not of its jobs. Iterating makes them in order; ``grid(...)``
+    is ``list(GridJobs(...))``. The arguments are checked when it is built."""
+
+    def __init__(self, kind: str, scenario: Scenario, seeds: Iterable[int] = (0,),
+                 params: Mapping[str, Any] | None = None,
+                 param_grid: Mapping[str, Sequence[Any]] | None = None,
+                 scenario_grid: Mapping[str, Sequence[Any]] | None = None,
+                 metrics: Sequence[str] = DEFAULT_METRICS, label: str = "") -> None:
+        self._params = dict(params or {})
+        self._scen_axes = _check_axes(scenario_grid or {}, "scenario_grid")
+        self._par_axes = _check_axes(param_grid or {}, "param_grid")
+        fields = {f.name for f in dataclasses.fields(Scenario)}
+        bad = set(self._scen_axes) - fields
+        if bad:
+            raise ValueError(f"scenario_grid: unknown Scenario fields {sorted(bad)}")
+        both = set(self._par_axes) & set(self._params)
+        if both:
+            raise ValueError(f"param_grid and params both set {sorted(both)}")
+        self._seeds = _check_seeds(seeds)
+        self._kind, self._scenario, self._metrics, self._label = kind, scenario, tuple(metrics), label
+        self._n_scen = math.prod(len(v) for v in self._scen_axes.values())
+        self._n_par = math.prod(len(v) for v in self._par_axes.values())
+        self._scenarios: dict[int, Scenario] = {}  # the last few scenarios made, by scenario index
+
+    def __len__(self) -> int:
+        return self._n_scen * self._n_par * len(self._seeds)
+
+    def _scenario_at(self, index: int) -> Scenario:
+        """The scenario of scenario-axes index ``index`` (cached: neighbouring jobs share it)."""
+        scen = self._scenarios.get(index)
+        if scen is None:
+            values = _digits(index, self._scen_axes)
+            scen = dataclasses.replace(self._scenario, **dict(zip(self._scen_axes, values, strict=True)))
+            if len(self._scenarios) >= 256:
+                self._scenarios.clear()
+            self._scenarios[index] = scen
+        return scen
+
+    def _make(self, scen: Scenario, par_values: Sequence[Any], seed: int) -> Job:
+        p = {**self._params, **dict(zip(self._par_axes, par_values, strict=True))}
+        return job(self._kind, scen, seed, label=self._label or self._kind, metrics=self._metrics, **p)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+            raise TypeError(f"GridJobs indices must be integers or slices, not {type(index).__name__}")
+        n = len(self)
+        index = int(index) + (n if index < 0 else 0)
+        if not 0 <= index < n:
+            raise IndexError(f"job index {index} out of range for a grid of {n} jobs")
+        rest, seed = divmod(index, len(self._seeds))
+        scen_index, par_index = divmod(rest, self._n_par)
+        return self._make(self._scenario_at(scen_index), _digits(par_index, self._par_axes),
+                          self._seeds[seed])
+
+    def __iter__(self) -> Iterator[Job]:
+        for scen_index in range(self._n_scen):
+            scen = self._scenario_at(scen_index)
+            for par_values in itertools.product(*self._par_axes.values()):
+                for seed in self._seeds:
+                    yield self._make(scen, par_values, seed)
+
+
+def _digits(index: int, axes: Mapping[str, Sequence[Any]]) -> list[Any]:
+    """The values of ``axes`` at position ``index`` of their product (the last axis fastest)."""
+    values = []
+    for axis in reversed(list(axes.values())):
+        index, digit = divmod(index, len(axis))
+        values.append(axis[digit])
+    return values[::-1]
+
+
+class ChainedJobs(Sequence):
+    """Sequences of jobs one after the other, lazily (a sweep file's controllers)."""
+
+    def __init__(self, parts: Sequence[Sequence[Job]]) -> None:
+        self._parts = list(parts)
+        self._starts = list(itertools.accumulate((len(p) for p in self._parts), initial=0))
+
+    def __len__(self) -> int:
+        return self._starts[-1]
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        n = len(self)
+        index = int(index) + (n if index < 0 else 0)
+        if not 0 <= index < n:
+            raise IndexError(f"job index {index} out of range for a sweep of {n} jobs")
+        part = bisect.bisect_right(self._starts, index) - 1
+        return self._parts[part][index - self._starts[part]]
+
+    def __iter__(self) -> Iterator[Job]:
+        for part in self._parts:
+            yield from part
+
+
 def iter_grid(kind: str, scenario: Scenario, seeds: Iterable[int] = (0,),
               params: Mapping[str, Any] | None = None,
               param_grid: Mapping[str, Sequence[Any]] | None = None,
               scenario_grid: Mapping[str, Sequence[Any]] | None = None,
               metrics: Sequence[str] = DEFAULT_METRICS, label: str = "") -> Iterator[Job]:
     """:func:`grid`'s jobs one at a time (a huge grid is never held whole). Its arguments are
-    checked when it is called, its jobs when they are made."""
-    params = dict(params or {})
-    scen_axes = _check_axes(scenario_grid or {}, "scenario_grid")
-    par_axes = _check_axes(param_grid or {}, "param_grid")
-    fields = {f.name for f in dataclasses.fields(Scenario)}
-    bad = set(scen_axes) - fields
-    if bad:
-        raise ValueError(f"scenario_grid: unknown Scenario fields {sorted(bad)}")
-    both = set(par_axes) & set(params)
-    if both:
-        raise ValueError(f"param_grid and params both set {sorted(both)}")
-    seeds = _check_seeds(seeds)
-    return _grid_jobs(kind, scenario, seeds, params, par_axes, scen_axes, tuple(metrics), label)
-
-
-def _grid_jobs(kind, scenario, seeds, params, par_axes, scen_axes, metrics, label) -> Iterator[Job]:
-    for scen_values in itertools.product(*scen_axes.values()):
-        scen = dataclasses.replace(scenario, **dict(zip(scen_axes, scen_values, strict=True)))
-        for par_values in itertools.product(*par_axes.values()):
-            p = {**params, **dict(zip(par_axes, par_values, strict=True))}
-            for seed in seeds:
-                yield job(kind, scen, seed, label=label or kind, metrics=metrics, **p)
+    checked when it is called, its jobs when they are made. :class:`GridJobs` is the same grid
+    as a lazy sequence, which :func:`run` plans without holding its jobs."""
+    return iter(GridJobs(kind, scenario, seeds, params, param_grid, scenario_grid, metrics, label))
 
 
 def grid(kind: str, scenario: Scenario, seeds: Iterable[int] = (0,), params: Mapping[str, Any] | None = None,
@@ -176,45 +264,170 @@ def grid(kind: str, scenario: Scenario, seeds: Iterable[int] = (0,), params: Map
     """The product of ``scenario_grid`` (Scenario fields → values) × ``param_grid`` (controller
     parameters → values) × ``seeds``, controller ``kind`` with the fixed ``params``; one
     :class:`Job` each, in that nesting order (:func:`iter_grid` makes them one at a time)."""
-    return list(iter_grid(kind, scenario, seeds, params, param_grid, scenario_grid, metrics, label))
+    return list(GridJobs(kind, scenario, seeds, params, param_grid, scenario_grid, metrics, label))
 
 
 def too_many_jobs(count: int | None, max_jobs: int) -> TooManyJobs:
     size = f"{count} jobs" if count is not None else f"more than {max_jobs} jobs"
     return TooManyJobs(f"the sweep has {size}, above max_jobs = {max_jobs} (--max-jobs): a job is one "
-                       f"episode, and 10⁶ of them take about 1 GB before the first result; split the "
-                       f"sweep, or raise --max-jobs if this is what you mean")
+                       f"episode, and a sweep's records are held in memory until its table is written; "
+                       f"split the sweep, or raise --max-jobs if this is what you mean")
+
+
+# ------------------------------------------------------------------------------------------ planning
+def _job_codes(spec: Job, groups: dict[tuple, int]) -> tuple[int, int]:
+    """The job's group (its :func:`~biped_env.experiments.jobs.model_key`, numbered in order of
+    first appearance in ``groups``) and the hash of its twin key (params, seed): jobs of one group
+    with equal twin keys share an undisturbed twin."""
+    key = model_key(spec)
+    group = groups.get(key)
+    if group is None:
+        group = groups[key] = len(groups)
+    return group, hash((spec.params, spec.seed))
+
+
+def _cut(group: np.ndarray, twin: np.ndarray, chunk_size: int) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """The batches of jobs with these codes: ``(order, spans)``, the batch ``k`` being
+    ``order[spans[k][0]:spans[k][1]]`` (positions). Groups come in order of first appearance, and
+    in each group the jobs of one twin key next to each other (twin keys in order of first
+    appearance, jobs in their order); each group is cut into pieces of ``chunk_size`` jobs."""
+    n = len(group)
+    pairs = np.stack([group.astype(np.int64), twin.astype(np.int64)], axis=1)
+    _, first, inverse = np.unique(pairs, axis=0, return_index=True, return_inverse=True)
+    cluster_first = first[inverse.reshape(-1)]  # each job's cluster: the position of its first member
+    order = np.lexsort((np.arange(n), cluster_first, group))
+    ends = np.flatnonzero(np.diff(group[order])) + 1
+    spans = []
+    for start, stop in zip([0, *ends.tolist()], [*ends.tolist(), n], strict=True):
+        spans.extend((i, min(i + chunk_size, stop)) for i in range(start, stop, chunk_size))
+    return order, spans
+
+
+class Plan:
+    """A sweep's distinct jobs, held compactly: ``source`` (a sequence of jobs, possibly lazy) and,
+    for each distinct job in job order, its place in ``source``, its id (a uint64), its group and
+    twin codes: 28 bytes a job, so a plan of 10⁶ jobs takes ≈ 30 MB whatever the jobs. Jobs are
+    made from ``source`` again when their batch is sent (:meth:`chunks`)."""
+
+    def __init__(self, source: Sequence[Job], index: np.ndarray, ids: np.ndarray, group: np.ndarray,
+                 twin: np.ndarray) -> None:
+        self.source, self.index, self.ids, self.group, self.twin = source, index, ids, group, twin
+        self.sorted_ids = np.sort(ids)
+        self.fingerprint = fingerprint_of_ids(self.sorted_ids)
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def job(self, position: int) -> Job:
+        return self.source[int(self.index[position])]
+
+    def key(self, position: int) -> str:
+        return f"{int(self.ids[position]):016x}"
+
+    def keys(self) -> Iterator[str]:
+        for value in self.ids.tolist():
+            yield f"{value:016x}"
+
+    def contains(self, keys: Iterable[str]) -> np.ndarray:
+        """For each job id in ``keys``: is it one of this plan's jobs?"""
+        values, valid = ids_as_uint64(keys)
+        found = np.zeros(len(values), dtype=bool)
+        where = np.searchsorted(self.sorted_ids, values)
+        inside = where < len(self.sorted_ids)
+        found[inside] = self.sorted_ids[where[inside]] == values[inside]
+        return found & valid
+
+    def chunks(self, chunk_size: int, pending: np.ndarray | None = None) -> Iterator[np.ndarray]:
+        """The batches (arrays of positions, see :func:`_cut`), made one at a time; with
+        ``pending`` (a mask over positions), each batch without its jobs that are not pending,
+        and empty batches left out (a resume keeps the cut of the whole sweep)."""
+        order, spans = _cut(self.group, self.twin, chunk_size)
+        for start, stop in spans:
+            chunk = order[start:stop]
+            if pending is not None:
+                chunk = chunk[pending[chunk]]
+            if len(chunk):
+                yield chunk
+
+
+def ids_as_uint64(keys: Iterable[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Job ids (16 hex digits) as uint64s, and which of them were such ids (others are 0)."""
+    values, valid = [], []
+    for key in keys:
+        ok = isinstance(key, str) and len(key) == 16 and not key.strip("0123456789abcdef")
+        values.append(int(key, 16) if ok else 0)
+        valid.append(ok)
+    return np.array(values, dtype=np.uint64), np.array(valid, dtype=bool)
+
+
+def _source(jobs: Iterable[Job], max_jobs: int) -> Sequence[Job]:
+    """``jobs`` as a sequence: a sequence (a list, :class:`GridJobs`) as it is; any other iterable
+    read into a list, at most ``max_jobs`` + 1 of them (:class:`TooManyJobs`)."""
+    if isinstance(jobs, Sequence) and not isinstance(jobs, (str, bytes)):
+        if len(jobs) > max_jobs:
+            raise too_many_jobs(len(jobs), max_jobs)
+        return jobs
+    if hasattr(jobs, "__len__") and len(jobs) > max_jobs:
+        raise too_many_jobs(len(jobs), max_jobs)
+    source = []
+    for spec in jobs:
+        if len(source) >= max_jobs:
+            raise too_many_jobs(None, max_jobs)
+        source.append(spec)
+    return source
+
+
+def plan(jobs: Iterable[Job], max_jobs: int = DEFAULT_MAX_JOBS) -> Plan:
+    """The :class:`Plan` of ``jobs``, in one pass that holds no job: each job is made, validated
+    (:func:`~biped_env.experiments.jobs.validate_job`), reduced to its id and codes, and dropped.
+    Jobs with equal ids run once (the first is kept). More than ``max_jobs`` jobs raise
+    :class:`TooManyJobs` before any is made (a sequence) or read (an iterator); none raises
+    ValueError."""
+    source = _source(jobs, max_jobs)
+    n = len(source)
+    ids = np.empty(n, dtype=np.uint64)
+    group = np.empty(n, dtype=np.int32)
+    twin = np.empty(n, dtype=np.int64)
+    groups: dict[tuple, int] = {}
+    count = 0
+    for index, spec in enumerate(source):
+        if index >= n:
+            raise ValueError(f"jobs: the sequence yields more jobs than its length {n}")
+        validate_job(spec, index)
+        ids[index] = int(job_id(spec), 16)
+        group[index], twin[index] = _job_codes(spec, groups)
+        count += 1
+    if count != n:
+        raise ValueError(f"jobs: the sequence yields {count} jobs, not its length {n}")
+    if not n:
+        raise ValueError("jobs: the sweep has no jobs")
+    _, first = np.unique(ids, return_index=True)
+    if len(first) == n:
+        index = np.arange(n, dtype=np.int64)
+    else:
+        index = np.sort(first).astype(np.int64)
+    return Plan(source, index, ids[index], group[index], twin[index])
 
 
 def plan_jobs(jobs: Iterable[Job], max_jobs: int = DEFAULT_MAX_JOBS) -> tuple[list[str], list[Job]]:
     """The distinct jobs of ``jobs`` (by :func:`~biped_env.experiments.jobs.job_id`, first one
-    kept) and their ids, each validated (:func:`~biped_env.experiments.jobs.validate_job`). Reads
-    at most ``max_jobs`` + 1 of them: more raise :class:`TooManyJobs`; none raises ValueError."""
-    if hasattr(jobs, "__len__") and len(jobs) > max_jobs:
-        raise too_many_jobs(len(jobs), max_jobs)
-    unique: dict[str, Job] = {}
-    for index, spec in enumerate(jobs):
-        if index >= max_jobs:
-            raise too_many_jobs(None, max_jobs)
-        validate_job(spec, index)
-        unique.setdefault(job_id(spec), spec)
-    if not unique:
-        raise ValueError("jobs: the sweep has no jobs")
-    return list(unique), list(unique.values())
+    kept) and their ids, each validated, as lists (:func:`plan` is the compact form that
+    :func:`run` uses). Reads at most ``max_jobs`` + 1 of them: more raise :class:`TooManyJobs`;
+    none raises ValueError."""
+    p = plan(jobs, max_jobs)
+    return list(p.keys()), [p.job(k) for k in range(len(p))]
 
 
 def plan_chunks(jobs: Sequence[Job], chunk_size: int = DEFAULT_CHUNK_SIZE) -> list[list[int]]:
     """Indices of ``jobs`` cut into batches (see the module's docstring)."""
     _check_positive("chunk_size", chunk_size)
-    groups: dict[tuple, dict[tuple, list[int]]] = {}
-    for index, spec in enumerate(jobs):
-        twin = (spec.params, spec.seed)
-        groups.setdefault(model_key(spec), {}).setdefault(twin, []).append(index)
-    chunks = []
-    for clusters in groups.values():
-        members = [i for cluster in clusters.values() for i in cluster]
-        chunks.extend(members[i: i + chunk_size] for i in range(0, len(members), chunk_size))
-    return chunks
+    groups: dict[tuple, int] = {}
+    codes = [_job_codes(spec, groups) for spec in jobs]
+    if not codes:
+        return []
+    order, spans = _cut(np.array([c[0] for c in codes], dtype=np.int32),
+                        np.array([c[1] for c in codes], dtype=np.int64), chunk_size)
+    return [order[start:stop].tolist() for start, stop in spans]
 
 
 def _check_positive(name: str, value: Any) -> None:
@@ -231,19 +444,26 @@ def _check_options(backend: str, chunk_size: int, max_jobs: int, workers: int | 
         _check_positive("workers", workers)
 
 
-def _target(existing: Existing, order: Sequence[str], fingerprint: str, append: bool,
-            out: Path) -> dict[str, Any]:
+def _target(existing: Existing, plan: Plan, append: bool, out: Path) -> dict[str, Any]:
     """The description ({"fingerprint", "jobs"}) of the job list the out file will hold, or
     :class:`JobListChanged` if it holds another list's records and ``append`` is False."""
-    plan = set(order)
+    fingerprint = plan.fingerprint
     if append:
-        ids = existing.ids | plan
+        others = [key for key, inside in zip(existing.ids, plan.contains(existing.ids), strict=True)
+                  if not inside]
+        if not others:
+            return {"fingerprint": fingerprint, "jobs": len(plan)}
+        values, valid = ids_as_uint64(others)
+        if valid.all():
+            union = np.union1d(plan.sorted_ids, values)
+            return {"fingerprint": fingerprint_of_ids(union), "jobs": len(union)}
+        ids = set(plan.keys()) | set(others)  # ids of another form: the plain definition
         return {"fingerprint": sweep_fingerprint(ids), "jobs": len(ids)}
     if existing.journal_header is not None:
         previous, count = existing.journal_header["fingerprint"], existing.journal_header.get("jobs")
     elif existing.has_table:
         previous, count = existing.table_fingerprint, len(existing.table_ids)
-    elif existing.rows and not existing.ids <= plan:  # a journal from before fingerprints
+    elif existing.rows and not plan.contains(existing.ids).all():  # a journal from before fingerprints
         previous, count = sweep_fingerprint(existing.ids), None
     else:
         previous, count = fingerprint, len(plan)
@@ -256,30 +476,44 @@ def _target(existing: Existing, order: Sequence[str], fingerprint: str, append: 
     return {"fingerprint": fingerprint, "jobs": len(plan)}
 
 
-def _check_writable(existing: Existing, specs: Sequence[Job], planned: Sequence[Sequence[int]],
-                    fmt: str) -> None:
+def _check_writable(existing: Existing, plan: Plan, chunks: Iterable[np.ndarray], fmt: str) -> None:
     """A Parquet table of the existing records and this sweep's can be written: no column of the
     existing records (a hand-edited or damaged journal) holds a value of another kind than this
-    sweep's records do there, or mixes kinds. One record per batch stands for this sweep's."""
+    sweep's records do there, or mixes kinds. One record per batch to run stands for this sweep's
+    (made one at a time)."""
     if fmt != "parquet" or not existing.rows:
         return
-    samples = [specs[chunk[0]] for chunk in planned] or specs[:1]
-    check_record_types(existing.rows, existing.sources, expected_kinds(samples))
+    from biped_env.experiments.records import RECORD_KINDS
+
+    kinds = dict(RECORD_KINDS)
+    sampled = False
+    for chunk in chunks:
+        _add_kinds(kinds, plan.job(chunk[0]))
+        sampled = True
+    if not sampled:
+        _add_kinds(kinds, plan.job(0))
+    check_record_types(existing.rows, existing.sources, kinds)
 
 
 def expected_kinds(specs: Sequence[Job]) -> dict[str, str]:
     """The kind ("number", "bool", "str") of each column the records of ``specs`` have."""
-    from biped_env.experiments.records import RECORD_KINDS, metric_columns
-    from biped_env.experiments.table import _kind
+    from biped_env.experiments.records import RECORD_KINDS
 
     kinds = dict(RECORD_KINDS)
     for spec in specs:
-        for column, value in base_record(spec).items():
-            kind = _kind(value)
-            if kind in ("number", "bool", "str"):
-                kinds[column] = kind
-        kinds.update(dict.fromkeys(metric_columns(spec, foot=True), "number"))
+        _add_kinds(kinds, spec)
     return kinds
+
+
+def _add_kinds(kinds: dict[str, str], spec: Job) -> None:
+    from biped_env.experiments.records import metric_columns
+    from biped_env.experiments.table import _kind
+
+    for column, value in base_record(spec).items():
+        kind = _kind(value)
+        if kind in ("number", "bool", "str"):
+            kinds[column] = kind
+    kinds.update(dict.fromkeys(metric_columns(spec, foot=True), "number"))
 
 
 def run(jobs: Iterable[Job], backend: str = "serial", *, workers: int | None = None,
@@ -292,6 +526,8 @@ def run(jobs: Iterable[Job], backend: str = "serial", *, workers: int | None = N
     with ``append``, the out file's other records).
 
     Args:
+      jobs: a sequence of jobs (a list, :class:`GridJobs`, a sweep file's jobs), or any iterable
+        (read into a list, at most ``max_jobs`` + 1 of them).
       workers: processes / local Ray CPUs (default: all CPUs); ignored by "serial".
       address: Ray only: an existing cluster's address ("auto", "HEAD_IP:6379").
       chunk_size: jobs per batch (one task each).
@@ -303,8 +539,11 @@ def run(jobs: Iterable[Job], backend: str = "serial", *, workers: int | None = N
       append: ``out`` may hold another job list's records: this sweep's jobs are added to them
         (without it, such an out file is refused: :class:`JobListChanged`).
       retry_errors: run again the jobs whose record in ``out`` is an error.
-      max_jobs: refuse a sweep of more jobs (:class:`TooManyJobs`); ``jobs`` is read lazily.
+      max_jobs: refuse a sweep of more jobs (:class:`TooManyJobs`).
 
+    Planning streams (:func:`plan`): one pass validates every job and keeps only its id and batch
+    codes (28 bytes a job); batches are then made one at a time as the backend asks for them, so
+    a sweep holds its jobs' records, the ids and the batches in flight, never its list of jobs.
     Jobs with equal :func:`~biped_env.experiments.jobs.job_id` run once. Every job is validated
     before anything runs or is written (:class:`~biped_env.experiments.jobs.JobError`).
     Raises :class:`SweepInterrupted` on Ctrl-C, after stopping the workers.
@@ -312,73 +551,96 @@ def run(jobs: Iterable[Job], backend: str = "serial", *, workers: int | None = N
     _check_options(backend, chunk_size, max_jobs, workers)
     if address is not None and backend != "ray":
         raise ValueError(f"address: only the ray backend connects to a cluster, not {backend!r}")
-    order, specs = plan_jobs(jobs, max_jobs)
-    fingerprint = sweep_fingerprint(order)
+    if out is not None:  # the out path before the jobs: a bad one costs no planning
+        fmt = table_format(out, format)
+        out = check_out_path(out)
+    the_plan = plan(jobs, max_jobs)
+    sweep = {"fingerprint": the_plan.fingerprint, "jobs": len(the_plan)}
     if out is None:
         done: dict[str, dict[str, Any]] = {}
-        _execute(specs, order, plan_chunks(specs, chunk_size), done, None, backend, workers, address,
+        _execute(the_plan, the_plan.chunks(chunk_size), len(the_plan), done, None, backend, workers, address,
                  progress, desc)
-        return _frame(order, done, {"fingerprint": fingerprint, "jobs": len(order)})
-    fmt = table_format(out, format)
-    out = check_out_path(out)
+        return _frame(the_plan, done, sweep)
     with OutLock(out):
         existing = load_existing(out, fmt)
-        target = _target(existing, order, fingerprint, append, out)
+        target = _target(existing, the_plan, append, out)
         done = {row["job_id"]: row for row in existing.rows}
         if retry_errors:
-            for key in order:
-                if key in done and done[key].get("status") == "error":
+            errors = [key for key, row in done.items() if row.get("status") == "error"]
+            for key, inside in zip(errors, the_plan.contains(errors), strict=True):
+                if inside:
                     del done[key]
-        planned = [[i for i in chunk if order[i] not in done] for chunk in plan_chunks(specs, chunk_size)]
-        planned = [chunk for chunk in planned if chunk]
-        _check_writable(existing, specs, planned, fmt)
+        pending = _pending(the_plan, done)
+        todo = int(pending.sum())
+        _check_writable(existing, the_plan, the_plan.chunks(chunk_size, pending), fmt)
         journal = None
-        if planned:
+        if todo:
             header = None if existing.journal_header == target else target
             journal = Journal(journal_path(out), header)
-        _execute(specs, order, planned, done, journal, backend, workers, address, progress, desc)
-        frame = _frame(order, done, target)
+        _execute(the_plan, the_plan.chunks(chunk_size, pending), todo, done, journal, backend, workers,
+                 address, progress, desc)
+        frame = _frame(the_plan, done, target)
         write_table(frame, out, fmt, sweep=target)
         journal_path(out).unlink(missing_ok=True)
     return frame
 
 
-def _frame(order: Sequence[str], done: dict[str, dict[str, Any]], sweep: dict[str, Any]):
+def _pending(the_plan: Plan, done: Mapping[str, Any]) -> np.ndarray:
+    """A mask over the plan's jobs: those without a record in ``done``."""
+    values, valid = ids_as_uint64(done)
+    return ~np.isin(the_plan.ids, values[valid])
+
+
+def _frame(the_plan: Plan, done: dict[str, dict[str, Any]], sweep: dict[str, Any]):
     """The table: this sweep's records in job order, then the out file's others (``append``)."""
-    wanted = set(order)
-    frame = to_frame([done[key] for key in order] + [row for key, row in done.items() if key not in wanted])
-    frame.attrs["sweep"] = {**sweep, "sweep_jobs": len(order)}
+    keys = list(done)
+    others = [done[key] for key, inside in zip(keys, the_plan.contains(keys), strict=True) if not inside]
+    frame = to_frame([done[key] for key in the_plan.keys()] + others)
+    frame.attrs["sweep"] = {**sweep, "sweep_jobs": len(the_plan)}
     return frame
 
 
-def _execute(specs: Sequence[Job], order: Sequence[str], planned: Sequence[Sequence[int]],
-             done: dict[str, dict[str, Any]], journal: Journal | None, backend: str, workers: int | None,
-             address: str | None, progress: bool, desc: str | None) -> None:
-    """Run the ``planned`` chunks of ``specs``: each finished chunk's records into ``done`` (by job
-    id) and ``journal``. A chunk that no worker survived becomes error records."""
+def _execute(the_plan: Plan, chunks: Iterator[np.ndarray], todo: int, done: dict[str, dict[str, Any]],
+             journal: Journal | None, backend: str, workers: int | None, address: str | None,
+             progress: bool, desc: str | None) -> None:
+    """Run the batches ``chunks`` (positions in ``the_plan``; ``todo`` jobs in all), each made
+    when the backend takes it: each finished batch's records into ``done`` (by job id) and
+    ``journal``. Only the batches in flight are held. A batch that no worker survived becomes
+    error records."""
     from tqdm import tqdm
 
-    chunks = [[specs[i] for i in chunk] for chunk in planned]
-    todo = sum(len(chunk) for chunk in chunks)
-    bar = tqdm(total=len(specs), initial=len(specs) - todo, desc=desc, disable=not progress, unit="job",
+    total = len(the_plan)
+    bar = tqdm(total=total, initial=total - todo, desc=desc, disable=not progress, unit="job",
                file=sys.stderr, dynamic_ncols=True)
+    in_flight: dict[int, tuple[np.ndarray, list[Job]]] = {}
+
+    def batches() -> Iterator[list[Job]]:
+        for index, chunk in enumerate(chunks):
+            specs = [the_plan.job(k) for k in chunk]
+            in_flight[index] = (chunk, specs)
+            yield specs
+
     runner = results = None
+    computed = 0
     try:
-        if chunks:
+        if todo:
             runner = make_backend(backend, workers, address)
-            results = runner.map(record_batch, chunks)
+            results = runner.map(record_batch, batches())
             for index, result in results:
+                chunk, specs = in_flight.pop(index)
                 if isinstance(result, ChunkFailed):
-                    result = error_records(chunks[index], result.message, reason="worker_died")
-                for i, row in zip(planned[index], result, strict=True):  # rows come in the chunk's order
-                    row["job_id"] = order[i]
-                    done[order[i]] = row
+                    result = error_records(specs, result.message, reason="worker_died")
+                for k, row in zip(chunk.tolist(), result, strict=True):  # rows come in the chunk's order
+                    key = the_plan.key(k)
+                    row["job_id"] = key
+                    done[key] = row
                 if journal is not None:
                     journal.write(result)
+                computed += len(result)
                 bar.update(len(result))
     except KeyboardInterrupt as err:
-        saved = sum(1 for key in order if key in done)
-        raise SweepInterrupted(saved, len(order), journal.path if journal is not None else None,
+        saved = total - todo + computed
+        raise SweepInterrupted(saved, total, journal.path if journal is not None else None,
                                getattr(err, "signum", signal.SIGINT)) from None
     finally:
         if results is not None:
