@@ -494,3 +494,236 @@ def test_a_second_cli_run_on_a_busy_out_file_is_refused_and_the_first_keeps_ever
     assert proc.returncode == 0, err
     frame = pd.read_parquet(out)
     assert len(frame) == 72 and (frame["scenario.duration"] == 0.4).all()
+
+
+# -------------------------------------------------------------- planning streams
+def test_lazy_grids_ids_fingerprints_and_batches_are_those_of_the_job_list() -> None:
+    """GridJobs is grid() made lazily; a plan's ids, fingerprint and batches are those the job
+    list defines (an independent derivation of each here: the whole JSON payload, the sorted id
+    strings, the grouping by model and twin in dicts)."""
+    import dataclasses
+    import hashlib
+
+    from biped_env.experiments import GridJobs, plan, plan_chunks, sweep_fingerprint
+    from biped_env.experiments.jobs import _canonical, model_key
+
+    args = ("afc", Scenario(duration=0.05), range(3), {"filter_tau": None}, {"k_in": [0.5, 1, 2.5]},
+            {"disturbance": ["none", "paper"], "plant_mass_scale": [0.8, 1.0]})
+    lazy, listed = GridJobs(*args), grid(*args)
+    assert len(lazy) == len(listed) == 36 and list(lazy) == listed
+    assert [lazy[i] for i in range(-36, 36)] == listed + listed and lazy[5:9] == listed[5:9]
+    for spec in listed + [job("pd", Scenario(name="ü", env=(("reset_noise_scale", 0.1),)), 2, mode="direct")]:
+        payload = {"kind": spec.kind, "params": [[k, v] for k, v in spec.params],
+                   "scenario": dataclasses.asdict(spec.scenario), "seed": int(spec.seed),
+                   "metrics": sorted(spec.metrics)}
+        text = json.dumps(_canonical(payload), sort_keys=True, separators=(",", ":"), default=repr)
+        assert job_id(spec) == hashlib.sha256(text.encode()).hexdigest()[:16]
+    the_plan = plan(lazy)
+    assert the_plan.fingerprint == sweep_fingerprint(job_id(j) for j in listed)
+    assert list(the_plan.keys()) == [job_id(j) for j in listed]
+    groups: dict = {}
+    for index, spec in enumerate(listed):
+        groups.setdefault(model_key(spec), {}).setdefault((spec.params, spec.seed), []).append(index)
+    expected = []
+    for clusters in groups.values():
+        members = [i for cluster in clusters.values() for i in cluster]
+        expected.extend(members[i: i + 5] for i in range(0, len(members), 5))
+    assert plan_chunks(listed, 5) == expected == [c.tolist() for c in the_plan.chunks(5)]
+    assert len(expected) > 2 and len({model_key(listed[i]) for i in expected[0]}) == 1
+    with_repeats = plan(listed + listed[:7])  # jobs with equal ids run once, the first kept
+    assert list(with_repeats.keys()) == [job_id(j) for j in listed]
+
+
+def _live_jobs_counter(monkeypatch) -> dict:
+    """Count the Job objects alive at once among those a GridJobs makes (a weak set: a job
+    dropped is no longer counted); ``peak`` is the most seen alive at one time."""
+    import weakref
+
+    live: weakref.WeakSet = weakref.WeakSet()
+    stats = {"made": 0, "peak": 0}
+    real = sweep_module.job
+
+    def counting(*args, **kwargs):
+        made = real(*args, **kwargs)
+        live.add(made)
+        stats["made"] += 1
+        stats["peak"] = max(stats["peak"], len(live))
+        return made
+
+    monkeypatch.setattr(sweep_module, "job", counting)
+    return stats
+
+
+def _fake_batches(specs):
+    """A batch's records without simulating: error records (metric columns NaN)."""
+    return records_module.error_records(specs, "not simulated", reason="test")
+
+
+def test_planning_holds_no_job_list_only_the_batches_in_flight(tmp_path, monkeypatch) -> None:
+    """A sweep file's 1000 jobs are planned and run holding at most two batches of jobs (serial),
+    and planning takes a few tens of bytes a job (tracemalloc), not a list of jobs (≈ 1 kB each)."""
+    import tracemalloc
+
+    from biped_env.experiments import plan
+
+    stats = _live_jobs_counter(monkeypatch)
+    monkeypatch.setattr(sweep_module, "record_batch", _fake_batches)
+
+    def sweep(n_k: int):
+        return jobs_from_spec({"seeds": list(range(10)), "metrics": ["tracking"],
+                               "scenario": {"duration": 0.05, "disturbance": "none"},
+                               "controller": [{"kind": "afc", "grid": {
+                                   "k_in": [0.1 + 0.01 * i for i in range(n_k)],
+                                   "filter_tau": [0.01, 0.02]}}]})[0]
+
+    jobs = sweep(50)
+    frame = run(jobs, chunk_size=16, out=tmp_path / "m.parquet", progress=False)
+    assert len(frame) == 1000 and stats["made"] >= 2000  # each job made twice: planned, then sent
+    assert stats["peak"] <= 2 * 16, stats  # the batch just run, and the next one being made
+
+    peaks = {}
+    for n_k in (25, 125):
+        small = sweep(n_k)
+        plan(small[:10])  # caches warm
+        tracemalloc.start()
+        kept = plan(small)
+        peaks[n_k] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert len(kept) == 20 * n_k
+    per_job = (peaks[125] - peaks[25]) / 2000
+    assert per_job < 150, f"{per_job:.0f} bytes per planned job"
+
+
+@pytest.mark.slow
+def test_a_million_job_sweep_reaches_its_first_batch_holding_one_batch_of_jobs(monkeypatch) -> None:
+    """The issue's case: a 10⁶-job sweep file; the first batch is computed with at most one
+    batch of jobs alive (planning made all 10⁶ and dropped each)."""
+    stats = _live_jobs_counter(monkeypatch)
+
+    class FirstBatch(Exception):
+        pass
+
+    def first_batch(specs):
+        raise FirstBatch(len(specs))
+
+    monkeypatch.setattr(sweep_module, "record_batch", first_batch)
+    jobs, settings = jobs_from_spec({"seeds": list(range(10)), "metrics": ["tracking"],
+                                     "scenario": {"duration": 0.05, "disturbance": "none"},
+                                     "controller": [{"kind": "afc", "grid": {
+                                         "k_in": [0.1 + 0.001 * i for i in range(1000)],
+                                         "filter_tau": [0.01 + 0.0001 * i for i in range(100)]}}]})
+    assert settings["n_jobs"] == 10**6
+    with pytest.raises(FirstBatch, match="48"):
+        run(jobs, progress=False)
+    assert stats["made"] == 10**6 + 48 and stats["peak"] <= 2 * 48, stats
+
+
+# -------------------------------------------------------------- a local Ray dies with the CLI
+REAPED_SESSION = """
+import os, subprocess, sys, time
+from biped_env.experiments.backends import _start_reaper
+session, other = sys.argv[1], sys.argv[2]
+_start_reaper(session)
+hold = "import sys, time; f = open(sys.argv[1], 'w'); time.sleep(600)"
+spawn = ("import subprocess, sys, time; f = open(sys.argv[1], 'w'); "
+         "subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(600)']); time.sleep(600)")
+named = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)", session])
+holder = subprocess.Popen([sys.executable, "-c", spawn, os.path.join(session, "log.txt")])
+bystander = subprocess.Popen([sys.executable, "-c", hold, os.path.join(other, "log.txt")])
+time.sleep(1.0)
+print(named.pid, holder.pid, bystander.pid, flush=True)
+time.sleep(600)
+"""
+
+
+def _short_dir(prefix: str) -> Path:
+    """A directory under /tmp with a short path (Ray's socket paths must fit 107 characters)."""
+    import tempfile
+
+    return Path(tempfile.mkdtemp(prefix=prefix, dir="/tmp"))
+
+
+def session_processes(folder: Path) -> list[psutil.Process]:
+    """The live processes naming ``folder`` on their command line or holding a file (or their
+    working directory) in it, found with psutil, and their children."""
+    root, found = str(folder), []
+    for proc in psutil.process_iter():
+        try:
+            if proc.status() == psutil.STATUS_ZOMBIE or proc.pid == os.getpid():
+                continue
+            paths = [proc.cwd(), *(f.path for f in proc.open_files())]
+            if any(root in part for part in proc.cmdline()) or any(p.startswith(root) for p in paths):
+                found.append(proc)
+        except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
+            continue
+    children = []
+    for proc in found:
+        try:
+            children += proc.children(recursive=True)
+        except psutil.NoSuchProcess:
+            pass
+    return [p for p in {p.pid: p for p in found + children}.values() if p.is_running()
+            and p.status() != psutil.STATUS_ZOMBIE]
+
+
+def test_the_ray_reaper_ends_its_sessions_processes_when_the_parent_is_killed() -> None:
+    """Without Ray: a parent with a reaper, a process naming the session directory, one holding a
+    file in it (with a child of its own that does neither), and a bystander holding a file in
+    another directory. kill -9 of the parent: the session's three die, the bystander lives."""
+    import shutil
+
+    session, other = _short_dir("b5s"), _short_dir("b5o")
+    parent = subprocess.Popen([sys.executable, "-c", REAPED_SESSION, str(session), str(other)], env=ENV,
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        named, holder, bystander = map(int, parent.stdout.readline().split())
+        members = session_processes(session)
+        assert {named, holder} <= {p.pid for p in members} and len(members) >= 4, members  # + the reaper
+        parent.kill()
+        parent.wait()
+        deadline = time.monotonic() + 15
+        while session_processes(session) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not session_processes(session), session_processes(session)
+        assert psutil.pid_exists(bystander) and psutil.Process(bystander).status() != psutil.STATUS_ZOMBIE
+        assert not session.exists()  # the reaper removed the session's directory
+    finally:
+        for proc in session_processes(other):
+            proc.kill()
+        parent.kill()
+        shutil.rmtree(session, ignore_errors=True)
+        shutil.rmtree(other, ignore_errors=True)
+
+
+@pytest.mark.slow
+def test_kill_9_of_a_cli_that_started_a_local_ray_leaves_no_ray_process(tmp_path) -> None:
+    """The audit's reproduction: --backend ray without --address, kill -9 of the CLI after its
+    first record. Every process of that Ray instance (found by its directory, under the CLI's
+    TMPDIR: other Ray instances on this machine are not looked at) is gone within 30 s."""
+    pytest.importorskip("ray")
+    import shutil
+
+    temp = _short_dir("b5r")
+    try:
+        proc, out = start_cli(tmp_path, backend="ray", env={**ENV, "TMPDIR": str(temp)})
+        wait_for_records(proc, out, 1)
+        ray_processes = session_processes(temp)
+        names = " ".join(p.name() for p in ray_processes)
+        assert "raylet" in names and len(ray_processes) >= 5, names
+        proc.kill()
+        proc.communicate(timeout=60)
+        deadline = time.monotonic() + 30
+        while session_processes(temp) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        left = session_processes(temp)
+        assert not left, [(p.pid, p.name()) for p in left]
+        resumed = run(jobs_from_spec({"seeds": list(range(12)), "metrics": ["tracking"], "chunk_size": 1,
+                                      "scenario": {"duration": 0.4, "disturbance": "none"},
+                                      "controller": [{"kind": "afc", "params": {"filter_tau": 0.02},
+                                                      "grid": {"k_in": [0.5, 1.0]}}]})[0],
+                      chunk_size=1, out=out, progress=False)
+        assert len(resumed) == 24 and (resumed["status"] == "stable").all()
+    finally:
+        for left in session_processes(temp):
+            left.kill()
+        shutil.rmtree(temp, ignore_errors=True)

@@ -206,11 +206,42 @@ def _stop(pool) -> None:
             process.join(timeout=5)
 
 
+def _session_dir() -> str:
+    """A new directory for a local Ray instance's session (its logs and sockets). Ray's socket
+    paths (≈ 60 characters below it) must fit a Unix socket's 107, so a long temp dir gives way
+    to /tmp."""
+    import tempfile
+
+    base = tempfile.gettempdir()
+    if len(base) > 40 and os.path.isdir("/tmp"):
+        base = "/tmp"
+    return tempfile.mkdtemp(prefix="biped5afc-ray-", dir=base)
+
+
+def _start_reaper(session_dir: str):
+    """Start ``ray_reaper.py`` for the Ray instance in ``session_dir``: a process of its own session
+    (a terminal's Ctrl-C does not reach it), with a pipe from this process on its stdin. It ends
+    the instance's processes and removes the directory when the pipe closes or this process
+    dies (biped_env/experiments/ray_reaper.py)."""
+    import subprocess
+    from pathlib import Path
+
+    script = Path(__file__).with_name("ray_reaper.py")
+    return subprocess.Popen([sys.executable, "-I", str(script), str(os.getpid()), session_dir],
+                            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True, close_fds=True)
+
+
 class RayBackend:
     """Ray tasks, one per chunk. ``address``: an existing cluster ("auto", or "HEAD_IP:6379";
     ``ray start --head`` there, ``ray start --address=HEAD_IP:6379`` on the workers); None starts
     a local instance with ``workers`` CPUs (default: all of this machine's). A Ray instance that
-    is already initialised in this process is used as it is."""
+    is already initialised in this process is used as it is.
+
+    A local instance it starts dies with this process: it runs in a session directory of its own
+    (``ray.init(_temp_dir=...)``), and a reaper process (:func:`_start_reaper`) kills every process
+    of that directory when this process ends, kill -9 included, or when :meth:`close` has shut
+    Ray down (Ray's agents and workers otherwise outlive a killed driver)."""
 
     name = "ray"
 
@@ -221,13 +252,22 @@ class RayBackend:
             raise ImportError('backend "ray" needs Ray: pip install "biped5afc[ray]"') from err
         self._ray = ray
         self._started = False
+        self._reaper = None
+        self.session_dir: str | None = None  # a local instance's directory (None: not started here)
         if not ray.is_initialized():
             if address is not None:
                 ray.init(address=address, log_to_driver=False)
             else:
-                # "local": a new instance even where ``ray start`` left a cluster address behind
-                ray.init(address="local", num_cpus=_workers(workers), include_dashboard=False,
-                         log_to_driver=False)
+                num_cpus = _workers(workers)
+                self.session_dir = _session_dir()
+                self._reaper = _start_reaper(self.session_dir)
+                try:
+                    # "local": a new instance even where ``ray start`` left a cluster address behind
+                    ray.init(address="local", num_cpus=num_cpus, include_dashboard=False,
+                             log_to_driver=False, _temp_dir=self.session_dir)
+                except BaseException:
+                    self._stop_reaper()
+                    raise
             self._started = True
         self.workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
 
@@ -266,6 +306,19 @@ class RayBackend:
         if self._started:
             self._ray.shutdown()
             self._started = False
+        self._stop_reaper()
+
+    def _stop_reaper(self, timeout: float = 30.0) -> None:
+        """Close the reaper's pipe and wait for it: it ends what is left of the local instance and
+        removes its directory."""
+        reaper, self._reaper = self._reaper, None
+        if reaper is None:
+            return
+        reaper.stdin.close()
+        try:
+            reaper.wait(timeout=timeout)
+        except Exception:  # pragma: no cover - a reaper that hangs: leave it to finish
+            pass
 
 
 def _workers(workers: int | None) -> int:
