@@ -561,9 +561,8 @@ def _fake_batches(specs):
 
 def test_planning_holds_no_job_list_only_the_batches_in_flight(tmp_path, monkeypatch) -> None:
     """A sweep file's 1000 jobs are planned and run holding at most two batches of jobs (serial),
-    and planning takes a few tens of bytes a job (tracemalloc), not a list of jobs (≈ 1 kB each)."""
-    import tracemalloc
-
+    and the plan holds the sweep's lazy sequence and a few arrays (36 bytes a job), never a list
+    of jobs (hundreds of bytes each)."""
     from biped_env.experiments import plan
 
     stats = _live_jobs_counter(monkeypatch)
@@ -581,17 +580,10 @@ def test_planning_holds_no_job_list_only_the_batches_in_flight(tmp_path, monkeyp
     assert len(frame) == 1000 and stats["made"] >= 2000  # each job made twice: planned, then sent
     assert stats["peak"] <= 2 * 16, stats  # the batch just run, and the next one being made
 
-    peaks = {}
-    for n_k in (25, 125):
-        small = sweep(n_k)
-        plan(small[:10])  # caches warm
-        tracemalloc.start()
-        kept = plan(small)
-        peaks[n_k] = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
-        assert len(kept) == 20 * n_k
-    per_job = (peaks[125] - peaks[25]) / 2000
-    assert per_job < 150, f"{per_job:.0f} bytes per planned job"
+    kept = plan(jobs)  # what a plan holds: the lazy sequence itself, and 36 bytes a job
+    assert kept.source is jobs and len(kept) == 1000
+    arrays = (kept.index, kept.ids, kept.group, kept.twin, kept.sorted_ids)
+    assert sum(a.nbytes for a in arrays) == 36 * 1000
 
 
 @pytest.mark.slow

@@ -306,7 +306,8 @@ def _cut(group: np.ndarray, twin: np.ndarray, chunk_size: int) -> tuple[np.ndarr
 class Plan:
     """A sweep's distinct jobs, held compactly: ``source`` (a sequence of jobs, possibly lazy) and,
     for each distinct job in job order, its place in ``source``, its id (a uint64), its group and
-    twin codes: 28 bytes a job, so a plan of 10⁶ jobs takes ≈ 30 MB whatever the jobs. Jobs are
+    twin codes, and the ids sorted: 36 bytes a job, so a plan of 10⁶ jobs takes ≈ 36 MB whatever
+    the jobs. Jobs are
     made from ``source`` again when their batch is sent (:meth:`chunks`)."""
 
     def __init__(self, source: Sequence[Job], index: np.ndarray, ids: np.ndarray, group: np.ndarray,
@@ -542,7 +543,7 @@ def run(jobs: Iterable[Job], backend: str = "serial", *, workers: int | None = N
       max_jobs: refuse a sweep of more jobs (:class:`TooManyJobs`).
 
     Planning streams (:func:`plan`): one pass validates every job and keeps only its id and batch
-    codes (28 bytes a job); batches are then made one at a time as the backend asks for them, so
+    codes (36 bytes a job); batches are then made one at a time as the backend asks for them, so
     a sweep holds its jobs' records, the ids and the batches in flight, never its list of jobs.
     Jobs with equal :func:`~biped_env.experiments.jobs.job_id` run once. Every job is validated
     before anything runs or is written (:class:`~biped_env.experiments.jobs.JobError`).
