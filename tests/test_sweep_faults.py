@@ -389,8 +389,9 @@ def start_cli(tmp_path: Path, backend: str = "processes", sweep_text: str = SWEE
     out = tmp_path / "m.parquet"
     cmd = [sys.executable, "-m", "biped_env.experiments", str(sweep), "--out", str(out), "--no-progress",
            "--backend", backend, "--workers", "2"]
-    proc = subprocess.Popen(cmd, env=ENV, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, **popen)
+    popen.setdefault("env", ENV)
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            **popen)
     return proc, out
 
 
