@@ -460,6 +460,16 @@ def blocks(results_dir: Path) -> dict[str, str]:
     scaling_file = results_dir / "scaling.json"
     if scaling_file.exists():
         out["scaling"] = _scaling_block(json.loads(scaling_file.read_text()))
+    planning_file = results_dir / "sweep_planning.json"
+    if planning_file.exists():
+        from benchmarks.sweep_scaling import report_block
+
+        out["sweep_planning"] = report_block(json.loads(planning_file.read_text()))
+    audit_file = results_dir / "sweep_audit.json"
+    if audit_file.exists():
+        from benchmarks.sweep_audit import report_block as audit_block
+
+        out["sweep_audit"] = audit_block(json.loads(audit_file.read_text()))
     runtimes = _runtime_rows(results_dir)
     if runtimes:
         out["runtimes"] = _runtimes_block(runtimes)

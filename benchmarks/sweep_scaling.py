@@ -33,7 +33,7 @@ from typing import Any
 from benchmarks.common import cli_parser
 from biped_env.experiments.provenance import machine, versions
 
-__all__ = ["sweep_text", "first_result", "main"]
+__all__ = ["sweep_text", "first_result", "report_block", "main"]
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -103,6 +103,36 @@ def first_result(n_jobs: int, root: Path, timeout: float = 3600.0) -> dict[str, 
     return {"jobs": n_jobs, "first_result_s": seconds, "first_result_cpu_s": cpu, "peak_rss_mb": peak / 2**20}
 
 
+def report_block(result: dict[str, Any]) -> str:
+    """The markdown table of ``sweep_planning.json`` (docs/guarantees.md, block "sweep_planning"):
+    one row per size, one column group per labelled run ("before": the library before planning
+    streamed, "after": this one)."""
+    runs = result["runs"]
+    named = ("before", "after")
+    labels = [label for label in named if label in runs] + sorted(set(runs) - set(named))
+    sizes = sorted({row["jobs"] for label in labels for row in runs[label]["rows"]})
+    head = "| jobs | " + " | ".join(f"{label}: first result [s] (CPU s) | {label}: peak RSS [MB]"
+                                     for label in labels) + " |"
+    rows = [head, "|---|" + "---|---|" * len(labels)]
+    for size in sizes:
+        cells = []
+        for label in labels:
+            row = next((r for r in runs[label]["rows"] if r["jobs"] == size), None)
+            if row is None:
+                cells += ["–", "–"]
+                continue
+            cpu = f" ({row['first_result_cpu_s']:.1f})" if "first_result_cpu_s" in row else ""
+            cells += [f"{row['first_result_s']:.1f}{cpu}", f"{row['peak_rss_mb']:.0f}"]
+        rows.append(f"| {size:,} | " + " | ".join(cells) + " |")
+    machine = runs[labels[-1]]["machine"]
+    return (f"Generated from `docs/results/sweep_planning.json` (`python -m benchmarks.sweep_scaling`): "
+            f"a CLI sweep (serial backend, an out file) of AFC-CA jobs until its first journal record, "
+            f"on {machine['cpu_count']} shared CPUs (the CPU seconds are the figure to compare: the wall "
+            f"clock also counts the others' load). The smallest sweep is the floor (interpreter, MuJoCo, "
+            f"one batch).\n\n"
+            + "\n".join(rows))
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap = cli_parser("benchmarks.sweep_scaling", __doc__.split("\n\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[48, 100_000, 1_000_000],
@@ -111,7 +141,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--root", type=Path, default=ROOT, help="the checkout whose library runs the sweeps")
     ap.add_argument("--label", default="", help="a name for this set of measurements (e.g. before/after)")
     ap.add_argument("--out", type=Path, default=None, help="a folder: write sweep_planning.json there")
+    ap.add_argument("--report", action="store_true",
+                    help="print the docs table of --out's sweep_planning.json, measure nothing")
     args = ap.parse_args(argv)
+    if args.report:
+        block = report_block(json.loads((args.out / "sweep_planning.json").read_text()))
+        print(block)
+        return {"block": block}
     rows = []
     for n_jobs in args.sizes:
         runs = [first_result(n_jobs, args.root) for _ in range(args.repeats)]

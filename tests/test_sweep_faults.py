@@ -720,3 +720,19 @@ def test_kill_9_of_a_cli_that_started_a_local_ray_leaves_no_ray_process(tmp_path
         for left in session_processes(temp):
             left.kill()
         shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_every_test_the_guarantees_and_the_audit_name_exists() -> None:
+    """docs/guarantees.md and benchmarks/sweep_audit.py cite tests by name: each is defined."""
+    import re
+
+    from benchmarks.sweep_audit import FILES, ROWS
+
+    defined = {name for path in (ROOT / "tests").glob("test_*.py")
+               for name in re.findall(r"^def (test_\w+)", path.read_text(), flags=re.M)}
+    cited = set(re.findall(r"`(test_\w+)`", (ROOT / "docs" / "guarantees.md").read_text()))
+    assert cited and cited <= defined, sorted(cited - defined)
+    in_files = {name for path in FILES for name in re.findall(r"^def (test_\w+)", (ROOT / path).read_text(),
+                                                               flags=re.M)}
+    audited = {name for _, names in ROWS for name in names}
+    assert audited <= in_files, sorted(audited - in_files)
