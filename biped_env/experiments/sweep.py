@@ -28,7 +28,9 @@ What :func:`run` promises (docs/guarantees.md, "Sweeps"):
   ``retry_errors=True``. A failing batch is bisected (``record_batch``).
 - **Interrupts.** Ctrl-C (or SIGTERM through the CLI) stops the workers and raises
   :class:`SweepInterrupted` with the count of records saved; rerunning resumes.
-- **Size.** More than ``max_jobs`` jobs (default 10⁶) are refused before they are built.
+- **Size.** More than ``max_jobs`` jobs (default 10⁶) are refused before they are built, and
+  planning streams (:func:`plan`): the list of jobs is never held, only their ids and the
+  batches in flight.
 """
 
 from __future__ import annotations
@@ -82,8 +84,9 @@ __all__ = ["run", "grid", "iter_grid", "grid_size", "GridJobs", "ChainedJobs", "
 # so each worker uses one core, and N workers use N cores. A chunk of 48 two-second episodes is
 # ≈ 0.5 s of compute, hundreds of times Ray's per-task overhead (benchmarks/scaling.py).
 DEFAULT_CHUNK_SIZE = 48
-# A sweep of more jobs is refused unless max_jobs says otherwise: 10⁶ jobs plan in about a
-# minute and take about 1 GB before the first result.
+# A sweep of more jobs is refused unless max_jobs says otherwise: planning streams (its time and
+# memory to the first result: docs/results/sweep_planning.json), but a sweep holds its records
+# until the table is written, and 10⁷ jobs plan for minutes before the first one runs.
 DEFAULT_MAX_JOBS = 10**6
 
 
