@@ -434,6 +434,23 @@ def test_ctrl_c_and_sigterm_stop_cleanly_with_a_resume_line(tmp_path, signum, st
     assert not lock_path(out).exists()
 
 
+def test_an_interrupt_during_the_journal_write_is_counted_with_that_batch(tmp_path, monkeypatch) -> None:
+    """The race the CLI's SIGTERM test met under load: the signal lands while a batch's journal
+    line is being written (fsync). The interrupt waits for the batch to be stored, so the count in
+    the message is what the journal holds."""
+    class Interrupting(Journal):
+        def write(self, rows):
+            super().write(rows)
+            os.kill(os.getpid(), signal.SIGINT)  # handled at the next bytecode: inside this write
+            time.sleep(0.05)
+
+    monkeypatch.setattr(sweep_module, "Journal", Interrupting)
+    out = tmp_path / "m.parquet"
+    with pytest.raises(KeyboardInterrupt) as caught:
+        run(tiny_jobs(3), chunk_size=1, out=out, progress=False)
+    assert caught.value.saved == len(load_records(out)) == 1 and caught.value.total == 3
+
+
 def test_kill_9_of_the_cli_leaves_no_worker_and_no_held_pipe(tmp_path) -> None:
     kill_cli_at_a_random_moment(tmp_path, random.Random(0))
 

@@ -36,12 +36,14 @@ What :func:`run` promises (docs/guarantees.md, "Sweeps"):
 from __future__ import annotations
 
 import bisect
+import contextlib
 import dataclasses
 import itertools
 import math
 import os
 import signal
 import sys
+import threading
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -589,6 +591,32 @@ def run(jobs: Iterable[Job], backend: str = "serial", *, workers: int | None = N
     return frame
 
 
+@contextlib.contextmanager
+def _interrupts_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back while a batch's records are stored (in ``done``, the journal,
+    the count of saved records), so that an interrupt never lands between the journal's fsync and
+    the count: a signal that arrives meanwhile is handled, by the handler it would have met,
+    when the block ends. In the main thread only (where Python runs signal handlers)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    names = (signal.SIGINT, signal.SIGTERM)
+    previous = {signum: signal.signal(signum, lambda signum, _frame: caught.append(signum))
+                for signum in names}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        if caught:
+            handler = previous[caught[0]]
+            if callable(handler):
+                handler(caught[0], None)  # e.g. KeyboardInterrupt, or the CLI's SIGTERM
+            elif handler == signal.SIG_DFL:
+                os.kill(os.getpid(), caught[0])  # the default action, now
+
+
 def _pending(the_plan: Plan, done: Mapping[str, Any]) -> np.ndarray:
     """A mask over the plan's jobs: those without a record in ``done``."""
     values, valid = ids_as_uint64(done)
@@ -634,13 +662,14 @@ def _execute(the_plan: Plan, chunks: Iterator[np.ndarray], todo: int, done: dict
                 chunk, specs = in_flight.pop(index)
                 if isinstance(result, ChunkFailed):
                     result = error_records(specs, result.message, reason="worker_died")
-                for k, row in zip(chunk.tolist(), result, strict=True):  # rows come in the chunk's order
-                    key = the_plan.key(k)
-                    row["job_id"] = key
-                    done[key] = row
-                if journal is not None:
-                    journal.write(result)
-                computed += len(result)
+                with _interrupts_deferred():  # the records, the journal and the count agree
+                    for k, row in zip(chunk.tolist(), result, strict=True):  # rows in the chunk's order
+                        key = the_plan.key(k)
+                        row["job_id"] = key
+                        done[key] = row
+                    if journal is not None:
+                        journal.write(result)
+                    computed += len(result)
                 bar.update(len(result))
     except KeyboardInterrupt as err:
         saved = total - todo + computed
