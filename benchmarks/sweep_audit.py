@@ -26,7 +26,7 @@ from typing import Any
 from benchmarks.common import cli_parser
 from biped_env.experiments.provenance import machine, versions
 
-__all__ = ["ROWS", "FILES", "outcomes", "report_block", "main"]
+__all__ = ["ROWS", "FILES", "outcomes", "report_block", "build_parser", "main"]
 
 ROOT = Path(__file__).resolve().parent.parent
 FILES = ("tests/test_sweep_faults.py", "tests/test_env_faults.py", "tests/test_experiments_ray.py")
@@ -117,12 +117,18 @@ def report_block(result: dict[str, Any]) -> str:
             f"ok.\n\n" + "\n".join(lines))
 
 
-def main(argv: list[str] | None = None) -> dict[str, Any]:
-    ap = cli_parser("benchmarks.sweep_audit", __doc__.split("\n\n")[0])
+def build_parser():
+    ap = cli_parser("python -m benchmarks.sweep_audit",
+                    "Re-run the sweep-reliability audit's table: run the fault suite (slow tests\n"
+                    "included) and record, for each defect the audit found, whether its tests pass.")
     ap.add_argument("--out", type=Path, default=None, help="a folder: write sweep_audit.json there")
     ap.add_argument("--report", action="store_true",
                     help="print the docs table of --out's sweep_audit.json, run nothing")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    args = build_parser().parse_args(argv)
     if args.report:
         block = report_block(json.loads((args.out / "sweep_audit.json").read_text()))
         print(block)

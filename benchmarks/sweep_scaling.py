@@ -33,7 +33,7 @@ from typing import Any
 from benchmarks.common import cli_parser
 from biped_env.experiments.provenance import machine, versions
 
-__all__ = ["sweep_text", "first_result", "report_block", "main"]
+__all__ = ["sweep_text", "first_result", "report_block", "build_parser", "main"]
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -133,8 +133,10 @@ def report_block(result: dict[str, Any]) -> str:
             + "\n".join(rows))
 
 
-def main(argv: list[str] | None = None) -> dict[str, Any]:
-    ap = cli_parser("benchmarks.sweep_scaling", __doc__.split("\n\n")[0])
+def build_parser():
+    ap = cli_parser("python -m benchmarks.sweep_scaling",
+                    "Peak resident memory and time to the first result of CLI sweeps of growing size\n"
+                    "(serial backend, an out file); writes sweep_planning.json.")
     ap.add_argument("--sizes", type=int, nargs="+", default=[48, 100_000, 1_000_000],
                     help="sweep sizes (jobs)")
     ap.add_argument("--repeats", type=int, default=1, help="runs per size; the fastest counts")
@@ -143,7 +145,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--out", type=Path, default=None, help="a folder: write sweep_planning.json there")
     ap.add_argument("--report", action="store_true",
                     help="print the docs table of --out's sweep_planning.json, measure nothing")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    args = build_parser().parse_args(argv)
     if args.report:
         block = report_block(json.loads((args.out / "sweep_planning.json").read_text()))
         print(block)

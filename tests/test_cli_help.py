@@ -34,6 +34,8 @@ CLIS = {
     "benchmarks.readme": "python -m benchmarks.readme",
     "benchmarks.readme_frame": "python -m benchmarks.readme_frame",
     "benchmarks.speed": "python -m benchmarks.speed",
+    "benchmarks.sweep_scaling": "python -m benchmarks.sweep_scaling",
+    "benchmarks.sweep_audit": "python -m benchmarks.sweep_audit",
 }
 STUDIES = {"paper": "experiment", "hardware": "experiment", "walk": "experiment", "gaits": "experiment",
            "atlas": "experiment",
