@@ -454,9 +454,9 @@ def _target(existing: Existing, plan: Plan, append: bool, out: Path) -> dict[str
     """The description ({"fingerprint", "jobs"}) of the job list the out file will hold, or
     :class:`JobListChanged` if it holds another list's records and ``append`` is False."""
     fingerprint = plan.fingerprint
+    held = list(existing.ids)
     if append:
-        others = [key for key, inside in zip(existing.ids, plan.contains(existing.ids), strict=True)
-                  if not inside]
+        others = [key for key, inside in zip(held, plan.contains(held), strict=True) if not inside]
         if not others:
             return {"fingerprint": fingerprint, "jobs": len(plan)}
         values, valid = ids_as_uint64(others)
@@ -469,8 +469,8 @@ def _target(existing: Existing, plan: Plan, append: bool, out: Path) -> dict[str
         previous, count = existing.journal_header["fingerprint"], existing.journal_header.get("jobs")
     elif existing.has_table:
         previous, count = existing.table_fingerprint, len(existing.table_ids)
-    elif existing.rows and not plan.contains(existing.ids).all():  # a journal from before fingerprints
-        previous, count = sweep_fingerprint(existing.ids), None
+    elif held and not plan.contains(held).all():  # a journal from before fingerprints
+        previous, count = sweep_fingerprint(held), None
     else:
         previous, count = fingerprint, len(plan)
     if previous != fingerprint:
