@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -134,6 +135,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         print(block)
         return {"block": block}
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"}
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        # Started as a background job (SIGINT ignored, which pytest would inherit): the suite's
+        # Ctrl-C tests need SIGINT's default action, which a handled signal gets across exec.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     with tempfile.TemporaryDirectory() as tmp:
         junit = Path(tmp) / "junit.xml"
         start = time.perf_counter()

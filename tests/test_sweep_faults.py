@@ -414,9 +414,16 @@ def assert_gone(processes: list[psutil.Process], within: float = 15.0) -> None:
     assert not alive, f"orphaned workers still alive: {alive}"
 
 
+def _default_sigint() -> None:
+    """In the CLI's child before exec: Ctrl-C's default action, even when this test runs where
+    SIGINT is ignored (a background job of a non-interactive shell), which the child would
+    inherit (and then rightly ignore Ctrl-C)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_ctrl_c_and_sigterm_stop_cleanly_with_a_resume_line(tmp_path, signum, status) -> None:
-    proc, out = start_cli(tmp_path, start_new_session=True)
+    proc, out = start_cli(tmp_path, start_new_session=True, preexec_fn=_default_sigint)
     wait_for_records(proc, out, 2)
     workers = workers_of(proc)
     assert workers
@@ -446,8 +453,12 @@ def test_an_interrupt_during_the_journal_write_is_counted_with_that_batch(tmp_pa
 
     monkeypatch.setattr(sweep_module, "Journal", Interrupting)
     out = tmp_path / "m.parquet"
-    with pytest.raises(KeyboardInterrupt) as caught:
-        run(tiny_jobs(3), chunk_size=1, out=out, progress=False)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # (ignored in a background job)
+    try:
+        with pytest.raises(KeyboardInterrupt) as caught:
+            run(tiny_jobs(3), chunk_size=1, out=out, progress=False)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert caught.value.saved == len(load_records(out)) == 1 and caught.value.total == 3
 
 

@@ -72,12 +72,15 @@ def _die_with_parent(parent: int) -> None:
 
 def _worker_init(parent: int | None = None) -> None:
     """A pool worker: one thread of BLAS, Ctrl-C left to the parent (which stops the pool and
-    reports), no file descriptors of the parent's sweep (its out-file lock and journal), and an
-    exit when the parent dies."""
+    reports), SIGTERM its default action, no file descriptors of the parent's sweep (its out-file
+    lock and journal), and an exit when the parent dies."""
     from biped_env.experiments.table import close_inherited_files
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # SIGTERM (the pool's shutdown) ends a worker quietly, not through a handler inherited from the
+    # parent (the CLI's raises an exception, whose traceback the worker would print)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     close_inherited_files()
     if parent is not None:
         _die_with_parent(parent)
