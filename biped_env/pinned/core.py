@@ -27,7 +27,7 @@ import numpy as np
 from biped_env.model.axes import AxisMap
 from biped_env.pinned.model import ModelIndex, load_model
 from biped_env.sim import kernels
-from biped_env.sim.backends import BACKENDS, ROLLOUT_MIN_BATCH, LoopStepping, RolloutStepping
+from biped_env.sim.backends import LoopStepping, RolloutStepping, check_threads, resolve_backend
 from biped_env.sim.base import SimCore
 from biped_env.sim.config import SimConfig, torque_limits
 from biped_env.sim.foot_reaction import NO_PUSH
@@ -84,8 +84,8 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
         :data:`~biped_env.sim.backends.ROLLOUT_THREADED_BATCH` copies, one per core from there;
         0 or 1 = the calling thread; k > 1 = a pool of k. Same trajectories.
       backend: "loop" (``mj_step`` on each copy's MjData in turn) or "rollout" (all copies in
-        one ``mujoco.rollout`` call, in C); "auto" takes
-        "rollout" from :data:`ROLLOUT_MIN_BATCH` copies on. Both give the same trajectories.
+        one ``mujoco.rollout`` call, in C); "auto" takes "rollout" from
+        :data:`~biped_env.sim.backends.ROLLOUT_MIN_BATCH` copies on. Both give the same trajectories.
 
     Attributes:
       model, index: the compiled model and its addresses.
@@ -182,13 +182,8 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
         self._ideal_encoders = cfg.encoder_noise == 0.0 and cfg.encoder_resolution is None
         self._sensors_adjacent = (self._all_actuated and self._current_adr.start == self._accel_adr.stop
                                   and OBS_SLICES["current"].start == OBS_SLICES["accelerometer"].stop)
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
-                                    or threads < 0):
-            raise ValueError(f"threads must be None or a non-negative integer, got {threads!r}")
-        self._threads = None if threads is None else int(threads)
-        self.backend = backend if backend != "auto" else ("rollout" if n >= ROLLOUT_MIN_BATCH else "loop")
+        self.backend = resolve_backend(backend, n)
+        self._threads = check_threads(threads)
         self._runner = None
         self._restarted = True  # some copy is at t = 0 (see _physics_rollout)
         # A batch of pure pulse trains (the paper's disturbance, amplitude/period sweeps) is

@@ -1,11 +1,26 @@
-"""Stepping backends of the simulation core: how the N copies' physics is advanced.
+"""Stepping backends of the simulation cores: how the N copies' physics is advanced.
 
 * "loop": ``mj_step`` on each copy's own MjData in turn, from Python (:class:`LoopStepping`);
-* "rollout": all copies in one ``mujoco.rollout`` call, in C (:class:`RolloutStepping`).
+* "rollout": all copies in one call into MuJoCo's C, per control step: the pinned core through
+  ``mujoco.rollout`` (:class:`RolloutStepping`), the walking core through MuJoCo's batch
+  (:class:`StateBatch`, ``mujoco.batch.Batch``).
 
-Both give the same trajectories. They are mixins of :class:`biped_env.pinned.core.BipedSim`: they
-read and write its buffers (``_ctrl``, ``_qpos``, ``_qvel``, ``_sens``, ``_state``) and report a
-copy that blew up through ``_fail``.
+Both give the same trajectories. Shared by both cores: the choice of backend
+(:func:`resolve_backend`: "auto" takes "rollout" from :data:`ROLLOUT_MIN_BATCH` copies on), the
+``threads`` check and the thread rule (:func:`check_threads`, :func:`physics_threads`).
+:class:`LoopStepping` and :class:`RolloutStepping` are mixins of
+:class:`biped_env.pinned.core.BipedSim`: they read and write its buffers (``_ctrl``, ``_qpos``,
+``_qvel``, ``_sens``, ``_state``) and report a copy that blew up through ``_fail``.
+
+Why the walking core does not use ``mujoco.rollout``: a rollout starts every call from a
+``mjSTATE_FULLPHYSICS`` row, which does not hold the constraint solver's warm start
+(``qacc_warmstart``), and a rollout either zeroes it or takes it as an input it never returns.
+The pinned chain has no contacts, so its solver never runs and the warm start is never read; the
+floor model's Newton solver starts from it at every contact, and from a zero warm start it lands
+on other bits (measured: 1406 of 2000 steps of an AFC-CA walk differ after one rollout step from
+the same state). MuJoCo's batch keeps each copy as its ``mjSTATE_INTEGRATION`` row (warm start,
+controls and applied forces included) and steps every row in one call, bit-identical to
+``mj_step`` on one MjData per copy.
 """
 
 from __future__ import annotations
@@ -20,7 +35,8 @@ import numpy as np
 from biped_env.sim import kernels
 from biped_env.sim.layout import pair_view
 
-__all__ = ["BACKENDS", "ROLLOUT_MIN_BATCH", "ROLLOUT_THREADED_BATCH", "LoopStepping", "RolloutStepping"]
+__all__ = ["BACKENDS", "ROLLOUT_MIN_BATCH", "ROLLOUT_THREADED_BATCH", "LoopStepping", "RolloutStepping",
+           "StateBatch", "check_threads", "physics_threads", "resolve_backend"]
 
 BACKENDS = ("loop", "rollout", "auto")
 # Below this many copies the rollout runs on the calling thread (no pool: ``Rollout(nthread=0)``).
@@ -32,6 +48,33 @@ BACKENDS = ("loop", "rollout", "auto")
 ROLLOUT_THREADED_BATCH = 64
 # From this many copies on, backend="auto" steps them in one mujoco.rollout call.
 ROLLOUT_MIN_BATCH = 8
+
+
+def resolve_backend(backend: str, n: int) -> str:
+    """The backend that steps ``n`` copies: "loop" or "rollout" as given; "auto" = "rollout" from
+    :data:`ROLLOUT_MIN_BATCH` copies on, else "loop". ValueError naming ``backend`` otherwise."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "auto":
+        return "rollout" if n >= ROLLOUT_MIN_BATCH else "loop"
+    return backend
+
+
+def check_threads(threads: object) -> int | None:
+    """``threads`` as given (None, or an int ≥ 0); ValueError naming it otherwise."""
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
+                                or threads < 0):
+        raise ValueError(f"threads must be None or a non-negative integer, got {threads!r}")
+    return None if threads is None else int(threads)
+
+
+def physics_threads(threads: int | None, n: int) -> int:
+    """Threads of the rollout backend's pool for ``n`` copies; 0 = the calling thread, no pool.
+    None: the calling thread below :data:`ROLLOUT_THREADED_BATCH` copies, one per core from there;
+    0 or 1: the calling thread; k > 1: k."""
+    if threads is None:
+        return 0 if n < ROLLOUT_THREADED_BATCH else max(1, os.cpu_count() or 1)
+    return 0 if threads <= 1 else threads
 
 
 class LoopStepping:
@@ -94,10 +137,7 @@ class RolloutStepping:
         self._bind_control()
         self._out_state = np.zeros((n, self.frame_skip, nstate))
         self._out_sens = np.zeros((n, self.frame_skip, model.nsensordata))
-        if self._threads is None:
-            nthread = 0 if n < ROLLOUT_THREADED_BATCH else max(1, os.cpu_count() or 1)  # 0: this thread
-        else:
-            nthread = 0 if self._threads <= 1 else self._threads
+        nthread = physics_threads(self._threads, n)  # 0: this thread
         self._thread_datas = [mujoco.MjData(model) for _ in range(max(1, nthread))]
         self._models = [model] * n
         self._chunk = max(1, math.ceil(n / max(1, nthread)))
@@ -293,3 +333,99 @@ class RolloutStepping:
         if self._runner is not None:
             mujoco.mj_setState(self.model, d, self._state[i], self._state_spec)
         return d
+
+
+class StateBatch:
+    """N copies' physics as the ``mjSTATE_INTEGRATION`` rows of one ``mujoco.batch.Batch``
+    (MuJoCo ≥ 4.1), stepped in one call: the walking core's "rollout" backend.
+
+    A row holds everything ``mj_step`` carries from one step to the next (time, qpos, qvel, act,
+    the solver's warm start, ctrl, qfrc_applied, …), so stepping the rows is bit for bit
+    ``mj_step`` on one MjData per copy (module doc). Copy i runs on ``models[i]`` (the caller's
+    models: a copy's own heightfield, or edits of a shared model, are seen by the next step).
+
+    Attributes (live (N, …) views, valid for the batch's life): ``state`` the rows; ``time`` s,
+    ``qpos``, ``qvel``, ``ctrl``, ``qfrc_applied`` views of them (a write is the input of the next
+    step); ``sensordata``, ``ncon`` the last step's outputs, computed, as MjData's after
+    ``mj_step``, at the start of its last substep (read-only).
+
+    A copy that blows up is reset by MuJoCo inside the step, which restarts its clock;
+    :meth:`step` finds it by its clock (MuJoCo's warning counters are not kept across the call):
+    a clean step ends at t + frame_skip·h, summed as MuJoCo sums it, and a reset one before,
+    except a reset at the first substep of a step from t = 0 (the caller steps such copies in
+    their own MjData, where the warning is seen).
+    """
+
+    SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+
+    def __init__(self, models: list[mujoco.MjModel], datas: list[mujoco.MjData], frame_skip: int,
+                 threads: int | None = None) -> None:
+        self._models = list(models)
+        self.num, self.frame_skip = len(self._models), int(frame_skip)
+        self._threads = threads
+        self._build(None)
+        for i, d in enumerate(datas):
+            self.load(i, d)
+
+    def _build(self, rows: np.ndarray | None) -> None:
+        from mujoco import batch as mj_batch
+
+        model = self._models[0]
+        nthread = physics_threads(self._threads, self.num)
+        self._batch = mj_batch.Batch(model, self.num, nthread=max(1, nthread))  # 1: the caller only
+        self._batch.set_models(self._models)
+        b = self._batch
+        self.state = b.state
+        if rows is not None:
+            self.state[...] = rows
+        self.time = b.bind("time")
+        self.qpos, self.qvel = b.bind("qpos"), b.bind("qvel")
+        self.ctrl, self.qfrc_applied = b.bind("ctrl"), b.bind("qfrc_applied")
+        self.sensordata, self.ncon = b.bind("sensordata"), b.bind("ncon")
+        self._h = float(model.opt.timestep)
+        self._expected = np.zeros(self.num)
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        for name in ("_batch", "state", "time", "qpos", "qvel", "ctrl", "qfrc_applied",
+                     "sensordata", "ncon"):
+            state.pop(name, None)
+        state["_rows"] = self.state.copy()
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        rows = state.pop("_rows")
+        self.__dict__.update(state)
+        self._build(rows)
+
+    def load(self, i: int, d: mujoco.MjData) -> None:
+        """Copy i's row from its MjData ``d`` (after a reset, or a step taken in ``d``)."""
+        mujoco.mj_getState(self._models[i], d, self.state[i], self.SPEC)
+
+    def store(self, i: int, d: mujoco.MjData) -> mujoco.MjData:
+        """Copy i's row into its MjData ``d`` (its state; derived fields need mj_forward/kinematics)."""
+        mujoco.mj_setState(self._models[i], d, self.state[i], self.SPEC)
+        return d
+
+    def models_changed(self) -> None:
+        """Re-read the models (after one was rebuilt or its heightfield redrawn)."""
+        self._batch.set_models(self._models)
+
+    def step(self, ids: np.ndarray | None = None) -> np.ndarray | None:
+        """Advance copies ``ids`` (sorted int32 indices; None: all) by frame_skip substeps in one
+        call. Returns the indices (into the copies) whose clock shows MuJoCo reset them, or None."""
+        expected = self._expected
+        if ids is None:
+            np.copyto(expected, self.time)
+            for _ in range(self.frame_skip):  # MuJoCo's d->time += timestep, substep by substep
+                expected += self._h
+            self._batch.step(None, self.frame_skip)
+            if np.array_equal(self.time, expected):
+                return None
+            return np.flatnonzero(self.time != expected)
+        t = self.time[ids]
+        for _ in range(self.frame_skip):
+            t += self._h
+        self._batch.step(ids, self.frame_skip)
+        blown = self.time[ids] != t
+        return ids[blown] if blown.any() else None

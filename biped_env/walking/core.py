@@ -46,6 +46,7 @@ import numpy as np
 from biped_env.model.actuators import ActuatorParams
 from biped_env.model.mjcf import ModelConfig
 from biped_env.model.params import RABBIT, BipedParams
+from biped_env.sim.backends import StateBatch, check_threads, resolve_backend
 from biped_env.sim.base import SimCore
 from biped_env.sim.config import checked_number, frame_skip, torque_limits
 from biped_env.sim.sensors import SensorChain, SensorConfig
@@ -360,14 +361,13 @@ class WalkSim(SimCore):
     clipped = _published(wk.CLIPPED, "bool")
 
     def __init__(self, config: WalkConfig, disturbances: Sequence[Disturbance | None],
-                 backend: str = "loop") -> None:
-        if backend not in ("loop", "auto"):
-            raise ValueError(f"backend must be 'loop' or 'auto' for the walking env, got {backend!r}")
+                 backend: str = "loop", threads: int | None = None) -> None:
         self.config = config
         self.num = n = len(disturbances)
         if n < 1:
             raise ValueError("num_envs must be at least 1")
-        self.backend = "loop"
+        self.backend = resolve_backend(backend, n)
+        self._threads = check_threads(threads)
         # The ground: one deep copy of the terrain per copy (a Rough one carries its drawn profile).
         # A seeded terrain gives every copy its own MjModel (its own heightfield, redrawn at each
         # reset from that copy's generator); any other terrain is one model shared by all.
@@ -452,6 +452,13 @@ class WalkSim(SimCore):
         self._copy_speed = [self._command0] * n
         self._switch_cache: dict[float | str, tuple[np.ndarray, np.ndarray]] = {}
         self._copy_mode = [_WALKING] * n  # per copy: walking, on the stop step, standing
+        # The rollout backend: every copy's physics as a row of one MuJoCo batch (sim/backends.py),
+        # stepped in one call; the MjData are brought up to date only where needed (:meth:`sync`).
+        self._physics = (StateBatch(self.models, self.datas, self.frame_skip, self._threads)
+                         if self.backend == "rollout" else None)
+        self._no_warnings = np.zeros(self.datas[0].warning.number.shape, dtype=np.int32)
+        self._warned = self._no_warnings.copy()
+        self._warned[0] = 1  # (a blown copy's counts for walk_measure: any nonzero one)
         self._bind_views()
 
     # ------------------------------------------------------------------ gaits
@@ -637,6 +644,8 @@ class WalkSim(SimCore):
         if self.terrains[i].seeded:  # a new ground from the copy's generator, before the reset noise
             self.terrains[i].resample(model, rng)
             self._grounds[i].redraw()
+            if self._physics is not None:
+                self._physics.models_changed()
         mujoco.mj_resetData(model, d)
         d.qpos[:] = self._start_qpos
         d.qvel[:] = self._start_qvel * qvel_scale
@@ -661,6 +670,8 @@ class WalkSim(SimCore):
             disturbance.reset(rng, self.dt)
         mujoco.mj_forward(model, d)
         self._measure(i, rng, wk.MODE_RESET)  # x_before = x
+        if self._physics is not None:
+            self._physics.load(i, d)
 
     def _lift_start(self, i: int, model: mujoco.MjModel, d: mujoco.MjData) -> None:
         """Raise copy i's start pose until neither foot sphere is below its ground: the fixed point
@@ -694,9 +705,54 @@ class WalkSim(SimCore):
         np.logical_not(self.diverged, out=stepped)
         if skip is not None:
             stepped &= ~skip
+        if self._physics is not None:
+            self._step_rollout(actions, rngs, stepped)
+            return
         for i, action in enumerate(actions):
             if stepped[i]:
                 self._step_row(i, action, rngs[i])
+
+    def _step_rollout(self, actions: np.ndarray, rngs: Sequence[np.random.Generator],
+                      stepped: np.ndarray) -> None:
+        """The rollout backend's step: every stepping copy's action into its row's controls, its
+        disturbance into its row's applied forces, one batch call for the physics, then each copy's
+        measurement as on the loop backend (:meth:`_after_physics`). A copy's first step of an
+        episode (t = 0, where the clock cannot tell a blow-up) is taken in its own MjData
+        (:meth:`_step_row`) and loaded back into its row."""
+        physics = self._physics
+        everyone = self._all_stepped
+        fresh = physics.time == 0.0
+        if fresh.any():
+            fresh &= stepped
+            for i in np.flatnonzero(fresh):
+                self._step_row(int(i), actions[i], rngs[i])
+                if not self.diverged[i]:
+                    physics.load(int(i), self.datas[i])
+            stepped = stepped & ~fresh
+            everyone = False
+        rows = range(self.num) if everyone else np.flatnonzero(stepped).tolist()
+        if not rows:
+            return
+        ctrl, qfrc, times = physics.ctrl, physics.qfrc_applied, physics.time
+        for i in rows:
+            f, n = self.state_rows[i]
+            consts, iconsts = self._copy_consts[i]
+            if _actuate(actions[i], consts, iconsts, f, n, ctrl[i]):
+                self.check_actions(actions[i])  # a NaN or an infinity: raises, nothing was written
+            disturbance = self.disturbances[i]
+            if disturbance is not None:
+                c = self.copies[i]
+                t = times.item(i)
+                disturbance.observe_phase(t, c.step_count, c.phase)
+                self._apply_disturbance(i, c, disturbance, t, qfrc[i])
+        t0 = times.copy()
+        blown = physics.step(None if everyone else np.asarray(rows, dtype=np.int32))
+        blown_set = () if blown is None else set(blown.tolist())
+        qpos, qvel, sens, ncon = physics.qpos, physics.qvel, physics.sensordata, physics.ncon
+        for i in rows:
+            warnings = self._warned if i in blown_set else self._no_warnings
+            self._after_physics(i, rngs[i], int(ncon[i]), qpos[i], qvel[i], sens[i], warnings,
+                                i in blown_set, t0.item(i), qfrc[i], times.item(i))
 
     @property
     def all_stepped(self) -> bool:
@@ -751,30 +807,45 @@ class WalkSim(SimCore):
         if disturbance is not None:
             c = self.copies[i]
             disturbance.observe_phase(d.time, c.step_count, c.phase)
-            self._apply_disturbance(i, c, disturbance, d)
+            self._apply_disturbance(i, c, disturbance, d.time, d.qfrc_applied)
         t0 = d.time
         model = self.models[i]
         if self.frame_skip == 1:  # positional: pybind11's keyword parsing costs ~0.2 µs
             mujoco.mj_step(model, d)
         else:
             mujoco.mj_step(model, d, nstep=self.frame_skip)
+        self._after_physics(i, rng, d.ncon, qpos, qvel, sensordata, warnings,
+                            not self._ideal and warnings.tobytes() != self._clean_warnings, t0,
+                            d.qfrc_applied, d.time)
+
+    def _after_physics(self, i: int, rng: np.random.Generator, ncon: int, qpos: np.ndarray, qvel: np.ndarray,
+                       sensordata: np.ndarray, warnings: np.ndarray, warned: bool, t0: float,
+                       qfrc: np.ndarray, t: float) -> None:
+        """Copy i after its physics (either backend): :func:`walk_kernels.walk_measure` on its
+        readings (``ncon``, ``qpos``, ``qvel``, ``sensordata``; ``warnings`` its MuJoCo warning
+        counts, ``warned`` whether they show one, needed only with sensor noise), or the fault of
+        a blown-up step (``t0``: the step's start, s; ``qfrc`` its applied forces, cleared); then a
+        speed command's gait switch at a touchdown (``t``: the clock after the step, s) and the
+        hip height over the terrain."""
+        _, _, _, _, _, _, z_sensor, row, f, n = self._data_views[i]
+        consts, iconsts = self._copy_consts[i]
         if self._ideal:  # the kernel checks MuJoCo's warnings first
-            verdict = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
+            verdict = _measure(wk.MODE_STEP, ncon, qpos, qvel, sensordata, warnings, f, row, n,
                                consts, iconsts)
-        elif warnings.tobytes() != self._clean_warnings:  # before the sensor chain draws noise
+        elif warned:  # before the sensor chain draws noise
             verdict = wk.MUJOCO_WARNING
         else:
             self._noisy_readings(i, rng, f, n, qpos, qvel, sensordata, z_sensor)
-            verdict = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
+            verdict = _measure(wk.MODE_STEP, ncon, qpos, qvel, sensordata, warnings, f, row, n,
                                consts, iconsts)
         if verdict == wk.MUJOCO_WARNING:  # NaN/huge state: MuJoCo reset it (a fault)
             self._fault(i, "mujoco_warning")
             self.fault_time[i] = t0 + self.dt
-            d.qfrc_applied[:] = 0.0
+            qfrc[:] = 0.0
             f[wk.STEADY_UNTIL] = -math.inf
         else:
             if self.speed_command is not None and n[wk.TOUCHDOWN]:
-                self._switch_gait(i, d.time)
+                self._switch_gait(i, t)
             if self._grounds is not None:
                 self._above_ground(i, f, row)
 
@@ -786,11 +857,12 @@ class WalkSim(SimCore):
         row[_HIP_ROW] = row.item(_HIP_ROW) - h
 
     # ------------------------------------------------------------------ disturbances
-    def _apply_disturbance(self, i: int, c: _Copy, disturbance: Disturbance, d: mujoco.MjData) -> None:
-        """Copy i's applied forces for the coming step: axis torques d on θ (stance-relative) as
-        generalized forces Aᵀ·d on (pitch, hip_st, knee_st, hip_sw, knee_sw), plus a torso push
-        as Jᵀ·F at the torso's CoM."""
-        t = d.time
+    def _apply_disturbance(self, i: int, c: _Copy, disturbance: Disturbance, t: float,
+                           qfrc: np.ndarray) -> None:
+        """Copy i's applied forces for the coming step (``t``: its clock, s; ``qfrc``: its applied
+        generalized forces, its MjData's or its batch row's): axis torques d on θ (stance-relative)
+        as generalized forces Aᵀ·d on (pitch, hip_st, knee_st, hip_sw, knee_sw), plus a torso
+        push as Jᵀ·F at the torso's CoM (the kinematics from the copy's MjData, :meth:`sync`)."""
         if t < c.steady_until:
             return
         torque = disturbance.axis_torque(t)
@@ -798,14 +870,13 @@ class WalkSim(SimCore):
         c.steady_until = disturbance.constant_until(t) if force is None else -math.inf
         dist = self.dist[i]
         dist[:] = torque
-        qfrc = d.qfrc_applied
         qfrc[:] = 0.0
         d1, d2, d3, d4, d5 = dist.tolist()
         # θ = A·(pitch, hip_st, knee_st, hip_sw, knee_sw): columns of A summed by rows of d.
         qfrc[self._qpos_of[c.stance]] = (d1 + d2 + d3 + d4 + d5, d1 + d2, d1, d4 + d5, d5)
         c.push = 0.0 if force is None else float(force[0])
         if force is not None:
-            model = self.models[i]
+            model, d = self.models[i], self.sync(i)
             mujoco.mj_kinematics(model, d)
             mujoco.mj_comPos(model, d)
             body = self.index.torso_body_id
@@ -841,15 +912,26 @@ class WalkSim(SimCore):
     # ------------------------------------------------------------------ ground truth
     def clock(self, i: int) -> float:
         """Copy i's physics time, s."""
-        return self.datas[i].time
+        return self.datas[i].time if self._physics is None else self._physics.time.item(i)
+
+    def times(self) -> np.ndarray:
+        """Simulation time of each copy, s, shape (N,) (at a MuJoCo-warning fault: the fault's
+        time, not MuJoCo's reset clock)."""
+        if self._physics is not None and not self.n_diverged:
+            return self._physics.time.copy()
+        return super().times()
 
     def sync(self, i: int) -> mujoco.MjData:
-        """Copy i's MjData (always up to date: the walking core steps the MjData themselves)."""
-        return self.datas[i]
+        """Copy i's MjData with its state (the loop backend steps the MjData themselves; the
+        rollout backend copies its row in: the state only, derived fields need mj_kinematics)."""
+        d = self.datas[i]
+        if self._physics is not None:
+            self._physics.store(i, d)
+        return d
 
     def foot_positions(self, i: int = 0) -> np.ndarray:
         """World (x, z) of each foot sphere's centre (legs 0, 1), m, shape (2, 2)."""
-        d = self.datas[i]
+        d = self.sync(i)
         mujoco.mj_kinematics(self.models[i], d)
         return d.site_xpos[self.index.foot_site_ids][:, [0, 2]].copy()
 

@@ -4,6 +4,18 @@
 the same :class:`biped_env.walking.core.WalkSim` as the single env, so copy i with seed s + i
 follows exactly the trajectory of ``Biped5Walk-v0`` reset with seed s + i. Autoreset and seeding
 as :class:`biped_env.pinned.vector.Biped5AFCVectorEnv` (Gymnasium's ``NEXT_STEP`` mode).
+
+Backends (``backend=``), the same trajectories bit for bit:
+
+* ``"loop"``: each copy's MjData stepped in turn by ``mj_step``, from Python;
+* ``"rollout"``: every copy's physics is a ``mjSTATE_INTEGRATION`` row of one MuJoCo batch
+  (``mujoco.batch.Batch``, :class:`biped_env.sim.backends.StateBatch`), and one call per control
+  step advances them all in C; the controls and applied forces are written into the rows, the
+  measurements read from the batch's outputs. (Not ``mujoco.rollout``: its state rows lack the
+  contact solver's warm start, and the floor's contacts then land on other bits; see
+  :mod:`biped_env.sim.backends`.) A torso push reads the copy's kinematics from its MjData,
+  brought up to date from its row (``sim.sync(i)``), as does rendering;
+* ``"auto"`` (default): "rollout" from :data:`~biped_env.sim.backends.ROLLOUT_MIN_BATCH` copies on.
 """
 
 from __future__ import annotations
@@ -47,7 +59,10 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
         ``biped_env.registration``); None = never.
       autoreset_mode, render_mode, width, height, camera, render_fast: as
         :class:`biped_env.pinned.vector.Biped5AFCVectorEnv` (camera default "track").
-      backend: "loop" or "auto" (the walking core steps each copy's MjData in turn).
+      backend: "auto" (default: "rollout" from 8 copies on), "rollout" (one MuJoCo batch call per
+        step) or "loop" (one ``mj_step`` per copy from Python); see the module doc. Same trajectories.
+      threads: the rollout backend's physics threads (None: the calling thread below 64 copies,
+        one per core from there; 0/1: the calling thread; k: k threads). Same trajectories.
       task: the reward and falls of every copy (:class:`biped_env.walking.task.WalkTask` or
         another task object); None: built from the reward keyword arguments (not both).
       privileged_obs: False leaves ``base_velocity`` and ``hip_height`` (exact simulator state)
@@ -61,8 +76,8 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  render_mode: str | None = None, width: int = 640, height: int = 480,
                  camera: str | int = "track", render_fast: bool = False,
-                 backend: str = "auto", task: WalkTask | None = None, privileged_obs: bool = True,
-                 **sim_kwargs: Any) -> None:
+                 backend: str = "auto", threads: int | None = None, task: WalkTask | None = None,
+                 privileged_obs: bool = True, **sim_kwargs: Any) -> None:
         mode = check_vector_args(num_envs, render_mode, self.metadata["render_modes"], autoreset_mode,
                                  max_episode_steps)
         self.privileged_obs = privileged = check_privileged_obs(privileged_obs)
@@ -71,7 +86,8 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
         config = make_walk_config(**sim_kwargs)
         if isinstance(disturbance, str):
             raise ValueError("disturbance: the walking env has no default disturbance; pass one or None")
-        sim = WalkSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend)
+        sim = WalkSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend,
+                      threads=threads)
         keep = [key for key in WALK_OBS_LAYOUT if privileged or key not in PRIVILEGED_KEYS]
         self._bind(sim, task, publish_walk_plant(sim), walk_observation_space(privileged),
                    {key: WALK_OBS_LAYOUT[key] for key in keep}, {key: WALK_OBS_SLICES[key] for key in keep},
