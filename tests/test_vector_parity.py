@@ -19,7 +19,7 @@ from biped_env.world.disturbances import (
     TorsoPush,
 )
 from biped_env.world.references import MinimumJerk
-from tests.helpers import inline_pd
+from tests.helpers import assert_info_equal, inline_pd
 
 N = 3
 EPISODE = 70  # steps: truncation happens too
@@ -47,26 +47,6 @@ def _actions(plant, obs, step):
     return a
 
 
-def _assert_info_equal(batch, sync, where):
-    assert set(batch) == set(sync), f"{where}: keys {sorted(set(batch) ^ set(sync))}"
-    for key, expected in sync.items():
-        got = batch[key]
-        if isinstance(expected, dict):
-            _assert_info_equal(got, expected, f"{where}[{key}]")
-        elif expected.dtype == object:
-            assert got.dtype == object and len(got) == len(expected), f"{where}: {key}"
-            for g, e in zip(got, expected, strict=True):
-                if isinstance(e, dict):  # final_obs
-                    for k in e:
-                        np.testing.assert_array_equal(g[k], e[k], err_msg=f"{where}: {key}")
-                else:
-                    assert g == e, f"{where}: {key}: {got} != {expected}"
-        else:
-            assert got.shape == expected.shape, f"{where}: {key}"
-            assert got.dtype.kind == expected.dtype.kind, f"{where}: {key} {got.dtype} vs {expected.dtype}"
-            np.testing.assert_array_equal(got, expected, err_msg=f"{where}: {key}")
-
-
 def _run(kind, backend, mode, steps=150, num=N, **extra):
     kwargs = {"sensor_noise": REALISTIC_NOISE, **extra}
     batch = Biped5AFCVectorEnv(num, disturbance=[DISTURBANCES[kind]() for _ in range(num)], backend=backend,
@@ -77,7 +57,7 @@ def _run(kind, backend, mode, steps=150, num=N, **extra):
     assert batch.metadata["autoreset_mode"] is sync.metadata["autoreset_mode"] is AutoresetMode(mode)
     obs_b, info_b = batch.reset(seed=5)
     obs_s, info_s = sync.reset(seed=5)
-    _assert_info_equal(info_b, info_s, "reset")
+    assert_info_equal(info_b, info_s, "reset")
     partial = 0
     for step in range(steps):
         actions = _actions(batch.plant, obs_s, step)
@@ -87,7 +67,7 @@ def _run(kind, backend, mode, steps=150, num=N, **extra):
                 partial += not ended.all()
                 obs_b, info_b = batch.reset(options={"reset_mask": ended.copy()})
                 obs_s, info_s = sync.reset(options={"reset_mask": ended.copy()})
-                _assert_info_equal(info_b, info_s, f"reset_mask at {step}")
+                assert_info_equal(info_b, info_s, f"reset_mask at {step}")
                 for key in obs_s:
                     np.testing.assert_array_equal(obs_b[key], obs_s[key])
         out_b = batch.step(actions)
@@ -103,7 +83,7 @@ def _run(kind, backend, mode, steps=150, num=N, **extra):
         if "final_info" in info_s:
             info_s["final_info"] = {k: v for k, v in info_s["final_info"].items()
                                     if k not in ("mujoco_warnings", "_mujoco_warnings")}
-        _assert_info_equal(out_b[4], info_s, where)
+        assert_info_equal(out_b[4], info_s, where)
         done = out_s[2] | out_s[3]
         partial += bool(done.any() and not done.all())
     batch.close()
