@@ -57,6 +57,14 @@ GOAL_INFO_LEVEL = "metrics"
 # one physics thread per core from 64 copies on) are timed beside it.
 FIT_ENV = {"backend": "rollout", "threads": 0}
 DEFAULT_ENV_SIZES = (1, 128, 512)
+# The walking batch (Biped5Walk-v0 under make_vec, issue 23): batched env + batched AFC-CA per
+# model-step against raw mj_step of the floor model at a walking state (a recorded AFC-CA walk's
+# controls replayed from a Python loop), each repeat paired with its raw timing.
+GOAL_WALK_BATCH32_RATIO = 1.4  # ≤ 1.4 × raw at N = 32
+GOAL_WALK_BATCH8_RATIO = 2.0  # ≤ 2 × raw at N = 8
+WALK_BATCH_SIZES = (1, 8, 32, 128)
+WALK_FIT_ENV = {"backend": "rollout", "threads": 0}
+WALK_RAW_STEPS = 1000  # the recorded walk replayed for the raw timing (1 s: a touchdown, both stances)
 COUNT_BATCH_N = 32  # the batch whose Python-level operations per step are counted
 RAW_BESIDE_BATCH_STEPS = 20_000  # raw mj_step timed before each batch repeat (≈ 0.1 s)
 # A first start: `import biped_env, controllers` and the first 2 s episode of Biped5AFC-v0 + AFC-CA
@@ -214,6 +222,169 @@ def _walk_case(steps: int, seed: int, repeats: int) -> dict[str, Any]:
             "raw_native_us": _repeat(lambda: _time_raw_native(env.model, steps), repeats),
             "overhead_us": env_t["median"] - raw_t["median"],
             "afc_steps_per_s": _repeat(closed_loop, repeats)}
+
+
+# ----------------------------------------------------------------------------- walking batch
+def _walk_batch_loop(n: int, seed: int, k_in: float, **env_kwargs: Any):
+    """The batched walking vector env + one batched AFC-CA (K_in spread over the batch), reset."""
+    from biped_env.walking.vector import Biped5WalkVectorEnv
+    from controllers import AFCCAController
+
+    envs = Biped5WalkVectorEnv(n, **env_kwargs)
+    kins = np.linspace(0.5 * k_in, k_in, n) if n > 1 else k_in
+    ctrl = AFCCAController.from_env(envs, k_in=kins)
+    obs, _ = envs.reset(seed=seed)
+    ctrl.reset()
+    return envs, ctrl, obs
+
+
+def _time_walk_batch(n: int, steps: int, seed: int, k_in: float, **env_kwargs: Any) -> float:
+    """µs per model-step of the batched walking env + batched AFC-CA (from the gait's start)."""
+    envs, ctrl, obs = _walk_batch_loop(n, seed, k_in, **env_kwargs)
+    step = envs.step
+    start = time.perf_counter()
+    for _ in range(steps):
+        obs, *_ = step(ctrl(obs))
+    return (time.perf_counter() - start) / (steps * n) * 1e6 / envs.sim.frame_skip
+
+
+def _walking_raw(seed: int) -> Callable[[int], float]:
+    """A timer of raw ``mj_step`` on the floor model at a walking state: the controls and applied
+    forces of a recorded AFC-CA walk (:data:`WALK_RAW_STEPS` steps from the gait's start, one
+    touchdown) replayed from a Python loop, as many times as ``steps`` asks; µs per mj_step."""
+    import mujoco
+
+    from biped_env.walking.env import Biped5WalkEnv
+    from controllers import AFCCAController
+
+    env = Biped5WalkEnv()
+    ctrl = AFCCAController.from_env(env)
+    obs, _ = env.reset(seed=seed)
+    actions = np.empty((WALK_RAW_STEPS, 4))
+    for k in range(WALK_RAW_STEPS):
+        actions[k] = ctrl(obs)
+        obs, _, terminated, _, _ = env.step(actions[k])
+        if terminated:
+            raise RuntimeError("the AFC-CA walk used for the raw timing fell")
+    ctrl_seq, qfrc_seq = _record_applied(env, actions, seed)
+    model, data = env.model, mujoco.MjData(env.model)
+    q0, v0 = env.sim.start_qpos, env.sim.start_qvel
+
+    def raw(steps: int) -> float:
+        elapsed, done = 0.0, 0
+        while done < steps:
+            mujoco.mj_resetData(model, data)
+            data.qpos[:], data.qvel[:] = q0, v0
+            mujoco.mj_forward(model, data)
+            start = time.perf_counter()
+            for c, f in zip(ctrl_seq, qfrc_seq, strict=True):
+                data.ctrl[:] = c
+                data.qfrc_applied[:] = f
+                mujoco.mj_step(model, data)
+            elapsed += time.perf_counter() - start
+            done += len(ctrl_seq)
+        return elapsed / done * 1e6
+
+    return raw
+
+
+def _walk_batch_vs_raw(n: int, steps: int, seed: int, k_in: float, repeats: int, raw: Callable[[int], float],
+                       **env_kwargs: Any) -> dict[str, Any]:
+    """:func:`_time_walk_batch` with the walking raw ``mj_step`` timed just before each repeat (the
+    pinned batch line's pairing, :func:`_batch_vs_raw`): the batch's stats, ``raw_native_us`` (here
+    the raw Python loop at a walking state) and ``over_raw`` (stats of the per-repeat ratios)."""
+    def pair() -> tuple[float, float]:
+        r = raw(RAW_BESIDE_BATCH_STEPS)
+        return _time_walk_batch(n, steps, seed, k_in, **env_kwargs), r
+
+    pair()  # warm-up
+    pairs = [pair() for _ in range(repeats)]
+    out: dict[str, Any] = _stats([b for b, _ in pairs])
+    out["raw_native_us"] = _stats([r for _, r in pairs])
+    out["over_raw"] = _stats([b / r for b, r in pairs])
+    return out
+
+
+def walk_batch(steps: int = 2000, repeats: int = 5, seed: int = 0, k_in: float = 1.0,
+               sizes: tuple[int, ...] = WALK_BATCH_SIZES, backends: tuple[str, ...] = ("rollout", "loop")
+               ) -> dict[str, Any]:
+    """The walking batch line: per backend and N, µs per model-step of the batched walking env +
+    batched AFC-CA, paired with raw ``mj_step`` of the floor model at a walking state; the fit
+    t(N) = a + b·N per batch step (:func:`_fit_batch`) and the goals at N = 32 and N = 8 (rollout
+    backend, physics on the calling thread)."""
+    raw = _walking_raw(seed)
+    by_backend = {
+        backend: {str(n): _walk_batch_vs_raw(n, steps, seed, k_in, repeats, raw, backend=backend, threads=0)
+                  for n in sizes}
+        for backend in backends}
+    fits = {backend: _fit_batch(per_n, statistics.median(d["raw_native_us"]["median"]
+                                                          for d in per_n.values()))
+            for backend, per_n in by_backend.items()}
+    goals = {}
+    for n, key, goal in ((32, "walk_batch32_over_raw", GOAL_WALK_BATCH32_RATIO),
+                         (8, "walk_batch8_over_raw", GOAL_WALK_BATCH8_RATIO)):
+        per_n = by_backend[backends[0]]
+        if str(n) in per_n:
+            measured = per_n[str(n)]["over_raw"]["median"]
+            goals[key] = {"measured": measured, "goal": goal, "met": measured <= goal}
+    return {"what": "batched Biped5Walk-v0 + batched AFC-CA, µs per model-step; over_raw: each repeat "
+                    "against raw mj_step of the floor model at a walking state timed just before it",
+            "steps": steps, "repeats": repeats, "seed": seed, "k_in": k_in, "goal_backend": backends[0],
+            "env": WALK_FIT_ENV, "us_per_model_step_by_backend": by_backend, "fit_by_backend": fits,
+            "goals": goals}
+
+
+def _walk_batch_table(wb: dict[str, Any]) -> list[str]:
+    """The walking batch line per backend and N, and the fit."""
+    by = wb["us_per_model_step_by_backend"]
+    backends = list(by)
+    lines = ["Batched `Biped5Walk-v0` + batched AFC-CA (K_in spread over the batch), physics on the calling "
+             "thread; × raw: each repeat against raw `mj_step` of the floor model at a walking state (a "
+             "recorded AFC-CA walk replayed from a Python loop) timed just before it (median, min–max):", "",
+             "| walking batch, N | " + " | ".join(f'backend "{b}": µs per model-step (min–max) | × raw'
+                                                for b in backends) + " |",
+             "|---|" + "---|---|" * len(backends)]
+    for n in by[backends[0]]:
+        cells = []
+        for b in backends:
+            d = by[b].get(n)
+            if d is None:
+                cells += ["—", "—"]
+                continue
+            r = d["over_raw"]
+            cells += [f"{d['median']:.2f} ({d['min']:.2f}–{d['max']:.2f})",
+                      f"{r['median']:.2f} ({r['min']:.2f}–{r['max']:.2f})"]
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    fits = wb["fit_by_backend"]
+    lines.append("| **fit t(N) = a + b·N** per batch step | " + " | ".join(
+        f"a = {fits[b]['a_fixed_us']:.1f} µs, b = {fits[b]['b_per_copy_us']:.2f} µs | "
+        f"b / raw = {fits[b]['b_over_raw']:.2f}" for b in backends) + " |")
+    return lines
+
+
+def _walk_batch_goal_rows(wb: dict[str, Any]) -> list[str]:
+    rows = []
+    for key, text in (("walk_batch32_over_raw", "walking batch N = 32 + batched AFC-CA, per model-step / raw "
+                                                "`mj_step` at a walking state"),
+                      ("walk_batch8_over_raw", "… N = 8")):
+        if key in wb["goals"]:
+            g = wb["goals"][key]
+            rows.append(f"| {text} | {g['measured']:.2f} | ≤ {g['goal']} | {'yes' if g['met'] else 'no'} |")
+    return rows
+
+
+def _with_walk_batch(path: Path, steps: int, repeats: int, seed: int) -> dict[str, Any]:
+    """``path``'s speed.json (if there is one) with the walking batch line measured anew
+    (``--walk-batch-only``: the lead re-measures it alone on a quiet machine)."""
+    t_start = time.perf_counter()
+    res = json.loads(path.read_text()) if path.exists() else {
+        "what": "the walking batch line only (--walk-batch-only)", "versions": versions(),
+        "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count()}}
+    wb = walk_batch(steps, repeats, seed)
+    res["walk_batch"] = wb
+    res["goals"] = {**res.get("goals", {}), **wb["goals"]}
+    res["wall_time_s"] = res.get("wall_time_s", 0.0) if "ours" in res else time.perf_counter() - t_start
+    return res
 
 
 # ----------------------------------------------------------------------------- Walker2d
@@ -569,6 +740,7 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
     batch = batch_by_level[GOAL_INFO_LEVEL]
     batch_default = {str(n): _repeat(lambda n=n: _time_batch(n, batch_steps, seed, k_in), batch_repeats)
                      for n in DEFAULT_ENV_SIZES}
+    walking_batch = walk_batch(batch_steps, batch_repeats, seed, k_in)
 
     def paper_run() -> float:
         start = time.perf_counter()
@@ -608,6 +780,7 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
         "batch_us_per_model_step_by_info_level": batch_by_level,
         "batch_env": FIT_ENV,
         "batch_us_per_model_step_default_env": batch_default,
+        "walk_batch": walking_batch,
         "batch_fit": fits,
         "batch_operations_per_step": {"n": COUNT_BATCH_N, "by_info_level": operations,
                                       "what": "Python-level operations executed per batch step "
@@ -631,6 +804,7 @@ def run(steps: int, repeats: int, seed: int, sweep_points: int, quick: bool) -> 
                                               "met": walk_ratio <= GOAL_WALK_OVERHEAD_RATIO},
             "walk_afc_closed_loop_steps_per_s": {"measured": walk_afc, "goal": GOAL_WALK_AFC_STEPS_PER_S,
                                                  "met": walk_afc >= GOAL_WALK_AFC_STEPS_PER_S},
+            **walking_batch["goals"],
             **cold_goals(cold),
         },
         "cold_start": cold,
@@ -704,6 +878,10 @@ def _cold_markdown(res: dict[str, Any]) -> str:
 def markdown(res: dict[str, Any]) -> str:
     """The SPEED.md table, from the JSON only."""
     if "ours" not in res:
+        if "walk_batch" in res and "cold_start" not in res:
+            return "\n".join(["| goal | measured | goal | met |", "|---|---|---|---|",
+                              *_walk_batch_goal_rows(res["walk_batch"]), "",
+                              *_walk_batch_table(res["walk_batch"])]) + "\n"
         return _cold_markdown(res)
     o, w, c, g = res["ours"], res["walker2d_v5"], res["closed_loop"], res["goals"]
 
@@ -744,6 +922,8 @@ def markdown(res: dict[str, Any]) -> str:
     else:
         lines.append(goal("batch32_over_raw_native",
                           "batch N = 32 + batched AFC-CA, per model-step / raw `mj_step` (nstep)", "≤"))
+    if "walk_batch" in res:
+        lines += _walk_batch_goal_rows(res["walk_batch"])
     if "cold_start" in res:
         lines += [
             goal("cold_import_wall_s", "empty numba cache: `import biped_env, controllers`, wall s", "≤"),
@@ -788,6 +968,8 @@ def markdown(res: dict[str, Any]) -> str:
     ]
     if "batch_fit" in res:
         lines += ["", *_batch_table(res)]
+    if "walk_batch" in res:
+        lines += ["", *_walk_batch_table(res["walk_batch"])]
     lines += [
         "",
         f"Machine: {res['machine']['platform']}, {res['machine']['cpu_count']} CPUs; "
@@ -826,10 +1008,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--cold-only", action="store_true",
                     help="time only the first start (import and first episode in fresh processes, empty "
                          "numba cache, then warm) and update those rows of --out's speed.json (default: off)")
+    ap.add_argument("--walk-batch-only", action="store_true",
+                    help="time only the walking batch line (batched Biped5Walk-v0 + AFC-CA against raw "
+                         "mj_step at a walking state, N = 1, 8, 32, 128, both backends) and update those "
+                         "rows of --out's speed.json (default: off)")
     args = ap.parse_args(argv)
     steps, repeats, points = (2000, 2, 4) if args.quick else (args.steps, args.repeats, args.sweep_points)
     if args.refit:
         res = refit(json.loads((args.out / "speed.json").read_text()))
+    elif args.walk_batch_only:
+        res = _with_walk_batch(args.out / "speed.json", max(200, steps // 8), max(3, repeats // 2), args.seed)
     elif args.cold_only:
         res = _with_cold_start(args.out / "speed.json")
     else:

@@ -384,6 +384,7 @@ class StateBatch:
         self.sensordata, self.ncon = b.bind("sensordata"), b.bind("ncon")
         self._h = float(model.opt.timestep)
         self._expected = np.zeros(self.num)
+        self.before = np.zeros(self.num)  # s, each copy's clock before the last step
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -413,19 +414,15 @@ class StateBatch:
 
     def step(self, ids: np.ndarray | None = None) -> np.ndarray | None:
         """Advance copies ``ids`` (sorted int32 indices; None: all) by frame_skip substeps in one
-        call. Returns the indices (into the copies) whose clock shows MuJoCo reset them, or None."""
+        call. Returns the indices (into the copies) whose clock shows MuJoCo reset them, or None;
+        ``before`` holds every copy's clock before the step (s)."""
         expected = self._expected
+        kernels.clock_targets(self.time, self._h, self.frame_skip, self.before, expected)
         if ids is None:
-            np.copyto(expected, self.time)
-            for _ in range(self.frame_skip):  # MuJoCo's d->time += timestep, substep by substep
-                expected += self._h
             self._batch.step(None, self.frame_skip)
-            if np.array_equal(self.time, expected):
+            if kernels.clocks_match(self.time, expected):
                 return None
             return np.flatnonzero(self.time != expected)
-        t = self.time[ids]
-        for _ in range(self.frame_skip):
-            t += self._h
         self._batch.step(ids, self.frame_skip)
-        blown = self.time[ids] != t
+        blown = self.time[ids] != expected[ids]
         return ids[blown] if blown.any() else None

@@ -26,7 +26,7 @@ from biped_env.model.axes import running_sum
 __all__ = ["ACTIONS_WITHIN", "ACTIONS_BEYOND", "ACTIONS_NONFINITE", "scan_actions", "clip_actions",
            "foot_constants", "foot_reaction", "ground_reaction_law", "measure_rows", "link_acceleration",
            "measure_split", "measure_any", "measured_step", "gather_columns", "clocks_advanced",
-           "sensor_chain"]
+           "clock_targets", "clocks_match", "sensor_chain"]
 
 # Each kernel has one signature (one compile, at its first call: biped_env.accel). Arrays of any
 # layout: views into the observation and sensor buffers are strided. Inputs are typed read-only
@@ -310,6 +310,28 @@ def gather_columns(obs: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:
             base = offset + i * width
             for j in range(width):
                 out[base + j] = obs[i, start + j]
+
+
+@kernel(_sig(_VOID, _R1, _F, _I, _F1, _F1))
+def clock_targets(time: np.ndarray, h: float, nstep: int, before: np.ndarray, expected: np.ndarray) -> None:
+    """before = time and expected = time + h + … + h (``nstep`` additions, in MuJoCo's order of
+    ``d->time += timestep``), s, for every copy: the clocks a clean step of ``nstep`` substeps of
+    ``h`` s ends at (:class:`biped_env.sim.backends.StateBatch`)."""
+    for i in range(time.shape[0]):
+        t = time[i]
+        before[i] = t
+        for _ in range(nstep):
+            t += h
+        expected[i] = t
+
+
+@kernel(_sig(_B, _R1, _R1))
+def clocks_match(time: np.ndarray, expected: np.ndarray) -> bool:
+    """Whether every clock equals its expected value (s): no copy was reset by MuJoCo."""
+    for i in range(time.shape[0]):
+        if time[i] != expected[i]:
+            return False
+    return True
 
 
 @kernel(_sig(_B, _R1, _R1, _F1))

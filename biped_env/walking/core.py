@@ -81,6 +81,7 @@ __all__ = [
 
 _FLOAT64 = np.dtype(np.float64)
 _actuate, _measure = wk.walk_actuate, wk.walk_measure  # module globals: one lookup less per step
+_actuate_rows, _measure_rows = wk.walk_actuate_rows, wk.walk_measure_rows
 _HIP_ROW = WALK_OBS_SLICES["hip_height"].start  # the row's hip height
 
 # RABBIT-class joint torque limit (N·m): the gait needs ≤ 33 N·m (orbit peak).
@@ -456,6 +457,12 @@ class WalkSim(SimCore):
         # stepped in one call; the MjData are brought up to date only where needed (:meth:`sync`).
         self._physics = (StateBatch(self.models, self.datas, self.frame_skip, self._threads)
                          if self.backend == "rollout" else None)
+        self._restarted = True  # a copy was reset since the last rollout step (its clock is 0)
+        self._disturbed = [i for i, dist in enumerate(self.disturbances) if dist is not None]
+        # Every copy on one gait with exact sensors: the rollout step's actuation and measurement
+        # each in one compiled call over the batch (walk_actuate_rows, walk_measure_rows).
+        self._rows_kernels = self._ideal and self.speed_command is None
+        self._no_blowups = np.zeros(n, dtype=bool)
         self._no_warnings = np.zeros(self.datas[0].warning.number.shape, dtype=np.int32)
         self._warned = self._no_warnings.copy()
         self._warned[0] = 1  # (a blown copy's counts for walk_measure: any nonzero one)
@@ -672,6 +679,7 @@ class WalkSim(SimCore):
         self._measure(i, rng, wk.MODE_RESET)  # x_before = x
         if self._physics is not None:
             self._physics.load(i, d)
+            self._restarted = True
 
     def _lift_start(self, i: int, model: mujoco.MjModel, d: mujoco.MjData) -> None:
         """Raise copy i's start pose until neither foot sphere is below its ground: the fixed point
@@ -721,15 +729,20 @@ class WalkSim(SimCore):
         (:meth:`_step_row`) and loaded back into its row."""
         physics = self._physics
         everyone = self._all_stepped
-        fresh = physics.time == 0.0
-        if fresh.any():
-            fresh &= stepped
-            for i in np.flatnonzero(fresh):
-                self._step_row(int(i), actions[i], rngs[i])
-                if not self.diverged[i]:
-                    physics.load(int(i), self.datas[i])
-            stepped = stepped & ~fresh
-            everyone = False
+        if self._restarted:
+            at_zero = physics.time == 0.0
+            fresh = at_zero & stepped
+            self._restarted = bool((at_zero & ~stepped).any())  # (reset copies held this step)
+            if fresh.any():
+                for i in np.flatnonzero(fresh).tolist():
+                    self._step_row(i, actions[i], rngs[i])
+                    if not self.diverged[i]:
+                        physics.load(i, self.datas[i])
+                stepped = stepped & ~fresh
+                everyone = False
+        if everyone and self._rows_kernels:
+            self._step_rollout_rows(actions)
+            return
         rows = range(self.num) if everyone else np.flatnonzero(stepped).tolist()
         if not rows:
             return
@@ -739,20 +752,51 @@ class WalkSim(SimCore):
             consts, iconsts = self._copy_consts[i]
             if _actuate(actions[i], consts, iconsts, f, n, ctrl[i]):
                 self.check_actions(actions[i])  # a NaN or an infinity: raises, nothing was written
-            disturbance = self.disturbances[i]
-            if disturbance is not None:
-                c = self.copies[i]
-                t = times.item(i)
-                disturbance.observe_phase(t, c.step_count, c.phase)
-                self._apply_disturbance(i, c, disturbance, t, qfrc[i])
-        t0 = times.copy()
+            if self.disturbances[i] is not None:
+                self._disturb_row(i, times.item(i), qfrc[i])
         blown = physics.step(None if everyone else np.asarray(rows, dtype=np.int32))
         blown_set = () if blown is None else set(blown.tolist())
+        t0 = physics.before
         qpos, qvel, sens, ncon = physics.qpos, physics.qvel, physics.sensordata, physics.ncon
         for i in rows:
             warnings = self._warned if i in blown_set else self._no_warnings
             self._after_physics(i, rngs[i], int(ncon[i]), qpos[i], qvel[i], sens[i], warnings,
                                 i in blown_set, t0.item(i), qfrc[i], times.item(i))
+
+    def _step_rollout_rows(self, actions: np.ndarray) -> None:
+        """The rollout step of every copy on one gait with exact sensors: the actuation, the
+        physics and the measurement each one call over the batch; the disturbances, blow-ups and
+        the terrain's hip height copy by copy."""
+        physics = self._physics
+        consts, iconsts = self._consts, self._iconsts
+        if _actuate_rows(actions, consts, iconsts, self.work, self.int_state, physics.ctrl):
+            self.check_actions(actions, batched=True)  # a NaN or an infinity: raises, nothing written
+        if self._disturbed:
+            times, qfrc = physics.time, physics.qfrc_applied
+            for i in self._disturbed:
+                self._disturb_row(i, times.item(i), qfrc[i])
+        blown = physics.step()
+        mask = self._no_blowups
+        if blown is not None:
+            mask = mask.copy()
+            mask[blown] = True
+        _measure_rows(physics.ncon, physics.qpos, physics.qvel, physics.sensordata, mask, self.work,
+                      self.rows, self.int_state, consts, iconsts)
+        if blown is not None:
+            for i in blown.tolist():
+                self._after_physics(i, None, 0, physics.qpos[i], physics.qvel[i], physics.sensordata[i],
+                                    self._warned, True, physics.before.item(i), physics.qfrc_applied[i], 0.0)
+        if self._grounds is not None:
+            for i in range(self.num):
+                if not mask[i]:
+                    self._above_ground(i, self.state_rows[i][0], self.rows[i])
+
+    def _disturb_row(self, i: int, t: float, qfrc: np.ndarray) -> None:
+        """Copy i's disturbance for the coming step (the rollout backend: into its row's applied
+        forces ``qfrc``; ``t`` its clock, s)."""
+        c, disturbance = self.copies[i], self.disturbances[i]
+        disturbance.observe_phase(t, c.step_count, c.phase)
+        self._apply_disturbance(i, c, disturbance, t, qfrc)
 
     @property
     def all_stepped(self) -> bool:

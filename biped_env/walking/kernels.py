@@ -44,7 +44,9 @@ __all__ = [
     "pack_constants",
     "sparse_maps",
     "walk_actuate",
+    "walk_actuate_rows",
     "walk_measure",
+    "walk_measure_rows",
 ]
 
 # Each kernel has one signature (one compile, at its first call: biped_env.accel). Inputs typed
@@ -156,16 +158,9 @@ def sparse_maps(maps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ptr, np.concatenate(cols).astype(np.int64), np.concatenate(vals).astype(np.float64)
 
 
-@kernel(_sig(_I, _RA1, _R1, _RI1, _F1, _I1W, _F1))
-def walk_actuate(action: np.ndarray, consts: np.ndarray, iconsts: np.ndarray, state: np.ndarray,
-                 istate: np.ndarray, ctrl: np.ndarray) -> int:
-    """Clip the action (4,) N·m (a motor driver saturates: u = max(−limit, min(limit, a))) and
-    write the physical motors' controls: ``ctrl[MOTOR_OF[stance][j]] = sign_j · u_j`` (the stance
-    leg's two negated). Stores u (``U``) and ``CLIPPED``. Returns ``ACTUATE_NONFINITE`` without
-    writing anything when an entry is NaN or infinite, else ``ACTUATE_OK``."""
-    for j in range(4):
-        if not np.isfinite(action[j]):
-            return ACTUATE_NONFINITE
+@inline
+def _actuate(action, consts, iconsts, state, istate, ctrl):
+    """One copy's clipped action into its controls (:func:`walk_actuate`'s law; finite action)."""
     clipped = False
     base = I_MOTOR_OF + 4 * istate[STANCE]
     for j in range(4):
@@ -176,6 +171,36 @@ def walk_actuate(action: np.ndarray, consts: np.ndarray, iconsts: np.ndarray, st
         state[U + j] = u
         ctrl[iconsts[base + j]] = -u if j < 2 else u
     istate[CLIPPED] = 1 if clipped else 0
+
+
+@kernel(_sig(_I, _RA1, _R1, _RI1, _F1, _I1W, _F1))
+def walk_actuate(action: np.ndarray, consts: np.ndarray, iconsts: np.ndarray, state: np.ndarray,
+                 istate: np.ndarray, ctrl: np.ndarray) -> int:
+    """Clip the action (4,) N·m (a motor driver saturates: u = max(−limit, min(limit, a))) and
+    write the physical motors' controls: ``ctrl[MOTOR_OF[stance][j]] = sign_j · u_j`` (the stance
+    leg's two negated). Stores u (``U``) and ``CLIPPED``. Returns ``ACTUATE_NONFINITE`` without
+    writing anything when an entry is NaN or infinite, else ``ACTUATE_OK``."""
+    for j in range(4):
+        if not np.isfinite(action[j]):
+            return ACTUATE_NONFINITE
+    _actuate(action, consts, iconsts, state, istate, ctrl)
+    return ACTUATE_OK
+
+
+@kernel(_sig(_I, "ro(float64[:, :])", _R1, _RI1, "float64[:, ::1]", "int64[:, ::1]", "float64[:, :]"))
+def walk_actuate_rows(actions: np.ndarray, consts: np.ndarray, iconsts: np.ndarray, work: np.ndarray,
+                      istate: np.ndarray, ctrl: np.ndarray) -> int:
+    """:func:`walk_actuate` for every copy at once (the rollout backend's batch): ``actions`` (N, 4)
+    N·m, ``work`` / ``istate`` the copies' state rows, ``ctrl`` (N, nu) their controls (rows of
+    the batch's state). Returns ``ACTUATE_NONFINITE`` without writing anything when any entry is
+    NaN or infinite, else ``ACTUATE_OK``."""
+    n = actions.shape[0]
+    for i in range(n):
+        for j in range(4):
+            if not np.isfinite(actions[i, j]):
+                return ACTUATE_NONFINITE
+    for i in range(n):
+        _actuate(actions[i], consts, iconsts, work[i], istate[i], ctrl[i])
     return ACTUATE_OK
 
 
@@ -354,36 +379,10 @@ def _measure(fresh, qpos, qvel, sensordata, work, row, istate, consts, iconsts):
     return landed
 
 
-@kernel(_sig(_I, _I, _I, _R1, _R1, _R1, _RW1, _F1, _F1, _I1W, _R1, _RI1))
-def walk_measure(mode: int, ncon: int, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
-                 warnings: np.ndarray, work: np.ndarray, row: np.ndarray, istate: np.ndarray,
-                 consts: np.ndarray, iconsts: np.ndarray) -> int:
-    """One copy's step after the physics (``MODE_STEP``), or its measurement after a reset
-    (``MODE_RESET``).
-
-    Args:
-      mode: MODE_STEP or MODE_RESET. ncon: MjData.ncon (contacts after the step).
-      qpos, qvel, sensordata: the copy's MjData arrays (m, rad; m/s, rad/s; the sensors' units).
-      warnings: MjData.warning.number (int32): any nonzero count in MODE_STEP returns
-        MUJOCO_WARNING at once (the state diverged; MuJoCo reset it).
-      work: the copy's float state (module columns, ``iconsts[I_STATE_SIZE]`` long), then z
-        (``ZLayout``; its sensor part the processed readings with sensor noise on).
-      row: (ROW_SIZE) the measurement row, written. istate: the copy's int state.
-      consts, iconsts: the core's constants (:func:`pack_constants`).
-
-    MODE_STEP: time_in_step += dt; the contact switches (:func:`_switch`); measure; at a touchdown
-    (the swing foot's switch closed, the foot moving down, s > 0.5, time_in_step ≥ min_step_time)
-    record the step (length from the legs' kinematics, duration), swap the stance leg (θ⁺ = (θ5, …,
-    θ1)⁻, encoders too), re-measure; then what the
-    task reads: ``VELOCITY`` = Δx/dt of the hip over the step (m/s) and ``CONTACTS`` = ncon
-    (beside ``HIP``, ``PITCH``, ``FOOT_CONTACTS`` and ``U`` of the measurement). Returns
-    MEASURED, or MUJOCO_WARNING (nothing written).
-    """
+@inline
+def _step_measure(mode, ncon, qpos, qvel, sensordata, work, row, istate, consts, iconsts):
+    """:func:`walk_measure` after its warning check (the law, for one copy)."""
     state = work
-    if mode == MODE_STEP:
-        for k in range(warnings.shape[0]):
-            if warnings[k] != 0:
-                return MUJOCO_WARNING
     if mode == MODE_RESET:
         state[X_BEFORE] = qpos[0]
         _switch(mode, sensordata, istate, consts, iconsts)
@@ -418,3 +417,55 @@ def walk_measure(mode: int, ncon: int, qpos: np.ndarray, qvel: np.ndarray, senso
     state[X_BEFORE] = state[X]
     state[CONTACTS] = ncon
     return MEASURED
+
+
+@kernel(_sig(_I, _I, _I, _R1, _R1, _R1, _RW1, _F1, _F1, _I1W, _R1, _RI1))
+def walk_measure(mode: int, ncon: int, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
+                 warnings: np.ndarray, work: np.ndarray, row: np.ndarray, istate: np.ndarray,
+                 consts: np.ndarray, iconsts: np.ndarray) -> int:
+    """One copy's step after the physics (``MODE_STEP``), or its measurement after a reset
+    (``MODE_RESET``).
+
+    Args:
+      mode: MODE_STEP or MODE_RESET. ncon: MjData.ncon (contacts after the step).
+      qpos, qvel, sensordata: the copy's MjData arrays (m, rad; m/s, rad/s; the sensors' units).
+      warnings: MjData.warning.number (int32): any nonzero count in MODE_STEP returns
+        MUJOCO_WARNING at once (the state diverged; MuJoCo reset it).
+      work: the copy's float state (module columns, ``iconsts[I_STATE_SIZE]`` long), then z
+        (``ZLayout``; its sensor part the processed readings with sensor noise on).
+      row: (ROW_SIZE) the measurement row, written. istate: the copy's int state.
+      consts, iconsts: the core's constants (:func:`pack_constants`).
+
+    MODE_STEP: time_in_step += dt; the contact switches (:func:`_switch`); measure; at a touchdown
+    (the swing foot's switch closed, the foot moving down, s > 0.5, time_in_step ≥ min_step_time)
+    record the step (length from the legs' kinematics, duration), swap the stance leg (θ⁺ = (θ5, …,
+    θ1)⁻, encoders too), re-measure; then what the
+    task reads: ``VELOCITY`` = Δx/dt of the hip over the step (m/s) and ``CONTACTS`` = ncon
+    (beside ``HIP``, ``PITCH``, ``FOOT_CONTACTS`` and ``U`` of the measurement). Returns
+    MEASURED, or MUJOCO_WARNING (nothing written).
+    """
+    if mode == MODE_STEP:
+        for k in range(warnings.shape[0]):
+            if warnings[k] != 0:
+                return MUJOCO_WARNING
+    return _step_measure(mode, ncon, qpos, qvel, sensordata, work, row, istate, consts, iconsts)
+
+
+@kernel(_sig(_I, "ro(int32[::1])", "ro(float64[:, :])", "ro(float64[:, :])", "ro(float64[:, ::1])",
+             "ro(boolean[::1])", "float64[:, ::1]", "float64[:, ::1]", "int64[:, ::1]", _R1, _RI1))
+def walk_measure_rows(ncon: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
+                      blown: np.ndarray, work: np.ndarray, rows: np.ndarray, istate: np.ndarray,
+                      consts: np.ndarray, iconsts: np.ndarray) -> int:
+    """:func:`walk_measure` (``MODE_STEP``) for every copy at once, after the rollout backend's
+    batch step: ``ncon`` (N,) and ``qpos``, ``qvel``, ``sensordata`` (N, ·) the batch's outputs,
+    ``blown`` (N,) the copies MuJoCo reset in the step (left untouched: their fault is the
+    caller's), ``work``, ``rows``, ``istate`` the copies' state and measurement rows, one gait's
+    constants for all. Ideal sensors only. Returns the number of touchdowns in the step."""
+    touchdowns = 0
+    for i in range(ncon.shape[0]):
+        if blown[i]:
+            continue
+        _step_measure(MODE_STEP, ncon[i], qpos[i], qvel[i], sensordata[i], work[i], rows[i], istate[i],
+                      consts, iconsts)
+        touchdowns += istate[i, TOUCHDOWN]
+    return touchdowns

@@ -30,6 +30,7 @@ from biped_env.env_common import check_vector_args, vector_disturbances
 from biped_env.pinned.vector import Biped5AFCVectorEnv
 from biped_env.rendering import RenderSettings
 from biped_env.sim.task import UNSET, task_from_kwargs
+from biped_env.walking import kernels as wk
 from biped_env.walking.core import WALK_OBS_LAYOUT, WALK_OBS_SLICES, WalkSim, make_walk_config
 from biped_env.walking.env import (
     PRIVILEGED_KEYS,
@@ -47,6 +48,9 @@ __all__ = ["Biped5WalkVectorEnv"]
 _INFO_KEYS = ("time", "step_count", "step_length", "step_duration", "touchdown", "stance", "phase",
               "joint_torque", "disturbance", "torso_force", "action_clipped", "unstable",
               "termination_reason")
+# The gait state's columns in the step info (biped_env/walking/kernels.py).
+_FLOAT_COLUMNS = [wk.STEP_LENGTH, wk.STEP_DURATION, wk.PHASE, wk.PUSH]
+_INT_COLUMNS = [wk.STEP_COUNT, wk.STANCE, wk.TOUCHDOWN, wk.CLIPPED]
 
 
 class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
@@ -94,6 +98,7 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
                    mode, max_episode_steps, render_mode,
                    RenderSettings(width, height, camera, render_fast))
         self.gait = sim.gait  # the gait's data, as the single env publishes it (foot placement reads it)
+        self._info_masks: tuple[tuple[str, ...], np.ndarray] | None = None  # (keys, template), see _info
 
     def _observation(self) -> dict[str, np.ndarray]:
         """The walking layout's observation (:meth:`Biped5AFCVectorEnv._layout_observation`)."""
@@ -114,35 +119,45 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
         return info
 
     def _info(self, present: np.ndarray | None) -> dict[str, Any]:
-        """The step info; ``present``: copies that stepped (None = all), the others zeroed."""
+        """The step info; ``present``: copies that stepped (None = all), the others zeroed. The
+        gait state's columns are gathered in one copy each (floats, ints), whose rows are the keys."""
         sim = self.sim
-        reasons = np.empty(self.num_envs, dtype=object)
-        reasons[:] = sim.reasons
+        if sim.n_diverged:
+            reasons = np.empty(self.num_envs, dtype=object)
+            reasons[:] = sim.reasons
+        else:
+            reasons = self._no_reasons.copy()
+        floats = sim.float_state[:, _FLOAT_COLUMNS].T.copy()  # (4, N): rows of one fresh array
+        ints = sim.int_state[:, _INT_COLUMNS].T.copy()
+        flags = ints[2:].astype(bool)
         info = {
             "time": sim.times(),
-            "step_count": sim.step_count.copy(),
-            "step_length": sim.step_length.copy(),
-            "step_duration": sim.step_duration.copy(),
-            "touchdown": sim.touchdown.copy(),
-            "stance": sim.stance.copy(),
-            "phase": sim.phase.copy(),
-            "joint_torque": sim.joint_torque.copy(),
+            "step_count": ints[0],
+            "step_length": floats[0],
+            "step_duration": floats[1],
+            "touchdown": flags[0],
+            "stance": ints[1],
+            "phase": floats[2],
+            "joint_torque": sim.torques.copy(),
             "disturbance": sim.dist.copy(),
-            "torso_force": sim.push.copy(),
-            "action_clipped": sim.clipped.copy(),
+            "torso_force": floats[3],
+            "action_clipped": flags[1],
             "unstable": sim.diverged.copy(),
             "termination_reason": reasons,
             **self._terms,  # (fresh arrays of the task's)
         }
-        keys = _INFO_KEYS + tuple(self._terms)
         if present is None:
-            for key in keys:
-                info[f"_{key}"] = self._true.copy()
+            masks = self._info_masks
+            if masks is None or len(masks[0]) != len(_INFO_KEYS) + len(self._terms):
+                keys = _INFO_KEYS + tuple(self._terms)
+                masks = self._info_masks = (tuple(f"_{key}" for key in keys),
+                                            np.ones((len(keys), self.num_envs), dtype=bool))
+            info.update(zip(masks[0], masks[1].copy(), strict=True))  # one fresh array, a row per mask
             return info
         if not present.any():
             return {}
         absent = ~present
-        for key in keys:
+        for key in _INFO_KEYS + tuple(self._terms):
             info[key][absent] = None if key == "termination_reason" else 0
             info[f"_{key}"] = present.copy()
         return info
