@@ -193,3 +193,24 @@ def test_a_blow_up_on_the_rollout_backend_ends_that_copy_only_as_on_the_loop():
         out[backend] = (info["time"], obs["theta"])
     np.testing.assert_array_equal(out["loop"][0], out["rollout"][0])
     np.testing.assert_array_equal(out["loop"][1], out["rollout"][1])
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_the_written_out_walking_observation_is_the_layouts(n):
+    """The walking env's literal observation equals the generic one cut by the layout's plan: keys
+    in WALK_OBS_LAYOUT's order, shapes (n, *shape), values the core's observation rows; fresh
+    contiguous arrays that share no memory with each other or with the core."""
+    from biped_env.walking.row import WALK_OBS_LAYOUT, WALK_OBS_SLICES
+
+    env = Biped5WalkVectorEnv(n)
+    obs, _ = env.reset(seed=2)
+    obs, *_ = env.step(np.zeros((n, 4)))
+    generic = env._layout_observation()
+    assert list(obs) == list(generic) == list(WALK_OBS_LAYOUT)
+    arrays = list(obs.values())
+    for key, value in obs.items():
+        assert value.shape == (n, *WALK_OBS_LAYOUT[key][0]) and value.flags.c_contiguous, key
+        np.testing.assert_array_equal(value, generic[key])
+        np.testing.assert_array_equal(value.reshape(n, -1), env.sim.obs[:, WALK_OBS_SLICES[key]])
+        assert not np.shares_memory(value, env.sim.obs)
+        assert sum(np.shares_memory(value, other) for other in arrays) == 1, key

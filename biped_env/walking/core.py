@@ -81,7 +81,6 @@ __all__ = [
 
 _FLOAT64 = np.dtype(np.float64)
 _actuate, _measure = wk.walk_actuate, wk.walk_measure  # module globals: one lookup less per step
-_actuate_rows, _measure_rows = wk.walk_actuate_rows, wk.walk_measure_rows
 _HIP_ROW = WALK_OBS_SLICES["hip_height"].start  # the row's hip height
 
 # RABBIT-class joint torque limit (N·m): the gait needs ≤ 33 N·m (orbit peak).
@@ -769,7 +768,7 @@ class WalkSim(SimCore):
         the terrain's hip height copy by copy."""
         physics = self._physics
         consts, iconsts = self._consts, self._iconsts
-        if _actuate_rows(actions, consts, iconsts, self.work, self.int_state, physics.ctrl):
+        if wk.walk_actuate_rows(actions, consts, iconsts, self.work, self.int_state, physics.ctrl):
             self.check_actions(actions, batched=True)  # a NaN or an infinity: raises, nothing written
         if self._disturbed:
             times, qfrc = physics.time, physics.qfrc_applied
@@ -780,7 +779,7 @@ class WalkSim(SimCore):
         if blown is not None:
             mask = mask.copy()
             mask[blown] = True
-        _measure_rows(physics.ncon, physics.qpos, physics.qvel, physics.sensordata, mask, self.work,
+        wk.walk_measure_rows(physics.ncon, physics.qpos, physics.qvel, physics.sensordata, mask, self.work,
                       self.rows, self.int_state, consts, iconsts)
         if blown is not None:
             for i in blown.tolist():

@@ -41,6 +41,7 @@ __all__ = [
     "MUJOCO_WARNING",
     "MODE_STEP",
     "float_state_size",
+    "gait_info",
     "pack_constants",
     "sparse_maps",
     "walk_actuate",
@@ -469,3 +470,21 @@ def walk_measure_rows(ncon: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, sens
                       consts, iconsts)
         touchdowns += istate[i, TOUCHDOWN]
     return touchdowns
+
+
+@kernel(_sig("void", "ro(float64[:, ::1])", "ro(int64[:, ::1])", "float64[:, ::1]", "int64[:, ::1]",
+             "boolean[:, ::1]"))
+def gait_info(work: np.ndarray, istate: np.ndarray, floats: np.ndarray, ints: np.ndarray,
+              flags: np.ndarray) -> None:
+    """The step info's gait columns of every copy in one call (the vector env's ``info``):
+    ``floats`` (4, N) = STEP_LENGTH (m), STEP_DURATION (s), PHASE, PUSH (N); ``ints`` (2, N) =
+    STEP_COUNT, STANCE; ``flags`` (2, N) = TOUCHDOWN, CLIPPED."""
+    for i in range(work.shape[0]):
+        floats[0, i] = work[i, STEP_LENGTH]
+        floats[1, i] = work[i, STEP_DURATION]
+        floats[2, i] = work[i, PHASE]
+        floats[3, i] = work[i, PUSH]
+        ints[0, i] = istate[i, STEP_COUNT]
+        ints[1, i] = istate[i, STANCE]
+        flags[0, i] = istate[i, TOUCHDOWN] != 0
+        flags[1, i] = istate[i, CLIPPED] != 0

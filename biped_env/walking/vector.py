@@ -29,6 +29,7 @@ from gymnasium.vector import AutoresetMode
 from biped_env.env_common import check_vector_args, vector_disturbances
 from biped_env.pinned.vector import Biped5AFCVectorEnv
 from biped_env.rendering import RenderSettings
+from biped_env.sim import kernels
 from biped_env.sim.task import UNSET, task_from_kwargs
 from biped_env.walking import kernels as wk
 from biped_env.walking.core import WALK_OBS_LAYOUT, WALK_OBS_SLICES, WalkSim, make_walk_config
@@ -48,9 +49,6 @@ __all__ = ["Biped5WalkVectorEnv"]
 _INFO_KEYS = ("time", "step_count", "step_length", "step_duration", "touchdown", "stance", "phase",
               "joint_torque", "disturbance", "torso_force", "action_clipped", "unstable",
               "termination_reason")
-# The gait state's columns in the step info (biped_env/walking/kernels.py).
-_FLOAT_COLUMNS = [wk.STEP_LENGTH, wk.STEP_DURATION, wk.PHASE, wk.PUSH]
-_INT_COLUMNS = [wk.STEP_COUNT, wk.STANCE, wk.TOUCHDOWN, wk.CLIPPED]
 
 
 class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
@@ -99,10 +97,26 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
                    RenderSettings(width, height, camera, render_fast))
         self.gait = sim.gait  # the gait's data, as the single env publishes it (foot placement reads it)
         self._info_masks: tuple[tuple[str, ...], np.ndarray] | None = None  # (keys, template), see _info
+        self._accel_shape = (self.num_envs, *WALK_OBS_LAYOUT["accelerometer"][0])
 
     def _observation(self) -> dict[str, np.ndarray]:
-        """The walking layout's observation (:meth:`Biped5AFCVectorEnv._layout_observation`)."""
-        return self._layout_observation()
+        """The walking layout's observation: with the privileged keys, :meth:`_layout_observation`'s
+        plan written out (the width-5 keys, the accelerometers, the width-1 and the width-2 keys;
+        tests/test_walk_vector_parity.py checks it against the plan: the literal dict is the fastest
+        way in CPython); without them, the plan itself."""
+        if not self.privileged_obs:
+            return self._layout_observation()
+        flat = np.empty(self._obs_size)
+        kernels.gather_columns(self.sim.obs, self._obs_table, flat)
+        (s0, e0, shape0), (s1, e1, _), (s2, e2, shape2), (s3, e3, shape3) = self._obs_groups
+        five, ones = flat[s0:e0].reshape(shape0), flat[s2:e2].reshape(shape2)
+        twos = flat[s3:e3].reshape(shape3)
+        return {"theta": five[0], "theta_dot": five[1], "theta_ddot_meas": five[2], "theta_ref": five[3],
+                "theta_dot_ref": five[4], "theta_ddot_ref": five[5],
+                "accelerometer": flat[s1:e1].reshape(self._accel_shape), "current": five[6],
+                "stance": ones[0], "phase": ones[1], "time_in_step": ones[2], "base_velocity": twos[0],
+                "hip_height": ones[3], "foot_contact": twos[1], "ground_force": twos[2],
+                "speed_command": ones[4]}
 
     def _reset_info(self, info: dict[str, Any], reset: np.ndarray) -> dict[str, Any]:
         """Put the reset info of copies ``reset`` into ``info`` (the single env's reset info)."""
@@ -120,16 +134,16 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
 
     def _info(self, present: np.ndarray | None) -> dict[str, Any]:
         """The step info; ``present``: copies that stepped (None = all), the others zeroed. The
-        gait state's columns are gathered in one copy each (floats, ints), whose rows are the keys."""
+        gait state's columns are gathered in one compiled call (:func:`walk_kernels.gait_info`)."""
         sim = self.sim
         if sim.n_diverged:
             reasons = np.empty(self.num_envs, dtype=object)
             reasons[:] = sim.reasons
         else:
             reasons = self._no_reasons.copy()
-        floats = sim.float_state[:, _FLOAT_COLUMNS].T.copy()  # (4, N): rows of one fresh array
-        ints = sim.int_state[:, _INT_COLUMNS].T.copy()
-        flags = ints[2:].astype(bool)
+        n = self.num_envs  # the gait columns, rows of three fresh arrays (kernels.gait_info)
+        floats, ints, flags = np.empty((4, n)), np.empty((2, n), dtype=np.int64), np.empty((2, n), dtype=bool)
+        wk.gait_info(sim.work, sim.int_state, floats, ints, flags)
         info = {
             "time": sim.times(),
             "step_count": ints[0],
