@@ -373,14 +373,15 @@ def _walk_batch_goal_rows(wb: dict[str, Any]) -> list[str]:
     return rows
 
 
-def _with_walk_batch(path: Path, steps: int, repeats: int, seed: int) -> dict[str, Any]:
+def _with_walk_batch(path: Path, steps: int, repeats: int, seed: int, quick: bool = False) -> dict[str, Any]:
     """``path``'s speed.json (if there is one) with the walking batch line measured anew
-    (``--walk-batch-only``: the lead re-measures it alone on a quiet machine)."""
+    (``--walk-batch-only``: the lead re-measures it alone on a quiet machine; ``quick``: N = 1
+    and 8 only, one repeat, 100 steps)."""
     t_start = time.perf_counter()
     res = json.loads(path.read_text()) if path.exists() else {
         "what": "the walking batch line only (--walk-batch-only)", "versions": versions(),
         "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count()}}
-    wb = walk_batch(steps, repeats, seed)
+    wb = (walk_batch(100, 1, seed, sizes=(1, 8)) if quick else walk_batch(steps, repeats, seed))
     res["walk_batch"] = wb
     res["goals"] = {**res.get("goals", {}), **wb["goals"]}
     res["wall_time_s"] = res.get("wall_time_s", 0.0) if "ours" in res else time.perf_counter() - t_start
@@ -1017,7 +1018,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if args.refit:
         res = refit(json.loads((args.out / "speed.json").read_text()))
     elif args.walk_batch_only:
-        res = _with_walk_batch(args.out / "speed.json", max(200, steps // 8), max(3, repeats // 2), args.seed)
+        res = _with_walk_batch(args.out / "speed.json", max(200, steps // 8), max(3, repeats // 2), args.seed,
+                               args.quick)
     elif args.cold_only:
         res = _with_cold_start(args.out / "speed.json")
     else:

@@ -35,6 +35,29 @@ def test_speed_cold_only_writes_the_first_start_rows(tmp_path):
 
 
 @pytest.mark.slow
+def test_speed_walk_batch_only_writes_the_walking_batch_rows(tmp_path):
+    """--walk-batch-only times the batched walking env + AFC-CA on both backends beside raw mj_step
+    at a walking state and writes that line, its fit and its goals into speed.json beside what it
+    held, and into SPEED.md."""
+    (tmp_path / "speed.json").write_text(json.dumps({"goals": {"kept": {"measured": 1.0}}, "other": 1}))
+    speed.main(["--walk-batch-only", "--quick", "--out", str(tmp_path)])
+    saved = json.loads((tmp_path / "speed.json").read_text())
+    assert saved["other"] == 1 and saved["goals"]["kept"] == {"measured": 1.0}
+    wb = saved["walk_batch"]
+    assert set(wb["us_per_model_step_by_backend"]) == {"rollout", "loop"}
+    for per_n in wb["us_per_model_step_by_backend"].values():
+        assert set(per_n) == {"1", "8"}
+        for d in per_n.values():
+            assert d["median"] > 0 and d["over_raw"]["median"] > 0 and d["raw_native_us"]["median"] > 0
+    goal = saved["goals"]["walk_batch8_over_raw"]
+    assert goal["goal"] == speed.GOAL_WALK_BATCH8_RATIO and goal["met"] == (goal["measured"] <= goal["goal"])
+    assert goal["measured"] == wb["us_per_model_step_by_backend"]["rollout"]["8"]["over_raw"]["median"]
+    assert set(wb["fit_by_backend"]) == {"rollout", "loop"}
+    table = (tmp_path / "SPEED.md").read_text()
+    assert "walking batch N = 32" not in table and "… N = 8" in table and "| 8 |" in table
+
+
+@pytest.mark.slow
 def test_speed_quick_writes_json_and_table(tmp_path):
     res = speed.main(["--quick", "--out", str(tmp_path)])
     saved = json.loads((tmp_path / "speed.json").read_text())
