@@ -2,10 +2,12 @@
 
 :class:`WalkSim` is the peer of :class:`biped_env.pinned.core.BipedSim` for the floor model
 (:mod:`biped_env.walking.model`). It shares the checked settings (:mod:`biped_env.sim.config`),
-the action check, the motors (:func:`biped_env.model.actuators.apply_actuators`), the sensor chain and
-the disturbances. Each copy is stepped in its own MjData (like the pinned core's "loop"
-backend); around ``mj_step`` two compiled kernels (:mod:`biped_env.walking.kernels`) clip the
-action into MjData's controls and then do everything that follows the physics in one call: the
+the action check, the motors (:func:`biped_env.model.actuators.apply_actuators`), the sensor chain,
+the disturbances and the backends' choice (:mod:`biped_env.sim.backends`). On the "loop" backend
+each copy is stepped in its own MjData; on the "rollout" backend every copy is a row of one MuJoCo
+batch (:class:`biped_env.sim.backends.StateBatch`) and one call steps them all. Around the
+physics two compiled kernels (:mod:`biped_env.walking.kernels`, per copy or over the batch) clip
+the action into the controls and then do everything that follows the physics in one call: the
 observation row (:mod:`biped_env.walking.row`: linear in MjData's readings and the phase
 features), the touchdown and the swap, and the measurements the task reads
 (:class:`WalkMeasurements`). The copy's gait state lives in
@@ -321,6 +323,13 @@ def _published(column: int, kind: str = "float", doc: str = "") -> property:
 
 class WalkSim(SimCore):
     """N walking bipeds.
+
+    Args:
+      config: from :func:`make_walk_config`. disturbances: one Disturbance (or None) per copy.
+      backend: "loop" (``mj_step`` on each copy's MjData in turn), "rollout" (every copy a row of
+        one MuJoCo batch, one call per step) or "auto" ("rollout" from
+        :data:`~biped_env.sim.backends.ROLLOUT_MIN_BATCH` copies on). Same trajectories.
+      threads: the rollout backend's physics threads (:func:`biped_env.sim.backends.physics_threads`).
 
     Attributes:
       model, index: the compiled floor model and its addresses (:class:`FloorIndex`).
@@ -702,9 +711,10 @@ class WalkSim(SimCore):
         swing hip, swing knee), N·m.
         Results: the task's measurements (:meth:`measurements`), ``terminated`` (ended: a fault
         here, or by the task through :meth:`end`), ``fault``, ``clipped``, ``stepped``, the gait
-        state and the observation rows. Each copy is stepped
-        in its own MjData by :meth:`_step_row` (the same code for N = 1 and N > 1, so a vector
-        env's copy follows the single env's trajectory bit for bit).
+        state and the observation rows. On the loop backend each copy is stepped in its own
+        MjData by :meth:`_step_row` (the same code for N = 1 and N > 1, so a vector env's copy
+        follows the single env's trajectory bit for bit); on the rollout backend by
+        :meth:`_step_rollout`, every copy's physics in one batch call, the same laws per copy.
         """
         self._clear_faults()
         stepped = self.stepped
