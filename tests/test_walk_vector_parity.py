@@ -124,18 +124,22 @@ def test_walking_batch_matches_sync_vector_env_in_every_autoreset_mode(mode, bac
 
 
 @pytest.mark.slow
-def test_the_rollout_backend_matches_on_the_rigid_contact_and_a_slower_control_period():
-    """The old stiff contact (its switch reads the contact count) and two physics steps per
-    control step (frame_skip = 2: the clock check over substeps)."""
+def test_the_rollout_backend_matches_on_the_rigid_contact_a_slower_control_period_and_a_speed_command():
+    """The old stiff contact (its switch reads the contact count), two physics steps per control
+    step (frame_skip = 2: the clock check over substeps) and a speed command (each copy switches
+    its gait's constants at its touchdowns: the per-copy path)."""
     _run("rollout", "impulse", foot_pad="rigid")
     _run("rollout", "push_and_torque", control_period=0.002, steps=STEPS // 2)
+    _run("rollout", "none", speed_command=[(0.0, 0.6), (0.3, 0.8)])
 
 
-@pytest.mark.parametrize("backend", ["auto", "rollout"])
-def test_auto_takes_the_rollout_from_eight_copies_and_the_states_agree(backend):
-    """"auto" steps 8 copies on the rollout backend; 8 copies on either backend end in the same
-    state, bit for bit, and the MjData of a rollout copy, brought up to date (``sync``), holds it."""
-    envs = {b: gym.make_vec("Biped5Walk-v0", num_envs=8, backend=b) for b in (backend, "loop")}
+@pytest.mark.parametrize("backend, threads", [("auto", None), ("rollout", 0), ("rollout", 2)])
+def test_auto_takes_the_rollout_from_eight_copies_and_the_states_agree(backend, threads):
+    """"auto" steps 8 copies on the rollout backend; 8 copies on either backend (the rollout's on
+    the calling thread or on two) end in the same state, bit for bit, and the MjData of a rollout
+    copy, brought up to date (``sync``), holds it."""
+    envs = {backend: gym.make_vec("Biped5Walk-v0", num_envs=8, backend=backend, threads=threads),
+            "loop": gym.make_vec("Biped5Walk-v0", num_envs=8, backend="loop")}
     assert envs[backend].unwrapped.sim.backend == "rollout"
     assert gym.make_vec("Biped5Walk-v0", num_envs=7).unwrapped.sim.backend == "loop"
     last = {}
@@ -173,7 +177,12 @@ def test_a_rollout_batch_copied_mid_walk_continues_as_the_original(copier):
 
 def test_a_blow_up_on_the_rollout_backend_ends_that_copy_only_as_on_the_loop():
     """A copy whose state blows up (a huge velocity written into its row) ends with a MuJoCo
-    warning at the step's time; the others walk on, as on the loop backend."""
+    warning at the step's time; the others walk on, as on the loop backend. Bad settings name
+    the parameter."""
+    with pytest.raises(ValueError, match="backend"):
+        Biped5WalkVectorEnv(2, backend="batch")
+    with pytest.raises(ValueError, match="threads"):
+        Biped5WalkVectorEnv(2, backend="rollout", threads=-1)
     out = {}
     for backend in BACKENDS:
         envs = Biped5WalkVectorEnv(3, backend=backend)
