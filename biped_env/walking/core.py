@@ -718,10 +718,15 @@ class WalkSim(SimCore):
         """
         self._clear_faults()
         stepped = self.stepped
-        self._all_stepped = not self.n_diverged and skip is None
-        np.logical_not(self.diverged, out=stepped)
-        if skip is not None:
-            stepped &= ~skip
+        if not self.n_diverged and skip is None:  # every copy steps
+            if not self._all_stepped:
+                stepped[:] = True
+                self._all_stepped = True
+        else:
+            np.logical_not(self.diverged, out=stepped)
+            if skip is not None:
+                stepped &= ~skip
+            self._all_stepped = False
         if self._physics is not None:
             self._step_rollout(actions, rngs, stepped)
             return
