@@ -349,9 +349,9 @@ class StateBatch:
     step); ``sensordata``, ``ncon`` the last step's outputs, computed, as MjData's after
     ``mj_step``, at the start of its last substep (read-only).
 
-    A copy that blows up is reset by MuJoCo inside the step, which restarts its clock;
-    :meth:`step` finds it by its clock (MuJoCo's warning counters are not kept across the call):
-    a clean step ends at t + frame_skip·h, summed as MuJoCo sums it, and a reset one before,
+    A copy that blows up is reset by MuJoCo inside the step, which restarts its clock from 0;
+    :meth:`step` finds it by its clock (the batch's warning counters do not show it): a clean
+    step ends at t + h + … + h (frame_skip additions, as MuJoCo sums them), a reset one elsewhere,
     except a reset at the first substep of a step from t = 0 (the caller steps such copies in
     their own MjData, where the warning is seen).
     """

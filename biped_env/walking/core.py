@@ -795,7 +795,7 @@ class WalkSim(SimCore):
             mask = mask.copy()
             mask[blown] = True
         wk.walk_measure_rows(physics.ncon, physics.qpos, physics.qvel, physics.sensordata, mask, self.work,
-                      self.rows, self.int_state, consts, iconsts)
+                             self.rows, self.int_state, consts, iconsts)
         if blown is not None:
             for i in blown.tolist():
                 self._after_physics(i, None, 0, physics.qpos[i], physics.qvel[i], physics.sensordata[i],
