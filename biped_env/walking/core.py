@@ -357,7 +357,7 @@ class WalkSim(SimCore):
     """
 
     _VIEWS = ("views", "_data_views", "obs", "torques", "torque_rows", "obs_rows", "state_rows", "copies",
-              "float_state", "_z", "_batch_measurements", "_one_measurement")
+              "float_state", "_z", "_z_sensor", "_batch_measurements", "_one_measurement")
 
     stance = _published(wk.STANCE, "int")
     phase = _published(wk.PHASE)
@@ -467,9 +467,11 @@ class WalkSim(SimCore):
                          if self.backend == "rollout" else None)
         self._restarted = True  # a copy was reset since the last rollout step (its clock is 0)
         self._disturbed = [i for i, dist in enumerate(self.disturbances) if dist is not None]
-        # Every copy on one gait with exact sensors: the rollout step's actuation and measurement
-        # each in one compiled call over the batch (walk_actuate_rows, walk_measure_rows).
-        self._rows_kernels = self._ideal and self.speed_command is None
+        # Every copy on one gait: the rollout step's actuation, sensor chain and measurement each
+        # in one compiled call over the batch (walk_actuate_rows, SensorChain.process,
+        # walk_measure_rows).
+        self._rows_kernels = self.speed_command is None
+        self._axes = (np.zeros((n, 5)), np.zeros((n, 5)))  # θ, θ̇ of the batch's encoders (noisy)
         self._no_blowups = np.zeros(n, dtype=bool)
         self._no_warnings = np.zeros(self.datas[0].warning.number.shape, dtype=np.int32)
         self._warned = self._no_warnings.copy()
@@ -582,6 +584,7 @@ class WalkSim(SimCore):
         zl = self._z_layout
         self.float_state = self.work[:, :self._state_size]
         self._z = self.work[:, self._state_size:]
+        self._z_sensor = self._z[:, zl.sensor]  # (N, nsensordata): the readings the rows are made of
         self.state_rows = list(zip(self.float_state, self.int_state, strict=True))  # per copy
         self.copies = [_Copy(f, n, self.model.nq, self.model.nv, not self._ideal) for f, n in self.state_rows]
         fs = self.float_state  # the task's measurements of every copy, as views of the state
@@ -755,7 +758,7 @@ class WalkSim(SimCore):
                 stepped = stepped & ~fresh
                 everyone = False
         if everyone and self._rows_kernels:
-            self._step_rollout_rows(actions)
+            self._step_rollout_rows(actions, rngs)
             return
         rows = range(self.num) if everyone else np.flatnonzero(stepped).tolist()
         if not rows:
@@ -777,10 +780,10 @@ class WalkSim(SimCore):
             self._after_physics(i, rngs[i], int(ncon[i]), qpos[i], qvel[i], sens[i], warnings,
                                 i in blown_set, t0.item(i), qfrc[i], times.item(i))
 
-    def _step_rollout_rows(self, actions: np.ndarray) -> None:
-        """The rollout step of every copy on one gait with exact sensors: the actuation, the
-        physics and the measurement each one call over the batch; the disturbances, blow-ups and
-        the terrain's hip height copy by copy."""
+    def _step_rollout_rows(self, actions: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
+        """The rollout step of every copy on one gait: the actuation, the physics, the sensor
+        chain (with noise, :meth:`_noisy_rows`) and the measurement each one call over the batch;
+        the disturbances, blow-ups and the terrain's hip height copy by copy."""
         physics = self._physics
         consts, iconsts = self._consts, self._iconsts
         if wk.walk_actuate_rows(actions, consts, iconsts, self.work, self.int_state, physics.ctrl):
@@ -794,6 +797,8 @@ class WalkSim(SimCore):
         if blown is not None:
             mask = mask.copy()
             mask[blown] = True
+        if not self._ideal:
+            self._noisy_rows(np.flatnonzero(~mask), rngs)
         wk.walk_measure_rows(physics.ncon, physics.qpos, physics.qvel, physics.sensordata, mask, self.work,
                              self.rows, self.int_state, consts, iconsts)
         if blown is not None:
@@ -804,6 +809,26 @@ class WalkSim(SimCore):
             for i in range(self.num):
                 if not mask[i]:
                     self._above_ground(i, self.state_rows[i][0], self.rows[i])
+
+    def _noisy_rows(self, rows: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
+        """The sensor chain on the readings of copies ``rows`` (int64) after a rollout step, as
+        :meth:`_noisy_readings` does copy by copy: the batch's sensordata into z's sensor part, the
+        accelerometers and currents processed there, the encoders on the true (θ, θ̇)
+        (:func:`walk_kernels.walk_true_axes`) into ``ENC``; in one pass of the chain
+        (:meth:`SensorChain.process`: the same readings and chain state), else copy by copy."""
+        physics, z = self._physics, self._z_sensor
+        z[rows] = physics.sensordata[rows]
+        theta, rates = self._axes
+        wk.walk_true_axes(physics.qpos, physics.qvel, self.int_state, self._iconsts, rows, theta, rates)
+        if self.sensors.process(theta, rates, z[:, self._accel], z[:, self._current], rngs, rows):
+            f = self.float_state
+            f[rows, wk.ENC: wk.ENC + 5] = theta[rows]
+            f[rows, wk.ENC + 5: wk.ENC + 10] = rates[rows]
+            return
+        for i in rows.tolist():
+            f, n = self.state_rows[i]
+            self._noisy_readings(i, rngs[i], f, n, physics.qpos[i], physics.qvel[i], physics.sensordata[i],
+                                 self._data_views[i][6])
 
     def _disturb_row(self, i: int, t: float, qfrc: np.ndarray) -> None:
         """Copy i's disturbance for the coming step (the rollout backend: into its row's applied

@@ -48,6 +48,7 @@ __all__ = [
     "walk_actuate_rows",
     "walk_measure",
     "walk_measure_rows",
+    "walk_true_axes",
 ]
 
 # Each kernel has one signature (one compile, at its first call: biped_env.accel). Inputs typed
@@ -207,17 +208,23 @@ def walk_actuate_rows(actions: np.ndarray, consts: np.ndarray, iconsts: np.ndarr
 
 @inline
 def _true_state(state, iconsts, stance, nq, k):
-    """Noise-free θ_k (rad) and θ̇_k (rad/s) of the stored measurement, relabelled by ``stance``:
-    θ = A·(pitch, hip_st, knee_st, hip_sw, knee_sw) (walking.WalkSim._true_state)."""
+    """Noise-free θ_k (rad) and θ̇_k (rad/s) of the stored measurement, relabelled by ``stance``
+    (:func:`_axis_state` of the qpos and qvel stored in the state row)."""
+    return _axis_state(state, Q, state, Q + nq, iconsts, stance, k)
+
+
+@inline
+def _axis_state(q, q0, v, v0, iconsts, stance, k):
+    """Noise-free θ_k (rad) and θ̇_k (rad/s) from qpos q[q0:] and qvel v[v0:], relabelled by
+    ``stance``: θ = A·(pitch, hip_st, knee_st, hip_sw, knee_sw) (walking.WalkSim._true_state)."""
     base = I_QPOS_OF + 5 * stance
-    v0 = Q + nq
-    t, r = state[Q + 2], state[v0 + 2]  # θ3 = pitch: the torso
+    t, r = q[q0 + 2], v[v0 + 2]  # θ3 = pitch: the torso
     # from the torso out along the leg of axis k: the stance leg's hip then knee (k = 1, 0), or
     # the swing leg's (k = 3, 4), each joint's angle and rate added in turn
     first, joints = (base + 1, 2 - k) if k < 2 else (base + 3, k - 2)
     for m in range(joints):
         i = iconsts[first + m]
-        t, r = t + state[Q + i], r + state[v0 + i]
+        t, r = t + q[q0 + i], r + v[v0 + i]
     return t, r
 
 
@@ -461,7 +468,8 @@ def walk_measure_rows(ncon: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, sens
     batch step: ``ncon`` (N,) and ``qpos``, ``qvel``, ``sensordata`` (N, ·) the batch's outputs,
     ``blown`` (N,) the copies MuJoCo reset in the step (left untouched: their fault is the
     caller's), ``work``, ``rows``, ``istate`` the copies' state and measurement rows, one gait's
-    constants for all. Ideal sensors only. Returns the number of touchdowns in the step."""
+    constants for all. With sensor noise, z's sensor part and ``ENC`` hold the chain's readings
+    (as :func:`walk_measure` takes them). Returns the number of touchdowns in the step."""
     touchdowns = 0
     for i in range(ncon.shape[0]):
         if blown[i]:
@@ -488,3 +496,16 @@ def gait_info(work: np.ndarray, istate: np.ndarray, floats: np.ndarray, ints: np
         ints[1, i] = istate[i, STANCE]
         flags[0, i] = istate[i, TOUCHDOWN] != 0
         flags[1, i] = istate[i, CLIPPED] != 0
+
+
+@kernel(_sig("void", "ro(float64[:, :])", "ro(float64[:, :])", "ro(int64[:, ::1])", _RI1, _RI1,
+             "float64[:, ::1]", "float64[:, ::1]"))
+def walk_true_axes(qpos: np.ndarray, qvel: np.ndarray, istate: np.ndarray, iconsts: np.ndarray,
+                   rows: np.ndarray, theta: np.ndarray, rates: np.ndarray) -> None:
+    """The noise-free θ (rad) and θ̇ (rad/s), axis order, of copies ``rows`` from their qpos and
+    qvel (N, ·), relabelled by each copy's stance (:func:`_axis_state`): the encoders' input of
+    the batch's sensor chain (the rollout backend with sensor noise)."""
+    for i in rows:
+        st = istate[i, STANCE]
+        for k in range(5):
+            theta[i, k], rates[i, k] = _axis_state(qpos[i], 0, qvel[i], 0, iconsts, st, k)
