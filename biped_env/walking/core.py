@@ -2,10 +2,12 @@
 
 :class:`WalkSim` is the peer of :class:`biped_env.pinned.core.BipedSim` for the floor model
 (:mod:`biped_env.walking.model`). It shares the checked settings (:mod:`biped_env.sim.config`),
-the action check, the motors (:func:`biped_env.model.actuators.apply_actuators`), the sensor chain and
-the disturbances. Each copy is stepped in its own MjData (like the pinned core's "loop"
-backend); around ``mj_step`` two compiled kernels (:mod:`biped_env.walking.kernels`) clip the
-action into MjData's controls and then do everything that follows the physics in one call: the
+the action check, the motors (:func:`biped_env.model.actuators.apply_actuators`), the sensor chain,
+the disturbances and the backends' choice (:mod:`biped_env.sim.backends`). On the "loop" backend
+each copy is stepped in its own MjData; on the "rollout" backend every copy is a row of one MuJoCo
+batch (:class:`biped_env.sim.backends.StateBatch`) and one call steps them all. Around the
+physics two compiled kernels (:mod:`biped_env.walking.kernels`, per copy or over the batch) clip
+the action into the controls and then do everything that follows the physics in one call: the
 observation row (:mod:`biped_env.walking.row`: linear in MjData's readings and the phase
 features), the touchdown and the swap, and the measurements the task reads
 (:class:`WalkMeasurements`). The copy's gait state lives in
@@ -46,6 +48,7 @@ import numpy as np
 from biped_env.model.actuators import ActuatorParams
 from biped_env.model.mjcf import ModelConfig
 from biped_env.model.params import RABBIT, BipedParams
+from biped_env.sim.backends import StateBatch, check_threads, resolve_backend
 from biped_env.sim.base import SimCore
 from biped_env.sim.config import checked_number, frame_skip, torque_limits
 from biped_env.sim.sensors import SensorChain, SensorConfig
@@ -321,6 +324,13 @@ def _published(column: int, kind: str = "float", doc: str = "") -> property:
 class WalkSim(SimCore):
     """N walking bipeds.
 
+    Args:
+      config: from :func:`make_walk_config`. disturbances: one Disturbance (or None) per copy.
+      backend: "loop" (``mj_step`` on each copy's MjData in turn), "rollout" (every copy a row of
+        one MuJoCo batch, one call per step) or "auto" ("rollout" from
+        :data:`~biped_env.sim.backends.ROLLOUT_MIN_BATCH` copies on). Same trajectories.
+      threads: the rollout backend's physics threads (:func:`biped_env.sim.backends.physics_threads`).
+
     Attributes:
       model, index: the compiled floor model and its addresses (:class:`FloorIndex`).
       datas: the N MjData. dt: control period, s.
@@ -347,7 +357,7 @@ class WalkSim(SimCore):
     """
 
     _VIEWS = ("views", "_data_views", "obs", "torques", "torque_rows", "obs_rows", "state_rows", "copies",
-              "float_state", "_z", "_batch_measurements", "_one_measurement")
+              "float_state", "_z", "_z_sensor", "_batch_measurements", "_one_measurement")
 
     stance = _published(wk.STANCE, "int")
     phase = _published(wk.PHASE)
@@ -360,14 +370,13 @@ class WalkSim(SimCore):
     clipped = _published(wk.CLIPPED, "bool")
 
     def __init__(self, config: WalkConfig, disturbances: Sequence[Disturbance | None],
-                 backend: str = "loop") -> None:
-        if backend not in ("loop", "auto"):
-            raise ValueError(f"backend must be 'loop' or 'auto' for the walking env, got {backend!r}")
+                 backend: str = "loop", threads: int | None = None) -> None:
         self.config = config
         self.num = n = len(disturbances)
         if n < 1:
             raise ValueError("num_envs must be at least 1")
-        self.backend = "loop"
+        self.backend = resolve_backend(backend, n)
+        self._threads = check_threads(threads)
         # The ground: one deep copy of the terrain per copy (a Rough one carries its drawn profile).
         # A seeded terrain gives every copy its own MjModel (its own heightfield, redrawn at each
         # reset from that copy's generator); any other terrain is one model shared by all.
@@ -452,6 +461,21 @@ class WalkSim(SimCore):
         self._copy_speed = [self._command0] * n
         self._switch_cache: dict[float | str, tuple[np.ndarray, np.ndarray]] = {}
         self._copy_mode = [_WALKING] * n  # per copy: walking, on the stop step, standing
+        # The rollout backend: every copy's physics as a row of one MuJoCo batch (sim/backends.py),
+        # stepped in one call; the MjData are brought up to date only where needed (:meth:`sync`).
+        self._physics = (StateBatch(self.models, self.datas, self.frame_skip, self._threads)
+                         if self.backend == "rollout" else None)
+        self._restarted = True  # a copy was reset since the last rollout step (its clock is 0)
+        self._disturbed = [i for i, dist in enumerate(self.disturbances) if dist is not None]
+        # Every copy on one gait: the rollout step's actuation, sensor chain and measurement each
+        # in one compiled call over the batch (walk_actuate_rows, SensorChain.process,
+        # walk_measure_rows).
+        self._rows_kernels = self.speed_command is None
+        self._axes = (np.zeros((n, 5)), np.zeros((n, 5)))  # θ, θ̇ of the batch's encoders (noisy)
+        self._no_blowups = np.zeros(n, dtype=bool)
+        self._no_warnings = np.zeros(self.datas[0].warning.number.shape, dtype=np.int32)
+        self._warned = self._no_warnings.copy()
+        self._warned[0] = 1  # (a blown copy's counts for walk_measure: any nonzero one)
         self._bind_views()
 
     # ------------------------------------------------------------------ gaits
@@ -560,6 +584,7 @@ class WalkSim(SimCore):
         zl = self._z_layout
         self.float_state = self.work[:, :self._state_size]
         self._z = self.work[:, self._state_size:]
+        self._z_sensor = self._z[:, zl.sensor]  # (N, nsensordata): the readings the rows are made of
         self.state_rows = list(zip(self.float_state, self.int_state, strict=True))  # per copy
         self.copies = [_Copy(f, n, self.model.nq, self.model.nv, not self._ideal) for f, n in self.state_rows]
         fs = self.float_state  # the task's measurements of every copy, as views of the state
@@ -637,6 +662,8 @@ class WalkSim(SimCore):
         if self.terrains[i].seeded:  # a new ground from the copy's generator, before the reset noise
             self.terrains[i].resample(model, rng)
             self._grounds[i].redraw()
+            if self._physics is not None:
+                self._physics.models_changed()
         mujoco.mj_resetData(model, d)
         d.qpos[:] = self._start_qpos
         d.qvel[:] = self._start_qvel * qvel_scale
@@ -661,6 +688,9 @@ class WalkSim(SimCore):
             disturbance.reset(rng, self.dt)
         mujoco.mj_forward(model, d)
         self._measure(i, rng, wk.MODE_RESET)  # x_before = x
+        if self._physics is not None:
+            self._physics.load(i, d)
+            self._restarted = True
 
     def _lift_start(self, i: int, model: mujoco.MjModel, d: mujoco.MjData) -> None:
         """Raise copy i's start pose until neither foot sphere is below its ground: the fixed point
@@ -684,19 +714,128 @@ class WalkSim(SimCore):
         swing hip, swing knee), N·m.
         Results: the task's measurements (:meth:`measurements`), ``terminated`` (ended: a fault
         here, or by the task through :meth:`end`), ``fault``, ``clipped``, ``stepped``, the gait
-        state and the observation rows. Each copy is stepped
-        in its own MjData by :meth:`_step_row` (the same code for N = 1 and N > 1, so a vector
-        env's copy follows the single env's trajectory bit for bit).
+        state and the observation rows. On the loop backend each copy is stepped in its own
+        MjData by :meth:`_step_row` (the same code for N = 1 and N > 1, so a vector env's copy
+        follows the single env's trajectory bit for bit); on the rollout backend by
+        :meth:`_step_rollout`, every copy's physics in one batch call, the same laws per copy.
         """
         self._clear_faults()
         stepped = self.stepped
-        self._all_stepped = not self.n_diverged and skip is None
-        np.logical_not(self.diverged, out=stepped)
-        if skip is not None:
-            stepped &= ~skip
+        if not self.n_diverged and skip is None:  # every copy steps
+            if not self._all_stepped:
+                stepped[:] = True
+                self._all_stepped = True
+        else:
+            np.logical_not(self.diverged, out=stepped)
+            if skip is not None:
+                stepped &= ~skip
+            self._all_stepped = False
+        if self._physics is not None:
+            self._step_rollout(actions, rngs, stepped)
+            return
         for i, action in enumerate(actions):
             if stepped[i]:
                 self._step_row(i, action, rngs[i])
+
+    def _step_rollout(self, actions: np.ndarray, rngs: Sequence[np.random.Generator],
+                      stepped: np.ndarray) -> None:
+        """The rollout backend's step: every stepping copy's action into its row's controls, its
+        disturbance into its row's applied forces, one batch call for the physics, then each copy's
+        measurement as on the loop backend (:meth:`_after_physics`). A copy's first step of an
+        episode (t = 0, where the clock cannot tell a blow-up) is taken in its own MjData
+        (:meth:`_step_row`) and loaded back into its row."""
+        physics = self._physics
+        everyone = self._all_stepped
+        if self._restarted:
+            at_zero = physics.time == 0.0
+            fresh = at_zero & stepped
+            self._restarted = bool((at_zero & ~stepped).any())  # (reset copies held this step)
+            if fresh.any():
+                for i in np.flatnonzero(fresh).tolist():
+                    self._step_row(i, actions[i], rngs[i])
+                    if not self.diverged[i]:
+                        physics.load(i, self.datas[i])
+                stepped = stepped & ~fresh
+                everyone = False
+        if everyone and self._rows_kernels:
+            self._step_rollout_rows(actions, rngs)
+            return
+        rows = range(self.num) if everyone else np.flatnonzero(stepped).tolist()
+        if not rows:
+            return
+        ctrl, qfrc, times = physics.ctrl, physics.qfrc_applied, physics.time
+        for i in rows:
+            f, n = self.state_rows[i]
+            consts, iconsts = self._copy_consts[i]
+            if _actuate(actions[i], consts, iconsts, f, n, ctrl[i]):
+                self.check_actions(actions[i])  # a NaN or an infinity: raises, nothing was written
+            if self.disturbances[i] is not None:
+                self._disturb_row(i, times.item(i), qfrc[i])
+        blown = physics.step(None if everyone else np.asarray(rows, dtype=np.int32))
+        blown_set = () if blown is None else set(blown.tolist())
+        t0 = physics.before
+        qpos, qvel, sens, ncon = physics.qpos, physics.qvel, physics.sensordata, physics.ncon
+        for i in rows:
+            warnings = self._warned if i in blown_set else self._no_warnings
+            self._after_physics(i, rngs[i], int(ncon[i]), qpos[i], qvel[i], sens[i], warnings,
+                                i in blown_set, t0.item(i), qfrc[i], times.item(i))
+
+    def _step_rollout_rows(self, actions: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
+        """The rollout step of every copy on one gait: the actuation, the physics, the sensor
+        chain (with noise, :meth:`_noisy_rows`) and the measurement each one call over the batch;
+        the disturbances, blow-ups and the terrain's hip height copy by copy."""
+        physics = self._physics
+        consts, iconsts = self._consts, self._iconsts
+        if wk.walk_actuate_rows(actions, consts, iconsts, self.work, self.int_state, physics.ctrl):
+            self.check_actions(actions, batched=True)  # a NaN or an infinity: raises, nothing written
+        if self._disturbed:
+            times, qfrc = physics.time, physics.qfrc_applied
+            for i in self._disturbed:
+                self._disturb_row(i, times.item(i), qfrc[i])
+        blown = physics.step()
+        mask = self._no_blowups
+        if blown is not None:
+            mask = mask.copy()
+            mask[blown] = True
+        if not self._ideal:
+            self._noisy_rows(np.flatnonzero(~mask), rngs)
+        wk.walk_measure_rows(physics.ncon, physics.qpos, physics.qvel, physics.sensordata, mask, self.work,
+                             self.rows, self.int_state, consts, iconsts)
+        if blown is not None:
+            for i in blown.tolist():
+                self._after_physics(i, None, 0, physics.qpos[i], physics.qvel[i], physics.sensordata[i],
+                                    self._warned, True, physics.before.item(i), physics.qfrc_applied[i], 0.0)
+        if self._grounds is not None:
+            for i in range(self.num):
+                if not mask[i]:
+                    self._above_ground(i, self.state_rows[i][0], self.rows[i])
+
+    def _noisy_rows(self, rows: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
+        """The sensor chain on the readings of copies ``rows`` (int64) after a rollout step, as
+        :meth:`_noisy_readings` does copy by copy: the batch's sensordata into z's sensor part, the
+        accelerometers and currents processed there, the encoders on the true (θ, θ̇)
+        (:func:`walk_kernels.walk_true_axes`) into ``ENC``; in one pass of the chain
+        (:meth:`SensorChain.process`: the same readings and chain state), else copy by copy."""
+        physics, z = self._physics, self._z_sensor
+        z[rows] = physics.sensordata[rows]
+        theta, rates = self._axes
+        wk.walk_true_axes(physics.qpos, physics.qvel, self.int_state, self._iconsts, rows, theta, rates)
+        if self.sensors.process(theta, rates, z[:, self._accel], z[:, self._current], rngs, rows):
+            f = self.float_state
+            f[rows, wk.ENC: wk.ENC + 5] = theta[rows]
+            f[rows, wk.ENC + 5: wk.ENC + 10] = rates[rows]
+            return
+        for i in rows.tolist():
+            f, n = self.state_rows[i]
+            self._noisy_readings(i, rngs[i], f, n, physics.qpos[i], physics.qvel[i], physics.sensordata[i],
+                                 self._data_views[i][6])
+
+    def _disturb_row(self, i: int, t: float, qfrc: np.ndarray) -> None:
+        """Copy i's disturbance for the coming step (the rollout backend: into its row's applied
+        forces ``qfrc``; ``t`` its clock, s)."""
+        c, disturbance = self.copies[i], self.disturbances[i]
+        disturbance.observe_phase(t, c.step_count, c.phase)
+        self._apply_disturbance(i, c, disturbance, t, qfrc)
 
     @property
     def all_stepped(self) -> bool:
@@ -751,30 +890,45 @@ class WalkSim(SimCore):
         if disturbance is not None:
             c = self.copies[i]
             disturbance.observe_phase(d.time, c.step_count, c.phase)
-            self._apply_disturbance(i, c, disturbance, d)
+            self._apply_disturbance(i, c, disturbance, d.time, d.qfrc_applied)
         t0 = d.time
         model = self.models[i]
         if self.frame_skip == 1:  # positional: pybind11's keyword parsing costs ~0.2 µs
             mujoco.mj_step(model, d)
         else:
             mujoco.mj_step(model, d, nstep=self.frame_skip)
+        self._after_physics(i, rng, d.ncon, qpos, qvel, sensordata, warnings,
+                            not self._ideal and warnings.tobytes() != self._clean_warnings, t0,
+                            d.qfrc_applied, d.time)
+
+    def _after_physics(self, i: int, rng: np.random.Generator, ncon: int, qpos: np.ndarray, qvel: np.ndarray,
+                       sensordata: np.ndarray, warnings: np.ndarray, warned: bool, t0: float,
+                       qfrc: np.ndarray, t: float) -> None:
+        """Copy i after its physics (either backend): :func:`walk_kernels.walk_measure` on its
+        readings (``ncon``, ``qpos``, ``qvel``, ``sensordata``; ``warnings`` its MuJoCo warning
+        counts, ``warned`` whether they show one, needed only with sensor noise), or the fault of
+        a blown-up step (``t0``: the step's start, s; ``qfrc`` its applied forces, cleared); then a
+        speed command's gait switch at a touchdown (``t``: the clock after the step, s) and the
+        hip height over the terrain."""
+        _, _, _, _, _, _, z_sensor, row, f, n = self._data_views[i]
+        consts, iconsts = self._copy_consts[i]
         if self._ideal:  # the kernel checks MuJoCo's warnings first
-            verdict = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
+            verdict = _measure(wk.MODE_STEP, ncon, qpos, qvel, sensordata, warnings, f, row, n,
                                consts, iconsts)
-        elif warnings.tobytes() != self._clean_warnings:  # before the sensor chain draws noise
+        elif warned:  # before the sensor chain draws noise
             verdict = wk.MUJOCO_WARNING
         else:
             self._noisy_readings(i, rng, f, n, qpos, qvel, sensordata, z_sensor)
-            verdict = _measure(wk.MODE_STEP, d.ncon, qpos, qvel, sensordata, warnings, f, row, n,
+            verdict = _measure(wk.MODE_STEP, ncon, qpos, qvel, sensordata, warnings, f, row, n,
                                consts, iconsts)
         if verdict == wk.MUJOCO_WARNING:  # NaN/huge state: MuJoCo reset it (a fault)
             self._fault(i, "mujoco_warning")
             self.fault_time[i] = t0 + self.dt
-            d.qfrc_applied[:] = 0.0
+            qfrc[:] = 0.0
             f[wk.STEADY_UNTIL] = -math.inf
         else:
             if self.speed_command is not None and n[wk.TOUCHDOWN]:
-                self._switch_gait(i, d.time)
+                self._switch_gait(i, t)
             if self._grounds is not None:
                 self._above_ground(i, f, row)
 
@@ -786,11 +940,12 @@ class WalkSim(SimCore):
         row[_HIP_ROW] = row.item(_HIP_ROW) - h
 
     # ------------------------------------------------------------------ disturbances
-    def _apply_disturbance(self, i: int, c: _Copy, disturbance: Disturbance, d: mujoco.MjData) -> None:
-        """Copy i's applied forces for the coming step: axis torques d on θ (stance-relative) as
-        generalized forces Aᵀ·d on (pitch, hip_st, knee_st, hip_sw, knee_sw), plus a torso push
-        as Jᵀ·F at the torso's CoM."""
-        t = d.time
+    def _apply_disturbance(self, i: int, c: _Copy, disturbance: Disturbance, t: float,
+                           qfrc: np.ndarray) -> None:
+        """Copy i's applied forces for the coming step (``t``: its clock, s; ``qfrc``: its applied
+        generalized forces, its MjData's or its batch row's): axis torques d on θ (stance-relative)
+        as generalized forces Aᵀ·d on (pitch, hip_st, knee_st, hip_sw, knee_sw), plus a torso
+        push as Jᵀ·F at the torso's CoM (the kinematics from the copy's MjData, :meth:`sync`)."""
         if t < c.steady_until:
             return
         torque = disturbance.axis_torque(t)
@@ -798,14 +953,13 @@ class WalkSim(SimCore):
         c.steady_until = disturbance.constant_until(t) if force is None else -math.inf
         dist = self.dist[i]
         dist[:] = torque
-        qfrc = d.qfrc_applied
         qfrc[:] = 0.0
         d1, d2, d3, d4, d5 = dist.tolist()
         # θ = A·(pitch, hip_st, knee_st, hip_sw, knee_sw): columns of A summed by rows of d.
         qfrc[self._qpos_of[c.stance]] = (d1 + d2 + d3 + d4 + d5, d1 + d2, d1, d4 + d5, d5)
         c.push = 0.0 if force is None else float(force[0])
         if force is not None:
-            model = self.models[i]
+            model, d = self.models[i], self.sync(i)
             mujoco.mj_kinematics(model, d)
             mujoco.mj_comPos(model, d)
             body = self.index.torso_body_id
@@ -841,15 +995,26 @@ class WalkSim(SimCore):
     # ------------------------------------------------------------------ ground truth
     def clock(self, i: int) -> float:
         """Copy i's physics time, s."""
-        return self.datas[i].time
+        return self.datas[i].time if self._physics is None else self._physics.time.item(i)
+
+    def times(self) -> np.ndarray:
+        """Simulation time of each copy, s, shape (N,) (at a MuJoCo-warning fault: the fault's
+        time, not MuJoCo's reset clock)."""
+        if self._physics is not None and not self.n_diverged:
+            return self._physics.time.copy()
+        return super().times()
 
     def sync(self, i: int) -> mujoco.MjData:
-        """Copy i's MjData (always up to date: the walking core steps the MjData themselves)."""
-        return self.datas[i]
+        """Copy i's MjData with its state (the loop backend steps the MjData themselves; the
+        rollout backend copies its row in: the state only, derived fields need mj_kinematics)."""
+        d = self.datas[i]
+        if self._physics is not None:
+            self._physics.store(i, d)
+        return d
 
     def foot_positions(self, i: int = 0) -> np.ndarray:
         """World (x, z) of each foot sphere's centre (legs 0, 1), m, shape (2, 2)."""
-        d = self.datas[i]
+        d = self.sync(i)
         mujoco.mj_kinematics(self.models[i], d)
         return d.site_xpos[self.index.foot_site_ids][:, [0, 2]].copy()
 

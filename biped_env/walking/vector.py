@@ -4,6 +4,18 @@
 the same :class:`biped_env.walking.core.WalkSim` as the single env, so copy i with seed s + i
 follows exactly the trajectory of ``Biped5Walk-v0`` reset with seed s + i. Autoreset and seeding
 as :class:`biped_env.pinned.vector.Biped5AFCVectorEnv` (Gymnasium's ``NEXT_STEP`` mode).
+
+Backends (``backend=``), the same trajectories bit for bit:
+
+* ``"loop"``: each copy's MjData stepped in turn by ``mj_step``, from Python;
+* ``"rollout"``: every copy's physics is a ``mjSTATE_INTEGRATION`` row of one MuJoCo batch
+  (``mujoco.batch.Batch``, :class:`biped_env.sim.backends.StateBatch`), and one call per control
+  step advances them all in C; the controls and applied forces are written into the rows, the
+  measurements read from the batch's outputs. (Not ``mujoco.rollout``: its state rows lack the
+  contact solver's warm start, and the floor's contacts then land on other bits; see
+  :mod:`biped_env.sim.backends`.) A torso push reads the copy's kinematics from its MjData,
+  brought up to date from its row (``sim.sync(i)``), as does rendering;
+* ``"auto"`` (default): "rollout" from :data:`~biped_env.sim.backends.ROLLOUT_MIN_BATCH` copies on.
 """
 
 from __future__ import annotations
@@ -17,7 +29,9 @@ from gymnasium.vector import AutoresetMode
 from biped_env.env_common import check_vector_args, vector_disturbances
 from biped_env.pinned.vector import Biped5AFCVectorEnv
 from biped_env.rendering import RenderSettings
+from biped_env.sim import kernels
 from biped_env.sim.task import UNSET, task_from_kwargs
+from biped_env.walking import kernels as wk
 from biped_env.walking.core import WALK_OBS_LAYOUT, WALK_OBS_SLICES, WalkSim, make_walk_config
 from biped_env.walking.env import (
     PRIVILEGED_KEYS,
@@ -47,7 +61,10 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
         ``biped_env.registration``); None = never.
       autoreset_mode, render_mode, width, height, camera, render_fast: as
         :class:`biped_env.pinned.vector.Biped5AFCVectorEnv` (camera default "track").
-      backend: "loop" or "auto" (the walking core steps each copy's MjData in turn).
+      backend: "auto" (default: "rollout" from 8 copies on), "rollout" (one MuJoCo batch call per
+        step) or "loop" (one ``mj_step`` per copy from Python); see the module doc. Same trajectories.
+      threads: the rollout backend's physics threads (None: the calling thread below 64 copies,
+        one per core from there; 0/1: the calling thread; k: k threads). Same trajectories.
       task: the reward and falls of every copy (:class:`biped_env.walking.task.WalkTask` or
         another task object); None: built from the reward keyword arguments (not both).
       privileged_obs: False leaves ``base_velocity`` and ``hip_height`` (exact simulator state)
@@ -61,8 +78,8 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  render_mode: str | None = None, width: int = 640, height: int = 480,
                  camera: str | int = "track", render_fast: bool = False,
-                 backend: str = "auto", task: WalkTask | None = None, privileged_obs: bool = True,
-                 **sim_kwargs: Any) -> None:
+                 backend: str = "auto", threads: int | None = None, task: WalkTask | None = None,
+                 privileged_obs: bool = True, **sim_kwargs: Any) -> None:
         mode = check_vector_args(num_envs, render_mode, self.metadata["render_modes"], autoreset_mode,
                                  max_episode_steps)
         self.privileged_obs = privileged = check_privileged_obs(privileged_obs)
@@ -71,17 +88,35 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
         config = make_walk_config(**sim_kwargs)
         if isinstance(disturbance, str):
             raise ValueError("disturbance: the walking env has no default disturbance; pass one or None")
-        sim = WalkSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend)
+        sim = WalkSim(config, vector_disturbances(disturbance, int(num_envs)), backend=backend,
+                      threads=threads)
         keep = [key for key in WALK_OBS_LAYOUT if privileged or key not in PRIVILEGED_KEYS]
         self._bind(sim, task, publish_walk_plant(sim), walk_observation_space(privileged),
                    {key: WALK_OBS_LAYOUT[key] for key in keep}, {key: WALK_OBS_SLICES[key] for key in keep},
                    mode, max_episode_steps, render_mode,
                    RenderSettings(width, height, camera, render_fast))
         self.gait = sim.gait  # the gait's data, as the single env publishes it (foot placement reads it)
+        self._info_masks: tuple[tuple[str, ...], np.ndarray] | None = None  # (keys, template), see _info
+        self._accel_shape = (self.num_envs, *WALK_OBS_LAYOUT["accelerometer"][0])
 
     def _observation(self) -> dict[str, np.ndarray]:
-        """The walking layout's observation (:meth:`Biped5AFCVectorEnv._layout_observation`)."""
-        return self._layout_observation()
+        """The walking layout's observation: with the privileged keys, :meth:`_layout_observation`'s
+        plan written out (the width-5 keys, the accelerometers, the width-1 and the width-2 keys;
+        tests/test_walk_vector_parity.py checks it against the plan: the literal dict is the fastest
+        way in CPython); without them, the plan itself."""
+        if not self.privileged_obs:
+            return self._layout_observation()
+        flat = np.empty(self._obs_size)
+        kernels.gather_columns(self.sim.obs, self._obs_table, flat)
+        (s0, e0, shape0), (s1, e1, _), (s2, e2, shape2), (s3, e3, shape3) = self._obs_groups
+        five, ones = flat[s0:e0].reshape(shape0), flat[s2:e2].reshape(shape2)
+        twos = flat[s3:e3].reshape(shape3)
+        return {"theta": five[0], "theta_dot": five[1], "theta_ddot_meas": five[2], "theta_ref": five[3],
+                "theta_dot_ref": five[4], "theta_ddot_ref": five[5],
+                "accelerometer": flat[s1:e1].reshape(self._accel_shape), "current": five[6],
+                "stance": ones[0], "phase": ones[1], "time_in_step": ones[2], "base_velocity": twos[0],
+                "hip_height": ones[3], "foot_contact": twos[1], "ground_force": twos[2],
+                "speed_command": ones[4]}
 
     def _reset_info(self, info: dict[str, Any], reset: np.ndarray) -> dict[str, Any]:
         """Put the reset info of copies ``reset`` into ``info`` (the single env's reset info)."""
@@ -98,35 +133,45 @@ class Biped5WalkVectorEnv(Biped5AFCVectorEnv):
         return info
 
     def _info(self, present: np.ndarray | None) -> dict[str, Any]:
-        """The step info; ``present``: copies that stepped (None = all), the others zeroed."""
+        """The step info; ``present``: copies that stepped (None = all), the others zeroed. The
+        gait state's columns are gathered in one compiled call (:func:`walk_kernels.gait_info`)."""
         sim = self.sim
-        reasons = np.empty(self.num_envs, dtype=object)
-        reasons[:] = sim.reasons
+        if sim.n_diverged:
+            reasons = np.empty(self.num_envs, dtype=object)
+            reasons[:] = sim.reasons
+        else:
+            reasons = self._no_reasons.copy()
+        n = self.num_envs  # the gait columns, rows of three fresh arrays (kernels.gait_info)
+        floats, ints, flags = np.empty((4, n)), np.empty((2, n), dtype=np.int64), np.empty((2, n), dtype=bool)
+        wk.gait_info(sim.work, sim.int_state, floats, ints, flags)
         info = {
             "time": sim.times(),
-            "step_count": sim.step_count.copy(),
-            "step_length": sim.step_length.copy(),
-            "step_duration": sim.step_duration.copy(),
-            "touchdown": sim.touchdown.copy(),
-            "stance": sim.stance.copy(),
-            "phase": sim.phase.copy(),
-            "joint_torque": sim.joint_torque.copy(),
+            "step_count": ints[0],
+            "step_length": floats[0],
+            "step_duration": floats[1],
+            "touchdown": flags[0],
+            "stance": ints[1],
+            "phase": floats[2],
+            "joint_torque": sim.torques.copy(),
             "disturbance": sim.dist.copy(),
-            "torso_force": sim.push.copy(),
-            "action_clipped": sim.clipped.copy(),
+            "torso_force": floats[3],
+            "action_clipped": flags[1],
             "unstable": sim.diverged.copy(),
             "termination_reason": reasons,
             **self._terms,  # (fresh arrays of the task's)
         }
-        keys = _INFO_KEYS + tuple(self._terms)
         if present is None:
-            for key in keys:
-                info[f"_{key}"] = self._true.copy()
+            masks = self._info_masks
+            if masks is None or len(masks[0]) != len(_INFO_KEYS) + len(self._terms):
+                keys = _INFO_KEYS + tuple(self._terms)
+                masks = self._info_masks = (tuple(f"_{key}" for key in keys),
+                                            np.ones((len(keys), self.num_envs), dtype=bool))
+            info.update(zip(masks[0], masks[1].copy(), strict=True))  # one fresh array, a row per mask
             return info
         if not present.any():
             return {}
         absent = ~present
-        for key in keys:
+        for key in _INFO_KEYS + tuple(self._terms):
             info[key][absent] = None if key == "termination_reason" else 0
             info[f"_{key}"] = present.copy()
         return info
