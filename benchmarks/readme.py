@@ -428,10 +428,13 @@ def blocks(results_dir: Path) -> dict[str, str]:
         out["hardware"] = _hardware_block(json.loads(hardware_file.read_text()))
     walk_file = results_dir / "walk.json"
     if walk_file.exists():
-        from benchmarks.walk.report import gait_terrain_block, readme_block
+        from benchmarks.walk.report import gait_terrain_block, readme_block, terrain_cost_text
 
         out["walking"] = readme_block(json.loads(walk_file.read_text()))
         out["walking_terrain"] = gait_terrain_block(json.loads(walk_file.read_text()))
+        cost = terrain_cost_text(json.loads(walk_file.read_text()))
+        if cost:
+            out["walking_terrain_cost"] = cost
     speed_file = results_dir / "speed.json"
     if speed_file.exists():
         out["speed"] = _speed_block((results_dir / "SPEED.md").read_text(),

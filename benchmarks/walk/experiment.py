@@ -3,6 +3,9 @@
 
     python -m benchmarks.walk --out docs/results            # full run (JSON, figure, report, video)
     python -m benchmarks.walk --out /tmp/walk --quick       # tests: short runs, coarse grids
+    python -m benchmarks.walk --out docs/results --slope-gaits-only   # only the slope-gait envelopes,
+    python -m benchmarks.walk --out docs/results --terrain-cost-only  # or the cost of the ground,
+                                                                      # merged into walk.json
 
 For each controller, built with ``from_env`` at its defaults and reset with seed 0:
 
@@ -35,7 +38,17 @@ For each controller, built with ``from_env`` at its defaults and reset with seed
   10 s on issue #21's terrains (flat, ``Slope(1.0)``, ``Slope(-2.0)``, a 2 cm step down at
   x = 1.5 m, and gravity tilted by +1° and −2° over the flat floor): the outcome, and per settled
   step the length and period, the phase before and after the touchdown, the leg spread at impact
-  and the impact's kinetic-energy loss (:func:`gait_on_terrain`).
+  and the impact's kinetic-energy loss (:func:`gait_on_terrain`);
+* **slope gaits** (``slope_gaits``, with the terrain; ``--slope-gaits-only`` merges it into an
+  existing walk.json): the steepest slope walked for 10 s uphill with the gait library's steepest
+  uphill gait (+4°, 0.75 m/s) and downhill with its steepest downhill gait (−4°, 0.75 m/s), each a
+  slope scan (:func:`slope_scan`, the flat gait's) on the same 1° grid up to ``SLOPE_GAIT_MAX``,
+  starting at the gait's own slope, the gentler grid slopes walked once each;
+* **the cost of the ground** (``terrain_cost``, with the terrain; ``--terrain-cost-only``): one
+  env, PD's actions of a 2 s walk replayed through env.step, median of 7, steps per second of
+  process CPU, on flat ground, ``Slope(1.0)``, ``Steps([-0.02], [1.5])`` and ``Rough(0.01, 0.5)``,
+  on the default (``"switch"``) and the ``"rigid"`` contact, and AFC-CA in closed loop on flat
+  ground by the same clock (:func:`terrain_cost`).
 
 Every scan (:func:`scan_outcomes`) goes up its grid from below and reports the largest value with
 every smaller grid value walked, the largest with every smaller one upright (walked or stalled),
@@ -64,7 +77,8 @@ from benchmarks.common import cli_parser, jsonable, versions
 
 __all__ = ["main", "run", "walk_once", "largest_survived", "scan_survived", "scan_outcomes", "classify",
            "poincare_eigenvalue", "orbit_cost_of_transport", "source_cost_of_transport", "kinetic_energy",
-           "tilt_gravity", "impact_summary", "gait_on_terrain"]
+           "tilt_gravity", "impact_summary", "gait_on_terrain", "slope_scan", "slope_gait_entries",
+           "slope_gait_envelope", "slope_gaits_section", "terrain_cost", "merge_sections"]
 
 CONTROLLERS = ("pd", "afc", "ct", "smc", "dob", "adrc", "tdc")
 NAMES = {"pd": "PD", "afc": "AFC-CA", "ct": "computed torque", "smc": "sliding mode", "dob": "DOB",
@@ -97,6 +111,15 @@ SLOPE_GRID, SLOPE_MAX = 1.0, 15.0  # degrees
 STEP_GRID, STEP_MAX, STEP_AT, STEP_SECONDS = 0.01, 0.15, 1.5, 6.0  # m, m, m, s
 ROUGH_GRID, ROUGH_MAX, ROUGH_WAVELENGTH, ROUGH_SEEDS = 0.01, 0.10, 0.5, 10  # m, m, m, -
 TERRAIN_LOOKAHEAD = 1
+# The slope-gait envelopes: the library's steepest uphill and downhill gaits at this speed (m/s; its
+# fastest at that slope where it has none of this speed), on the flat gait's slope grid.
+SLOPE_GAIT_SPEED = 0.75
+SLOPE_GAIT_MAX = 25.0  # degrees, the top of their grid (Slope takes |degrees| < 30; the flat gait's is 15°)
+# The cost of the ground (:func:`terrain_cost`): each (key, kind, args), PD's actions over COST_SECONDS s
+# replayed COST_REPEATS times, on each contact (the default first).
+COST_TERRAINS = (("flat", "flat", ()), ("slope", "slope", (1.0,)), ("steps", "steps", (-0.02, 1.5)),
+                 ("rough", "rough", (0.01, 0.5)))
+COST_SECONDS, COST_REPEATS, COST_CONTACTS = 2.0, 7, ("switch", "rigid")
 # Today's flat gait on issue #21's terrains (key, kind, value): flat; real slopes (a tilted plane,
 # degrees, uphill positive); a step (m, at STEP_AT); the same slopes by tilting gravity over the
 # flat floor (the audit's probe; degrees).
@@ -396,10 +419,45 @@ def _grid(step: float, top: float) -> list[float]:
     return (step * np.arange(1, int(round(top / step)) + 1)).tolist()
 
 
+def slope_scan(kind: str, sign: float, seconds: float, grid_deg: float = SLOPE_GRID,
+               gait: str | None = None, start_deg: float | None = None,
+               max_deg: float = SLOPE_MAX) -> dict[str, Any]:
+    """The slope envelope's :func:`scan_outcomes` (one source for the flat gait's and the slope
+    gaits'): ``Slope(sign·d)`` for d = grid_deg, 2·grid_deg, … ≤ ``max_deg`` (degrees; sign +1
+    uphill, −1 downhill), each a ``seconds`` s walk from reset(seed=0), TERRAIN_LOOKAHEAD grid
+    values past the first fall; ``gait``: the env's ``gait=`` (a library file; None: the flat
+    default). ``start_deg``: the scan goes up from this grid value (a slope gait's own slope), and
+    each grid value below it is walked once too, into ``gentler`` (``cells``, ``marks``,
+    ``details``, as a scan's): a slope gait need not walk gentler ground, so its envelope is
+    scanned from the slope it was made for. A slope gait off its own slope warns
+    (``check_gait_slope``): the scan means it, so the warning is silenced here."""
+    import warnings
+
+    from biped_env.world.terrain import Slope
+
+    extra = {} if gait is None else {"gait": gait}
+
+    def outcome(d: float) -> dict[str, Any]:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="terrain: the gait was made for", category=UserWarning)
+            return _outcome(kind, {**extra, "terrain": Slope(sign * d)}, seconds)
+
+    grid = _grid(grid_deg, max_deg)
+    if start_deg is None:
+        return scan_outcomes(outcome, grid, TERRAIN_LOOKAHEAD)
+    below = [x for x in grid if x < start_deg - 1e-9]
+    scan = scan_outcomes(outcome, [x for x in grid if x >= start_deg - 1e-9], TERRAIN_LOOKAHEAD)
+    details = [outcome(x) for x in below]
+    scan["start"] = start_deg
+    scan["gentler"] = {"cells": [[x, d["outcome"]] for x, d in zip(below, details, strict=True)],
+                       "marks": "".join(MARKS[d["outcome"]] for d in details), "details": details}
+    return scan
+
+
 def terrain_envelope(kind: str, quick: bool = False) -> dict[str, Any]:
     """Slopes up and down, a step down and up at x = STEP_AT, rough ground over ROUGH_SEEDS seeds
     (see the module doc), each a :func:`scan_outcomes`."""
-    from biped_env.world.terrain import Rough, Slope, Steps
+    from biped_env.world.terrain import Rough, Steps
 
     seconds = 3.0 if quick else 10.0
     step_seconds = 3.0 if quick else STEP_SECONDS
@@ -407,9 +465,7 @@ def terrain_envelope(kind: str, quick: bool = False) -> dict[str, Any]:
     scale = 4 if quick else 1  # quick: a coarser grid
     out: dict[str, Any] = {}
     for sign, name in ((1.0, "uphill_deg"), (-1.0, "downhill_deg")):
-        out[name] = scan_outcomes(
-            lambda d, sign=sign: _outcome(kind, {"terrain": Slope(sign * d)}, seconds),
-            _grid(scale * SLOPE_GRID, SLOPE_MAX), TERRAIN_LOOKAHEAD)
+        out[name] = slope_scan(kind, sign, seconds, scale * SLOPE_GRID)
     for sign, name in ((-1.0, "step_down_m"), (1.0, "step_up_m")):
         out[name] = scan_outcomes(
             lambda h, sign=sign: _outcome(kind, {"terrain": Steps([sign * h], [STEP_AT])}, step_seconds),
@@ -429,6 +485,163 @@ def terrain_envelope(kind: str, quick: bool = False) -> dict[str, Any]:
     out["rough_m"]["seeds"] = seeds
     out["seconds"], out["step_seconds"] = seconds, step_seconds
     return out
+
+
+def slope_gait_entries(speed: float = SLOPE_GAIT_SPEED) -> dict[str, Any]:
+    """The gait library's steepest uphill and steepest downhill gait (``biped_env.gaits``), each at
+    ``speed`` (m/s) where the library has it at that slope, else its fastest there: {"uphill":
+    entry, "downhill": entry}, a direction left out when the library has no gait of that sign."""
+    from biped_env.gaits.library import gait_library
+
+    out: dict[str, Any] = {}
+    entries = gait_library()
+    for name, sign in (("uphill", 1.0), ("downhill", -1.0)):
+        signed = [e for e in entries if sign * e.slope_deg > 0]
+        if not signed:
+            continue
+        steepest = max(sign * e.slope_deg for e in signed)
+        at = [e for e in signed if sign * e.slope_deg == steepest]
+        exact = [e for e in at if abs(e.speed - speed) < 1e-9]
+        out[name] = exact[0] if exact else max(at, key=lambda e: e.speed)
+    return out
+
+
+def slope_gait_envelope(kind: str, quick: bool = False) -> dict[str, Any]:
+    """The steepest slope walked uphill with the library's steepest uphill gait and downhill with its
+    steepest downhill gait (:func:`slope_gait_entries`): :func:`slope_scan` with ``gait=`` that
+    file, up from the gait's own slope to SLOPE_GAIT_MAX (the gentler grid values walked once each),
+    10 s walks (quick: 3 s, a 4° grid); ``uphill_deg`` / ``downhill_deg`` (absent when the library
+    has no such gait)."""
+    seconds = 3.0 if quick else 10.0
+    grid = SLOPE_GRID * (4 if quick else 1)
+    out: dict[str, Any] = {}
+    for direction, entry in slope_gait_entries().items():
+        sign = 1.0 if direction == "uphill" else -1.0
+        out[f"{direction}_deg"] = slope_scan(kind, sign, seconds, grid, gait=str(entry.path),
+                                             start_deg=abs(entry.slope_deg), max_deg=SLOPE_GAIT_MAX)
+    return out
+
+
+def slope_gaits_section(controllers: tuple[str, ...] = TERRAIN_CONTROLLERS, quick: bool = False,
+                        seed: int = 0) -> dict[str, Any]:
+    """walk.json's ``slope_gaits`` section: :func:`slope_gait_envelope` of each controller, with the
+    gaits used, the grid, seed, versions, machine load and wall time (runnable on its own:
+    ``--slope-gaits-only``)."""
+    t0 = time.perf_counter()
+    load_before = os.getloadavg() if hasattr(os, "getloadavg") else None
+    gaits = {d: {"file": e.path.name, "speed_mps": e.speed, "slope_deg": e.slope_deg}
+             for d, e in slope_gait_entries().items()}
+    rows = {}
+    for kind in controllers:
+        rows[kind] = {"name": NAMES[kind], **slope_gait_envelope(kind, quick)}
+        print(f"slope gaits, {NAMES[kind]}: " + ", ".join(
+            f"{k} {v['marks']}" for k, v in rows[kind].items() if k != "name"), file=sys.stderr)
+    return {
+        "what": "the steepest slope walked from reset(seed=0) with the gait library's steepest uphill and "
+                "downhill gaits (env gait=<file>, terrain=Slope(d)), a grid scan from below starting at "
+                "the gait's own slope; the gentler grid slopes walked once each",
+        "seed": seed, "quick": quick, "seconds": 3.0 if quick else 10.0,
+        "grid_deg": SLOPE_GRID * (4 if quick else 1), "max_deg": SLOPE_GAIT_MAX,
+        "lookahead": TERRAIN_LOOKAHEAD,
+        "gaits": gaits, "controllers": rows, "versions": versions(),
+        "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
+                    "load_average_before": load_before,
+                    "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None},
+        "wall_time_s": time.perf_counter() - t0,
+    }
+
+
+def _replay_rate(env: Any, actions: np.ndarray, seed: int) -> float:
+    """env.step calls per second of process CPU (time.process_time) over ``actions`` from
+    reset(seed)."""
+    env.reset(seed=seed)
+    step = env.step
+    start = time.process_time()
+    for a in actions:
+        step(a)
+    return len(actions) / (time.process_time() - start)
+
+
+def _closed_loop_rate(kind: str, env_kwargs: dict, steps: int, seed: int) -> float:
+    """Control steps per second of process CPU of env + controller ``kind`` (one env)."""
+    from biped_env.walking.env import Biped5WalkEnv
+
+    env = Biped5WalkEnv(**env_kwargs)
+    ctrl = _controller(kind, env)
+    obs, _ = env.reset(seed=seed)
+    ctrl.reset()
+    start = time.process_time()
+    for _ in range(steps):
+        obs, _, terminated, _, _ = env.step(ctrl(obs))
+        if terminated:
+            raise RuntimeError(f"the {NAMES[kind]} closed-loop walk fell")
+    return steps / (time.process_time() - start)
+
+
+def _median(samples: list[float]) -> dict[str, Any]:
+    return {"median": float(np.median(samples)), "min": float(np.min(samples)),
+            "max": float(np.max(samples)), "samples": [float(x) for x in samples]}
+
+
+def _cost_terrains() -> list[tuple[str, Any]]:
+    """(key, terrain) of :data:`COST_TERRAINS`."""
+    from biped_env.world.terrain import Flat, Rough, Slope, Steps
+
+    make = {"flat": lambda: Flat(), "slope": lambda d: Slope(d), "steps": lambda h, x: Steps([h], [x]),
+            "rough": lambda a, w: Rough(a, w)}
+    return [(key, make[what](*args)) for key, what, args in COST_TERRAINS]
+
+
+def terrain_cost(seed: int = 0, seconds: float = COST_SECONDS, repeats: int = COST_REPEATS,
+                 contacts: tuple[str, ...] = COST_CONTACTS) -> dict[str, Any]:
+    """walk.json's ``terrain_cost`` section: what the ground costs one env. For each contact
+    (``foot_pad``) and each of :data:`COST_TERRAINS`: PD's actions of a ``seconds`` s walk from
+    reset(seed) on that ground, replayed through env.step ``repeats`` times, steps per second of
+    process CPU (the median and its spread), and the change against flat ground of the same
+    contact (%); beside it AFC-CA in closed loop on flat ground by the same clock. Runnable on its
+    own (``--terrain-cost-only``)."""
+    from biped_env.walking.env import Biped5WalkEnv
+
+    t0 = time.perf_counter()
+    load_before = os.getloadavg() if hasattr(os, "getloadavg") else None
+    steps = int(round(seconds / 0.001))
+    rows: dict[str, Any] = {}
+    for contact in contacts:
+        row: dict[str, Any] = {}
+        for key, terrain in _cost_terrains():
+            env = Biped5WalkEnv(terrain=terrain, foot_pad=contact)
+            ctrl = _controller("pd", env)
+            obs, _ = env.reset(seed=seed)
+            ctrl.reset()
+            actions = np.empty((steps, 4))
+            for k in range(steps):
+                actions[k] = ctrl(obs)
+                obs, _, terminated, _, _ = env.step(actions[k])
+                if terminated:
+                    raise RuntimeError(f"terrain_cost: PD fell on {terrain!r} ({contact}); "
+                                       "the replay needs a walk")
+            row[key] = {"terrain": repr(terrain),
+                        "steps_per_s": _median([_replay_rate(env, actions, seed) for _ in range(repeats)])}
+        flat = row["flat"]["steps_per_s"]["median"]
+        for value in row.values():
+            value["vs_flat_pct"] = 100.0 * (value["steps_per_s"]["median"] / flat - 1.0)
+        row["afc_closed_loop_flat"] = {"steps_per_s": _median(
+            [_closed_loop_rate("afc", {"foot_pad": contact}, steps, seed) for _ in range(repeats)])}
+        rows[contact] = row
+        print(f"terrain cost ({contact}): " + ", ".join(
+            f"{k} {v['steps_per_s']['median'] / 1e3:.1f} k/s" for k, v in row.items()), file=sys.stderr)
+    return {
+        "what": "one Biped5WalkEnv: PD's actions replayed through env.step (the median over the repeats "
+                "of steps per second of process CPU), per contact and terrain; AFC-CA in closed loop on "
+                "flat ground",
+        "seed": seed, "seconds": seconds, "steps": steps, "repeats": repeats, "clock": "time.process_time",
+        "default_contact": contacts[0], "terrains": [[k, repr(t)] for k, t in _cost_terrains()],
+        "contacts": rows, "versions": versions(),
+        "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
+                    "load_average_before": load_before,
+                    "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None},
+        "wall_time_s": time.perf_counter() - t0,
+    }
 
 
 def _terrain_cases() -> list[tuple[str, dict[str, Any], float]]:
@@ -558,6 +771,11 @@ def run(quick: bool = False, seed: int = 0, terrain: bool = True,
               f"λ(s = 0.5) = {row['poincare']['eigenvalue']} ({time.perf_counter() - t0:.0f} s)",
               file=sys.stderr)
     mass, gravity = RABBIT.total_mass, float(Biped5WalkEnv().plant.gravity)
+    sections: dict[str, Any] = {}
+    if with_terrain:
+        sections["slope_gaits"] = slope_gaits_section(
+            tuple(k for k in terrain_controllers if k in controllers), quick, seed)
+        sections["terrain_cost"] = terrain_cost(seed, *((0.5, 3) if quick else (COST_SECONDS, COST_REPEATS)))
     return {
         "what": "Biped5Walk-v0 with each controller at its defaults (from_env), from reset(seed=0)",
         "seed": seed, "quick": quick, "seconds": seconds,
@@ -586,6 +804,7 @@ def run(quick: bool = False, seed: int = 0, terrain: bool = True,
                   "cost_of_transport": orbit_cost_of_transport(gait, mass, gravity),
                   "cost_of_transport_source": source_cost_of_transport(mass, gravity)},
         "controllers": results,
+        **sections,
         "versions": versions(),
         "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
                     "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None},
@@ -625,7 +844,26 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--terrain-controllers", default=",".join(TERRAIN_CONTROLLERS),
                     help="comma-separated controllers of the terrain envelopes, of "
                          f"{','.join(CONTROLLERS)} (default: {','.join(TERRAIN_CONTROLLERS)})")
+    ap.add_argument("--slope-gaits-only", action="store_true",
+                    help="measure only the slope-gait envelopes (the --terrain-controllers) into the "
+                         "existing walk.json of --out, and rewrite its REPORT.md section (default: off)")
+    ap.add_argument("--terrain-cost-only", action="store_true",
+                    help="measure only the cost of the ground (steps/s per terrain and contact) into the "
+                         "existing walk.json of --out, and rewrite its REPORT.md section (default: off)")
     return ap
+
+
+def merge_sections(out: Path, sections: dict[str, Any]) -> dict[str, Any]:
+    """Put ``sections`` (jsonable) into ``out``/walk.json in place of those keys, write it back and
+    rewrite the walking section of ``out``/REPORT.md; the rest of the file is kept as it is."""
+    from benchmarks.walk.report import update_report
+
+    path = out / "walk.json"
+    res = json.loads(path.read_text())
+    res.update(sections)
+    path.write_text(json.dumps(res, indent=1))
+    update_report(res, out / "REPORT.md")
+    return res
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -640,6 +878,20 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                      f"choose from {','.join(CONTROLLERS)}")
     from benchmarks.walk.report import plot, update_report
 
+    if args.slope_gaits_only or args.terrain_cost_only:
+        if not (args.out / "walk.json").is_file():
+            ap.error(f"--out: {args.out / 'walk.json'} does not exist; the -only runs merge into "
+                     "a full run's")
+        sections: dict[str, Any] = {}
+        if args.slope_gaits_only:
+            sections["slope_gaits"] = slope_gaits_section(chosen["terrain_controllers"], args.quick,
+                                                          args.seed)
+        if args.terrain_cost_only:
+            sections["terrain_cost"] = terrain_cost(
+                args.seed, *((0.5, 3) if args.quick else (COST_SECONDS, COST_REPEATS)))
+        res = merge_sections(args.out, jsonable(sections))
+        print(f"merged {', '.join(sections)} into {args.out / 'walk.json'}", file=sys.stderr)
+        return res
     res = jsonable(run(args.quick, args.seed, not args.no_terrain, chosen["terrain_controllers"],
                        chosen["controllers"]))
     args.out.mkdir(parents=True, exist_ok=True)

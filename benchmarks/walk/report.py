@@ -11,7 +11,8 @@ from benchmarks.common import write_block
 
 __all__ = ["plot", "section", "table", "push_table", "stress_table", "terrain_table", "scan_cell",
            "update_report", "readme_block", "gait_terrain_table", "gait_mechanism_table",
-           "gait_mechanism_text", "gait_terrain_block", "BEGIN", "END"]
+           "gait_mechanism_text", "gait_terrain_block", "slope_gait_table", "slope_gait_text",
+           "slope_gait_cell", "terrain_cost_text", "BEGIN", "END"]
 
 BEGIN, END = "<!-- BEGIN walking -->", "<!-- END walking -->"
 
@@ -138,6 +139,179 @@ def terrain_text(res: dict[str, Any]) -> str:
             f"{t['rough_wavelength_m']:g} m, {res['seconds']:g} s on each of {t['rough_seeds']} seeds; "
             "a cell is the worst outcome of its seeds, and stops at the first seed that falls). Marks and "
             "values as in the push table.")
+
+
+def _signed_deg(value: float) -> str:
+    return _num(value, "+g") + "°"
+
+
+def _slope_gait_rows(res: dict[str, Any]) -> list[tuple[str, dict[str, Any], dict[str, Any]]]:
+    """(kind, the slope-gait envelope, the flat gait's terrain envelope or {}) per controller of the
+    ``slope_gaits`` section."""
+    sg = res.get("slope_gaits") or {}
+    flat = res.get("controllers", {})
+    return [(kind, row, (flat.get(kind) or {}).get("terrain") or {})
+            for kind, row in sg.get("controllers", {}).items()]
+
+
+def _deg(scan: dict[str, Any]) -> str:
+    """A slope scan's envelope in degrees: "≥ x°" (the whole grid upright), "< x°" (its first value
+    fell), else "x°", with "(walks ≤ y°)" where fewer were walked than upright."""
+    def v(x: float) -> str:
+        return f"{x:g}°"
+
+    if scan["at_upper"]:
+        text = f"≥ {v(scan['value'])}"
+    elif scan["value"] == 0 and scan["first_failure"] is not None:
+        text = f"< {v(scan['first_failure'])}"
+    else:
+        text = v(scan["value"])
+    if scan.get("walked") is not None and scan["walked"] < scan["value"]:
+        text += f" (walks ≤ {v(scan['walked'])})"
+    return text
+
+
+def slope_gait_cell(scan: dict[str, Any]) -> str:
+    """A slope-gait scan as a table cell: :func:`scan_cell` of the scan up from the gait's own slope,
+    and the marks of the gentler grid slopes, each walked once."""
+    cell = scan_cell(scan)
+    if scan.get("start") is not None:
+        cell += f" from {scan['start']:g}°"
+        gentler = scan.get("gentler") or {}
+        if gentler.get("cells"):
+            lo, hi = gentler["cells"][0][0], gentler["cells"][-1][0]
+            span = f"{lo:g}°" if lo == hi else f"{lo:g}–{hi:g}°"
+            cell += f"; {span}: `{gentler['marks']}`"
+    return cell
+
+
+def slope_gait_table(res: dict[str, Any]) -> str:
+    """The slope envelopes with the flat gait beside those with the library's steepest slope gaits
+    (walk.json's ``slope_gaits``), one row per controller ("" when not measured)."""
+    rows = _slope_gait_rows(res)
+    if not rows:
+        return ""
+    gaits = res["slope_gaits"]["gaits"]
+    cols = []
+    for direction in ("uphill", "downhill"):
+        cols.append((direction, "flat gait", None))
+        if direction in gaits:
+            g = gaits[direction]
+            cols.append((direction, f"{_signed_deg(g['slope_deg'])} gait ({g['speed_mps']:g} m/s)", g))
+    lines = ["| controller | " + " | ".join(f"{d} (°), {label}" for d, label, _ in cols) + " |",
+             "|---|" + "---|" * len(cols)]
+    for _, row, flat in rows:
+        cells = []
+        for direction, _, g in cols:
+            scan = (row if g is not None else flat).get(f"{direction}_deg")
+            cells.append("—" if scan is None else slope_gait_cell(scan) if g is not None else scan_cell(scan))
+        lines.append(f"| {row['name']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _gain(new: dict[str, Any], old: dict[str, Any]) -> tuple[float | None, str]:
+    """The slope gait's envelope minus the flat gait's (degrees) and its text ("≥ +x°" when the
+    slope gait's scan reached its grid's top; None when the flat gait's did: unknown)."""
+    if old["at_upper"]:
+        return None, "the flat gait's grid top reached too"
+    gain = new["value"] - old["value"]
+    return gain, ("≥ " if new["at_upper"] else "") + _num(gain, "+g") + "°"
+
+
+def slope_gait_text(res: dict[str, Any]) -> str:
+    """How far the slope gaits extend the flat gait's slope envelope, in words from the numbers
+    ("" when not measured)."""
+    rows = _slope_gait_rows(res)
+    if not rows:
+        return ""
+    sg = res["slope_gaits"]
+    parts = []
+    for direction in ("uphill", "downhill"):
+        g = sg["gaits"].get(direction)
+        if g is None:
+            parts.append(f"The gait library has no {direction} gait.")
+            continue
+        key = f"{direction}_deg"
+        items, gains, names, uneven = [], [], [], []
+        for _, row, flat in rows:
+            new, old = row[key], flat.get(key)
+            text = f"{row['name']} {_deg(new)}"
+            if old is not None:
+                gain, words = _gain(new, old)
+                text += f" (flat gait {_deg(old)}: {words})"
+                if gain is not None:
+                    gains.append(gain)
+                    names.append(row["name"])
+            items.append(text)
+            gentler = new.get("gentler") or {}
+            if gentler.get("cells") and set(gentler["marks"]) != {"W"}:
+                uneven.append(f"{row['name']} " + ", ".join(
+                    f"{o} on {x:g}°" + (f" (at {d['fell_at_s']:.1f} s)" if o == "fell" else "")
+                    for (x, o), d in zip(gentler["cells"], gentler["details"], strict=True) if o != "walked"))
+        up = [n for n, x in zip(names, gains, strict=True) if x > 0]
+        verdict = ""
+        if gains:
+            who = ("every controller's" if len(up) == len(rows) else "no controller's" if not up
+                   else "the envelope of " + ", ".join(up) + " only; its")
+            verdict = f" The {_signed_deg(g['slope_deg'])} gait extends {who} envelope" + (
+                f", by {_range([x for x in gains if x > 0], '+g')}°" if up else "") + "."
+        gentle = (" On the grid slopes gentler than its own, " + "; ".join(uneven)
+                  + " (every other cell walked)." if uneven else
+                  " It walks every grid slope gentler than its own too.")
+        parts.append(f"**{direction.capitalize()} with the {_signed_deg(g['slope_deg'])} gait** "
+                     f"(`{g['file']}`, {g['speed_mps']:g} m/s), the steepest slope upright with every one "
+                     "from the gait's own up to it upright: " + "; ".join(items) + "." + verdict + gentle)
+    head = (f"**Slope gaits** (walk.json's `slope_gaits`, `python -m benchmarks.walk --slope-gaits-only`): "
+            f"the library's steepest uphill and downhill gaits, `gait=<file>` on `terrain=Slope(d)`, "
+            f"{sg['seconds']:g} s from `reset(seed={sg['seed']})`, on a {sg['grid_deg']:g}° grid up to "
+            f"{sg['max_deg']:g}°: scanned from below starting at the gait's own slope "
+            f"({sg['lookahead']} grid value past the first fall), and each gentler grid slope walked once "
+            "(after the semicolon; a gait need not walk ground gentler than it was made for). A gait off "
+            "its own slope warns; the scan silences that. Marks as in the push table; beside them the "
+            f"flat gait's slope envelopes (scanned from {res['terrain']['slope_grid_deg']:g}°).")
+    return "\n\n".join([head, slope_gait_table(res), " ".join(parts)])
+
+
+COST_NAMES = {"flat": "flat", "slope": "`Slope`", "steps": "`Steps`", "rough": "`Rough`"}
+
+
+def terrain_cost_text(res: dict[str, Any]) -> str:
+    """The cost of the ground in words from walk.json's ``terrain_cost`` ("" when not measured)."""
+    tc = res.get("terrain_cost")
+    if not tc:
+        return ""
+    contacts = list(tc["contacts"])
+    default, others = tc["default_contact"], [c for c in contacts if c != tc["default_contact"]]
+    rows = tc["contacts"]
+
+    def k(x: dict[str, Any]) -> str:
+        return f"{x['steps_per_s']['median'] / 1e3:.1f} k"
+
+    terrains = dict(tc["terrains"])
+    cells = []
+    for key in terrains:
+        here = rows[default][key]
+        text = f"{COST_NAMES.get(key, key)} (`{terrains[key]}`) {k(here)}"
+        if key != "flat":
+            text += f" ({_num(here['vs_flat_pct'], '+.0f')} %)"
+        if others:
+            text += " (" + ", ".join(f"{c} {k(rows[c][key])}" for c in others) + ")"
+        cells.append(text)
+    afc = rows[default]["afc_closed_loop_flat"]
+    goal = 20e3
+    load = tc["machine"].get("load_average")
+    load_text = f", load average {load[0]:.1f} on {tc['machine']['cpu_count']} CPUs" if load else ""
+    other_afc = ", ".join(f"{c} {k(rows[c]['afc_closed_loop_flat'])}" for c in others)
+    return (f"The cost of the ground (generated from walk.json's `terrain_cost`, `python -m benchmarks.walk "
+            f"--terrain-cost-only`: one env, PD's actions of a {tc['seconds']:g} s walk from "
+            f"`reset(seed={tc['seed']})` replayed through `env.step`, median of {tc['repeats']}, steps per "
+            f"second of process CPU{load_text}), on the default contact `foot_pad=\"{default}\"`"
+            + (f" (beside it {', '.join(f'`{c}`' for c in others)})" if others else "") + ": "
+            + "; ".join(cells) + f". AFC-CA in closed loop on flat ground by the same clock: {k(afc)} "
+            "steps/s"
+            + (f" ({other_afc})" if others else "")
+            + (", above" if afc["steps_per_s"]["median"] >= goal else ", below")
+            + f" the {goal / 1e3:g} k goal.")
 
 
 GAIT_TERRAIN_NAMES = {"flat": "flat", "slope+1": "`Slope(1.0)`", "slope-2": "`Slope(-2.0)`",
@@ -403,8 +577,12 @@ def section(res: dict[str, Any]) -> str:
     ]
     if terrain_table(res):
         blocks.append(terrain_table(res))
+    if slope_gait_text(res):
+        blocks.append(slope_gait_text(res))
     if _gait_rows(res):
         blocks.append(gait_terrain_block(res))
+    if terrain_cost_text(res):
+        blocks.append(terrain_cost_text(res))
     blocks += [summary(res), "![walking](walk.png)"]
     return "\n\n".join(blocks)
 
@@ -421,7 +599,8 @@ def readme_block(res: dict[str, Any]) -> str:
         "![AFC-CA (left) and PD (right) walking; the pale ghost is the reference pose]"
         "(docs/results/walk_still.png)",
         table(res), push_table(res), stress_table(res), terrain_text(res),
-        *([terrain_table(res)] if terrain_table(res) else []), summary(res),
+        *([terrain_table(res)] if terrain_table(res) else []),
+        *([slope_gait_text(res)] if slope_gait_text(res) else []), summary(res),
         "Video: `docs/results/walk.mp4` (AFC-CA vs PD, tracking camera, reference ghost).",
     ])
 
