@@ -133,10 +133,14 @@ def _fake_cost(flat_k, rough_k, afc_k):
 def test_the_terrain_cost_sentence_is_generated_from_the_numbers():
     text = report.terrain_cost_text(_fake_cost(30.0, 24.0, 21.0))
     assert "flat (`Flat()`) 30.0 k (rigid 29.4 k)" in text
-    assert "`Rough` (`Rough(0.01, 0.5)`) 24.0 k (−20 %) (rigid 23.5 k)" in text
+    assert "`Rough` (`Rough(0.01, 0.5)`) 24.0 k (−20 %; rigid 23.5 k)" in text
+    assert "`Rough` costs most" in text
     assert "median of 7" in text and "load average 6.0 on 2 CPUs" in text
-    assert "21.0 k steps/s (rigid 20.6 k), above the 20 k goal" in text
-    assert "below the 20 k goal" in report.terrain_cost_text(_fake_cost(30.0, 24.0, 19.0))
+    assert "21.0 k steps/s (rigid 20.6 k): `switch` (the default) and `rigid` above the 20 k goal." in text
+    assert "`switch` (the default) above the 20 k goal; `rigid` below it." in report.terrain_cost_text(
+        _fake_cost(30.0, 24.0, 20.1))
+    slow = report.terrain_cost_text(_fake_cost(30.0, 24.0, 19.0))
+    assert ": `switch` (the default) and `rigid` below the 20 k goal." in slow
     assert report.terrain_cost_text({}) == ""
 
 

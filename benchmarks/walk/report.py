@@ -255,12 +255,13 @@ def slope_gait_text(res: dict[str, Any]) -> str:
                    else "the envelope of " + ", ".join(up) + " only; its")
             verdict = f" The {_signed_deg(g['slope_deg'])} gait extends {who} envelope" + (
                 f", by {_range([x for x in gains if x > 0], '+g')}°" if up else "") + "."
-        gentle = (" On the grid slopes gentler than its own, " + "; ".join(uneven)
-                  + " (every other cell walked)." if uneven else
-                  " It walks every grid slope gentler than its own too.")
+        gentle = (" Of the grid slopes gentler than its own, " + "; ".join(uneven)
+                  + "; every other gentler cell walked." if uneven else
+                  " With every controller it walks every grid slope gentler than its own too.")
         parts.append(f"**{direction.capitalize()} with the {_signed_deg(g['slope_deg'])} gait** "
-                     f"(`{g['file']}`, {g['speed_mps']:g} m/s), the steepest slope upright with every one "
-                     "from the gait's own up to it upright: " + "; ".join(items) + "." + verdict + gentle)
+                     f"(`{g['file']}`, {g['speed_mps']:g} m/s), the steepest slope with every grid slope "
+                     "from the gait's own up to it upright (walked or stalled): " + "; ".join(items) + "."
+                     + verdict + gentle)
     head = (f"**Slope gaits** (walk.json's `slope_gaits`, `python -m benchmarks.walk --slope-gaits-only`): "
             f"the library's steepest uphill and downhill gaits, `gait=<file>` on `terrain=Slope(d)`, "
             f"{sg['seconds']:g} s from `reset(seed={sg['seed']})`, on a {sg['grid_deg']:g}° grid up to "
@@ -292,13 +293,23 @@ def terrain_cost_text(res: dict[str, Any]) -> str:
     for key in terrains:
         here = rows[default][key]
         text = f"{COST_NAMES.get(key, key)} (`{terrains[key]}`) {k(here)}"
-        if key != "flat":
-            text += f" ({_num(here['vs_flat_pct'], '+.0f')} %)"
-        if others:
-            text += " (" + ", ".join(f"{c} {k(rows[c][key])}" for c in others) + ")"
-        cells.append(text)
-    afc = rows[default]["afc_closed_loop_flat"]
+        extra = [] if key == "flat" else [f"{_num(here['vs_flat_pct'], '+.0f')} %"]
+        extra += [f"{c} {k(rows[c][key])}" for c in others]
+        cells.append(text + (f" ({'; '.join(extra)})" if extra else ""))
+    costliest = min((key for key in terrains if key != "flat"),
+                    key=lambda key: rows[default][key]["steps_per_s"]["median"], default=None)
     goal = 20e3
+    above = [c for c in contacts if rows[c]["afc_closed_loop_flat"]["steps_per_s"]["median"] >= goal]
+    below = [c for c in contacts if c not in above]
+
+    def named(cs: list[str]) -> str:
+        return " and ".join(f"`{c}`" + (" (the default)" if c == default else "") for c in cs)
+
+    goal_text = f"the {goal / 1e3:g} k goal"
+    verdict = "; ".join(x for x in [f"{named(above)} above {goal_text}" if above else "",
+                                    f"{named(below)} below " + ("it" if above else goal_text)
+                                    if below else ""] if x)
+    afc = rows[default]["afc_closed_loop_flat"]
     load = tc["machine"].get("load_average")
     load_text = f", load average {load[0]:.1f} on {tc['machine']['cpu_count']} CPUs" if load else ""
     other_afc = ", ".join(f"{c} {k(rows[c]['afc_closed_loop_flat'])}" for c in others)
@@ -307,11 +318,10 @@ def terrain_cost_text(res: dict[str, Any]) -> str:
             f"`reset(seed={tc['seed']})` replayed through `env.step`, median of {tc['repeats']}, steps per "
             f"second of process CPU{load_text}), on the default contact `foot_pad=\"{default}\"`"
             + (f" (beside it {', '.join(f'`{c}`' for c in others)})" if others else "") + ": "
-            + "; ".join(cells) + f". AFC-CA in closed loop on flat ground by the same clock: {k(afc)} "
-            "steps/s"
-            + (f" ({other_afc})" if others else "")
-            + (", above" if afc["steps_per_s"]["median"] >= goal else ", below")
-            + f" the {goal / 1e3:g} k goal.")
+            + "; ".join(cells) + "."
+            + (f" {COST_NAMES.get(costliest, costliest)} costs most." if costliest else "")
+            + f" AFC-CA in closed loop on flat ground by the same clock: {k(afc)} steps/s"
+            + (f" ({other_afc})" if others else "") + f": {verdict}.")
 
 
 GAIT_TERRAIN_NAMES = {"flat": "flat", "slope+1": "`Slope(1.0)`", "slope-2": "`Slope(-2.0)`",
