@@ -85,6 +85,11 @@ class FootPlacementParams:
       height: the ALIP's H, m (> 0); None: the orbit's mean CoM height.
       momentum: the desired L at the end of a step, kg·m²/s (> 0); None: the gait's (the orbit's
         L about the stance foot just before touchdown).
+      normal_force: the least normal force on the stance foot the inner controller's torques may
+        leave, as a fraction of m·g (in [0, 1); 0 = off): the ground-reaction-aware saturation of
+        the module doc (step 5).
+      friction: the friction coefficient μ the saturation keeps |F_x| ≤ μ·F_z with (> 0; the
+        designer's assumption; the walking floor's is 0.9), -.
     """
 
     gain: float = 1.0
@@ -97,6 +102,8 @@ class FootPlacementParams:
     smoothing: float = 0.05
     height: float | None = None
     momentum: float | None = None
+    normal_force: float = 0.3
+    friction: float = 0.6
 
     def __post_init__(self) -> None:
         def number(name: str, low: float, high: float, *, open_low: bool = True, optional: bool = False):
@@ -122,6 +129,8 @@ class FootPlacementParams:
         number("smoothing", 0.0, 1.0, open_low=False)
         number("height", 0.0, 10.0, optional=True)
         number("momentum", 0.0, 1e4, optional=True)
+        number("normal_force", 0.0, 0.999, open_low=False)
+        number("friction", 0.0, 10.0)
         if self.step_min >= self.step_max:
             raise ValueError(f"step_min must be below step_max, got step_min={self.step_min!r}, "
                              f"step_max={self.step_max!r}")
@@ -224,6 +233,13 @@ class FootPlacement:
         farthest = float(self._hip_end[0] + math.sqrt(max(reach**2 - drop**2, 0.0)))  # m
         self.step_limit = (params.step_min, min(params.step_max, farthest))
         self._beta = -math.expm1(-plant.dt / params.smoothing) if params.smoothing > 0 else 1.0
+        # The ground-reaction model (step 5): T = A⁻ᵀ·S·u for the action u, the motors' inertia, the
+        # CoM's vertical moment weights w_j = Σ_k m_k R[k, j] (kg·m), the torque limits.
+        torque_map = np.linalg.inv(plant.axis_from_joint).T  # T = A⁻ᵀ·u_joint
+        self._torque_map = torque_map[:, list(plant.actuated_joints)].copy()  # (5, n_act)
+        self._motor_inertia = np.asarray(plant.armature_inertia)
+        self._weights = self.dynamics.gravity_moment / plant.gravity
+        self._limit = np.asarray(plant.torque_limit, dtype=np.float64)
         self.reset()
 
     @classmethod
@@ -260,6 +276,7 @@ class FootPlacement:
         if mask is None or getattr(self, "_stance", None) is None:
             self._stance = None  # (N,) stance leg at the last call
             self._target = None  # (N,) the step-length command held past freeze_phase, m
+            self._applied = None  # (N, n_act) the last action, N·m (the ground-reaction estimate's)
             self.last: dict[str, np.ndarray] = {}
             if hasattr(self, "inner") and hasattr(self.inner, "reset"):
                 self.inner.reset()
@@ -267,6 +284,8 @@ class FootPlacement:
         rows = np.asarray(mask, dtype=bool).reshape(-1)
         self._stance = np.where(rows, np.nan, self._stance)
         self._target = np.where(rows, self.nominal_step, self._target)
+        if self._applied is not None:
+            self._applied = np.where(rows[:, None], np.nan, self._applied)
         self.inner.reset(mask=mask)
 
     # ------------------------------------------------------------------ kinematics of the end pose
@@ -338,6 +357,8 @@ class FootPlacement:
         if self._stance is None or self._stance.shape != (n,):
             self._stance = np.full(n, np.nan)
             self._target = np.full(n, self.nominal_step)
+            self._applied = np.full((n, len(self._limit)), np.nan)
+        same_step = self._stance == stance
         p = self.params
         momentum, com_x, _, _ = alip_state(self.dynamics, theta, theta_dot)
         rule, predicted = self._deadbeat(momentum, com_x)
@@ -359,9 +380,71 @@ class FootPlacement:
             delta[moved, 1] = (t5 - t4) - self._y_end[3]  # knee_sw = θ5 − θ4
         self.last = {"momentum": momentum, "com_x": com_x, "predicted": predicted,
                      "step_length": command, "delta": delta}
-        if not moved.any():
-            return self.inner(obs)  # no correction: the inner controller's own observation
-        return self.inner(self._shifted(obs, theta, theta_dot, delta, single))
+        # no correction: the inner controller's own observation
+        action = self.inner(self._shifted(obs, theta, theta_dot, delta, single) if moved.any() else obs)
+        if p.normal_force > 0.0:
+            settled = same_step & (time_in_step >= p.settle_time) & (contact == 1.0)
+            force = np.asarray(obs["ground_force"], dtype=np.float64).reshape(-1, 2)
+            action = self._keep_loaded(theta, theta_dot, force, settled, action, single)
+        return action
+
+    def _keep_loaded(self, theta: np.ndarray, theta_dot: np.ndarray, force: np.ndarray,
+                     settled: np.ndarray, action: np.ndarray, single: bool) -> np.ndarray:
+        """The action with the stance foot's predicted floor force kept inside the friction cone
+        and above the least normal force (step 5), N·m.
+
+        With the stance foot as a pivot, D(θ)θ̈ = T − h − G and T = A⁻ᵀ·S·u, so the floor's force
+        on the foot, F = m·(ẍ_c, g + z̈_c) − F_ext, is affine in u:
+
+            F_x = Σ_j w_j(cos θ_j θ̈_j − sin θ_j θ̇_j²),  F_z = m·g − Σ_j w_j(sin θ_j θ̈_j + cos θ_j θ̇_j²)
+
+        (w_j = Σ_k m_k R[k, j]): F = F₀ + G·u. The push (or any other unmodelled force) enters as
+        the last step's residual e = F_measured − (F₀ + G·u_prev). The constraints
+        F_z ≥ F_min and |F_x| ≤ μ·F_z are rows a·u ≤ b; each violated row is met by the least
+        torque-limit-weighted change (u += (b − a·u)·W·a/(aᵀWa), W = diag(limit²) on the joints
+        not at a limit), clipped to the limits, cycling over the rows (four passes)."""
+        u = np.asarray(action, dtype=np.float64).reshape(-1, len(self._limit))
+        d = self.dynamics.mass_matrix(theta) + self._motor_inertia
+        rest = self.dynamics.coriolis(theta, theta_dot) + self.dynamics.gravity(theta)
+        rhs = np.concatenate([-rest[..., None], np.broadcast_to(self._torque_map, d.shape[:-2]
+                                                                 + self._torque_map.shape)], axis=-1)
+        solved = np.linalg.solve(d, rhs)  # D⁻¹(−h − G), D⁻¹A⁻ᵀS
+        w = self._weights
+        sin, cos = np.sin(theta), np.cos(theta)
+        free_x = (w * cos * solved[..., 0]).sum(-1) - (w * sin * theta_dot**2).sum(-1)  # N
+        free_z = self._mass * self.plant.gravity - (w * sin * solved[..., 0]).sum(-1) \
+            - (w * cos * theta_dot**2).sum(-1)
+        gain_x = np.einsum("nj,nja->na", w * cos, solved[..., 1:])  # N/(N·m)
+        gain_z = -np.einsum("nj,nja->na", w * sin, solved[..., 1:])
+        previous = np.nan_to_num(self._applied)
+        valid = settled & np.isfinite(self._applied).all(axis=-1)
+        res_x = np.where(valid, force[:, 0] - free_x - (gain_x * previous).sum(-1), 0.0)  # e, N
+        res_z = np.where(valid, force[:, 1] - free_z - (gain_z * previous).sum(-1), 0.0)
+        base_x, base_z = free_x + res_x, free_z + res_z
+        mu, floor = self.params.friction, self.params.normal_force * self._mass * self.plant.gravity
+        # rows a·u ≤ b: −F_z ≤ −F_min;  F_x − μF_z ≤ 0;  −F_x − μF_z ≤ 0
+        rows = [(-gain_z, base_z - floor), (gain_x - mu * gain_z, mu * base_z - base_x),
+                (-gain_x - mu * gain_z, mu * base_z + base_x)]
+        clipped = np.clip(u, -self._limit, self._limit)
+        out = clipped.copy()
+        violated = np.zeros(u.shape[0], dtype=bool)
+        outside = valid & np.any([(a * clipped).sum(-1) > b for a, b in rows], axis=0)
+        for _ in range(4 if outside.any() else 0):
+            for a, b in rows:
+                excess = (a * out).sum(-1) - b  # > 0: violated, N
+                room = np.where(np.abs(out) >= self._limit, np.sign(out) * a > 0, True)  # can lower a·u
+                weight = -np.where(room, self._limit**2, 0.0) * a
+                norm = -(weight * a).sum(-1)
+                hit = valid & (excess > 0) & (norm > 0)
+                violated |= hit
+                step = np.where(hit, excess / np.where(norm > 0, norm, 1.0), 0.0)
+                out = np.clip(out + step[:, None] * weight, -self._limit, self._limit)
+        final = np.where(violated[:, None], out, u)
+        self._applied = np.clip(final, -self._limit, self._limit)
+        self.last["ground_force_predicted"] = np.stack([base_x + (gain_x * self._applied).sum(-1),
+                                                        base_z + (gain_z * self._applied).sum(-1)], -1)
+        self.last["loaded"] = violated
+        return final[0] if single else final
 
     def _shifted(self, obs: Mapping[str, Any], theta: np.ndarray, theta_dot: np.ndarray,
                  delta: np.ndarray, single: bool) -> dict[str, np.ndarray]:

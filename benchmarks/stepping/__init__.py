@@ -26,16 +26,21 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["INNER", "NAMES", "PHASES", "episode", "run", "scan"]
+__all__ = ["INNER", "NAMES", "PHASES", "best_joint_level", "episode", "run", "scan", "terrain_envelopes",
+           "terrain_run"]
 
 INNER = ("pd", "afc", "ct", "smc", "dob", "adrc", "tdc")
 NAMES = {"pd": "PD", "afc": "AFC-CA", "ct": "CT", "smc": "SMC", "dob": "DOB", "adrc": "ADRC", "tdc": "TDC"}
 PHASES = (0.25, 0.5, 0.75)
 STALL_TIME = 2.0  # s without a touchdown (upright) that counts as stalled
 LIFTOFF_MARGIN = 0.03  # s after the push's end within which a stance-foot liftoff is the push's
-# Today's best joint-level forward envelope (docs/results/walk.json, computed torque, the walking
-# benchmark's bisection at step 2) and the goal: foot placement around AFC-CA at least twice it.
-BEST_JOINT_LEVEL_FORWARD = {0.25: 16.875, 0.5: 10.625, 0.75: 5.625}
+STEP_AT = 1.5  # m: where the terrain's step is (the walking benchmark's)
+STEP_DOWN = 0.04  # m: the unexpected step-down every inner controller meets
+ROUGH_WAVELENGTH = 0.5  # m
+# The terrain envelopes' grids: (key, terrain of x, grid step, top), x in deg or m.
+TERRAIN_SCANS = (("uphill_deg", "slope", 1.0, 2.0, 12.0), ("downhill_deg", "slope", -1.0, 2.0, 12.0),
+                 ("step_down_m", "step", -1.0, 0.02, 0.12), ("step_up_m", "step", 1.0, 0.02, 0.12),
+                 ("rough_m", "rough", 1.0, 0.02, 0.12))
 
 
 def _controller(kind: str, layered: bool, env: Any) -> Any:
@@ -85,9 +90,59 @@ def episode(kind: str, layered: bool, impulse: float, phase: float, *, step: int
             "min_commanded_step_m": min(commanded) if commanded else None}
 
 
+def terrain_run(kind: str, layered: bool, terrain: Any, seconds: float, seed: int) -> dict[str, Any]:
+    """Walk ``seconds`` s on ``terrain``: walked, stalled (no touchdown for STALL_TIME s) or fell."""
+    from biped_env.walking.env import Biped5WalkEnv
+
+    env = Biped5WalkEnv(terrain=terrain)
+    ctrl = _controller(kind, layered, env)
+    obs, _ = env.reset(seed=seed)
+    ctrl.reset()
+    last, outcome, steps = 0.0, "walked", 0
+    for _ in range(int(round(seconds / env.dt))):
+        obs, _, terminated, _, info = env.step(ctrl(obs))
+        if info["touchdown"]:
+            last, steps = info["time"], steps + 1
+        if terminated:
+            outcome = "fell"
+            break
+        if info["time"] - last >= STALL_TIME:
+            outcome = "stalled"
+            break
+    return {"outcome": outcome, "time_s": info["time"], "touchdowns": steps,
+            "distance_m": float(env.data.qpos[0] - env.sim.start_qpos[0])}
+
+
+def _terrain(what: str, sign: float, x: float) -> Any:
+    from biped_env.world.terrain import Rough, Slope, Steps
+
+    if what == "slope":
+        return Slope(sign * x)
+    if what == "step":
+        return Steps([sign * x], [STEP_AT])
+    return Rough(x, ROUGH_WAVELENGTH)
+
+
+def terrain_envelopes(kind: str, layered: bool, *, seconds: float, step_seconds: float,
+                      rough_seeds: int, lookahead: int, seed: int) -> dict[str, Any]:
+    """The terrain envelopes of the module doc (rough: every seed must walk)."""
+    out: dict[str, Any] = {}
+    for key, what, sign, grid, top in TERRAIN_SCANS:
+        def run_one(x: float, what=what, sign=sign) -> dict[str, Any]:
+            if what == "rough":
+                runs = [terrain_run(kind, layered, _terrain(what, sign, x), seconds, seed + k)
+                        for k in range(rough_seeds)]
+                worst = next((r for r in runs if r["outcome"] != "walked"), runs[0])
+                return {**worst, "walked_seeds": sum(r["outcome"] == "walked" for r in runs)}
+            return terrain_run(kind, layered, _terrain(what, sign, x),
+                               step_seconds if what == "step" else seconds, seed)
+        out[key] = scan(run_one, grid, top, lookahead)
+    return out
+
+
 def scan(run_one, grid_step: float, upper: float, lookahead: int) -> dict[str, Any]:
     """The grid scan from below (module doc): ``run_one(j)`` gives an episode record."""
-    grid = grid_step * np.arange(1, int(round(upper / grid_step)) + 1)
+    grid = np.round(grid_step * np.arange(1, int(round(upper / grid_step)) + 1), 10)
     value, first_failure, above, left, cells = 0.0, None, [], lookahead, []
     for j in grid.tolist():
         rec = run_one(j)
@@ -124,32 +179,111 @@ def mean_speed(kind: str, layered: bool, seconds: float, seed: int) -> dict[str,
             "time_s": seconds}
 
 
-def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, grid_step: float = 2.0,
-        upper: float = 40.0, lookahead: int = 2, step: int = 1, duration: float = 0.02, after: float = 3.0,
-        seconds: float = 10.0, seed: int = 0, quick: bool = False, log=print) -> dict[str, Any]:
-    """Every inner controller alone and with the layer: undisturbed speed and push envelopes."""
+def _pushes(kind: str, layered: bool, *, phases, grid_step, upper, lookahead, step, duration, after,
+            seconds, seed, directions=("forward", "backward")) -> dict[str, Any]:
+    """One unit: the undisturbed walk (``seconds`` > 0) and the push envelopes of ``kind`` alone or
+    layered."""
+    walk = mean_speed(kind, layered, seconds, seed) if seconds > 0 else None
+    envelopes = {}
+    for direction, sign in (("forward", 1.0), ("backward", -1.0)):
+        if direction not in directions:
+            continue
+        for phase in phases:
+            def run_one(j: float, phase=phase, sign=sign) -> dict[str, Any]:
+                return episode(kind, layered, sign * j, phase, step=step, duration=duration,
+                               after=after, seed=seed)
+            envelopes[f"{direction}@{phase:g}"] = scan(run_one, grid_step, upper, lookahead)
+    return {"walk": walk, "pushes": envelopes}
+
+
+def _unit(task: tuple) -> tuple[tuple, Any, float]:
+    part, kind, layered, kwargs = task
+    t0 = time.perf_counter()
+    if part in ("pushes", "long_pushes"):
+        value = _pushes(kind, layered, **kwargs)
+    elif part == "anatomy":
+        from benchmarks.stepping.limits import anatomy
+
+        value = anatomy(**kwargs)
+    elif part == "step_down":
+        value = terrain_run(kind, layered, _terrain("step", -1.0, STEP_DOWN), kwargs["step_seconds"],
+                            kwargs["seed"])
+    elif part == "terrain":
+        value = terrain_envelopes(kind, layered, **kwargs)
+    else:
+        from benchmarks.stepping.limits import limits
+
+        value = limits(**kwargs)
+    return task[:3], value, time.perf_counter() - t0
+
+
+def best_joint_level(results: dict[str, Any], phases) -> dict[str, Any]:
+    """Per forward column the largest envelope among the inner controllers alone, and which."""
+    out = {}
+    for phase in phases:
+        col = f"forward@{phase:g}"
+        kind = max(results, key=lambda k: results[k]["plain"]["pushes"][col]["value"])
+        out[f"{phase:g}"] = {"value": results[kind]["plain"]["pushes"][col]["value"], "controller": kind}
+    return out
+
+
+def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, grid_step: float = 4.0,
+        upper: float = 48.0, lookahead: int = 1, step: int = 1, duration: float = 0.02, after: float = 2.0,
+        seconds: float = 6.0, seed: int = 0, quick: bool = False, terrain: bool = True,
+        terrain_inner: tuple[str, ...] = ("pd", "afc"), terrain_seconds: float = 6.0,
+        step_down_seconds: float = 6.0, rough_seeds: int = 2, long_duration: float | None = 0.1,
+        jobs: int = 1, log=print) -> dict[str, Any]:
+    """Every inner controller alone and with the layer: undisturbed speed, push envelopes, the
+    limits and (``terrain``) the step-down and the terrain envelopes."""
+    from concurrent.futures import ProcessPoolExecutor
+
     from benchmarks.common import machine, versions
     from controllers.foot_placement import FootPlacementParams
 
     t0 = time.perf_counter()
+    push_kwargs = dict(phases=phases, grid_step=grid_step, upper=upper, lookahead=lookahead, step=step,
+                       duration=duration, after=after, seconds=seconds, seed=seed)
+    tasks: list[tuple] = [("limits", None, None, {"phases": phases, "step": step, "seed": seed}),
+                          ("anatomy", None, None, {"kind": "afc", "step": step, "seed": seed})]
+    if long_duration is not None and "afc" in inner:  # the push duration's role: AFC-CA, forward
+        for layered in (False, True):
+            tasks.append(("long_pushes", "afc", layered,
+                          {**push_kwargs, "duration": long_duration, "seconds": 0.0,
+                           "directions": ("forward",)}))
+    for kind in inner:
+        for layered in (False, True):
+            tasks.append(("pushes", kind, layered, push_kwargs))
+            if terrain:
+                tasks.append(("step_down", kind, layered, {"step_seconds": step_down_seconds, "seed": seed}))
+            if terrain and kind in terrain_inner:
+                tasks.append(("terrain", kind, layered,
+                              {"seconds": terrain_seconds, "step_seconds": step_down_seconds,
+                               "rough_seeds": rough_seeds, "lookahead": 1, "seed": seed}))
+    tasks.sort(key=lambda t: (not t[2], t[0] != "terrain", t[0] != "pushes"))  # the longest first
+    done: dict[tuple, Any] = {}
+    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+        for key, value, wall in pool.map(_unit, tasks):
+            done[key] = value
+            part, kind, layered = key
+            label = "" if kind is None else f"{NAMES[kind]} {'fp' if layered else 'plain'}"
+            extra = ""
+            if part in ("pushes", "long_pushes"):
+                extra = " ".join(f"{k} {v['value']:g}" for k, v in value["pushes"].items())
+            elif part == "step_down":
+                extra = value["outcome"]
+            elif part == "terrain":
+                extra = " ".join(f"{k} {v['value']:g}" for k, v in value.items())
+            log(f"{part:9s} {label:13s} {extra}  ({wall:.0f} s; {time.perf_counter() - t0:.0f} s)")
     results: dict[str, Any] = {}
     for kind in inner:
         entry: dict[str, Any] = {"name": NAMES[kind]}
         for layered in (False, True):
-            label = "fp" if layered else "plain"
-            walk = mean_speed(kind, layered, seconds, seed)
-            envelopes = {}
-            for direction, sign in (("forward", 1.0), ("backward", -1.0)):
-                for phase in phases:
-                    def run_one(j: float, kind=kind, phase=phase, sign=sign,
-                                layered=layered) -> dict[str, Any]:
-                        return episode(kind, layered, sign * j, phase, step=step, duration=duration,
-                                       after=after, seed=seed)
-                    envelopes[f"{direction}@{phase:g}"] = scan(run_one, grid_step, upper, lookahead)
-            entry[label] = {"walk": walk, "pushes": envelopes}
-            log(f"{NAMES[kind]:7s} {label:5s} speed {walk['speed_mps']} "
-                + " ".join(f"{k} {v['value']:g}" for k, v in envelopes.items())
-                + f"  ({time.perf_counter() - t0:.0f} s)")
+            row = dict(done[("pushes", kind, layered)])
+            if terrain:
+                row["step_down"] = done[("step_down", kind, layered)]
+            if ("terrain", kind, layered) in done:
+                row["terrain"] = done[("terrain", kind, layered)]
+            entry["fp" if layered else "plain"] = row
         results[kind] = entry
     return {
         "what": "push envelopes with and without ALIP foot placement (benchmarks/stepping)",
@@ -159,9 +293,20 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
                  "liftoff_margin_s": LIFTOFF_MARGIN, "phases": list(phases)},
         "walk_seconds": seconds,
         "layer_params": FootPlacementParams().__dict__,
-        "best_joint_level_forward_Ns": {f"{k:g}": v for k, v in BEST_JOINT_LEVEL_FORWARD.items()},
-        "terrain": "not measured: the walking env has no terrain= argument on main yet",
+        "best_joint_level_forward": best_joint_level(results, phases),
+        "limits": done[("limits", None, None)],
+        "anatomy": done[("anatomy", None, None)],
+        "long_pushes": None if long_duration is None or "afc" not in inner else {
+            "duration_s": long_duration, "kind": "afc",
+            "plain": done[("long_pushes", "afc", False)]["pushes"],
+            "fp": done[("long_pushes", "afc", True)]["pushes"]},
+        "terrain": {"run": terrain, "step_down_m": STEP_DOWN, "step_at_m": STEP_AT,
+                    "step_down_seconds": step_down_seconds, "envelope_inner": list(terrain_inner) if terrain
+                    else [], "seconds": terrain_seconds, "rough_seeds": rough_seeds,
+                    "rough_wavelength_m": ROUGH_WAVELENGTH, "lookahead": 1,
+                    "scans": [{"key": k, "terrain": w, "sign": sg, "grid": g, "max": top}
+                              for k, w, sg, g, top in TERRAIN_SCANS]},
         "controllers": results,
         "versions": versions(), "machine": machine(),
-        "wall_time_s": time.perf_counter() - t0,
+        "wall_time_s": time.perf_counter() - t0, "jobs": jobs,
     }

@@ -23,17 +23,27 @@ def main(argv: list[str] | None = None) -> dict:
                     help="the report generated from the JSON")
     ap.add_argument("--quick", action="store_true",
                     help="a short check: AFC-CA only, phase 0.5, a 4 N·s grid to 8 N·s, 1 s after the "
-                         "push, a 2 s walk")
+                         "push, a 2 s walk, a 3 s step-down, no terrain envelopes")
     ap.add_argument("--inner", nargs="+", choices=INNER, default=list(INNER), help="inner controllers")
-    ap.add_argument("--grid", type=float, default=2.0, help="impulse grid step, N·s")
-    ap.add_argument("--max", type=float, default=40.0, help="largest impulse scanned, N·s")
-    ap.add_argument("--lookahead", type=int, default=2, help="grid points scanned past the first failure")
+    ap.add_argument("--grid", type=float, default=4.0, help="impulse grid step, N·s")
+    ap.add_argument("--max", type=float, default=48.0, help="largest impulse scanned, N·s")
+    ap.add_argument("--lookahead", type=int, default=1, help="grid points scanned past the first failure")
     ap.add_argument("--step", type=int, default=1, help="the step (touchdowns since reset) the push comes in")
     ap.add_argument("--duration", type=float, default=0.02, help="push duration, s")
-    ap.add_argument("--after", type=float, default=3.0,
+    ap.add_argument("--after", type=float, default=2.0,
                     help="s of walking after the push that count as walked")
-    ap.add_argument("--seconds", type=float, default=10.0, help="length of the undisturbed walk, s")
+    ap.add_argument("--seconds", type=float, default=6.0, help="length of the undisturbed walk, s")
     ap.add_argument("--seed", type=int, default=0, help="env reset seed")
+    ap.add_argument("--no-terrain", action="store_true", help="skip the step-down and the terrain envelopes")
+    ap.add_argument("--terrain-inner", nargs="+", choices=INNER, default=["pd", "afc"],
+                    help="inner controllers of the terrain envelopes")
+    ap.add_argument("--terrain-seconds", type=float, default=6.0, help="length of a terrain run, s")
+    ap.add_argument("--step-down-seconds", type=float, default=6.0,
+                    help="length of a step-down/up run (the step at x = 1.5 m), s")
+    ap.add_argument("--rough-seeds", type=int, default=2, help="rough-ground seeds that must all walk")
+    ap.add_argument("--long-duration", type=float, default=0.1,
+                    help="the second push duration (AFC-CA, forward columns), s; 0: none")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument("--render", action="store_true",
                     help="only regenerate the figure and the report from OUT/stepping.json (no runs)")
     args = ap.parse_args(argv)
@@ -45,10 +55,13 @@ def main(argv: list[str] | None = None) -> dict:
         return res
     kwargs = dict(inner=tuple(args.inner), phases=PHASES, grid_step=args.grid, upper=args.max,
                   lookahead=args.lookahead, step=args.step, duration=args.duration, after=args.after,
-                  seconds=args.seconds, seed=args.seed)
+                  seconds=args.seconds, seed=args.seed, terrain=not args.no_terrain,
+                  terrain_inner=tuple(args.terrain_inner), terrain_seconds=args.terrain_seconds,
+                  step_down_seconds=args.step_down_seconds, rough_seeds=args.rough_seeds, jobs=args.jobs,
+                  long_duration=args.long_duration or None)
     if args.quick:
         kwargs.update(inner=("afc",), phases=(0.5,), grid_step=4.0, upper=8.0, lookahead=1, after=1.0,
-                      seconds=2.0)
+                      seconds=2.0, terrain_inner=(), step_down_seconds=3.0, long_duration=None)
     res = jsonable(run(quick=args.quick, log=lambda line: print(line, file=sys.stderr, flush=True), **kwargs))
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "stepping.json").write_text(json.dumps(res, indent=1) + "\n")

@@ -6,7 +6,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-__all__ = ["plot", "write_markdown", "summary"]
+__all__ = ["plot", "write_markdown", "summary", "readme_block"]
 
 MARK = {"walked": "w", "stalled": "s", "fell": "f"}
 
@@ -38,9 +38,11 @@ def summary(res: dict[str, Any]) -> dict[str, Any]:
         for c in cols:
             value = afc["fp"]["pushes"][c]["value"]
             if c.startswith("forward"):
-                best = res["best_joint_level_forward_Ns"].get(c.split("@")[1])
+                best = res["best_joint_level_forward"].get(c.split("@")[1])
                 if best is not None:
-                    out["goal"][c] = {"value": value, "target": 2 * best, "met": value >= 2 * best}
+                    target = 2 * best["value"]
+                    out["goal"][c] = {"value": value, "target": target, "met": value >= target,
+                                      "best": best["value"], "best_controller": best["controller"]}
             else:
                 base = afc["plain"]["pushes"][c]["value"]
                 out["goal"][c] = {"value": value, "target": base, "met": value >= base}
@@ -78,7 +80,7 @@ def plot(res: dict[str, Any], path: Path) -> None:
             ax.scatter(x, plain, marker="_", s=120, color="k", zorder=3)
             del bars
         if direction == "forward":
-            best = [2 * res["best_joint_level_forward_Ns"][f"{p:g}"] for p in phases]
+            best = [2 * res["best_joint_level_forward"][f"{p:g}"]["value"] for p in phases]
             ax.plot(np.arange(len(phases)), best, "r:", marker="x", label="goal (2× best joint-level)")
         ax.set_xticks(np.arange(len(phases)), [f"phase {p:g}" for p in phases])
         ax.set_ylabel("largest survived impulse (N·s)")
@@ -140,11 +142,124 @@ def write_markdown(res: dict[str, Any], path: Path, figure: Path) -> None:
     if s["goal"]:
         lines += ["Goal (AFC-CA with foot placement ≥ 2× today's best joint-level forward envelope, "
                   "no shrink backward):", ""]
-        lines += [f"- {c}: {g['value']:g} N·s against {g['target']:g}: {'met' if g['met'] else 'not met'}"
-                  for c, g in s["goal"].items()]
+        lines += [f"- {c}: {g['value']:g} N·s against {g['target']:g}"
+                  + (f" (2 × {NAMES_BY_KIND.get(g['best_controller'], g['best_controller'])}'s "
+                     f"{g['best']:g} alone)" if "best" in g else " (AFC-CA alone)")
+                  + f": {'met' if g['met'] else 'not met'}" for c, g in s["goal"].items()]
         lines.append("")
-    lines += ["## Terrain", "", res["terrain"], ""]
+    if "limits" in res:
+        lines += ["## The limits of a forward push", "", _limits_text(res), ""]
+    lines += ["## Terrain", "", *_terrain_lines(res), ""]
     path.write_text("\n".join(lines))
+
+
+NAMES_BY_KIND = {"pd": "PD", "afc": "AFC-CA", "ct": "CT", "smc": "SMC", "dob": "DOB", "adrc": "ADRC",
+                 "tdc": "TDC"}
+TERRAIN_LABELS = {"uphill_deg": ("uphill (°)", 1.0), "downhill_deg": ("downhill (°)", 1.0),
+                  "step_down_m": ("step down (cm)", 100.0), "step_up_m": ("step up (cm)", 100.0),
+                  "rough_m": ("rough, peak to peak (cm)", 100.0)}
+
+
+def _limits_text(res: dict[str, Any]) -> str:
+    """The paragraph on the foot-keeping and reach limits, every number from the JSON."""
+    lim = res["limits"]
+    rows = lim["phases"]
+    keep = "; ".join(f"phase {p}: " + ", ".join(
+        (f"> {v:g}" if v >= 400 else f"{v:.0f}") + f" N·s over {d}" for d, v in r["keep_Ns"].items())
+        for p, r in rows.items())
+    reach = ", ".join(f"{r['reach_Ns']:.1f} N·s at phase {p}" for p, r in rows.items())
+    lift = ", ".join(f"{r['hip_speed_mps']:.2f} m/s at phase {p} ({r['lift_impulse_Ns']:.0f} N·s to "
+                     f"reach √(g·l))" for p, r in rows.items())
+    text = (
+        "From the published model alone (`benchmarks/stepping/limits.py`, at the undisturbed walk's state "
+        "where each push begins): the floor's force on the pivot foot, F = m·(ẍ_c, g + z̈_c) − F_push, "
+        "is affine in the action and the push force. **Foot-keeping limit** (some action within the "
+        f"{lim['torque_limit_Nm'][0]:g} N·m limits keeps F_z ≥ 0 and |F_x| ≤ μF_z, μ = {lim['friction']:g}, "
+        f"at the push's first instant): {keep}. The push alone does not lift the foot at the impulses "
+        "measured here: what lifts it is the inner controller's answer to the torso's pitch (every "
+        "joint saturates at the limit within 10 ms of a 10 N·s push, and the floor's force leaves the "
+        "friction cone: the foot slips and the contact switch opens). The layer's ground-reaction-aware "
+        "saturation (step 5 of `controllers/foot_placement.py`: the inner action projected onto "
+        f"F_z ≥ {res['layer_params']['normal_force']:g}·m·g and "
+        f"|F_x| ≤ {res['layer_params']['friction']:g}·F_z "
+        "with the model's one-step prediction, corrected by the last step's measured `ground_force`) "
+        "keeps it. **One-step reach** (the ALIP deadbeat step of L + J·z_torso against the swing leg's "
+        f"reach of {next(iter(rows.values()))['step_limit_m']:.3f} m): {reach}; past it one step cannot "
+        "absorb the push and the recovery takes several steps. **Centripetal lift** (v_hip² > g·l, "
+        f"√(g·l) = {lim['sqrt_gl_mps']:.2f} m/s for l = {lim['leg_m']:g} m): the hip moves at {lift}.")
+    return text
+
+
+def _terrain_lines(res: dict[str, Any]) -> list[str]:
+    t = res.get("terrain")
+    if not isinstance(t, dict) or not t.get("run"):
+        return ["not measured (`--no-terrain`)."]
+    ctrls = res["controllers"]
+    lines = [f"**Unexpected {100 * t['step_down_m']:g} cm step-down** at x = {t['step_at_m']:g} m, "
+             f"{t['step_down_seconds']:g} s from reset (outcome; distance walked):", "",
+             "| controller | alone | with foot placement |", "|---|---|---|"]
+    for entry in ctrls.values():
+        cells = [f"{entry[k]['step_down']['outcome']} ({entry[k]['step_down']['distance_m']:.2f} m)"
+                 for k in ("plain", "fp")]
+        lines.append(f"| {entry['name']} | " + " | ".join(cells) + " |")
+    rows = [e for e in ctrls.values() if "terrain" in e["plain"]]
+    if rows:
+        keys = [s["key"] for s in t["scans"]]
+        lines += ["", f"**Terrain envelopes** (grid scans from below, {t['seconds']:g} s a run, steps "
+                  f"{t['step_down_seconds']:g} s; rough: {t['rough_seeds']} seeds that must all walk, "
+                  f"wavelength {t['rough_wavelength_m']:g} m): alone → with foot placement", "",
+                  "| controller | " + " | ".join(TERRAIN_LABELS[k][0] for k in keys) + " |",
+                  "|---|" + "---|" * len(keys)]
+        for e in rows:
+            cells = []
+            for k in keys:
+                scale = TERRAIN_LABELS[k][1]
+                cells.append(" → ".join(f"{e[v]['terrain'][k]['value'] * scale:g}" for v in ("plain", "fp")))
+            lines.append(f"| {e['name']} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def readme_block(res: dict[str, Any]) -> str:
+    """The README's stepping lines: where stepping helps, where AFC-CA's estimate helps."""
+    s = summary(res)
+    ctrls = res["controllers"]
+    cols = _columns(res)
+    afc = ctrls.get("afc")
+    parts = [f"Generated from `docs/results/stepping.json` ({res['push']['duration_s'] * 1000:g} ms torso "
+             f"pushes in step {res['push']['step']}, largest survived N·s on a "
+             f"{res['push']['grid_Ns']:g} N·s grid; "
+             "[docs/stepping.md](docs/stepping.md)). "]
+    if afc is not None:
+        parts.append("AFC-CA alone → with the ALIP foot-placement layer: " + ", ".join(
+            f"{c} {afc['plain']['pushes'][c]['value']:g} → {afc['fp']['pushes'][c]['value']:g}" for c in cols)
+            + ". ")
+    if s["goal"]:
+        fwd = [(c, g) for c, g in s["goal"].items() if c.startswith("forward")]
+        met = all(g["met"] for _, g in fwd)
+        parts.append(("Goal met" if met else "Goal not met")
+                     + " (≥ 2× the best joint-level controller forward: "
+                     + ", ".join(f"{c} {g['value']:g} vs {g['target']:g}" for c, g in fwd) + "). ")
+    gains = s["stepping_gain"]
+    helped = sum(1 for row in gains.values() for g in row.values() if g > 0)
+    hurt = sum(1 for row in gains.values() for g in row.values() if g < 0)
+    total = sum(len(row) for row in gains.values())
+    parts.append(f"Stepping raises the envelope in {helped} of {total} controller × column cells and lowers "
+                 f"it in {hurt}. ")
+    if s["estimate_gain"]:
+        parts.append("Joint-level rejection (AFC-CA's estimate: AFC-CA against PD, both alone) changes it by "
+                     + ", ".join(f"{c} {g:+g}" for c, g in s["estimate_gain"].items()) + " N·s")
+        if "pd" in ctrls and afc is not None:
+            parts.append("; with the layer around both: " + ", ".join(
+                f"{c} {afc['fp']['pushes'][c]['value'] - ctrls['pd']['fp']['pushes'][c]['value']:+g}"
+                for c in cols) + " N·s")
+        parts.append(". ")
+    t = res.get("terrain")
+    if isinstance(t, dict) and t.get("run"):
+        walked = [e["name"] for e in ctrls.values() if e["plain"]["step_down"]["outcome"] == "walked"]
+        walked_fp = [e["name"] for e in ctrls.values() if e["fp"]["step_down"]["outcome"] == "walked"]
+        parts.append(f"A {100 * t['step_down_m']:g} cm unexpected step-down is walked by "
+                     f"{len(walked)} of {len(ctrls)} controllers alone, {len(walked_fp)} with the layer.")
+    return "".join(parts)
 
 
 def _paragraph(res: dict[str, Any], s: dict[str, Any]) -> str:
