@@ -97,10 +97,53 @@ def test_alip_prediction_matches_mujoco(impulse: float) -> None:
     ("gain", 0.0), ("gain", 3.0), ("gain", float("nan")), ("deadband", -0.1), ("step_min", 0.0),
     ("step_max", -1.0), ("knee_min", 1.5), ("freeze_phase", 0.0), ("settle_time", -1.0),
     ("smoothing", -0.01), ("height", 0.0), ("momentum", -5.0), ("gain", "one"), ("gain", True),
+    ("normal_force", 1.0), ("normal_force", -0.1), ("friction", 0.0), ("friction", float("inf")),
 ])
 def test_bad_parameters_are_named(name: str, value) -> None:
     with pytest.raises(ValueError, match=name):
         FootPlacementParams(**{name: value})
+
+
+def test_ground_force_prediction_matches_mujoco() -> None:
+    """Undisturbed, 2 s: the saturation's one-step prediction of the floor's force on the stance
+    foot (the pivot model plus the last step's residual) matches the next measured ``ground_force``
+    (MuJoCo's contact sensor): median error ≤ 2 N, 95th percentile ≤ 10 N (the weight is 314 N)."""
+    env = Biped5WalkEnv()
+    fp = FootPlacement.from_env(env, inner="afc")
+    obs, _ = env.reset(seed=0)
+    fp.reset()
+    errors = []
+    for _ in range(2000):
+        action = fp(obs)
+        predicted = fp.last["ground_force_predicted"][0].copy()
+        obs, _, terminated, _, info = env.step(action)
+        assert not terminated
+        if obs["foot_contact"][0] == 1.0 and not info["touchdown"] and obs["time_in_step"][0] > 0.05:
+            errors.append(np.abs(obs["ground_force"] - predicted).max())
+    assert len(errors) > 1000
+    assert np.median(errors) <= 2.0 and np.percentile(errors, 95) <= 10.0, (np.median(errors),
+                                                                             np.percentile(errors, 95))
+
+
+def test_saturation_keeps_the_stance_foot_down() -> None:
+    """A 12 N·s forward push over 20 ms at phase 0.5: AFC-CA alone drives its joints to the torque
+    limit, the floor's force leaves the friction cone and the stance foot's contact switch opens
+    (a fall follows); the layer's saturation keeps the switch closed and the robot walks on."""
+    def run(layered: bool) -> tuple[bool, bool]:
+        env = Biped5WalkEnv(disturbance=TorsoImpulse(impulse=12.0, duration=0.02, phase=0.5, step=1))
+        ctrl = FootPlacement.from_env(env, inner="afc") if layered else REGISTRY["afc"].from_env(env)
+        obs, _ = env.reset(seed=0)
+        ctrl.reset()
+        lifted = fell = False
+        while True:
+            obs, _, fell, _, info = env.step(ctrl(obs))
+            start = env.disturbance.start_time
+            if start is not None and info["time"] - start <= 0.05:
+                lifted |= obs["foot_contact"][0] == 0.0
+            if fell or (start is not None and info["time"] - start >= 1.0):
+                return lifted, fell
+    assert run(False) == (True, True)
+    assert run(True) == (False, False)
 
 
 def test_bad_arguments() -> None:

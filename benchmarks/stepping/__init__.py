@@ -21,7 +21,9 @@ the seed:
 
 from __future__ import annotations
 
+import json
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -124,10 +126,12 @@ def _terrain(what: str, sign: float, x: float) -> Any:
 
 
 def terrain_envelopes(kind: str, layered: bool, *, seconds: float, step_seconds: float,
-                      rough_seeds: int, lookahead: int, seed: int) -> dict[str, Any]:
-    """The terrain envelopes of the module doc (rough: every seed must walk)."""
+                      rough_seeds: int, lookahead: int, seed: int, keys=None) -> dict[str, Any]:
+    """The terrain envelopes of the module doc (rough: every seed must walk); ``keys``: a subset."""
     out: dict[str, Any] = {}
     for key, what, sign, grid, top in TERRAIN_SCANS:
+        if keys is not None and key not in keys:
+            continue
         def run_one(x: float, what=what, sign=sign) -> dict[str, Any]:
             if what == "rough":
                 runs = [terrain_run(kind, layered, _terrain(what, sign, x), seconds, seed + k)
@@ -197,7 +201,11 @@ def _pushes(kind: str, layered: bool, *, phases, grid_step, upper, lookahead, st
 
 
 def _unit(task: tuple) -> tuple[tuple, Any, float]:
-    part, kind, layered, kwargs = task
+    part, kind, layered, kwargs = task[:4]
+    cache = task[4] if len(task) > 4 else None
+    name = "_".join(str(x) for x in task[:3] + (kwargs.get("keys", [""])[0],)) + ".json"
+    if cache is not None and (Path(cache) / name).exists():
+        return task[:3] + tuple(kwargs.get("keys", ())), json.loads((Path(cache) / name).read_text()), 0.0
     t0 = time.perf_counter()
     if part in ("pushes", "long_pushes"):
         value = _pushes(kind, layered, **kwargs)
@@ -214,7 +222,13 @@ def _unit(task: tuple) -> tuple[tuple, Any, float]:
         from benchmarks.stepping.limits import limits
 
         value = limits(**kwargs)
-    return task[:3], value, time.perf_counter() - t0
+    if cache is not None:
+        from benchmarks.common import jsonable
+
+        Path(cache).mkdir(parents=True, exist_ok=True)
+        (Path(cache) / name).write_text(json.dumps(jsonable(value)))
+        value = json.loads((Path(cache) / name).read_text())
+    return task[:3] + tuple(kwargs.get("keys", ())), value, time.perf_counter() - t0
 
 
 def best_joint_level(results: dict[str, Any], phases) -> dict[str, Any]:
@@ -232,9 +246,11 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
         seconds: float = 6.0, seed: int = 0, quick: bool = False, terrain: bool = True,
         terrain_inner: tuple[str, ...] = ("pd", "afc"), terrain_seconds: float = 6.0,
         step_down_seconds: float = 6.0, rough_seeds: int = 2, long_duration: float | None = 0.1,
-        jobs: int = 1, log=print) -> dict[str, Any]:
-    """Every inner controller alone and with the layer: undisturbed speed, push envelopes, the
-    limits and (``terrain``) the step-down and the terrain envelopes."""
+        layered_inner: tuple[str, ...] | None = None, jobs: int = 1, cache: str | None = None,
+        log=print) -> dict[str, Any]:
+    """Every inner controller alone and (those in ``layered_inner``, None: all) with the layer:
+    undisturbed speed, push envelopes, the limits and (``terrain``) the step-down and the terrain
+    envelopes. ``cache``: a folder keeping each unit's result, reused by a later call."""
     from concurrent.futures import ProcessPoolExecutor
 
     from benchmarks.common import machine, versions
@@ -243,28 +259,31 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
     t0 = time.perf_counter()
     push_kwargs = dict(phases=phases, grid_step=grid_step, upper=upper, lookahead=lookahead, step=step,
                        duration=duration, after=after, seconds=seconds, seed=seed)
+    layered_inner = inner if layered_inner is None else tuple(k for k in inner if k in layered_inner)
+    terrain_kwargs = {"seconds": terrain_seconds, "step_seconds": step_down_seconds,
+                      "rough_seeds": rough_seeds, "lookahead": 1, "seed": seed}
+    # In priority order: what the goal needs first, the terrain envelopes last.
     tasks: list[tuple] = [("limits", None, None, {"phases": phases, "step": step, "seed": seed}),
                           ("anatomy", None, None, {"kind": "afc", "step": step, "seed": seed})]
-    if long_duration is not None and "afc" in inner:  # the push duration's role: AFC-CA, forward
-        for layered in (False, True):
-            tasks.append(("long_pushes", "afc", layered,
-                          {**push_kwargs, "duration": long_duration, "seconds": 0.0,
-                           "directions": ("forward",)}))
-    for kind in inner:
-        for layered in (False, True):
-            tasks.append(("pushes", kind, layered, push_kwargs))
-            if terrain:
-                tasks.append(("step_down", kind, layered, {"step_seconds": step_down_seconds, "seed": seed}))
-            if terrain and kind in terrain_inner:
-                tasks.append(("terrain", kind, layered,
-                              {"seconds": terrain_seconds, "step_seconds": step_down_seconds,
-                               "rough_seeds": rough_seeds, "lookahead": 1, "seed": seed}))
-    tasks.sort(key=lambda t: (not t[2], t[0] != "terrain", t[0] != "pushes"))  # the longest first
+    tasks += [("pushes", kind, False, push_kwargs) for kind in inner]
+    tasks += [("pushes", kind, True, push_kwargs) for kind in layered_inner if kind == "afc"]
+    if terrain:
+        tasks += [("step_down", kind, layered, {"step_seconds": step_down_seconds, "seed": seed})
+                  for kind in inner for layered in (False, True) if not layered or kind in layered_inner]
+    if long_duration is not None and "afc" in layered_inner:  # the push duration's role: AFC-CA, forward
+        tasks += [("long_pushes", "afc", layered, {**push_kwargs, "duration": long_duration, "seconds": 0.0,
+                                                   "directions": ("forward",)}) for layered in (False, True)]
+    tasks += [("pushes", kind, True, push_kwargs) for kind in layered_inner if kind != "afc"]
+    if terrain:
+        tasks += [("terrain", kind, layered, {**terrain_kwargs, "keys": (key,)})
+                  for kind in terrain_inner if kind in inner for layered in (False, True)
+                  if not layered or kind in layered_inner for key, *_ in TERRAIN_SCANS]
+    tasks = [t + (cache,) for t in tasks]
     done: dict[tuple, Any] = {}
     with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
         for key, value, wall in pool.map(_unit, tasks):
             done[key] = value
-            part, kind, layered = key
+            part, kind, layered = key[:3]
             label = "" if kind is None else f"{NAMES[kind]} {'fp' if layered else 'plain'}"
             extra = ""
             if part in ("pushes", "long_pushes"):
@@ -273,16 +292,20 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
                 extra = value["outcome"]
             elif part == "terrain":
                 extra = " ".join(f"{k} {v['value']:g}" for k, v in value.items())
-            log(f"{part:9s} {label:13s} {extra}  ({wall:.0f} s; {time.perf_counter() - t0:.0f} s)")
+            log(f"{part:11s} {label:13s} {extra}  ({wall:.0f} s; {time.perf_counter() - t0:.0f} s)")
     results: dict[str, Any] = {}
     for kind in inner:
         entry: dict[str, Any] = {"name": NAMES[kind]}
         for layered in (False, True):
+            if ("pushes", kind, layered) not in done:
+                continue
             row = dict(done[("pushes", kind, layered)])
             if terrain:
                 row["step_down"] = done[("step_down", kind, layered)]
-            if ("terrain", kind, layered) in done:
-                row["terrain"] = done[("terrain", kind, layered)]
+            scans = {k: v for key, value in done.items() if key[:3] == ("terrain", kind, layered)
+                     for k, v in value.items()}
+            if scans:
+                row["terrain"] = scans
             entry["fp" if layered else "plain"] = row
         results[kind] = entry
     return {
@@ -296,17 +319,19 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
         "best_joint_level_forward": best_joint_level(results, phases),
         "limits": done[("limits", None, None)],
         "anatomy": done[("anatomy", None, None)],
-        "long_pushes": None if long_duration is None or "afc" not in inner else {
+        "long_pushes": None if ("long_pushes", "afc", True) not in done else {
             "duration_s": long_duration, "kind": "afc",
             "plain": done[("long_pushes", "afc", False)]["pushes"],
             "fp": done[("long_pushes", "afc", True)]["pushes"]},
         "terrain": {"run": terrain, "step_down_m": STEP_DOWN, "step_at_m": STEP_AT,
-                    "step_down_seconds": step_down_seconds, "envelope_inner": list(terrain_inner) if terrain
-                    else [], "seconds": terrain_seconds, "rough_seeds": rough_seeds,
+                    "step_down_seconds": step_down_seconds,
+                    "envelope_inner": [k for k in terrain_inner if k in inner] if terrain else [],
+                    "seconds": terrain_seconds, "rough_seeds": rough_seeds,
                     "rough_wavelength_m": ROUGH_WAVELENGTH, "lookahead": 1,
                     "scans": [{"key": k, "terrain": w, "sign": sg, "grid": g, "max": top}
                               for k, w, sg, g, top in TERRAIN_SCANS]},
         "controllers": results,
         "versions": versions(), "machine": machine(),
+        "layered_inner": list(layered_inner),
         "wall_time_s": time.perf_counter() - t0, "jobs": jobs,
     }

@@ -43,6 +43,10 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--rough-seeds", type=int, default=2, help="rough-ground seeds that must all walk")
     ap.add_argument("--long-duration", type=float, default=0.1,
                     help="the second push duration (AFC-CA, forward columns), s; 0: none")
+    ap.add_argument("--layered-inner", nargs="+", choices=INNER, default=None,
+                    help="inner controllers measured with the layer too (default: all of --inner)")
+    ap.add_argument("--cache", type=Path, default=None,
+                    help="a folder keeping each unit's result; a later run reuses them")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument("--render", action="store_true",
                     help="only regenerate the figure and the report from OUT/stepping.json (no runs)")
@@ -58,7 +62,8 @@ def main(argv: list[str] | None = None) -> dict:
                   seconds=args.seconds, seed=args.seed, terrain=not args.no_terrain,
                   terrain_inner=tuple(args.terrain_inner), terrain_seconds=args.terrain_seconds,
                   step_down_seconds=args.step_down_seconds, rough_seeds=args.rough_seeds, jobs=args.jobs,
-                  long_duration=args.long_duration or None)
+                  long_duration=args.long_duration or None, layered_inner=args.layered_inner,
+                  cache=None if args.cache is None else str(args.cache))
     if args.quick:
         kwargs.update(inner=("afc",), phases=(0.5,), grid_step=4.0, upper=8.0, lookahead=1, after=1.0,
                       seconds=2.0, terrain_inner=(), step_down_seconds=3.0, long_duration=None)

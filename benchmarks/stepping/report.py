@@ -149,6 +149,33 @@ def write_markdown(res: dict[str, Any], path: Path, figure: Path) -> None:
         lines.append("")
     if "limits" in res:
         lines += ["## The limits of a forward push", "", _limits_text(res), ""]
+    if res.get("anatomy"):
+        an = res["anatomy"]
+        who = NAMES_BY_KIND.get(an["kind"], an["kind"])
+        lines += [f"Anatomy ({who}, 20 ms pushes at phase {an['phase']:g}, "
+                  f"the {an['window_s'] * 1000:g} ms from the push's start; outcome 1 s after it):", "",
+                  "| N·s | response | switch opened | least F_z (N) | largest \\|F_x\\|/F_z | "
+                  "torque limit reached (ms) | outcome |", "|---|---|---|---|---|---|---|"]
+        for r in an["runs"]:
+            sat = "—" if r["saturated_ms"] is None else f"{r['saturated_ms']:g}"
+            lines.append(f"| {r['impulse_Ns']:g} | {r['response']} | {'yes' if r['liftoff'] else 'no'} | "
+                         f"{r['least_normal_N']:.0f} | {r['largest_friction_ratio']:.2f} | {sat} | "
+                         f"{r['outcome']} |")
+        lines.append("")
+    if res.get("long_pushes"):
+        lp = res["long_pushes"]
+        name = NAMES_BY_KIND.get(lp["kind"], lp["kind"])
+        fwd = [c for c in cols if c.startswith("forward")]
+        ctrl = ctrls[lp["kind"]]
+        lines += ["**The push's duration** (the same impulse over 20 ms and over "
+                  f"{lp['duration_s'] * 1000:g} ms; {name}, forward, N·s):", "",
+                  "| duration | " + " | ".join(f"{c} alone → with the layer" for c in fwd) + " |",
+                  "|---|" + "---|" * len(fwd),
+                  f"| {push['duration_s'] * 1000:g} ms | " + " | ".join(
+                      f"{ctrl['plain']['pushes'][c]['value']:g} → {ctrl['fp']['pushes'][c]['value']:g}"
+                      for c in fwd) + " |",
+                  f"| {lp['duration_s'] * 1000:g} ms | " + " | ".join(
+                      f"{lp['plain'][c]['value']:g} → {lp['fp'][c]['value']:g}" for c in fwd) + " |", ""]
     lines += ["## Terrain", "", *_terrain_lines(res), ""]
     path.write_text("\n".join(lines))
 
@@ -170,22 +197,37 @@ def _limits_text(res: dict[str, Any]) -> str:
     reach = ", ".join(f"{r['reach_Ns']:.1f} N·s at phase {p}" for p, r in rows.items())
     lift = ", ".join(f"{r['hip_speed_mps']:.2f} m/s at phase {p} ({r['lift_impulse_Ns']:.0f} N·s to "
                      f"reach √(g·l))" for p, r in rows.items())
+    an = res.get("anatomy")
+    inner = [r for r in an["runs"] if r["response"] == "inner"] if an else []
+    first_lift = next((r for r in inner if r["liftoff"]), None)
+    runs = an["runs"] if an else []
+    layer_kept = [r["impulse_Ns"] for r in runs if r["response"] == "layer" and not r["liftoff"]]
+    zero_kept = [r["impulse_Ns"] for r in runs if r["response"] == "zero" and not r["liftoff"]]
+    cause = ""
+    if first_lift is not None:
+        cause = (f" In the anatomy below, AFC-CA alone first opens the stance foot's contact switch at "
+                 f"{first_lift['impulse_Ns']:g} N·s: an action reaches the torque limit "
+                 f"{first_lift['saturated_ms']:g} ms after the push starts and |F_x|/F_z reaches "
+                 f"{first_lift['largest_friction_ratio']:.2f} (the floor's μ is {lim['friction']:g}), so the "
+                 "foot slips and unloads: the inner controller's answer to the torso's pitch, not the push, "
+                 "takes the pivot away. With zero torque on every joint the foot stays on the floor at "
+                 + (", ".join(f"{j:g}" for j in zero_kept) or "none") + " N·s (the robot then collapses: "
+                 "that response keeps the foot but not the walk); with the layer at "
+                 + (", ".join(f"{j:g}" for j in layer_kept) or "none") + " N·s.")
     text = (
         "From the published model alone (`benchmarks/stepping/limits.py`, at the undisturbed walk's state "
         "where each push begins): the floor's force on the pivot foot, F = m·(ẍ_c, g + z̈_c) − F_push, "
         "is affine in the action and the push force. **Foot-keeping limit** (some action within the "
         f"{lim['torque_limit_Nm'][0]:g} N·m limits keeps F_z ≥ 0 and |F_x| ≤ μF_z, μ = {lim['friction']:g}, "
-        f"at the push's first instant): {keep}. The push alone does not lift the foot at the impulses "
-        "measured here: what lifts it is the inner controller's answer to the torso's pitch (every "
-        "joint saturates at the limit within 10 ms of a 10 N·s push, and the floor's force leaves the "
-        "friction cone: the foot slips and the contact switch opens). The layer's ground-reaction-aware "
-        "saturation (step 5 of `controllers/foot_placement.py`: the inner action projected onto "
-        f"F_z ≥ {res['layer_params']['normal_force']:g}·m·g and "
+        f"at the push's first instant): {keep}: far above every push measured here, and five times "
+        "higher for a push five times longer (the limit is on the force)." + cause + " The layer's "
+        "ground-reaction-aware saturation (step 5 of `controllers/foot_placement.py`: the inner action "
+        f"projected onto F_z ≥ {res['layer_params']['normal_force']:g}·m·g and "
         f"|F_x| ≤ {res['layer_params']['friction']:g}·F_z "
         "with the model's one-step prediction, corrected by the last step's measured `ground_force`) "
-        "keeps it. **One-step reach** (the ALIP deadbeat step of L + J·z_torso against the swing leg's "
-        f"reach of {next(iter(rows.values()))['step_limit_m']:.3f} m): {reach}; past it one step cannot "
-        "absorb the push and the recovery takes several steps. **Centripetal lift** (v_hip² > g·l, "
+        "is what keeps it. **One-step reach** (the ALIP deadbeat step of L + J·z_torso against the swing "
+        f"leg's reach of {next(iter(rows.values()))['step_limit_m']:.3f} m): {reach}; past it one step "
+        "cannot absorb the push and the recovery takes several steps. **Centripetal lift** (v_hip² > g·l, "
         f"√(g·l) = {lim['sqrt_gl_mps']:.2f} m/s for l = {lim['leg_m']:g} m): the hip moves at {lift}.")
     return text
 
