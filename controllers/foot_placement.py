@@ -41,8 +41,19 @@ moves where the next foot lands. At every control step, from the observation alo
    is R + Δh·R_h + Δk·R_k since R is linear in them), and the inner controller gets the
    observation with that reference.
 
-With no correction (|D_rule − D_rule(orbit)| inside the dead band) the observation is handed to
-the inner controller unchanged, so an undisturbed walk is the inner controller's, bit for bit.
+5. **Ground-reaction-aware saturation** (``normal_force``, ``friction``): a forward push makes the
+   inner controller drive every joint to its torque limit against the torso's pitch; the floor's
+   force on the point foot then leaves the friction cone and the foot slips and unloads, the pivot
+   is lost and no step can help. With the stance foot as a pivot the floor's force is affine in the
+   action (the published model: D(θ)θ̈ = T − h − G, T = A⁻ᵀ·S·u, F = m·(ẍ_c, g + z̈_c) − F_ext),
+   so its one-step prediction, corrected by the residual of the last step against the measured
+   ``ground_force``, tells whether the inner action keeps F_z ≥ normal_force·m·g and
+   |F_x| ≤ friction·F_z; where not, the action is moved by the least torque-limit-weighted change
+   onto those constraints (:meth:`FootPlacement._keep_loaded`).
+
+With no correction (|D_rule − D_rule(orbit)| inside the dead band, the predicted floor force
+inside its constraints) the observation is handed to the inner controller unchanged and its action
+is applied as it is, so an undisturbed walk is the inner controller's, bit for bit.
 
 The layer is not a plain registry kind (it needs an inner controller): ``controllers.WRAPPERS``
 maps its name ``"fp"`` to it, and a benchmark builds ``FootPlacement.from_env(env, inner="afc")``.
@@ -165,7 +176,9 @@ class FootPlacement:
       gait: the gait whose swing constraint is modified.
       last: the last call's numbers, (N,) arrays: ``momentum`` L, ``com_x`` x_c, ``predicted`` L⁻
         (kg·m²/s, m), ``step_length`` D the step-length command (m), ``delta`` (N, 2) the shift
-        (Δh, Δk) of the swing hip and knee end values (rad).
+        (Δh, Δk) of the swing hip and knee end values (rad); with the saturation on,
+        ``ground_force_predicted`` (N, 2) the predicted (F_x, F_z) of the action applied (N) and
+        ``loaded`` whether the saturation moved it.
     """
 
     def __init__(self, plant: PlantConstants, gait: Gait, inner: Any,
