@@ -435,6 +435,11 @@ def blocks(results_dir: Path) -> dict[str, str]:
         cost = terrain_cost_text(json.loads(walk_file.read_text()))
         if cost:
             out["walking_terrain_cost"] = cost
+    stepping_file = results_dir / "stepping.json"
+    if stepping_file.exists():
+        from benchmarks.stepping.report import readme_block as stepping_block
+
+        out["stepping"] = stepping_block(json.loads(stepping_file.read_text()))
     speed_file = results_dir / "speed.json"
     if speed_file.exists():
         out["speed"] = _speed_block((results_dir / "SPEED.md").read_text(),
@@ -491,6 +496,9 @@ def _runtime_rows(results_dir: Path) -> list[dict[str, Any]]:
          lambda d: d["wall_time_s"], lambda d: d["config"]["quick"]),
         ("walk.json", "python -m benchmarks.walk",
          lambda d: "the simulations (figure and video not included)",
+         lambda d: d["wall_time_s"], lambda d: d["quick"]),
+        ("stepping.json", "python -m benchmarks.stepping",
+         lambda d: f"the simulations, {d.get('jobs', 1)} processes",
          lambda d: d["wall_time_s"], lambda d: d["quick"]),
         ("tuning.json", "python -m benchmarks.tuning", lambda d: "the whole run",
          lambda d: d["wall_time_s"], lambda d: d["quick"]),

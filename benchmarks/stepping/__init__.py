@@ -16,7 +16,24 @@ the seed:
   touchdown within 2 s, for ``--after`` s after the push), **stalled** (no touchdown for 2 s but
   upright) or **fell**; a failure also records whether the stance foot left the floor during
   the push (the push's window plus 30 ms), the touchdowns between the push and the fall, and the
-  step lengths taken.
+  step lengths taken;
+* **the best joint-level controller**: per forward column the largest envelope among the inner
+  controllers alone (this study's own scans, the same protocol): the goal's reference;
+* **limits and anatomy** (``benchmarks/stepping/limits.py``): the largest forward impulse at which
+  any action within the torque limits keeps the stance foot on the floor (20 and 100 ms), the
+  one-step ALIP reach, the hip's speed against √(g·l); and the floor's force on the stance foot
+  during AFC-CA's pushes under AFC-CA, zero torque and the layer;
+* **the push's duration**: AFC-CA's forward envelopes with ``--long-duration`` s pushes;
+* **terrain**: the 4 cm unexpected step-down (``Steps([-0.04], [1.5])``, ``--step-down-seconds`` s)
+  for every inner controller, and for ``--terrain-inner`` the envelopes of slopes up and down, a
+  step down and up at x = 1.5 m and rough ground (``--rough-seeds`` seeds that must all walk,
+  wavelength 0.5 m), each a grid scan from below, alone and with the layer.
+
+Units run in ``--jobs`` processes (one per controller × layer × part, in priority order: the
+limits, the joint-level scans, AFC-CA with the layer, the step-down, the 100 ms pushes, the other
+layered controllers (``--layered-inner``), the terrain envelopes); the results do not depend on it
+(every run is its own env, reset with the seed). ``--cache DIR`` keeps each unit's result in DIR
+and a later run reuses it (keyed by the unit alone: one folder per configuration).
 """
 
 from __future__ import annotations
@@ -264,7 +281,8 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
                       "rough_seeds": rough_seeds, "lookahead": 1, "seed": seed}
     # In priority order: what the goal needs first, the terrain envelopes last.
     tasks: list[tuple] = [("limits", None, None, {"phases": phases, "step": step, "seed": seed}),
-                          ("anatomy", None, None, {"kind": "afc", "step": step, "seed": seed})]
+                          ("anatomy", None, None, {"kind": "afc", "step": step, "seed": seed,
+                                                   **({"impulses": (8.0,)} if quick else {})})]
     tasks += [("pushes", kind, False, push_kwargs) for kind in inner]
     tasks += [("pushes", kind, True, push_kwargs) for kind in layered_inner if kind == "afc"]
     if terrain:

@@ -101,7 +101,12 @@ METHOD = (
     "deadbeat, the touchdown's m·D·ż_c⁻ included, referenced to the orbit, dead band, limits, "
     "reach, low-pass); and shifts the last three Bezier coefficients of the swing hip and knee "
     "to land the foot there, recomputing θ̄, θ̇̄, θ̈̄ with the env's own R·f before the inner "
-    "controller sees them.")
+    "controller sees them. Then it keeps the stance foot on the floor: from the published model "
+    "(the pivot's dynamics, the floor's force affine in the action) and the last step's residual "
+    "against the measured `ground_force`, it predicts the floor's force of the inner action and, "
+    "where it would leave F_z ≥ normal_force·m·g or |F_x| ≤ friction·F_z, moves the action by the "
+    "least torque-limit-weighted change onto those constraints (the ground-reaction-aware "
+    "saturation).")
 
 
 def _marks(entry: dict[str, Any], column: str) -> list[str]:
