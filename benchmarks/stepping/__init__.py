@@ -248,6 +248,13 @@ def _unit(task: tuple) -> tuple[tuple, Any, float]:
     return task[:3] + tuple(kwargs.get("keys", ())), value, time.perf_counter() - t0
 
 
+def _cache_span(cache: str) -> dict[str, Any]:
+    """How many unit results the cache holds and the span of their writing (s): the computation's
+    wall time when the study was assembled from the cache."""
+    times = sorted(path.stat().st_mtime for path in Path(cache).glob("*.json"))
+    return {"units": len(times), "span_s": times[-1] - times[0] if times else 0.0}
+
+
 def best_joint_level(results: dict[str, Any], phases) -> dict[str, Any]:
     """Per forward column the largest envelope among the inner controllers alone, and which."""
     out = {}
@@ -352,4 +359,5 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
         "versions": versions(), "machine": machine(),
         "layered_inner": list(layered_inner),
         "wall_time_s": time.perf_counter() - t0, "jobs": jobs,
+        "cache": None if cache is None else _cache_span(cache),
     }

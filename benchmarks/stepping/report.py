@@ -128,7 +128,10 @@ def write_markdown(res: dict[str, Any], path: Path, figure: Path) -> None:
              f"Walked: upright with a touchdown within {push['stall_s']:g} s, for "
              f"{push['survive_after_s']:g} s after the push; stalled: no touchdown for "
              f"{push['stall_s']:g} s but upright; fell. Seed {res['seed']}; "
-             f"{res['machine'].get('platform', '')}; wall time {res['wall_time_s']:.0f} s.", "",
+             f"{res['machine'].get('platform', '')}; wall time {res['wall_time_s']:.0f} s"
+             + (f" (assembled from a cache of {res['cache']['units']} unit results written over "
+                f"{res['cache']['span_s']:.0f} s, {res.get('jobs', 1)} processes on a shared machine)"
+                if res.get("cache") else "") + ".", "",
              "## Envelopes (N·s): without → with foot placement", "",
              "| controller | " + " | ".join(cols) + " | speed (m/s) |",
              "|---|" + "---|" * (len(cols) + 1)]
