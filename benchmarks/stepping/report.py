@@ -28,6 +28,8 @@ def summary(res: dict[str, Any]) -> dict[str, Any]:
     cols = _columns(res)
     out: dict[str, Any] = {"stepping_gain": {}, "estimate_gain": {}, "goal": {}, "failures": {}}
     for kind, entry in ctrls.items():
+        if "fp" not in entry:
+            continue
         fp, plain = entry["fp"]["pushes"], entry["plain"]["pushes"]
         out["stepping_gain"][kind] = {c: fp[c]["value"] - plain[c]["value"] for c in cols}
     if "afc" in ctrls and "pd" in ctrls:
@@ -50,6 +52,8 @@ def summary(res: dict[str, Any]) -> dict[str, Any]:
         lift = tds = total = 0
         for entry in ctrls.values():
             for c in cols:
+                if "fp" not in entry:
+                    continue
                 env = entry["fp"]["pushes"][c]
                 first = next((x for x in env["cells"] if x["impulse_Ns"] == env["first_failure"]), None)
                 if first is None or not c.startswith(direction):
@@ -75,8 +79,12 @@ def plot(res: dict[str, Any], path: Path) -> None:
         for i, entry in enumerate(ctrls.values()):
             x = np.arange(len(phases)) + (i - (len(ctrls) - 1) / 2) * width
             plain = [entry["plain"]["pushes"][f"{direction}@{p:g}"]["value"] for p in phases]
-            layered = [entry["fp"]["pushes"][f"{direction}@{p:g}"]["value"] for p in phases]
-            bars = ax.bar(x, layered, width * 0.9, label=entry["name"], alpha=0.85)
+            if "fp" in entry:
+                layered = [entry["fp"]["pushes"][f"{direction}@{p:g}"]["value"] for p in phases]
+            else:  # not measured with the layer: an empty bar at the joint-level value
+                layered = plain
+            label = entry["name"] + ("" if "fp" in entry else " (alone)")
+            bars = ax.bar(x, layered, width * 0.9, label=label, alpha=0.85 if "fp" in entry else 0.25)
             ax.scatter(x, plain, marker="_", s=120, color="k", zorder=3)
             del bars
         if direction == "forward":
@@ -110,7 +118,8 @@ METHOD = (
 
 
 def _marks(entry: dict[str, Any], column: str) -> list[str]:
-    return ["".join(MARK[x["outcome"]] for x in entry[k]["pushes"][column]["cells"]) for k in ("plain", "fp")]
+    return ["".join(MARK[x["outcome"]] for x in entry[k]["pushes"][column]["cells"]) if k in entry else "—"
+            for k in ("plain", "fp")]
 
 
 def write_markdown(res: dict[str, Any], path: Path, figure: Path) -> None:
@@ -136,9 +145,10 @@ def write_markdown(res: dict[str, Any], path: Path, figure: Path) -> None:
              "| controller | " + " | ".join(cols) + " | speed (m/s) |",
              "|---|" + "---|" * (len(cols) + 1)]
     for entry in ctrls.values():
-        row = [f"{_cell(entry['plain']['pushes'][c])} → {_cell(entry['fp']['pushes'][c])}" for c in cols]
-        speeds = [entry[k]["walk"]["speed_mps"] for k in ("plain", "fp")]
-        speed = " → ".join("fell" if v is None else f"{v:.3f}" for v in speeds)
+        row = [f"{_cell(entry['plain']['pushes'][c])} → "
+               + (_cell(entry["fp"]["pushes"][c]) if "fp" in entry else "—") for c in cols]
+        speeds = [entry[k]["walk"]["speed_mps"] if k in entry else "—" for k in ("plain", "fp")]
+        speed = " → ".join(v if isinstance(v, str) else "fell" if v is None else f"{v:.3f}" for v in speeds)
         lines.append(f"| {entry['name']} | " + " | ".join(row) + f" | {speed} |")
     lines += ["", f"![envelopes]({os.path.relpath(figure, path.parent)})", "",
               "Cells per grid impulse (w walked, s stalled, f fell; without / with the layer):", ""]
@@ -250,7 +260,7 @@ def _terrain_lines(res: dict[str, Any]) -> list[str]:
              "| controller | alone | with foot placement |", "|---|---|---|"]
     for entry in ctrls.values():
         cells = [f"{entry[k]['step_down']['outcome']} ({entry[k]['step_down']['distance_m']:.2f} m)"
-                 for k in ("plain", "fp")]
+                 if k in entry else "not measured" for k in ("plain", "fp")]
         lines.append(f"| {entry['name']} | " + " | ".join(cells) + " |")
     rows = [e for e in ctrls.values() if "terrain" in e["plain"]]
     if rows:
@@ -306,9 +316,12 @@ def readme_block(res: dict[str, Any]) -> str:
     t = res.get("terrain")
     if isinstance(t, dict) and t.get("run"):
         walked = [e["name"] for e in ctrls.values() if e["plain"]["step_down"]["outcome"] == "walked"]
-        walked_fp = [e["name"] for e in ctrls.values() if e["fp"]["step_down"]["outcome"] == "walked"]
+        layered = [e for e in ctrls.values() if "fp" in e]
+        walked_fp = [e["name"] for e in layered if e["fp"]["step_down"]["outcome"] == "walked"]
         parts.append(f"A {100 * t['step_down_m']:g} cm unexpected step-down is walked by "
-                     f"{len(walked)} of {len(ctrls)} controllers alone, {len(walked_fp)} with the layer.")
+                     f"{len(walked)} of {len(ctrls)} controllers alone, and with the layer by "
+                     f"{len(walked_fp)} of the "
+                     f"{len(layered)} measured with it ({', '.join(e['name'] for e in layered)}).")
     return "".join(parts)
 
 
@@ -346,7 +359,7 @@ def _paragraph(res: dict[str, Any], s: dict[str, Any]) -> str:
                  "change the outcome; stepping then has nothing to act on. ")
     backward = s["failures"].get("backward", {})
     if backward.get("first_failures"):
-        stalls = sum(1 for e in ctrls.values() for c, v in e["fp"]["pushes"].items()
+        stalls = sum(1 for e in ctrls.values() if "fp" in e for c, v in e["fp"]["pushes"].items()
                      if c.startswith("backward") and v["first_failure"] is not None
                      and next(x for x in v["cells"] if x["impulse_Ns"] == v["first_failure"])["outcome"]
                      == "stalled")
