@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--seconds", type=float, default=6.0, help="length of the undisturbed walk, s")
     ap.add_argument("--seed", type=int, default=0, help="env reset seed")
     ap.add_argument("--no-terrain", action="store_true", help="skip the step-down and the terrain envelopes")
-    ap.add_argument("--terrain-inner", nargs="+", choices=INNER, default=["pd", "afc"],
+    ap.add_argument("--terrain-inner", nargs="*", choices=INNER, default=["pd", "afc"],
                     help="inner controllers of the terrain envelopes")
     ap.add_argument("--terrain-seconds", type=float, default=6.0, help="length of a terrain run, s")
     ap.add_argument("--step-down-seconds", type=float, default=6.0,
@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--rough-seeds", type=int, default=2, help="rough-ground seeds that must all walk")
     ap.add_argument("--long-duration", type=float, default=0.1,
                     help="the second push duration (AFC-CA, forward columns), s; 0: none")
-    ap.add_argument("--layered-inner", nargs="+", choices=INNER, default=None,
+    ap.add_argument("--layered-inner", nargs="*", choices=INNER, default=None,
                     help="inner controllers measured with the layer too (default: all of --inner)")
     ap.add_argument("--cache", type=Path, default=None,
                     help="a folder keeping each unit's result; a later run reuses them")

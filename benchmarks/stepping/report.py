@@ -35,7 +35,7 @@ def summary(res: dict[str, Any]) -> dict[str, Any]:
     if "afc" in ctrls and "pd" in ctrls:
         out["estimate_gain"] = {c: ctrls["afc"]["plain"]["pushes"][c]["value"]
                                 - ctrls["pd"]["plain"]["pushes"][c]["value"] for c in cols}
-    if "afc" in ctrls:
+    if "afc" in ctrls and "fp" in ctrls["afc"]:
         afc = ctrls["afc"]
         for c in cols:
             value = afc["fp"]["pushes"][c]["value"]
@@ -232,13 +232,20 @@ def _limits_text(res: dict[str, Any]) -> str:
                  + (", ".join(f"{j:g}" for j in zero_kept) or "none") + " N·s (the robot then collapses: "
                  "that response keeps the foot but not the walk); with the layer at "
                  + (", ".join(f"{j:g}" for j in layer_kept) or "none") + " N·s.")
+    layered_runs = [r for r in runs if r["response"] == "layer"]
+    slide = ""
+    if layered_runs:
+        slide = (f" With the layer the least F_z over those pushes is "
+                 f"{min(r['least_normal_N'] for r in layered_runs):.0f} N, while |F_x|/F_z still touches "
+                 f"{max(r['largest_friction_ratio'] for r in layered_runs):.2f} (the prediction is one step "
+                 "late and the motors' current loop lags: the foot can slide briefly, but stays loaded).")
     text = (
         "From the published model alone (`benchmarks/stepping/limits.py`, at the undisturbed walk's state "
         "where each push begins): the floor's force on the pivot foot, F = m·(ẍ_c, g + z̈_c) − F_push, "
         "is affine in the action and the push force. **Foot-keeping limit** (some action within the "
         f"{lim['torque_limit_Nm'][0]:g} N·m limits keeps F_z ≥ 0 and |F_x| ≤ μF_z, μ = {lim['friction']:g}, "
-        f"at the push's first instant): {keep}: far above every push measured here, and five times "
-        "higher for a push five times longer (the limit is on the force)." + cause + " The layer's "
+        f"at the push's first instant): {keep}: far above every push measured here; the limit is on the "
+        "push's force J/T, so it grows with the push's duration." + cause + slide + " The layer's "
         "ground-reaction-aware saturation (step 5 of `controllers/foot_placement.py`: the inner action "
         f"projected onto F_z ≥ {res['layer_params']['normal_force']:g}·m·g and "
         f"|F_x| ≤ {res['layer_params']['friction']:g}·F_z "
@@ -289,7 +296,7 @@ def readme_block(res: dict[str, Any]) -> str:
              f"pushes in step {res['push']['step']}, largest survived N·s on a "
              f"{res['push']['grid_Ns']:g} N·s grid; "
              "[docs/stepping.md](docs/stepping.md)). "]
-    if afc is not None:
+    if afc is not None and "fp" in afc:
         parts.append("AFC-CA alone → with the ALIP foot-placement layer: " + ", ".join(
             f"{c} {afc['plain']['pushes'][c]['value']:g} → {afc['fp']['pushes'][c]['value']:g}" for c in cols)
             + ". ")
@@ -308,7 +315,7 @@ def readme_block(res: dict[str, Any]) -> str:
     if s["estimate_gain"]:
         parts.append("Joint-level rejection (AFC-CA's estimate: AFC-CA against PD, both alone) changes it by "
                      + ", ".join(f"{c} {g:+g}" for c, g in s["estimate_gain"].items()) + " N·s")
-        if "pd" in ctrls and afc is not None:
+        if "fp" in ctrls.get("pd", {}) and afc is not None and "fp" in afc:
             parts.append("; with the layer around both: " + ", ".join(
                 f"{c} {afc['fp']['pushes'][c]['value'] - ctrls['pd']['fp']['pushes'][c]['value']:+g}"
                 for c in cols) + " N·s")
