@@ -56,26 +56,34 @@ LIFTOFF_MARGIN = 0.03  # s after the push's end within which a stance-foot lifto
 STEP_AT = 1.5  # m: where the terrain's step is (the walking benchmark's)
 STEP_DOWN = 0.04  # m: the unexpected step-down every inner controller meets
 ROUGH_WAVELENGTH = 0.5  # m
+# Layer parameters measured beside the defaults (AFC-CA, push envelopes): a friction bound of 0.5
+# leaves more margin to the floor's 0.9 (the prediction is one step late and the motors lag), at the
+# price of acting in the undisturbed walk too (the defaults' 0.6 never does, so that walk is AFC-CA's
+# bit for bit).
+VARIANTS = ({"friction": 0.5},)
 # The terrain envelopes' grids: (key, terrain of x, grid step, top), x in deg or m.
 TERRAIN_SCANS = (("uphill_deg", "slope", 1.0, 2.0, 12.0), ("downhill_deg", "slope", -1.0, 2.0, 12.0),
                  ("step_down_m", "step", -1.0, 0.02, 0.12), ("step_up_m", "step", 1.0, 0.02, 0.12),
                  ("rough_m", "rough", 1.0, 0.02, 0.12))
 
 
-def _controller(kind: str, layered: bool, env: Any) -> Any:
+def _controller(kind: str, layered: bool, env: Any, layer: dict[str, Any] | None = None) -> Any:
+    """``kind`` at its defaults, alone or inside the layer (its defaults, or ``layer``'s values)."""
     from controllers import REGISTRY, WRAPPERS
 
-    return WRAPPERS["fp"].from_env(env, inner=kind) if layered else REGISTRY[kind].from_env(env)
+    if layered:
+        return WRAPPERS["fp"].from_env(env, inner=kind, **dict(layer or {}))
+    return REGISTRY[kind].from_env(env)
 
 
 def episode(kind: str, layered: bool, impulse: float, phase: float, *, step: int, duration: float,
-            after: float, seed: int) -> dict[str, Any]:
+            after: float, seed: int, layer: dict[str, Any] | None = None) -> dict[str, Any]:
     """One push (``impulse`` N·s, + forward) at ``phase`` of step ``step``; its outcome."""
     from biped_env.walking.env import Biped5WalkEnv
     from biped_env.world.disturbances import TorsoImpulse
 
     env = Biped5WalkEnv(disturbance=TorsoImpulse(impulse=impulse, duration=duration, phase=phase, step=step))
-    ctrl = _controller(kind, layered, env)
+    ctrl = _controller(kind, layered, env, layer)
     obs, _ = env.reset(seed=seed)
     ctrl.reset()
     last_touchdown, push_t, liftoff, lengths, commanded = 0.0, None, False, [], []
@@ -201,7 +209,7 @@ def mean_speed(kind: str, layered: bool, seconds: float, seed: int) -> dict[str,
 
 
 def _pushes(kind: str, layered: bool, *, phases, grid_step, upper, lookahead, step, duration, after,
-            seconds, seed, directions=("forward", "backward")) -> dict[str, Any]:
+            seconds, seed, directions=("forward", "backward"), layer=None) -> dict[str, Any]:
     """One unit: the undisturbed walk (``seconds`` > 0) and the push envelopes of ``kind`` alone or
     layered."""
     walk = mean_speed(kind, layered, seconds, seed) if seconds > 0 else None
@@ -212,7 +220,7 @@ def _pushes(kind: str, layered: bool, *, phases, grid_step, upper, lookahead, st
         for phase in phases:
             def run_one(j: float, phase=phase, sign=sign) -> dict[str, Any]:
                 return episode(kind, layered, sign * j, phase, step=step, duration=duration,
-                               after=after, seed=seed)
+                               after=after, seed=seed, layer=layer)
             envelopes[f"{direction}@{phase:g}"] = scan(run_one, grid_step, upper, lookahead)
     return {"walk": walk, "pushes": envelopes}
 
@@ -220,11 +228,13 @@ def _pushes(kind: str, layered: bool, *, phases, grid_step, upper, lookahead, st
 def _unit(task: tuple) -> tuple[tuple, Any, float]:
     part, kind, layered, kwargs = task[:4]
     cache = task[4] if len(task) > 4 else None
-    name = "_".join(str(x) for x in task[:3] + (kwargs.get("keys", [""])[0],)) + ".json"
+    kwargs = dict(kwargs)
+    tag = kwargs.pop("tag", "")  # a unit's name beside its part, kind and layer
+    name = "_".join(str(x) for x in task[:3] + (kwargs.get("keys", [tag])[0],)) + ".json"
     if cache is not None and (Path(cache) / name).exists():
         return task[:3] + tuple(kwargs.get("keys", ())), json.loads((Path(cache) / name).read_text()), 0.0
     t0 = time.perf_counter()
-    if part in ("pushes", "long_pushes"):
+    if part in ("pushes", "long_pushes", "variant_pushes"):
         value = _pushes(kind, layered, **kwargs)
     elif part == "anatomy":
         from benchmarks.stepping.limits import anatomy
@@ -270,11 +280,13 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
         seconds: float = 6.0, seed: int = 0, quick: bool = False, terrain: bool = True,
         terrain_inner: tuple[str, ...] = ("pd", "afc"), terrain_seconds: float = 6.0,
         step_down_seconds: float = 6.0, rough_seeds: int = 2, long_duration: float | None = 0.1,
-        layered_inner: tuple[str, ...] | None = None, jobs: int = 1, cache: str | None = None,
-        log=print) -> dict[str, Any]:
+        layered_inner: tuple[str, ...] | None = None, variants: tuple[dict[str, Any], ...] = VARIANTS,
+        jobs: int = 1, cache: str | None = None, log=print) -> dict[str, Any]:
     """Every inner controller alone and (those in ``layered_inner``, None: all) with the layer:
     undisturbed speed, push envelopes, the limits and (``terrain``) the step-down and the terrain
-    envelopes. ``cache``: a folder keeping each unit's result, reused by a later call."""
+    envelopes; ``variants``: layer parameters other than the defaults, around AFC-CA, push envelopes
+    only (one unit per column). ``cache``: a folder keeping each unit's result, reused by a later
+    call."""
     from concurrent.futures import ProcessPoolExecutor
 
     from benchmarks.common import machine, versions
@@ -298,6 +310,15 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
     if long_duration is not None and "afc" in layered_inner:  # the push duration's role: AFC-CA, forward
         tasks += [("long_pushes", "afc", layered, {**push_kwargs, "duration": long_duration, "seconds": 0.0,
                                                    "directions": ("forward",)}) for layered in (False, True)]
+    variant_tasks = []
+    if "afc" in layered_inner:
+        for variant in variants:
+            tag = "_".join(f"{k}{v:g}" for k, v in sorted(variant.items()))
+            variant_tasks += [("variant_pushes", "afc", True,
+                               {**push_kwargs, "seconds": 0.0, "phases": (phase,), "directions": (d,),
+                                "layer": dict(variant), "tag": f"{tag}_{d}@{phase:g}"})
+                              for d in ("forward", "backward") for phase in phases]
+    tasks += variant_tasks
     tasks += [("pushes", kind, True, push_kwargs) for kind in layered_inner if kind != "afc"]
     if terrain:
         tasks += [("terrain", kind, layered, {**terrain_kwargs, "keys": (key,)})
@@ -305,13 +326,17 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
                   if not layered or kind in layered_inner for key, *_ in TERRAIN_SCANS]
     tasks = [t + (cache,) for t in tasks]
     done: dict[tuple, Any] = {}
+    variant_done: dict[str, dict[str, Any]] = {}
     with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
-        for key, value, wall in pool.map(_unit, tasks):
+        for task, (key, value, wall) in zip(tasks, pool.map(_unit, tasks), strict=True):
+            if key[0] == "variant_pushes":
+                variant_done.setdefault(task[3]["tag"].rsplit("_", 1)[0], {}).update(value["pushes"])
+                continue
             done[key] = value
             part, kind, layered = key[:3]
             label = "" if kind is None else f"{NAMES[kind]} {'fp' if layered else 'plain'}"
             extra = ""
-            if part in ("pushes", "long_pushes"):
+            if part in ("pushes", "long_pushes", "variant_pushes"):
                 extra = " ".join(f"{k} {v['value']:g}" for k, v in value["pushes"].items())
             elif part == "step_down":
                 extra = value["outcome"]
@@ -358,6 +383,9 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
         "controllers": results,
         "versions": versions(), "machine": machine(),
         "layered_inner": list(layered_inner),
+        "variants": [{"kind": "afc", "layer": dict(v),
+                      "pushes": variant_done["_".join(f"{k}{x:g}" for k, x in sorted(v.items()))]}
+                     for v in variants if "afc" in layered_inner],
         "wall_time_s": time.perf_counter() - t0, "jobs": jobs,
         "cache": None if cache is None else _cache_span(cache),
     }

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from benchmarks.common import jsonable
-from benchmarks.stepping import INNER, PHASES, run
+from benchmarks.stepping import INNER, PHASES, VARIANTS, run
 from benchmarks.stepping.report import plot, write_markdown
 
 
@@ -41,6 +41,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--step-down-seconds", type=float, default=6.0,
                     help="length of a step-down/up run (the step at x = 1.5 m), s")
     ap.add_argument("--rough-seeds", type=int, default=2, help="rough-ground seeds that must all walk")
+    ap.add_argument("--no-variants", action="store_true",
+                    help="skip the layer's parameter variants around AFC-CA (benchmarks.stepping.VARIANTS)")
     ap.add_argument("--long-duration", type=float, default=0.1,
                     help="the second push duration (AFC-CA, forward columns), s; 0: none")
     ap.add_argument("--layered-inner", nargs="*", choices=INNER, default=None,
@@ -63,10 +65,12 @@ def main(argv: list[str] | None = None) -> dict:
                   terrain_inner=tuple(args.terrain_inner), terrain_seconds=args.terrain_seconds,
                   step_down_seconds=args.step_down_seconds, rough_seeds=args.rough_seeds, jobs=args.jobs,
                   long_duration=args.long_duration or None, layered_inner=args.layered_inner,
-                  cache=None if args.cache is None else str(args.cache))
+                  cache=None if args.cache is None else str(args.cache),
+                  variants=() if args.no_variants else VARIANTS)
     if args.quick:
         kwargs.update(inner=("afc",), phases=(0.5,), grid_step=4.0, upper=8.0, lookahead=1, after=1.0,
-                      seconds=2.0, terrain_inner=(), step_down_seconds=3.0, long_duration=None)
+                      seconds=2.0, terrain_inner=(), step_down_seconds=3.0, long_duration=None,
+                      variants=())
     res = jsonable(run(quick=args.quick, log=lambda line: print(line, file=sys.stderr, flush=True), **kwargs))
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "stepping.json").write_text(json.dumps(res, indent=1) + "\n")

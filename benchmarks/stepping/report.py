@@ -165,6 +165,21 @@ def write_markdown(res: dict[str, Any], path: Path, figure: Path) -> None:
                      f"{g['best']:g} alone)" if "best" in g else " (AFC-CA alone)")
                   + f": {'met' if g['met'] else 'not met'}" for c, g in s["goal"].items()]
         lines.append("")
+    for variant in res.get("variants", []):
+        name = NAMES_BY_KIND.get(variant["kind"], variant["kind"])
+        params = ", ".join(f"{k} = {v:g}" for k, v in variant["layer"].items())
+        goal = s["goal"]
+        lines += [f"**{name} with the layer at {params}** (the other parameters at their defaults; push "
+                  "envelopes only):", "",
+                  "| column | default layer | " + params + " | goal |", "|---|---|---|---|"]
+        for c in cols:
+            value = variant["pushes"][c]["value"]
+            target = goal.get(c, {}).get("target")
+            met = "" if target is None else (f"≥ {target:g}: " + ("met" if value >= target else "not met"))
+            entry = ctrls[variant["kind"]]
+            default = _cell(entry["fp"]["pushes"][c]) if "fp" in entry else "—"
+            lines.append(f"| {c} | {default} | {_cell(variant['pushes'][c])} | {met} |")
+        lines.append("")
     if "limits" in res:
         lines += ["## The limits of a forward push", "", _limits_text(res), ""]
     if res.get("anatomy"):
