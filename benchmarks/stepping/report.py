@@ -321,6 +321,15 @@ def readme_block(res: dict[str, Any]) -> str:
         parts.append(("Goal met" if met else "Goal not met")
                      + " (≥ 2× the best joint-level controller forward: "
                      + ", ".join(f"{c} {g['value']:g} vs {g['target']:g}" for c, g in fwd) + "). ")
+    for variant in res.get("variants", []):
+        params = ", ".join(f"{k} = {v:g}" for k, v in variant["layer"].items())
+        fwd = [(c, g["target"], variant["pushes"][c]["value"]) for c, g in s["goal"].items()
+               if c.startswith("forward")]
+        back = [(c, g["target"], variant["pushes"][c]["value"]) for c, g in s["goal"].items()
+                if c.startswith("backward")]
+        met = all(v >= t for _, t, v in fwd + back)
+        parts.append(f"With the layer at {params}: " + ", ".join(f"{c} {v:g}" for c, _, v in fwd + back)
+                     + (" (goal met in every column). " if met else " (goal not met in every column). "))
     gains = s["stepping_gain"]
     helped = sum(1 for row in gains.values() for g in row.values() if g > 0)
     hurt = sum(1 for row in gains.values() for g in row.values() if g < 0)
