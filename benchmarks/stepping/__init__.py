@@ -60,7 +60,15 @@ ROUGH_WAVELENGTH = 0.5  # m
 # leaves more margin to the floor's 0.9 (the prediction is one step late and the motors lag), at the
 # price of acting in the undisturbed walk too (the defaults' 0.6 never does, so that walk is AFC-CA's
 # bit for bit).
-VARIANTS = ({"friction": 0.5},)
+# Deadband 1 m turns the stepping off (the saturation alone), normal_force 0 the saturation (the
+# stepping alone): forward columns only, to tell the two parts apart.
+VARIANTS = ({"layer": {"friction": 0.5}, "directions": ("forward", "backward")},
+            {"layer": {"deadband": 1.0}, "directions": ("forward",)},
+            {"layer": {"normal_force": 0.0}, "directions": ("forward",)})
+
+
+def _tag(layer: dict[str, Any]) -> str:
+    return "_".join(f"{k}{v:g}" for k, v in sorted(layer.items()))
 # The terrain envelopes' grids: (key, terrain of x, grid step, top), x in deg or m.
 TERRAIN_SCANS = (("uphill_deg", "slope", 1.0, 2.0, 12.0), ("downhill_deg", "slope", -1.0, 2.0, 12.0),
                  ("step_down_m", "step", -1.0, 0.02, 0.12), ("step_up_m", "step", 1.0, 0.02, 0.12),
@@ -313,11 +321,11 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
     variant_tasks = []
     if "afc" in layered_inner:
         for variant in variants:
-            tag = "_".join(f"{k}{v:g}" for k, v in sorted(variant.items()))
+            tag = _tag(variant["layer"])
             variant_tasks += [("variant_pushes", "afc", True,
                                {**push_kwargs, "seconds": 0.0, "phases": (phase,), "directions": (d,),
-                                "layer": dict(variant), "tag": f"{tag}_{d}@{phase:g}"})
-                              for d in ("forward", "backward") for phase in phases]
+                                "layer": dict(variant["layer"]), "tag": f"{tag}_{d}@{phase:g}"})
+                              for d in variant["directions"] for phase in phases]
     tasks += variant_tasks
     tasks += [("pushes", kind, True, push_kwargs) for kind in layered_inner if kind != "afc"]
     if terrain:
@@ -383,8 +391,7 @@ def run(*, inner: tuple[str, ...] = INNER, phases: tuple[float, ...] = PHASES, g
         "controllers": results,
         "versions": versions(), "machine": machine(),
         "layered_inner": list(layered_inner),
-        "variants": [{"kind": "afc", "layer": dict(v),
-                      "pushes": variant_done["_".join(f"{k}{x:g}" for k, x in sorted(v.items()))]}
+        "variants": [{"kind": "afc", "layer": dict(v["layer"]), "pushes": variant_done[_tag(v["layer"])]}
                      for v in variants if "afc" in layered_inner],
         "wall_time_s": time.perf_counter() - t0, "jobs": jobs,
         "cache": None if cache is None else _cache_span(cache),

@@ -173,6 +173,8 @@ def write_markdown(res: dict[str, Any], path: Path, figure: Path) -> None:
                   "envelopes only):", "",
                   "| column | default layer | " + params + " | goal |", "|---|---|---|---|"]
         for c in cols:
+            if c not in variant["pushes"]:
+                continue
             value = variant["pushes"][c]["value"]
             target = goal.get(c, {}).get("target")
             met = "" if target is None else (f"≥ {target:g}: " + ("met" if value >= target else "not met"))
@@ -323,13 +325,14 @@ def readme_block(res: dict[str, Any]) -> str:
                      + ", ".join(f"{c} {g['value']:g} vs {g['target']:g}" for c, g in fwd) + "). ")
     for variant in res.get("variants", []):
         params = ", ".join(f"{k} = {v:g}" for k, v in variant["layer"].items())
-        fwd = [(c, g["target"], variant["pushes"][c]["value"]) for c, g in s["goal"].items()
-               if c.startswith("forward")]
-        back = [(c, g["target"], variant["pushes"][c]["value"]) for c, g in s["goal"].items()
-                if c.startswith("backward")]
-        met = all(v >= t for _, t, v in fwd + back)
-        parts.append(f"With the layer at {params}: " + ", ".join(f"{c} {v:g}" for c, _, v in fwd + back)
-                     + (" (goal met in every column). " if met else " (goal not met in every column). "))
+        rows = [(c, g["target"], variant["pushes"][c]["value"]) for c, g in s["goal"].items()
+                if c in variant["pushes"]]
+        met = all(v >= t for _, t, v in rows)
+        what = {"deadband": " (no stepping: the saturation alone)",
+                "normal_force": " (no saturation: the stepping alone)"}
+        note = "".join(w for k, w in what.items() if k in variant["layer"])
+        parts.append(f"With the layer at {params}{note}: " + ", ".join(f"{c} {v:g}" for c, _, v in rows)
+                     + (" (goal met in these columns). " if met else " (goal not met in all of these). "))
     gains = s["stepping_gain"]
     helped = sum(1 for row in gains.values() for g in row.values() if g > 0)
     hurt = sum(1 for row in gains.values() for g in row.values() if g < 0)
