@@ -391,6 +391,21 @@ def _paragraph(res: dict[str, Any], s: dict[str, Any]) -> str:
                  "the inner controller's hip torque against the torso's pitch unloads the stance foot, the "
                  "pivot is lost inside the pushed step, and a moved foot lands too late to "
                  "change the outcome; stepping then has nothing to act on. ")
+    afc = ctrls.get("afc", {}).get("fp")
+    if afc is not None:
+        notes = []
+        for c in _columns(res):
+            env = afc["pushes"][c]
+            first = next((x for x in env["cells"] if x["impulse_Ns"] == env["first_failure"]), None)
+            if first is None or not c.startswith("forward"):
+                continue
+            lengths = ", ".join(f"{v:.3f}" for v in first["step_lengths_m"][:3]) or "none"
+            command = first["max_commanded_step_m"]
+            kept = "lifted" if first["liftoff_in_push"] else "kept"
+            notes.append(f"{c} at {env['first_failure']:g} N·s: {first['outcome']}, stance foot "
+                         f"{kept} during the push, steps after it {lengths} m" + ("" if command is None else f" (commanded up to {command:.3f} m)"))
+        if notes:
+            text += "AFC-CA's first forward failures with the layer: " + "; ".join(notes) + ". "
     backward = s["failures"].get("backward", {})
     if backward.get("first_failures"):
         stalls = sum(1 for e in ctrls.values() if "fp" in e for c, v in e["fp"]["pushes"].items()
