@@ -402,8 +402,9 @@ def _paragraph(res: dict[str, Any], s: dict[str, Any]) -> str:
             lengths = ", ".join(f"{v:.3f}" for v in first["step_lengths_m"][:3]) or "none"
             command = first["max_commanded_step_m"]
             kept = "lifted" if first["liftoff_in_push"] else "kept"
+            commanded = "" if command is None else f" (commanded up to {command:.3f} m)"
             notes.append(f"{c} at {env['first_failure']:g} N·s: {first['outcome']}, stance foot "
-                         f"{kept} during the push, steps after it {lengths} m" + ("" if command is None else f" (commanded up to {command:.3f} m)"))
+                         f"{kept} during the push, steps after it {lengths} m{commanded}")
         if notes:
             text += "AFC-CA's first forward failures with the layer: " + "; ".join(notes) + ". "
     backward = s["failures"].get("backward", {})
