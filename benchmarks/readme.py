@@ -498,8 +498,8 @@ def _runtime_rows(results_dir: Path) -> list[dict[str, Any]]:
          lambda d: "the simulations (figure and video not included)",
          lambda d: d["wall_time_s"], lambda d: d["quick"]),
         ("stepping.json", "python -m benchmarks.stepping",
-         lambda d: f"the simulations, {d.get('jobs', 1)} processes"
-         + (" (the span of its unit cache)" if d.get("cache") else ""),
+         lambda d: "the simulations: the span of its unit cache, written by several processes on a shared "
+         "machine" if d.get("cache") else f"the simulations, {d.get('jobs', 1)} processes",
          lambda d: d["cache"]["span_s"] if d.get("cache") else d["wall_time_s"], lambda d: d["quick"]),
         ("tuning.json", "python -m benchmarks.tuning", lambda d: "the whole run",
          lambda d: d["wall_time_s"], lambda d: d["quick"]),

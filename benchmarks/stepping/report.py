@@ -133,14 +133,14 @@ def write_markdown(res: dict[str, Any], path: Path, figure: Path) -> None:
              "## Method", "", METHOD, "",
              f"Pushes: `TorsoImpulse` of {push['duration_s'] * 1000:g} ms in step {push['step']}, "
              f"forward and backward at phases {phases}, a grid scan from below on {push['grid_Ns']:g} N·s "
-             f"up to {push['max_Ns']:g} N·s ({push['lookahead']} grid points past the first failure). "
+             f"up to {push['max_Ns']:g} N·s ({push['lookahead']} grid point(s) past the first failure). "
              f"Walked: upright with a touchdown within {push['stall_s']:g} s, for "
              f"{push['survive_after_s']:g} s after the push; stalled: no touchdown for "
              f"{push['stall_s']:g} s but upright; fell. Seed {res['seed']}; "
-             f"{res['machine'].get('platform', '')}; wall time {res['wall_time_s']:.0f} s"
-             + (f" (assembled from a cache of {res['cache']['units']} unit results written over "
-                f"{res['cache']['span_s']:.0f} s, {res.get('jobs', 1)} processes on a shared machine)"
-                if res.get("cache") else "") + ".", "",
+             f"{res['machine'].get('platform', '')}; "
+             + (f"assembled from a cache of {res['cache']['units']} unit results written over "
+                f"{res['cache']['span_s']:.0f} s by several processes on a shared machine"
+                if res.get("cache") else f"wall time {res['wall_time_s']:.0f} s") + ".", "",
              "## Envelopes (N·s): without → with foot placement", "",
              "| controller | " + " | ".join(cols) + " | speed (m/s) |",
              "|---|" + "---|" * (len(cols) + 1)]
@@ -332,13 +332,14 @@ def readme_block(res: dict[str, Any]) -> str:
                 "normal_force": " (no saturation: the stepping alone)"}
         note = "".join(w for k, w in what.items() if k in variant["layer"])
         parts.append(f"With the layer at {params}{note}: " + ", ".join(f"{c} {v:g}" for c, _, v in rows)
-                     + (" (goal met in these columns). " if met else " (goal not met in all of these). "))
+                     + (" (the goal met in these columns). " if met
+                        else " (the goal not met in all of these). "))
     gains = s["stepping_gain"]
     helped = sum(1 for row in gains.values() for g in row.values() if g > 0)
     hurt = sum(1 for row in gains.values() for g in row.values() if g < 0)
     total = sum(len(row) for row in gains.values())
-    parts.append(f"Stepping raises the envelope in {helped} of {total} controller × column cells and lowers "
-                 f"it in {hurt}. ")
+    parts.append(f"The default layer (stepping and saturation) raises the envelope in {helped} of {total} "
+                 f"controller × column cells measured with it and lowers it in {hurt}. ")
     if s["estimate_gain"]:
         parts.append("Joint-level rejection (AFC-CA's estimate: AFC-CA against PD, both alone) changes it by "
                      + ", ".join(f"{c} {g:+g}" for c, g in s["estimate_gain"].items()) + " N·s")
@@ -370,9 +371,20 @@ def _paragraph(res: dict[str, Any], s: dict[str, Any]) -> str:
     def listed(items: list) -> str:
         return ", ".join(f"{n} {c} {g:+g} N·s" for n, c, g in items) or "none"
 
-    text = (f"Foot placement raised the envelope in {len(helped)} of {n_cells} controller × column "
-            f"cells ({listed(helped)}) and lowered it in {len(hurt)} ({listed(hurt)}); the others are "
-            "unchanged. ")
+    text = (f"The layer (stepping and the saturation, at its defaults) raised the envelope in {len(helped)} "
+            f"of {n_cells} controller × column cells measured with it ({listed(helped)}) and lowered it in "
+            f"{len(hurt)} ({listed(hurt)}); the others are unchanged. ")
+    parts = {next(iter(v["layer"])): v for v in res.get("variants", []) if len(v["layer"]) == 1}
+    afc = ctrls.get("afc", {})
+    if "deadband" in parts and "normal_force" in parts and "fp" in afc:
+        fwd = [c for c in parts["deadband"]["pushes"] if c.startswith("forward")]
+        text += ("Its two parts, AFC-CA, forward (alone / stepping alone / saturation alone / both): "
+                 + ", ".join(f"{c} {afc['plain']['pushes'][c]['value']:g} / "
+                             f"{parts['normal_force']['pushes'][c]['value']:g} / "
+                             f"{parts['deadband']['pushes'][c]['value']:g} / "
+                             f"{afc['fp']['pushes'][c]['value']:g}" for c in fwd)
+                 + " N·s: stepping alone cannot act while the inner controller's torques lift the stance "
+                   "foot; once the saturation keeps the foot, the moved foot adds its own share. ")
     if s["estimate_gain"]:
         text += ("AFC-CA's disturbance estimate (AFC-CA against PD, which is its outer loop alone) "
                  "changes the envelope by "
