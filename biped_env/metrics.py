@@ -52,6 +52,8 @@ __all__ = [
     "pulse_windows",
     "PAPER_BAND",
     "STANDARD_BAND",
+    "joint_power",
+    "cost_of_transport",
 ]
 
 # The one ATE's definition, as results files and reports state it (:func:`ate`).
@@ -291,3 +293,18 @@ def pulse_metrics(time: Any, error: Any, windows: Any, band: float) -> dict[str,
         out["recovery_time"][k] = np.where(recovered, recovery, np.nan)
     out["start"], out["end"] = w[:, 0].copy(), w[:, 1].copy()
     return out
+
+
+def joint_power(torque: Any, theta_dot: Any) -> np.ndarray | float:
+    """The walking biped's absolute mechanical power of its four motors, Σⱼ |τⱼ·q̇ⱼ| (W), with the
+    chain's joint rates q̇ⱼ = θ̇ⱼ₊₁ − θ̇ⱼ (stance knee, stance hip, swing hip, swing knee) from the
+    link rates θ̇ (rad/s, (..., 5)) and τ the joint torques (N·m, (..., 4), action order). Shape (...)."""
+    td = np.asarray(theta_dot)
+    joint_rates = td[..., 1:] - td[..., :-1]
+    return np.abs(np.asarray(torque) * joint_rates).sum(axis=-1)
+
+
+def cost_of_transport(work: float, mass: float, gravity: float, distance: float) -> float | None:
+    """CoT = W / (m·g·d), dimensionless: W = ∫ Σⱼ |τⱼ·q̇ⱼ| dt (J, :func:`joint_power` over the run),
+    m the robot's mass (kg), g (m/s²), d the hip's displacement (m); None when d ≤ 0 (no progress)."""
+    return work / (mass * gravity * distance) if distance > 0 else None

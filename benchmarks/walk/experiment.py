@@ -170,6 +170,7 @@ def walk_once(kind: str, seconds: float, *, env_kwargs: dict | None = None, plan
     ``gravity_tilt_deg``: tilt gravity by it (:func:`tilt_gravity`) after the env is built."""
     import mujoco
 
+    from biped_env import metrics
     from biped_env.walking.env import Biped5WalkEnv
 
     env = Biped5WalkEnv(**(env_kwargs or {}))
@@ -213,8 +214,7 @@ def walk_once(kind: str, seconds: float, *, env_kwargs: dict | None = None, plan
         tau = info["joint_torque"]
         np.maximum(peak, np.abs(tau), out=peak)
         td = obs["theta_dot"]
-        joint_rates = td[1:] - td[:-1]  # the chain's joint rates (stance knee, stance hip, …)
-        work += float(np.abs(tau * joint_rates).sum()) * env.dt
+        work += float(metrics.joint_power(tau, td)) * env.dt  # Σ|τ·q̇| over the chain's joint rates
         rate = 0.5 * (td[0] + td[1])  # θ̇_p = (θ̇1 + θ̇2)/2, rad/s
         s_now, stance = float(obs["phase"][0]), int(obs["stance"][0])
         if prev_s is not None and stance == prev_stance and prev_s < SECTION_PHASE <= s_now:
@@ -247,7 +247,7 @@ def walk_once(kind: str, seconds: float, *, env_kwargs: dict | None = None, plan
         "step_length_m": float(np.mean(lengths[settled])) if lengths else None,
         "step_period_s": float(np.mean(durations[settled])) if durations else None,
         "peak_torque_nm": peak.tolist(), "torque_limit_nm": env.plant.torque_limit.tolist(),
-        "cost_of_transport": work / (mass * env.plant.gravity * distance) if distance > 0 else None,
+        "cost_of_transport": metrics.cost_of_transport(work, mass, env.plant.gravity, distance),
         "rates_plus": rates_plus, "rates_mid": rates_mid, "touchdown_times": touchdowns,
         "trace": trace if record else None, "impacts": impact_rows if impacts else None,
     }

@@ -68,6 +68,7 @@ from biped_env.experiments.table import (
     to_frame,
     write_table,
 )
+from biped_env.experiments.walking import WalkScenario, record_walk_batch, simulate_walk
 
 __all__ = [
     "BACKENDS",
@@ -90,6 +91,7 @@ __all__ = [
     "SweepInterrupted",
     "TooManyJobs",
     "Trajectories",
+    "WalkScenario",
     "batch_key",
     "chunk_jobs",
     "error_records",
@@ -107,11 +109,13 @@ __all__ = [
     "plan_chunks",
     "plan_jobs",
     "record_batch",
+    "record_walk_batch",
     "run",
     "run_batch",
     "run_episode",
     "run_jobs",
     "simulate",
+    "simulate_walk",
     "stacked_params",
     "sweep_fingerprint",
     "to_frame",

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from biped_env.experiments.scenario import Scenario
+from biped_env.experiments.walking import WalkScenario, split_kind, validate_walk_job
 
 __all__ = ["Job", "JobError", "job", "job_id", "batch_key", "model_key", "stacked_params", "validate_job",
            "sweep_fingerprint", "fingerprint_of_ids", "BATCHED_PARAMS", "METRICS", "DEFAULT_METRICS"]
@@ -69,9 +70,9 @@ def job(kind: str, scenario: Scenario, seed: int = 0, record: bool = False, labe
     """A :class:`Job` with its controller parameters as keyword arguments."""
     from controllers import controller_class
 
-    controller_class(kind)  # ValueError naming ``kind`` for an unknown one
-    if not isinstance(scenario, Scenario):
-        raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    controller_class(split_kind(kind)[1])  # ValueError naming ``kind`` for an unknown one
+    if not isinstance(scenario, (Scenario, WalkScenario)):
+        raise TypeError(f"scenario must be a Scenario or a WalkScenario, got {type(scenario).__name__}")
     params = {k: _plain(v) for k, v in params.items()}
     return Job(kind, tuple(sorted(params.items())), scenario, seed, bool(record), label or kind,
                tuple(metrics))
@@ -265,13 +266,16 @@ def validate_job(spec: Job, index: int | None = None) -> None:
         raise TypeError(f"{'job ' + str(index) if index is not None else 'a job'} must be a Job, "
                         f"got {type(spec).__name__}")
     try:
-        controller_class(spec.kind)
-        if not isinstance(spec.scenario, Scenario):
-            raise JobError(f"scenario must be a Scenario, got {type(spec.scenario).__name__}")
+        kind = split_kind(spec.kind)[1]  # "fp+afc": AFC-CA's parameters, in the foot-placement layer
+        controller_class(kind)
+        if not isinstance(spec.scenario, (Scenario, WalkScenario)):
+            raise JobError(f"scenario must be a Scenario or a WalkScenario, "
+                           f"got {type(spec.scenario).__name__}")
         if not isinstance(spec.label, str):
             raise JobError(f"label must be a string, got {spec.label!r}")
-        _check_param_types(spec.kind, spec.params)
-        _check_param_values(spec.kind, spec.params)
+        validate_walk_job(spec)
+        _check_param_types(kind, spec.params)
+        _check_param_values(kind, spec.params)
     except ValueError as err:
         raise JobError(f"{describe_job(spec, index)}: {err}") from None
 

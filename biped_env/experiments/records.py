@@ -199,7 +199,12 @@ DISTURBANCE_COLUMNS = ("disturbance_induced_error", "ate_undisturbed", "ate_afte
 def metric_columns(spec: Job, foot: bool = False) -> list[str]:
     """The metric columns of ``spec``'s record, in order (``foot``: the env models the stance
     foot). A run without a result (diverged, error) has each of them NaN, so a table of runs
-    that all diverged still has its metric columns."""
+    that all diverged still has its metric columns. A walking job's: its own
+    (:func:`biped_env.experiments.walking.walk_metric_columns`)."""
+    from biped_env.experiments.walking import is_walk, walk_metric_columns
+
+    if is_walk(spec.scenario):
+        return walk_metric_columns(spec)
     columns: list[str] = []
     if "tracking" in spec.metrics:
         columns += TRACKING_COLUMNS
@@ -218,6 +223,10 @@ def metric_columns(spec: Job, foot: bool = False) -> list[str]:
 
 
 def _record_batch(specs: list[Job]) -> list[dict[str, Any]]:
+    from biped_env.experiments.walking import is_walk, record_walk_batch
+
+    if is_walk(specs[0].scenario):  # the walking world's records (biped_env.experiments.walking)
+        return record_walk_batch(specs)
     copies, own, twins = _copies(specs)
     model = specs[0].scenario.model_key()
     out = simulate(specs[0].kind, [dict(p) for p, _, _ in copies], model,

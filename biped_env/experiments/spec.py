@@ -46,6 +46,7 @@ from biped_env.experiments.sweep import (
     grid_size,
     too_many_jobs,
 )
+from biped_env.experiments.walking import WalkScenario, split_kind
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -142,8 +143,9 @@ def jobs_from_spec(spec: Mapping[str, Any],
         if not isinstance(env, Mapping):
             raise ValueError(f"scenario.env must be a table, got {env!r}")
         base["env"] = tuple(sorted(env.items()))
-    try:
-        scenario = Scenario(**base)
+    try:  # world = "walking": a WalkScenario (biped_env.experiments.walking), else the pinned Scenario
+        scenario = WalkScenario(**base) if base.get("world", "pinned") == "walking" else \
+            Scenario(**{k: v for k, v in base.items() if not (k == "world" and v == "pinned")})
     except TypeError as err:
         raise ValueError(f"scenario: {err}") from None
     scen_grid = _lists(_table(spec, "scenario_grid", ""), "scenario_grid")
@@ -164,12 +166,12 @@ def jobs_from_spec(spec: Mapping[str, Any],
         if "kind" not in ctrl:
             raise ValueError(f"{where}kind is missing")
         try:
-            controller_class(ctrl["kind"])
+            controller_class(split_kind(ctrl["kind"])[1])  # "fp+afc": AFC-CA in the foot-placement layer
         except ValueError as err:
             raise ValueError(f"{where}kind: {err}") from None
         params = _table(ctrl, "params", where)
         param_grid = _lists(_table(ctrl, "grid", where), f"{where}grid")
-        _check_controller_values(ctrl["kind"], params, param_grid, where)
+        _check_controller_values(split_kind(ctrl["kind"])[1], params, param_grid, where)
         label = ctrl.get("label", "")
         if not isinstance(label, str):
             raise ValueError(f"{where}label must be a string, got {label!r}")

@@ -164,7 +164,7 @@ class GridJobs(Sequence):
         self._params = dict(params or {})
         self._scen_axes = _check_axes(scenario_grid or {}, "scenario_grid")
         self._par_axes = _check_axes(param_grid or {}, "param_grid")
-        fields = {f.name for f in dataclasses.fields(Scenario)}
+        fields = {f.name for f in dataclasses.fields(type(scenario))}  # a Scenario's or a WalkScenario's
         bad = set(self._scen_axes) - fields
         if bad:
             raise ValueError(f"scenario_grid: unknown Scenario fields {sorted(bad)}")
