@@ -465,6 +465,14 @@ def blocks(results_dir: Path) -> dict[str, str]:
     atlas_file = results_dir / "atlas.json"
     if atlas_file.exists():
         out["atlas"] = _atlas_block(json.loads(atlas_file.read_text()))
+    walk_atlas_file = results_dir / "walk_atlas.json"
+    if walk_atlas_file.exists():
+        from benchmarks.walk_atlas.report import readme_block as walk_atlas_readme
+        from benchmarks.walk_atlas.report import sweeps_block as walk_atlas_sweeps
+
+        walk_atlas = json.loads(walk_atlas_file.read_text())
+        out["walk_atlas"] = walk_atlas_sweeps(walk_atlas)
+        out["walk_atlas_summary"] = walk_atlas_readme(walk_atlas)
     scaling_file = results_dir / "scaling.json"
     if scaling_file.exists():
         out["scaling"] = _scaling_block(json.loads(scaling_file.read_text()))
@@ -505,6 +513,10 @@ def _runtime_rows(results_dir: Path) -> list[dict[str, Any]]:
          lambda d: d["wall_time_s"], lambda d: d["quick"]),
         ("atlas.json", "python -m benchmarks.atlas",
          lambda d: f"the sweep, {d['run']['backend']} × {d['run']['workers']}",
+         lambda d: d["run"]["wall_s"], lambda d: d["run"]["quick"]),
+        ("walk_atlas.json", "python -m benchmarks.walk_atlas",
+         lambda d: f"the sweep, {d['run']['backend']} × {d['run']['workers']}"
+         + ("" if d["complete"] else f", stopped at {d['jobs']:,} of its jobs"),
          lambda d: d["run"]["wall_s"], lambda d: d["run"]["quick"]),
         ("speed.json", "python -m benchmarks.speed", lambda d: "the whole run",
          lambda d: d["wall_time_s"], lambda d: d["quick"]),

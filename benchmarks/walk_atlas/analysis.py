@@ -140,8 +140,10 @@ STEPPING = (("FP + PD", "PD"), ("FP + AFC-CA", "AFC-CA K_in 1"))
 
 
 def _families_where(c: dict[str, Any], key: str, top: int = 3) -> str:
+    """", most under pushes (3 of 6), …" for the families with most ``key`` cells ("" if none)."""
     rows = sorted(((f, v[key], v["cells"]) for f, v in c["by_family"].items() if v[key]), key=lambda r: -r[1])
-    return ", ".join(f"{f} ({n} of {cells})" for f, n, cells in rows[:top]) or "none"
+    where = ", ".join(f"{f} ({n} of {cells})" for f, n, cells in rows[:top])
+    return f", most under {where}" if rows else ""
 
 
 def _pct(x: float | None) -> str:
@@ -164,8 +166,8 @@ def answer(s: dict[str, Any]) -> str:
         parts.append(
             f"AFC-CA (K_in 1) against PD, its outer loop alone, over {c['cells']:,} common cells: "
             f"AFC-CA walks in {c['a_walks']:,} and PD in {c['b_walks']:,}; the estimate helps (AFC-CA "
-            f"walks, PD does not) in {c['helps']} cells, most under {_families_where(c, 'helps')}, and "
-            f"hurts (PD walks, AFC-CA does not) in {c['hurts']}, most under {_families_where(c, 'hurts')}"
+            f"walks, PD does not) in {c['helps']} cells{_families_where(c, 'helps')}, and "
+            f"hurts (PD walks, AFC-CA does not) in {c['hurts']}{_families_where(c, 'hurts')}"
             + (f"; where both walk a disturbance, AFC-CA's peak deviation from its undisturbed twin is "
                f"{dev:.2f}× PD's (median)" if dev is not None else "") + ".")
         mass = c["by_mass"]

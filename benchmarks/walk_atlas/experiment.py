@@ -38,13 +38,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from benchmarks.common import cli_parser, jsonable, machine, versions
-from biped_env.experiments import WalkScenario, job, load_records, run
+from biped_env.experiments import SweepInterrupted, WalkScenario, job, load_records, run, to_frame
 
 __all__ = ["FULL", "QUICK", "CONTROLLERS", "conditions", "atlas_jobs", "main", "COMMAND"]
 
@@ -166,6 +168,22 @@ def atlas_jobs(axes: dict[str, Any]) -> list:
     return jobs
 
 
+def _alarm(signum, frame) -> None:
+    raise KeyboardInterrupt  # the sweep stops its workers and saves what finished (SweepInterrupted)
+
+
+def _stop_after(minutes: float | None, previous: Any = None) -> Any:
+    """Interrupt this process (as Ctrl-C) after ``minutes``; None: cancel, restoring ``previous``."""
+    if minutes is None:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        if previous is not None:
+            signal.signal(signal.SIGALRM, previous)
+        return None
+    old = signal.signal(signal.SIGALRM, _alarm)
+    signal.setitimer(signal.ITIMER_REAL, 60.0 * minutes)
+    return old
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = cli_parser("python -m benchmarks.walk_atlas",
                     "The walking robustness atlas: eleven controllers walking Biped5Walk-v0 under plant\n"
@@ -182,6 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--fresh", action="store_true", help="discard an existing table instead of resuming")
     ap.add_argument("--analyse-only", action="store_true",
                     help="re-analyse the table in --out (keep the JSON's run record) without running jobs")
+    ap.add_argument("--max-minutes", type=float, default=None,
+                    help="stop the sweep after this long, keep what finished (a rerun resumes), analyse it")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     return ap
 
@@ -199,34 +219,52 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         table.unlink(missing_ok=True)
         (out / "walk_atlas.parquet.journal.jsonl").unlink(missing_ok=True)
     jobs = atlas_jobs(axes)
+    segments_file = out / "walk_atlas.parquet.runs.json"  # the timed runs of this table (resumes)
+    if args.fresh:
+        segments_file.unlink(missing_ok=True)
+    segments = json.loads(segments_file.read_text()) if segments_file.exists() else []
     if args.analyse_only:
-        import pandas as pd
-
-        frame = pd.read_parquet(table)
-        run_record = json.loads((out / "walk_atlas.json").read_text())["run"]
+        frame = to_frame(load_records(table))
     else:
         done_before = len(load_records(table))
         load_before = os.getloadavg()
         start, cpu_start = time.perf_counter(), os.times()
         kwargs = {} if args.chunk_size is None else {"chunk_size": args.chunk_size}
-        frame = run(jobs, args.backend, workers=args.workers, address=args.address, out=table,
-                    progress=not args.no_progress, desc="walk atlas", **kwargs)
+        previous = _stop_after(args.max_minutes)
+        interrupted = False
+        try:
+            frame = run(jobs, args.backend, workers=args.workers, address=args.address, out=table,
+                        progress=not args.no_progress, desc="walk atlas", **kwargs)
+        except SweepInterrupted as err:  # --max-minutes (or Ctrl-C): analyse what was saved
+            print(err.message, file=sys.stderr)
+            frame, interrupted = to_frame(load_records(table)), True
+        finally:
+            _stop_after(None, previous)
         wall = time.perf_counter() - start
         end = os.times()
-        batches = frame.drop_duplicates(["batch_wall_s", "batch_cpu_s"]) if done_before == 0 else None
-        run_record = {
-            "backend": args.backend, "workers": args.workers, "wall_s": wall, "quick": args.quick,
-            "resumed_jobs": done_before, "jobs_this_run": len(frame) - done_before,
-            "workers_cpu_s": float(batches["batch_cpu_s"].sum()) if batches is not None else None,
+        segments.append({
+            "wall_s": wall, "jobs_before": done_before, "jobs_after": len(frame), "interrupted": interrupted,
+            "backend": args.backend, "workers": args.workers,
             "process_cpu_s": (end.children_user + end.children_system) - (cpu_start.children_user
                                                                           + cpu_start.children_system),
-            "load_average_before": list(load_before), "load_average_after": list(os.getloadavg()),
-            "command": COMMAND.replace("--out docs/results", f"--out {out}")
-            + (" --quick" if args.quick else ""),
-        }
+            "load_average_before": list(load_before), "load_average_after": list(os.getloadavg())})
+        segments_file.write_text(json.dumps(segments, indent=1))
+    if not segments:
+        raise SystemExit(f"{out}: no timed run of this table to analyse (run it first)")
+    fresh = [s for s in segments if s["jobs_before"] == 0]
+    batches = frame.dropna(subset=["batch_cpu_s"]).drop_duplicates(["batch_wall_s", "batch_cpu_s"])
+    wall = sum(s["wall_s"] for s in segments[segments.index(fresh[-1]):]) if fresh else None
+    run_record = {
+        "backend": segments[-1]["backend"], "workers": segments[-1]["workers"], "quick": args.quick,
+        "wall_s": wall, "segments": segments,
+        "workers_cpu_s": float(batches["batch_cpu_s"].sum()),
+        "load_average_before": segments[0]["load_average_before"],
+        "load_average_after": segments[-1]["load_average_after"],
+        "command": COMMAND.replace("--out docs/results", f"--out {out}") + (" --quick" if args.quick else ""),
+    }
     summary = summarize(frame, axes, [(label, family) for label, family, _ in conditions(axes)])
-    episodes_this_run = summary["episodes"] * run_record["jobs_this_run"] / max(1, len(frame))
-    run_record["episodes_per_s"] = episodes_this_run / run_record["wall_s"] if run_record["wall_s"] else None
+    run_record["episodes_per_s"] = summary["episodes"] / wall if (wall := run_record["wall_s"]) else None
+    run_record["episodes_per_worker_cpu_s"] = summary["episodes"] / run_record["workers_cpu_s"]
     summary["run"] = run_record
     summary["complete"] = summary["jobs"] >= len(jobs)  # False: a run cut short (rerun to resume)
     summary["grid"] = axes
@@ -239,7 +277,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     (out / "walk_atlas.json").write_text(json.dumps(jsonable(summary), indent=1))
     print(summary["answer"])
     print(f"{summary['episodes']} episodes ({summary['jobs']} jobs + {summary['twins']} twins) in "
-          f"{run_record['wall_s']:.1f} s on {run_record['backend']} × {run_record['workers']}; load average "
+          f"{sum(s['wall_s'] for s in segments):.1f} s on {run_record['backend']} × {run_record['workers']}; "
+          f"load average "
           f"{run_record['load_average_before'][0]:.1f} → {run_record['load_average_after'][0]:.1f}")
     return summary
 
