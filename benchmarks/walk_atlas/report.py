@@ -27,8 +27,9 @@ def run_line(s: dict[str, Any]) -> str:
             f"{s['twins']:,} undisturbed twins) {when}")
     if not s["complete"]:
         total = len(segs)
-        text += (f". **Incomplete**: the run was stopped after {segs[-1]['wall_s'] / 60:.0f} min "
-                 f"({total} segment{'s' if total > 1 else ''}) with {s['jobs']:,} of the grid's jobs done, "
+        spent = sum(seg["wall_s"] for seg in segs) / 60
+        text += (f". **Incomplete**: the run was stopped after {spent:.0f} min in {total} "
+                 f"segment{'s' if total > 1 else ''} with {s['jobs']:,} of the grid's jobs done, "
                  f"nominal robot first; `{s['command']}` runs the whole grid")
     return text
 
