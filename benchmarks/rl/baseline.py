@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -70,23 +71,19 @@ def baselines(seed: int) -> dict[str, dict[str, Any]]:
     return {name: evaluate(actor, seed=seed) for name, actor in actors.items()}
 
 
-def train(steps: int, wall_s: float, n_envs: int, seed: int, model_path: Path) -> dict[str, Any]:
-    """Train PPO within the budget; save it; return the training record and an actor."""
-    import torch
-    from stable_baselines3 import PPO
+def budget_callback(wall_s: float, summarize: Callable[[list[int]], dict[str, Any]] | None = None,
+                    log: Path | None = None):
+    """A Stable-Baselines3 callback that stops training after ``wall_s`` s of wall time and records,
+    at the end of each rollout, the finished training episodes' count, mean return and mean length
+    (``.curve``; with ``summarize``, its fields of the episode lengths too; with ``log``, each point
+    appended to that file as a JSON line). ``.stopped_by`` is "wall" or "steps"."""
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    torch.set_num_threads(1)
 
     class Budget(BaseCallback):
-        """Stops at the wall-time budget; records the episode returns along the way."""
-
         def __init__(self) -> None:
             super().__init__()
             self.start = time.perf_counter()
-            self.curve: list[dict[str, float]] = []
+            self.curve: list[dict[str, Any]] = []
             self.stopped_by = "steps"
             self._returns: list[float] = []
             self._lengths: list[int] = []
@@ -102,17 +99,36 @@ def train(steps: int, wall_s: float, n_envs: int, seed: int, model_path: Path) -
             return True
 
         def _on_rollout_end(self) -> None:
-            if self._returns:
-                self.curve.append({"steps": int(self.num_timesteps),
-                                   "wall_s": round(time.perf_counter() - self.start, 1),
-                                   "mean_return": float(np.mean(self._returns)),
-                                   "mean_length": float(np.mean(self._lengths))})
-                self._returns, self._lengths = [], []
+            if not self._returns:
+                return
+            point = {"steps": int(self.num_timesteps), "wall_s": round(time.perf_counter() - self.start, 1),
+                     "episodes": len(self._returns), "mean_return": float(np.mean(self._returns)),
+                     "mean_length": float(np.mean(self._lengths))}
+            if summarize is not None:
+                point.update(summarize(self._lengths))
+            self.curve.append(point)
+            self._returns, self._lengths = [], []
+            if log is not None:
+                with log.open("a") as f:
+                    f.write(json.dumps(point) + "\n")
+
+    return Budget()
+
+
+def train(steps: int, wall_s: float, n_envs: int, seed: int, model_path: Path) -> dict[str, Any]:
+    """Train PPO within the budget; save it; return the training record and an actor."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(1)
+
 
     venv = make_vec_env(lambda: make_rl_env(), n_envs=n_envs, seed=seed)
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=PPO_SETTINGS["gamma"])
     model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **PPO_SETTINGS)
-    budget = Budget()
+    budget = budget_callback(wall_s)
     started = time.perf_counter()
     model.learn(total_timesteps=steps, callback=budget)
     wall = time.perf_counter() - started

@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.rl.baseline import budget_callback
 from biped_env.experiments.provenance import machine, versions
 from biped_env.rl import (
     RESIDUAL_FRACTION,
@@ -111,52 +112,21 @@ def train(which: str, steps: int, wall_s: float, n_envs: int, seed: int, model_p
     """Train PPO (``which`` = "ppo") or the residual ("residual") within the budget; save the policy
     and its VecNormalize statistics; return the training record."""
     import torch
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
     torch.set_num_threads(1)
     settings = PPO_SETTINGS if which == "ppo" else RESIDUAL_SETTINGS
 
-    class Budget(BaseCallback):
-        """Stops at the wall-time budget; records the training episodes' returns per rollout."""
+    def time_up(lengths: list[int]) -> dict[str, Any]:
+        return {"mean_time_up_s": float(np.mean(lengths)) * WALK_RL_CONTROL_PERIOD,
+                "full_episodes": int(sum(n >= 2000 for n in lengths))}
 
-        def __init__(self) -> None:
-            super().__init__()
-            self.start = time.perf_counter()
-            self.curve: list[dict[str, float]] = []
-            self.stopped_by = "steps"
-            self._returns: list[float] = []
-            self._lengths: list[int] = []
-
-        def _on_step(self) -> bool:
-            for info in self.locals.get("infos", []):
-                if "episode" in info:
-                    self._returns.append(float(info["episode"]["r"]))
-                    self._lengths.append(int(info["episode"]["l"]))
-            if time.perf_counter() - self.start > wall_s:
-                self.stopped_by = "wall"
-                return False
-            return True
-
-        def _on_rollout_end(self) -> None:
-            if not self._returns:
-                return
-            point = {"steps": int(self.num_timesteps), "wall_s": round(time.perf_counter() - self.start, 1),
-                     "episodes": len(self._returns), "mean_return": float(np.mean(self._returns)),
-                     "mean_length": float(np.mean(self._lengths)),
-                     "mean_time_up_s": float(np.mean(self._lengths)) * WALK_RL_CONTROL_PERIOD,
-                     "full_episodes": int(sum(n >= 2000 for n in self._lengths))}
-            self.curve.append(point)
-            self._returns, self._lengths = [], []
-            if log is not None:
-                with log.open("a") as f:
-                    f.write(json.dumps(point) + "\n")
 
     venv = make_vec_env(_env_factory(which, push_max), n_envs=n_envs, seed=seed)
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=settings["gamma"])
     model = build_model(which, venv, seed)
-    budget = Budget()
+    budget = budget_callback(wall_s, summarize=time_up, log=log)
     started = time.perf_counter()
     model.learn(total_timesteps=steps, callback=budget)
     wall = time.perf_counter() - started
