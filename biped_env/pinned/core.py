@@ -332,17 +332,8 @@ class BipedSim(SimCore, LoopStepping, RolloutStepping, DisturbanceForces, Measur
             self._any_clipped = True
         self._ctrl[:] = u  # the motors' gain 1/Km makes the current I_c = τ/Km (eq. 9)
         self._clear_faults()
+        everyone = self._mark_stepped(skip)
         stepped = self.stepped
-        everyone = self.n_diverged == 0 and skip is None
-        if everyone:
-            if not self._all_stepped:
-                stepped[:] = True
-                self._all_stepped = True
-        else:
-            np.logical_not(self.diverged, out=stepped)
-            if skip is not None:
-                stepped &= ~skip
-            self._all_stepped = False
         if self._runner is not None:
             warned = self._physics_rollout(stepped, everyone)
         else:

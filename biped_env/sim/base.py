@@ -147,6 +147,22 @@ class SimCore(abc.ABC):
             self.fault[:] = False
             self.any_fault = False
 
+    def _mark_stepped(self, skip: np.ndarray | None) -> bool:
+        """Set ``self.stepped`` (N,) to the copies this step advances: every copy that has not
+        ended and is not in ``skip`` (a mask, or None). True when that is every copy."""
+        stepped = self.stepped
+        everyone = self.n_diverged == 0 and skip is None
+        if everyone:
+            if not self._all_stepped:
+                stepped[:] = True
+                self._all_stepped = True
+        else:
+            np.logical_not(self.diverged, out=stepped)
+            if skip is not None:
+                stepped &= ~skip
+            self._all_stepped = False
+        return everyone
+
     def end(self, rows: Any, reasons: Any) -> None:
         """The task ended copies ``rows`` (indices; ``reasons`` one str each, e.g. "theta_limit"):
         they are not stepped again until reset (the vector env's held copies with hold_ended)."""

@@ -720,16 +720,8 @@ class WalkSim(SimCore):
         :meth:`_step_rollout`, every copy's physics in one batch call, the same laws per copy.
         """
         self._clear_faults()
+        self._mark_stepped(skip)
         stepped = self.stepped
-        if not self.n_diverged and skip is None:  # every copy steps
-            if not self._all_stepped:
-                stepped[:] = True
-                self._all_stepped = True
-        else:
-            np.logical_not(self.diverged, out=stepped)
-            if skip is not None:
-                stepped &= ~skip
-            self._all_stepped = False
         if self._physics is not None:
             self._step_rollout(actions, rngs, stepped)
             return
