@@ -70,6 +70,7 @@ def test_dob_vs_afc_sentences_follow_the_numbers() -> None:
     assert "Within 2 % of AFC-CA: noise (ATE ×1.01)" in text and "does better" not in text
 
 
+@pytest.mark.slow
 def test_robust_afc_row_runs_apart_and_sits_after_afc() -> None:
     scen = Scenario(duration=0.3)
     afc, robust = {"k_in": 1.0, "filter_tau": 0.02}, {"k_in": 0.8, "filter_tau": 0.02}

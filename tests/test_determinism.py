@@ -163,6 +163,7 @@ def _in_subprocess(hash_seed: str) -> list[str]:
     return done.stdout.split()
 
 
+@pytest.mark.slow
 def test_bit_identical_across_processes():
     """Two fresh interpreters (different hash seeds) and this one produce the same hashes."""
     first, second = _in_subprocess("0"), _in_subprocess("12345")

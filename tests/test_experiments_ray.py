@@ -52,6 +52,7 @@ def die_on_negative(x: int) -> int:
     return x
 
 
+@pytest.mark.slow
 def test_ray_backend_turns_a_batch_that_kills_every_worker_into_a_failure(local_ray) -> None:
     """Ray retries the task (MAX_RETRIES); then the batch is a ChunkFailed, not an aborted sweep."""
     from biped_env.experiments.backends import ChunkFailed, RayBackend

@@ -97,6 +97,7 @@ def test_human_render_without_display_raises_instead_of_aborting(env_id):
     assert "RAISED" in out.stdout and "display" in out.stdout
 
 
+@pytest.mark.slow
 def test_subsampled_record_video_writes_a_real_time_clip(tmp_path):
     pytest.importorskip("moviepy")
     import imageio.v3 as iio

@@ -462,6 +462,7 @@ def test_an_interrupt_during_the_journal_write_is_counted_with_that_batch(tmp_pa
     assert caught.value.saved == len(load_records(out)) == 1 and caught.value.total == 3
 
 
+@pytest.mark.slow
 def test_kill_9_of_the_cli_leaves_no_worker_and_no_held_pipe(tmp_path) -> None:
     kill_cli_at_a_random_moment(tmp_path, random.Random(0))
 
@@ -490,6 +491,7 @@ def kill_cli_at_a_random_moment(tmp_path: Path, rng: random.Random) -> None:
     pd.testing.assert_frame_equal(comparable(resumed), comparable(fresh), check_exact=True, check_dtype=False)
 
 
+@pytest.mark.slow
 def test_kill_9_of_a_worker_is_retried_and_the_sweep_completes(tmp_path) -> None:
     proc, out = start_cli(tmp_path)
     wait_for_records(proc, out, 2)

@@ -141,6 +141,7 @@ def _halves(frame):
     return frame[:, 1: W - 1], frame[:, W + 1: 2 * W - 1]
 
 
+@pytest.mark.slow
 def test_comparison_halves_differ_under_the_disturbance(tmp_path):
     probe = Biped5AFCEnv()
     stiff, soft = LocalPD(probe, 900.0, 60.0), LocalPD(probe, 100.0, 5.0)

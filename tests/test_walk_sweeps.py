@@ -167,6 +167,7 @@ def test_walking_sweep_resumes_and_keeps_error_records(tmp_path, monkeypatch) ->
     assert retried.loc[:2, "batch_wall_s"].tolist() == first.loc[:2, "batch_wall_s"].tolist()
 
 
+@pytest.mark.slow
 def test_serial_and_processes_give_identical_walking_records() -> None:
     jobs = small_walk_jobs(0.5)
     serial = run(jobs, "serial", chunk_size=2, progress=False)
