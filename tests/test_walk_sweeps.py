@@ -13,14 +13,8 @@ import pytest
 
 from biped_env.experiments import JobError, WalkScenario, job, run, validate_job
 from biped_env.experiments.spec import jobs_from_spec, load_sweep
-from biped_env.experiments.walking import (
-    STALL_GAP,
-    WALK_DISTURBANCE_FIELDS,
-    classify_outcome,
-    record_walk_batch,
-    step_deviation,
-    walk_metric_columns,
-)
+from biped_env.experiments.walk_records import classify_outcome, record_walk_batch, step_deviation
+from biped_env.experiments.walking import STALL_GAP, WALK_DISTURBANCE_FIELDS, walk_metric_columns
 from tests.test_experiments import comparable
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -144,7 +138,7 @@ def test_the_example_walk_sweep_parses() -> None:
 def test_walking_sweep_resumes_and_keeps_error_records(tmp_path, monkeypatch) -> None:
     """A job that raises is an error record (its batch bisected); a rerun keeps the finished
     records without recomputing them, and --retry-errors reruns the failed one."""
-    import biped_env.experiments.walking as walking
+    import biped_env.experiments.walk_records as walking
 
     jobs = small_walk_jobs(0.4)[:4]
     real = walking.make_controller

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.rl.baseline import budget_callback
+from benchmarks.rl.budget import budget_callback
 from biped_env.experiments.provenance import machine, versions
 from biped_env.rl import (
     RESIDUAL_FRACTION,

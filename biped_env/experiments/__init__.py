@@ -68,7 +68,8 @@ from biped_env.experiments.table import (
     to_frame,
     write_table,
 )
-from biped_env.experiments.walking import WalkScenario, record_walk_batch, simulate_walk
+from biped_env.experiments.walk_records import record_walk_batch, simulate_walk
+from biped_env.experiments.walking import WalkScenario
 
 __all__ = [
     "BACKENDS",

@@ -13,7 +13,6 @@ shared by every job of the batch that has the same twin.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 import traceback
 from collections.abc import Sequence
@@ -22,7 +21,9 @@ from typing import Any
 import numpy as np
 
 from biped_env.experiments.episode import T0_LATE, Trajectories, simulate
-from biped_env.experiments.jobs import Job, job_id, model_key
+from biped_env.experiments.jobs import Job, model_key
+from biped_env.experiments.record_base import base_record
+from biped_env.experiments.record_base import copies as _copies
 
 __all__ = ["record_batch", "base_record", "error_records", "metric_columns", "RECOVERY_BAND",
            "TIMING_COLUMNS"]
@@ -38,30 +39,6 @@ TIMING_COLUMNS = ("wall_s", "batch_wall_s", "batch_cpu_s", "batch_size", "batch_
 RECORD_KINDS = {**dict.fromkeys(("job_id", "label", "kind", "metrics", "status", "reason", "error",
                                  "twin_status"), "str"),
                 **dict.fromkeys(("seed", "t_end", *TIMING_COLUMNS), "number")}
-
-
-def base_record(spec: Job) -> dict[str, Any]:
-    """The columns that describe the job (id, label, kind, seed, params, scenario fields)."""
-    from biped_env.experiments.provenance import versions
-
-    row: dict[str, Any] = {"job_id": job_id(spec), "label": spec.label, "kind": spec.kind,
-                           "seed": int(spec.seed), "metrics": ",".join(spec.metrics)}
-    for name, value in spec.params:
-        row[f"param.{name}"] = _cell(value)
-    for name, value in dataclasses.asdict(spec.scenario).items():
-        row[f"scenario.{name}"] = float(value) if name == "noise" else _cell(value)
-    row.update({f"version.{k}": v for k, v in versions().items()})
-    return row
-
-
-def _cell(value: Any) -> Any:
-    """A value a Parquet/CSV column can hold: None, numbers and strings as they are, anything
-    else as its repr."""
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    if isinstance(value, np.generic):
-        return value.item()
-    return repr(value)
 
 
 def _tracking(out: Trajectories, idx: np.ndarray) -> dict[str, np.ndarray]:
@@ -124,26 +101,6 @@ def _pulses(out: Trajectories, idx: np.ndarray, twins: np.ndarray,
     cols["event_peak_error_max"] = result["peak_error"].max(axis=0)
     cols["event_recovery_time_max"] = result["recovery_time"].max(axis=0)  # NaN: one never recovered
     return cols
-
-
-def _copies(specs: Sequence[Job]) -> tuple[list[tuple], list[int], list[int | None]]:
-    """The distinct copies to simulate (params, scenario, seed), each job's copy and its twin's."""
-    index: dict[tuple, int] = {}
-    copies: list[tuple] = []
-
-    def add(params, scenario, seed) -> int:
-        key = (params, scenario, int(seed))
-        if key not in index:
-            index[key] = len(copies)
-            copies.append(key)
-        return index[key]
-
-    own = [add(spec.params, spec.scenario, spec.seed) for spec in specs]
-    twins: list[int | None] = []
-    for spec in specs:
-        needs = "disturbance" in spec.metrics or "pulses" in spec.metrics
-        twins.append(add(spec.params, spec.scenario.undisturbed(), spec.seed) if needs else None)
-    return copies, own, twins
 
 
 def record_batch(specs: Sequence[Job]) -> list[dict[str, Any]]:
@@ -223,7 +180,8 @@ def metric_columns(spec: Job, foot: bool = False) -> list[str]:
 
 
 def _record_batch(specs: list[Job]) -> list[dict[str, Any]]:
-    from biped_env.experiments.walking import is_walk, record_walk_batch
+    from biped_env.experiments.walk_records import record_walk_batch
+    from biped_env.experiments.walking import is_walk
 
     if is_walk(specs[0].scenario):  # the walking world's records (biped_env.experiments.walking)
         return record_walk_batch(specs)
