@@ -78,13 +78,19 @@ def _plain(value: Any) -> bool:
     return isinstance(value, tuple) and all(_plain(v) for v in value)
 
 
-def _finite(name: str, value: Any, positive: bool = False, nonneg: bool = False) -> None:
+def check_field(owner: str, name: str, value: Any, positive: bool = False, nonneg: bool = False) -> None:
+    """A scenario field ``owner.name`` (e.g. "Scenario.duration") is a finite real number (not a
+    bool), > 0 with ``positive``, ≥ 0 with ``nonneg``; else ValueError naming it."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"Scenario.{name} must be a finite number, got {value!r}")
+        raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
     if positive and value <= 0:
-        raise ValueError(f"Scenario.{name} must be positive, got {value!r}")
+        raise ValueError(f"{owner}.{name} must be positive, got {value!r}")
     if nonneg and value < 0:
-        raise ValueError(f"Scenario.{name} must be non-negative, got {value!r}")
+        raise ValueError(f"{owner}.{name} must be non-negative, got {value!r}")
+
+
+def _finite(name: str, value: Any, positive: bool = False, nonneg: bool = False) -> None:
+    check_field("Scenario", name, value, positive, nonneg)
 
 
 @dataclasses.dataclass(frozen=True)

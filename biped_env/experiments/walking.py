@@ -42,8 +42,9 @@ Units: m, s, rad, N·m. Missing numbers are NaN.
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
+
+from biped_env.experiments.scenario import check_field
 
 __all__ = ["WalkScenario", "WORLD", "TERRAINS", "WALK_DISTURBANCES", "WALK_DISTURBANCE_FIELDS",
            "WALK_METRICS", "STALL_GAP", "RECOVERY_BAND", "DEVIATION_PHASES", "DEVIATION_STEPS",
@@ -86,12 +87,7 @@ def split_kind(kind: str) -> tuple[bool, str]:
 
 
 def _finite(name: str, value: Any, positive: bool = False, nonneg: bool = False) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"WalkScenario.{name} must be a finite number, got {value!r}")
-    if positive and value <= 0:
-        raise ValueError(f"WalkScenario.{name} must be positive, got {value!r}")
-    if nonneg and value < 0:
-        raise ValueError(f"WalkScenario.{name} must be non-negative, got {value!r}")
+    check_field("WalkScenario", name, value, positive, nonneg)
 
 
 @dataclasses.dataclass(frozen=True)
